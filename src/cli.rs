@@ -1,0 +1,303 @@
+//! The command line: argument parsing and the glue between library calls and files.
+//! No rendering logic lives here.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Args, Parser, Subcommand};
+
+use crate::image::io::{self, Channel, OutputSet};
+use crate::raycast::{self, RayCastOptions, Space};
+use crate::scene::Scene;
+use crate::summary::{self, RenderSummary, SceneInfo, Timings};
+
+/// refshade: reference images for local illumination models, and what interpolated
+/// shading costs against them.
+#[derive(Parser, Debug)]
+#[command(name = "refshade", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Ray-cast the reference image of a scene (no SCENE: the built-in default scene).
+    Render(RenderArgs),
+    /// Load and validate a scene and print what would be evaluated, without rendering.
+    Check {
+        /// The scene file.
+        scene: PathBuf,
+    },
+    /// Write one object's final triangles (world space, with the normals in use) as OBJ.
+    Mesh {
+        /// The scene file.
+        scene: PathBuf,
+        /// The object's index in file order (0-based).
+        #[arg(long)]
+        object: usize,
+        /// The OBJ file to write.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+#[derive(Args, Debug)]
+struct RenderArgs {
+    /// The scene file (default: the built-in scene).
+    scene: Option<PathBuf>,
+    /// 8-bit PNG after tone mapping (default when no output is named: SCENE.png, or
+    /// refshade.png for the built-in scene).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Linear float RGB EXR, before tone mapping.
+    #[arg(long)]
+    exr: Option<PathBuf>,
+    /// A folder for the per-term, id, depth and normal EXRs (created if missing).
+    #[arg(long)]
+    aov: Option<PathBuf>,
+    /// A JSON record of the run: settings, plan, counts, timings, checksum.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Override render.width.
+    #[arg(long)]
+    width: Option<u32>,
+    /// Override render.height.
+    #[arg(long)]
+    height: Option<u32>,
+    /// Override render.spp.
+    #[arg(long)]
+    spp: Option<u32>,
+    /// Worker threads (default: all cores). The image does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// The space to evaluate in (world is for verifying that the choice does not matter).
+    #[arg(long, value_enum, default_value = "view")]
+    space: SpaceArg,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum SpaceArg {
+    View,
+    World,
+}
+
+/// Runs the binary: exit code 0 on success, 2 on any error (printed with its causes).
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Render(a) => render(a),
+        Command::Check { scene } => check(&scene),
+        Command::Mesh { scene, object, output } => mesh(&scene, object, &output),
+    }
+}
+
+fn load(path: Option<&Path>) -> Result<Scene> {
+    let scene = match path {
+        Some(p) => Scene::load(p)?,
+        None => Scene::default_scene(),
+    };
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(scene)
+}
+
+fn inputs_of(scene: &Scene) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = scene.path.iter().cloned().collect();
+    for o in &scene.objects {
+        if let crate::scene::ObjectSource::File(p) = &o.source {
+            v.push(p.clone());
+            v.push(p.with_extension("mtl"));
+        }
+    }
+    v
+}
+
+fn render(a: RenderArgs) -> Result<ExitCode> {
+    let t_load = Instant::now();
+    let mut scene = load(a.scene.as_deref())?;
+    let load_s = t_load.elapsed().as_secs_f64();
+    let side = |v: u32, flag: &str| -> Result<u32> {
+        if v == 0 || v > crate::scene::load::MAX_SIDE {
+            bail!("{flag} {v} is outside 1..={}", crate::scene::load::MAX_SIDE);
+        }
+        Ok(v)
+    };
+    if let Some(w) = a.width {
+        scene.render.width = side(w, "--width")?;
+    }
+    if let Some(h) = a.height {
+        scene.render.height = side(h, "--height")?;
+    }
+    if let Some(s) = a.spp {
+        if s == 0 || s > crate::scene::load::MAX_SPP {
+            bail!("--spp {s} is outside 1..={}", crate::scene::load::MAX_SPP);
+        }
+        scene.render.spp = s;
+    }
+    let png = match (&a.output, &a.exr, &a.aov, &a.json) {
+        (None, None, None, None) => Some(match &a.scene {
+            Some(p) => PathBuf::from(format!("{}.png", p.file_stem().map(|s| s.to_string_lossy()).unwrap_or("refshade".into()))),
+            None => PathBuf::from("refshade.png"),
+        }),
+        _ => a.output.clone(),
+    };
+    // Refuse bad output paths before any work is done.
+    let mut outputs = OutputSet::new(inputs_of(&scene));
+    for p in png.iter().chain(&a.exr).chain(&a.json) {
+        outputs.check(p)?;
+    }
+    if let Some(dir) = &a.aov {
+        if !dir.is_dir() {
+            let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            if !parent.is_dir() {
+                bail!("--aov {}: the folder {} does not exist", dir.display(), parent.display());
+            }
+        }
+    }
+    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    if threads == 0 {
+        bail!("--threads 0: need at least one thread");
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("cannot start the worker threads")?;
+    let opt = RayCastOptions {
+        aovs: a.aov.is_some(),
+        space: match a.space {
+            SpaceArg::View => Space::View,
+            SpaceArg::World => Space::World,
+        },
+        progress: true,
+    };
+    let out = pool.install(|| raycast::render(&scene, &opt));
+
+    let t_write = Instant::now();
+    let (w, h) = (scene.render.width, scene.render.height);
+    if let Some(p) = &png {
+        outputs.add(p, io::encode_png(w, h, &out.image.to_8bit(scene.render.tone)))?;
+    }
+    if let Some(p) = &a.exr {
+        outputs.add(p, io::encode_exr(w, h, io::rgb_channels(&out.image)))?;
+    }
+    let mut created_dir = None;
+    if let (Some(dir), Some(aovs)) = (&a.aov, &out.aovs) {
+        if !dir.is_dir() {
+            std::fs::create_dir(dir).with_context(|| format!("cannot create --aov folder {}", dir.display()))?;
+            created_dir = Some(dir.clone());
+        }
+        let rgb = |name: &str, im: &crate::image::Image| (dir.join(name), io::encode_exr(w, h, io::rgb_channels(im)));
+        let files = vec![
+            rgb("emissive.exr", &aovs.emissive),
+            rgb("ambient.exr", &aovs.ambient),
+            rgb("diffuse.exr", &aovs.diffuse),
+            rgb("specular.exr", &aovs.specular),
+            rgb("background.exr", &aovs.background),
+            rgb("normal.exr", &aovs.normal),
+            (dir.join("triangle_id.exr"), io::encode_exr(w, h, vec![Channel::U32("id", aovs.triangle_id.clone())])),
+            (dir.join("object_id.exr"), io::encode_exr(w, h, vec![Channel::U32("id", aovs.object_id.clone())])),
+            (dir.join("depth.exr"), io::encode_exr(w, h, vec![Channel::F32("Z", aovs.depth.clone())])),
+        ];
+        for (p, bytes) in files {
+            outputs.add(&p, bytes)?;
+        }
+    }
+    let written: Vec<String> = outputs.paths().map(|p| p.display().to_string()).collect();
+    if let Err(e) = outputs.commit() {
+        if let Some(d) = created_dir {
+            let _ = std::fs::remove_dir(d);
+        }
+        return Err(e.into());
+    }
+    let write_s = t_write.elapsed().as_secs_f64();
+    if let Some(p) = &a.json {
+        let s = RenderSummary {
+            refshade_version: env!("CARGO_PKG_VERSION"),
+            scene: SceneInfo { path: scene.display_name.clone(), sha256: scene.content_hash.clone() },
+            render: scene.render,
+            camera: scene.camera,
+            space: opt.space,
+            precision: "f64",
+            threads,
+            image_size: [w, h],
+            objects: summary::objects(&scene),
+            lights: scene.lights.len(),
+            light_samples: scene.lights.iter().map(|l| l.sample_count()).sum(),
+            plan: out.plan.clone(),
+            counts: out.counts,
+            timings: Timings { load_s, build_s: out.build_s, render_s: out.render_s, write_s },
+            image_sha256: out.image.checksum(),
+            outputs: written.clone(),
+            warnings: scene.warnings.clone(),
+        };
+        let mut set = OutputSet::new(inputs_of(&scene));
+        set.add(p, serde_json::to_vec_pretty(&s).expect("serializable"))?;
+        set.commit()?;
+    }
+    for f in &written {
+        eprintln!("wrote {f}");
+    }
+    if let Some(p) = &a.json {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn check(path: &Path) -> Result<ExitCode> {
+    let scene = load(Some(path))?;
+    let r = &scene.render;
+    println!("scene {} (sha256 {})", scene.display_name, &scene.content_hash[..16]);
+    println!("image {}x{}, spp {}, model {}, viewer {:?}, shadows {}, two-sided {}", r.width, r.height, r.spp, r.model.name(), r.viewer, r.shadows, r.two_sided);
+    println!("objects: {} ({} triangles)", scene.objects.len(), scene.triangle_count());
+    for (i, o) in summary::objects(&scene).iter().enumerate() {
+        let src = match &o.source {
+            crate::scene::ObjectSource::Shape(s) => format!("{s:?}"),
+            crate::scene::ObjectSource::File(p) => p.display().to_string(),
+        };
+        println!("  [{i}] {}: {} triangles, {} vertices, normals {:?}; {src}", o.name, o.triangles, o.vertices, o.normals.source);
+    }
+    println!("lights: {}", scene.lights.len());
+    for (i, l) in scene.lights.iter().enumerate() {
+        println!("  [{i}] {} ({} sample(s)), attenuation {}", l.kind_name(), l.sample_count(), if l.attenuation.is_some() { "yes" } else { "no" });
+    }
+    println!("shading plan:");
+    for reason in &scene.plan().reasons {
+        println!("  {reason}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn mesh(path: &Path, index: usize, output: &Path) -> Result<ExitCode> {
+    let scene = load(Some(path))?;
+    let o = scene.objects.get(index).ok_or_else(|| anyhow!("--object {index}: the scene has {} object(s)", scene.objects.len()))?;
+    let mut out = OutputSet::new(inputs_of(&scene));
+    out.check(output)?;
+    let world = o.mesh_in(&glam::DMat4::IDENTITY);
+    let first: usize = scene.objects[..index].iter().map(|o| o.mesh.triangle_count()).sum();
+    let comment = format!(
+        "refshade mesh: object {index} ({}) of {}\nworld space; triangle k here is scene triangle id {first} + k",
+        o.name, scene.display_name
+    );
+    out.add(output, crate::geometry::obj::write(&world, &comment).into_bytes())?;
+    out.commit()?;
+    eprintln!("wrote {} ({} triangles)", output.display(), world.triangle_count());
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,211 @@
+//! Wavefront OBJ + MTL in (through tobj), and OBJ out.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+
+use super::{Mesh, SourceMesh};
+
+/// The reflection coefficients an MTL file gives (absent fields stay `None`, so the scene's
+/// defaults apply to them).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MtlMaterial {
+    /// MTL `Ka`.
+    pub ka: Option<[f64; 3]>,
+    /// MTL `Kd`.
+    pub kd: Option<[f64; 3]>,
+    /// MTL `Ks`.
+    pub ks: Option<[f64; 3]>,
+    /// MTL `Ns`.
+    pub ns: Option<f64>,
+    /// MTL `Ke`.
+    pub ke: Option<[f64; 3]>,
+}
+
+/// An OBJ file's triangles and the materials its faces use.
+#[derive(Clone, Debug, Default)]
+pub struct ObjData {
+    /// Positions, `vn` normals (if every vertex has one), fan-split triangles in face order.
+    pub mesh: SourceMesh,
+    /// One entry per material used; `SourceMesh::material_ids` index into it. Faces without
+    /// a (known) material use an entry of `None`.
+    pub materials: Vec<Option<MtlMaterial>>,
+    /// Non-fatal problems (a missing MTL, an unknown material name).
+    pub warnings: Vec<String>,
+}
+
+/// Why an OBJ could not be read.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct ObjError {
+    /// The OBJ file.
+    pub path: PathBuf,
+    /// The offending line, where known.
+    pub line: Option<usize>,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Reads an OBJ (and its MTL) with polygons split as fans `(0, k, k+1)`.
+pub fn load(path: &Path) -> Result<ObjData, ObjError> {
+    let err = |line: Option<usize>, message: String| ObjError { path: path.to_owned(), line, message };
+    let text = std::fs::read(path).map_err(|e| err(None, format!("cannot read the OBJ file: {e}")))?;
+    let text = String::from_utf8_lossy(&text);
+    let opts = tobj::LoadOptions { single_index: true, triangulate: true, ignore_points: true, ignore_lines: true };
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut warnings = Vec::new();
+    let mut reader = std::io::Cursor::new(text.as_bytes());
+    let (models, mtl) = tobj::load_obj_buf(&mut reader, &opts, |p| tobj::load_mtl(dir.join(p)))
+        .map_err(|e| {
+            let line = find_bad_line(&text);
+            err(line.as_ref().map(|(l, _)| *l), match line {
+                Some((_, why)) => format!("{e}: {why}"),
+                None => e.to_string(),
+            })
+        })?;
+    let mtl = match mtl {
+        Ok(m) => m,
+        Err(e) => {
+            if text.lines().any(|l| l.trim_start().starts_with("mtllib")) {
+                warnings.push(format!("{}: cannot read its MTL ({e}); material defaults apply", path.display()));
+            }
+            Vec::new()
+        }
+    };
+    let mut data = ObjData::default();
+    let mut material_slot: Vec<Option<u32>> = vec![None; mtl.len()];
+    let mut no_material: Option<u32> = None;
+    let mut all_normals = true;
+    let mut normals = Vec::new();
+    for model in &models {
+        let m = &model.mesh;
+        let base = data.mesh.positions.len() as u32;
+        let slot = match m.material_id {
+            Some(id) if id < mtl.len() => *material_slot[id].get_or_insert_with(|| {
+                let t = &mtl[id];
+                data.materials.push(Some(MtlMaterial {
+                    ka: t.ambient.map(|c| c.map(|x| x as f64)),
+                    kd: t.diffuse.map(|c| c.map(|x| x as f64)),
+                    ks: t.specular.map(|c| c.map(|x| x as f64)),
+                    ns: t.shininess.map(|x| x as f64),
+                    ke: t.unknown_param.get("Ke").and_then(|s| parse3(s)),
+                }));
+                data.materials.len() as u32 - 1
+            }),
+            _ => *no_material.get_or_insert_with(|| {
+                data.materials.push(None);
+                data.materials.len() as u32 - 1
+            }),
+        };
+        for p in m.positions.chunks_exact(3) {
+            data.mesh.positions.push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+        }
+        if m.normals.len() == m.positions.len() && !m.positions.is_empty() {
+            for n in m.normals.chunks_exact(3) {
+                normals.push(DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64));
+            }
+        } else if !m.positions.is_empty() {
+            all_normals = false;
+        }
+        for t in m.indices.chunks_exact(3) {
+            data.mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
+            data.mesh.material_ids.push(slot);
+        }
+    }
+    if let Some(i) = data.mesh.positions.iter().position(|p| !p.is_finite()) {
+        let line = nth_line_starting(&text, "v ", i);
+        return Err(err(line, format!("vertex {} has a non-finite coordinate", i + 1)));
+    }
+    if all_normals && !normals.is_empty() {
+        if let Some(i) = normals.iter().position(|n| !n.is_finite()) {
+            return Err(err(None, format!("normal of vertex {} is not finite", i + 1)));
+        }
+        data.mesh.normals = Some(normals);
+    }
+    if data.mesh.triangles.is_empty() {
+        return Err(err(None, "the OBJ has no faces (an empty mesh)".into()));
+    }
+    data.warnings = warnings;
+    Ok(data)
+}
+
+fn parse3(s: &str) -> Option<[f64; 3]> {
+    let v: Vec<f64> = s.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    (v.len() == 3).then(|| [v[0], v[1], v[2]])
+}
+
+fn nth_line_starting(text: &str, prefix: &str, n: usize) -> Option<usize> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| l.trim_start().starts_with(prefix))
+        .nth(n)
+        .map(|(i, _)| i + 1)
+}
+
+/// tobj reports no line numbers: on a failed load, find the first line that is malformed
+/// (numbers that do not parse, face indices out of range) with a simple pass of our own.
+fn find_bad_line(text: &str) -> Option<(usize, String)> {
+    let (mut nv, mut nvt, mut nvn) = (0i64, 0i64, 0i64);
+    for (i, line) in text.lines().enumerate() {
+        let mut w = line.split_whitespace();
+        let Some(tag) = w.next() else { continue };
+        let nums = |w: std::str::SplitWhitespace, k: usize| -> bool {
+            let v: Vec<&str> = w.collect();
+            v.len() >= k && v.iter().take(k).all(|x| x.parse::<f64>().is_ok())
+        };
+        let bad = match tag {
+            "v" => { nv += 1; (!nums(w, 3)).then(|| "expected three numbers after `v`".to_string()) }
+            "vt" => { nvt += 1; (!nums(w, 1)).then(|| "expected numbers after `vt`".to_string()) }
+            "vn" => { nvn += 1; (!nums(w, 3)).then(|| "expected three numbers after `vn`".to_string()) }
+            "f" => {
+                let refs: Vec<&str> = w.collect();
+                if refs.len() < 3 {
+                    Some("a face needs at least three vertices".into())
+                } else {
+                    refs.iter().find_map(|r| {
+                        for (k, part) in r.split('/').enumerate() {
+                            if part.is_empty() && k > 0 {
+                                continue;
+                            }
+                            let count = [nv, nvt, nvn][k.min(2)];
+                            match part.parse::<i64>() {
+                                Ok(x) if x > 0 && x <= count => {}
+                                Ok(x) if x < 0 && -x <= count => {}
+                                Ok(x) => return Some(format!("face index {x} is out of range (1..={count} defined so far)")),
+                                Err(_) => return Some(format!("`{r}` is not a vertex reference")),
+                            }
+                        }
+                        None
+                    })
+                }
+            }
+            _ => None,
+        };
+        if let Some(why) = bad {
+            return Some((i + 1, why));
+        }
+    }
+    None
+}
+
+/// Writes a mesh as OBJ text: `v` and `vn` per vertex, `f v//vn` per triangle, so another
+/// tool renders exactly these triangles with exactly these normals. Coordinates are printed
+/// with 17 significant digits (round-trip exact for `f64`).
+pub fn write(mesh: &Mesh, comment: &str) -> String {
+    let mut s = String::with_capacity(mesh.positions.len() * 80 + mesh.triangles.len() * 30);
+    for line in comment.lines() {
+        let _ = writeln!(s, "# {line}");
+    }
+    for p in &mesh.positions {
+        let _ = writeln!(s, "v {:e} {:e} {:e}", p.x, p.y, p.z);
+    }
+    for n in &mesh.normals {
+        let _ = writeln!(s, "vn {:e} {:e} {:e}", n.x, n.y, n.z);
+    }
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| i + 1);
+        let _ = writeln!(s, "f {a}//{a} {b}//{b} {c}//{c}");
+    }
+    s
+}

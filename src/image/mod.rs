@@ -1,0 +1,91 @@
+//! Images: linear float RGB buffers, tone mapping to 8 bits, and file output.
+
+pub mod io;
+
+use crate::scene::Tone;
+
+/// A linear RGB image, row-major, row 0 at the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width·height` pixels.
+    pub pixels: Vec<[f32; 3]>,
+}
+
+impl Image {
+    /// A black image.
+    pub fn new(width: u32, height: u32) -> Self {
+        Image { width, height, pixels: vec![[0.0; 3]; width as usize * height as usize] }
+    }
+
+    /// The pixel at column `x`, row `y`.
+    pub fn get(&self, x: u32, y: u32) -> [f32; 3] {
+        self.pixels[y as usize * self.width as usize + x as usize]
+    }
+
+    /// The largest channel value (0 for an empty or all-black image; NaNs are ignored).
+    pub fn max_channel(&self) -> f32 {
+        self.pixels.iter().flatten().fold(0.0f32, |m, &v| if v > m { v } else { m })
+    }
+
+    /// Number of NaN or infinite channel values.
+    pub fn non_finite_count(&self) -> usize {
+        self.pixels.iter().flatten().filter(|v| !v.is_finite()).count()
+    }
+
+    /// The 8-bit image after tone mapping: `round(255·clamp(T(I), 0, 1))`, no gamma, with
+    /// `T(I) = I` (clamp), `I/max` (normalize; black stays black when `max = 0`), or
+    /// `I·exposure` (exposure).
+    pub fn to_8bit(&self, tone: Tone) -> Vec<[u8; 3]> {
+        let scale = match tone {
+            Tone::Clamp => 1.0,
+            Tone::Normalize => {
+                let m = self.max_channel();
+                if m > 0.0 && m.is_finite() { 1.0 / m } else if m > 0.0 { 0.0 } else { 1.0 }
+            }
+            Tone::Exposure { exposure } => exposure as f32,
+        };
+        self.pixels.iter().map(|p| p.map(|v| to_byte(v * scale))).collect()
+    }
+
+    /// A checksum of the float data (SHA-256 of the little-endian bytes, hex): equal
+    /// checksums mean bit-identical images.
+    pub fn checksum(&self) -> String {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        h.update(self.width.to_le_bytes());
+        h.update(self.height.to_le_bytes());
+        for p in &self.pixels {
+            for v in p {
+                h.update(v.to_le_bytes());
+            }
+        }
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+}
+
+/// `round(255·clamp(v, 0, 1))` (NaN → 0; halves round away from zero, as `f32::round`).
+#[inline]
+pub fn to_byte(v: f32) -> u8 {
+    let c = if v > 0.0 { v.min(1.0) } else { 0.0 };
+    (c * 255.0).round() as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tone_mapping() {
+        let mut im = Image::new(2, 1);
+        im.pixels = vec![[0.5, 2.0, -1.0], [0.25, f32::NAN, 1.0]];
+        assert_eq!(im.to_8bit(Tone::Clamp), vec![[128, 255, 0], [64, 0, 255]]);
+        assert_eq!(im.to_8bit(Tone::Normalize)[0], [64, 255, 0]);
+        assert_eq!(im.to_8bit(Tone::Exposure { exposure: 0.5 })[1], [32, 0, 128]);
+        let black = Image::new(3, 3);
+        assert!(black.to_8bit(Tone::Normalize).iter().all(|p| *p == [0, 0, 0]));
+    }
+}

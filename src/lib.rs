@@ -1,0 +1,29 @@
+//! # refshade
+//!
+//! Reference images for the classic local illumination models, and the measure of what
+//! interpolated shading costs in accuracy and saves in time.
+//!
+//! The illumination equation (scene-format.md, evaluated per colour channel in view space):
+//!
+//! ```text
+//! I = ke + I_a·ka + Σ_i f_att,i · spot_i · I_p,i · [ kd·max(0, N·L_i) + ks·spec_i ]
+//! ```
+//!
+//! is implemented once, in [`shading`]. The reference ([`raycast`]) finds the visible surface
+//! of every pixel by casting a ray through a BVH and evaluates it there in `f64`.
+//!
+//! Module map: [`scene`] (file → validated scene), [`geometry`] (meshes, shapes, normals),
+//! [`shading`] (the equation), [`raycast`] (the reference), [`image`] (buffers and files),
+//! [`summary`] (the JSON record of a run), [`cli`] (the command line).
+
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod geometry;
+pub mod image;
+pub mod math;
+pub mod progress;
+pub mod raycast;
+pub mod scene;
+pub mod shading;
+pub mod summary;

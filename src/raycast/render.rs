@@ -1,0 +1,380 @@
+//! Pixels → rays → hits → [`crate::shading::illuminate`].
+
+use std::time::Instant;
+
+use glam::{DMat4, DVec3, Vec3};
+use rayon::prelude::*;
+
+use super::accel::{Accel, Ray};
+use super::triangle::barycentric_f64;
+use crate::image::Image;
+use crate::math::{AsV3, Real, Rgb, V3};
+use crate::progress::Progress;
+use crate::scene::{Scene, Viewer};
+use crate::shading::{self, Light, LightSample, Material, Plan, SurfacePoint, Terms};
+
+/// The space the reference evaluates in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Space {
+    /// View coordinates, as the seed prescribes (the default).
+    View,
+    /// World coordinates (for checking that the choice of space does not matter: the view
+    /// transform is rigid, so every dot product is the same up to rounding).
+    World,
+}
+
+/// Options of one ray-cast render.
+#[derive(Clone, Copy, Debug)]
+pub struct RayCastOptions {
+    /// Also produce the per-term, id, depth and normal buffers.
+    pub aovs: bool,
+    /// The space to evaluate in.
+    pub space: Space,
+    /// Show a progress bar on stderr for long renders.
+    pub progress: bool,
+}
+
+impl Default for RayCastOptions {
+    fn default() -> Self {
+        RayCastOptions { aovs: false, space: Space::View, progress: false }
+    }
+}
+
+/// What a render counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Counts {
+    /// Rays from the eye (spp² per pixel, plus one pixel-centre ray when spp is even and
+    /// AOVs are written).
+    pub primary_rays: u64,
+    /// Rays towards light samples.
+    pub shadow_rays: u64,
+    /// Calls of the illumination model.
+    pub illumination_evaluations: u64,
+    /// Triangles in the scene.
+    pub triangles: u64,
+    /// Zero-area triangles, left out of the BVH (no path shades them).
+    pub degenerate_triangles: u64,
+    /// Pixels whose centre ray hit a surface.
+    pub hit_pixels: u64,
+}
+
+impl std::ops::AddAssign for Counts {
+    fn add_assign(&mut self, o: Counts) {
+        self.primary_rays += o.primary_rays;
+        self.shadow_rays += o.shadow_rays;
+        self.illumination_evaluations += o.illumination_evaluations;
+        self.hit_pixels += o.hit_pixels;
+    }
+}
+
+/// Per-pixel buffers beside the beauty image.
+#[derive(Clone, Debug)]
+pub struct Aovs {
+    /// The emissive term (averaged over the pixel's samples).
+    pub emissive: Image,
+    /// The ambient term.
+    pub ambient: Image,
+    /// The diffuse term.
+    pub diffuse: Image,
+    /// The specular term.
+    pub specular: Image,
+    /// The background's share (background colour × fraction of samples that missed), so
+    /// that `emissive + ambient + diffuse + specular + background` is the beauty image.
+    pub background: Image,
+    /// Scene-global triangle id under the pixel centre, `u32::MAX` where nothing was hit.
+    pub triangle_id: Vec<u32>,
+    /// Object index under the pixel centre, `u32::MAX` where nothing was hit.
+    pub object_id: Vec<u32>,
+    /// Distance from the eye to the surface under the pixel centre (`+∞` on background).
+    pub depth: Vec<f32>,
+    /// The oriented shading normal under the pixel centre, in the render's space (view
+    /// space by default); 0 on background.
+    pub normal: Image,
+}
+
+/// The result of a render.
+pub struct RenderOutput {
+    /// `I` per pixel (linear, before tone mapping).
+    pub image: Image,
+    /// The extra buffers, if asked for.
+    pub aovs: Option<Aovs>,
+    /// What was counted.
+    pub counts: Counts,
+    /// The shading plan used.
+    pub plan: Plan,
+    /// Seconds spent building the BVH (including moving the geometry into the render space).
+    pub build_s: f64,
+    /// Seconds spent casting rays and shading.
+    pub render_s: f64,
+}
+
+/// The scene's geometry, lights and materials in the render space, and the BVH over it.
+struct Prepared {
+    positions: Vec<DVec3>,
+    normals: Vec<DVec3>,
+    triangles: Vec<[u32; 3]>,
+    /// Per triangle: index into `materials`.
+    material_of: Vec<u32>,
+    /// First triangle id of each object (and the total at the end).
+    object_start: Vec<u32>,
+    materials: Vec<Material<f64>>,
+    lights: Vec<Light<f64>>,
+    accel: Accel,
+    eye: DVec3,
+    /// `frame_from_view` rotation (identity for view space).
+    frame_from_view: DMat4,
+    degenerate: u64,
+}
+
+fn prepare(scene: &Scene, space: Space) -> Prepared {
+    let view_from_world = scene.camera.view_from_world();
+    let frame_from_world = match space {
+        Space::View => view_from_world,
+        Space::World => DMat4::IDENTITY,
+    };
+    let mut p = Prepared {
+        positions: Vec::new(),
+        normals: Vec::new(),
+        triangles: Vec::with_capacity(scene.triangle_count()),
+        material_of: Vec::with_capacity(scene.triangle_count()),
+        object_start: Vec::new(),
+        materials: Vec::new(),
+        lights: scene.lights.iter().map(|l| l.transformed(&frame_from_world)).collect(),
+        accel: Accel::build(&[]).0,
+        eye: frame_from_world.transform_point3(scene.camera.eye),
+        frame_from_view: frame_from_world * view_from_world.inverse(),
+        degenerate: 0,
+    };
+    for o in &scene.objects {
+        let m = o.mesh_in(&frame_from_world);
+        let base = p.positions.len() as u32;
+        let mat_base = p.materials.len() as u32;
+        p.object_start.push(p.triangles.len() as u32);
+        p.positions.extend_from_slice(&m.positions);
+        p.normals.extend_from_slice(&m.normals);
+        p.triangles.extend(m.triangles.iter().map(|t| t.map(|i| i + base)));
+        p.material_of.extend(m.material_ids.iter().map(|&i| i + mat_base));
+        p.materials.extend_from_slice(&o.materials);
+    }
+    p.object_start.push(p.triangles.len() as u32);
+    let f32_tris: Vec<[Vec3; 3]> = p
+        .triangles
+        .iter()
+        .map(|t| t.map(|i| p.positions[i as usize].as_vec3()))
+        .collect();
+    p.accel = Accel::build(&f32_tris).0;
+    p.degenerate = (f32_tris.len() - p.accel.len()) as u64;
+    p
+}
+
+/// Geometry at a refined hit.
+struct SurfaceHit {
+    triangle: u32,
+    t: f64,
+    p: DVec3,
+    /// Unit geometric normal (from the winding).
+    ng: DVec3,
+    /// Unit interpolated shading normal, before orientation.
+    n: DVec3,
+    /// Per-component rounding bound on `p` as held by the f32 BVH (for shadow-ray offsets).
+    p_err: DVec3,
+}
+
+impl Prepared {
+    fn object_of(&self, triangle: u32) -> u32 {
+        (self.object_start.partition_point(|&s| s <= triangle) - 1) as u32
+    }
+
+    /// The closest surface along `eye + t·dir` (unit `dir`), refined to f64.
+    #[inline]
+    fn trace(&self, dir: DVec3) -> Option<SurfaceHit> {
+        let ray = Ray { origin: self.eye.as_vec3(), dir: dir.as_vec3() };
+        let hit = self.accel.intersect(&ray, f32::INFINITY)?;
+        let [i0, i1, i2] = self.triangles[hit.triangle as usize];
+        let (a, b, c) = (self.positions[i0 as usize], self.positions[i1 as usize], self.positions[i2 as usize]);
+        // f64 refinement on the same triangle; the f32 test chose it, the f64 one places the
+        // point. Barycentrics are clamped to the triangle (a hit found in f32 right at an
+        // edge may lie a rounding error outside it in f64) and renormalized.
+        let (bary, t) = match barycentric_f64(self.eye, dir, a, b, c) {
+            Some((w, t)) => {
+                let w = w.map(|x| x.max(0.0));
+                let s = w[0] + w[1] + w[2];
+                (if s > 0.0 { w.map(|x| x / s) } else { [1.0 / 3.0; 3] }, t)
+            }
+            None => ([1.0 / 3.0; 3], hit.t as f64),
+        };
+        let p = a * bary[0] + b * bary[1] + c * bary[2];
+        let ng = (b - a).cross(c - a).normalize_or_zero();
+        let ns = self.normals[i0 as usize] * bary[0] + self.normals[i1 as usize] * bary[1] + self.normals[i2 as usize] * bary[2];
+        // interpolated normals that cancel fall back to the geometric normal (pbrt-v4)
+        let n = ns.try_normalize().unwrap_or(ng);
+        let p_err = a.abs().max(b.abs()).max(c.abs()) * (16.0 * f32::EPSILON as f64);
+        Some(SurfaceHit { triangle: hit.triangle, t, p, ng, n, p_err })
+    }
+
+    /// Whether light sample `s` reaches the hit (a shadow ray, offset off the surface).
+    fn visible(&self, h: &SurfaceHit, s: &LightSample<f64>) -> bool {
+        let l = DVec3::new(s.l.x, s.l.y, s.l.z);
+        // Offset along the geometric normal, towards the light's side, by the rounding bound
+        // of the point projected on the normal (pbrt-v4 OffsetRayOrigin). The bound scales
+        // with the coordinates, so a scene moved far from the origin gets no acne.
+        let d = h.ng.abs().dot(h.p_err);
+        let side = if h.ng.dot(l) >= 0.0 { 1.0 } else { -1.0 };
+        let origin = h.p + h.ng * (d * side);
+        let t_max = match s.distance {
+            Some(dist) => ((dist - d) * (1.0 - 1e-4)) as f32,
+            None => f32::INFINITY,
+        };
+        if !(t_max > 0.0) {
+            return true;
+        }
+        let ray = Ray { origin: origin.as_vec3(), dir: l.as_vec3() };
+        !self.accel.occluded(&ray, t_max, h.triangle)
+    }
+}
+
+/// Renders the reference image of `scene`.
+pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
+    let t0 = Instant::now();
+    let prep = prepare(scene, opt.space);
+    let build_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let plan = scene.plan();
+    let rs = &scene.render;
+    let (w, h) = (rs.width, rs.height);
+    let n = rs.spp;
+    let inv_count = 1.0 / (n * n) as f64;
+    let background = Rgb::<f64>::from_array(rs.background);
+    let ambient = scene.ambient;
+    let v_infinite = prep.frame_from_view.transform_vector3(DVec3::Z).normalize();
+    let centre_sample = (n % 2 == 1).then_some(((n - 1) / 2, (n - 1) / 2));
+    let progress = Progress::new(h as u64, "ray casting", opt.progress);
+
+    struct Px {
+        beauty: Rgb<f64>,
+        terms: Terms<f64>,
+        bg: Rgb<f64>,
+        id: u32,
+        obj: u32,
+        depth: f32,
+        normal: DVec3,
+    }
+
+    let shade = |hit: &SurfaceHit, dir: DVec3, counts: &mut Counts| -> (Terms<f64>, DVec3) {
+        let front = hit.ng.dot(-dir) >= 0.0;
+        let n = shading::orient_normal(hit.n.v3(), front, rs.two_sided);
+        let v = match rs.viewer {
+            Viewer::Local => (-dir).v3(),
+            Viewer::Infinite => v_infinite.v3(),
+        };
+        let point = SurfacePoint { p: hit.p.v3(), n, v };
+        let m = &prep.materials[prep.material_of[hit.triangle as usize] as usize];
+        counts.illumination_evaluations += 1;
+        let mut shadow_rays = 0u64;
+        let terms = shading::illuminate(&plan, m, &point, ambient, &prep.lights, &mut |s: &LightSample<f64>| {
+            if rs.shadows {
+                shadow_rays += 1;
+                prep.visible(hit, s)
+            } else {
+                true
+            }
+        });
+        counts.shadow_rays += shadow_rays;
+        (terms, DVec3::new(n.x, n.y, n.z))
+    };
+
+    let pixel = |x: u32, y: u32, counts: &mut Counts| -> Px {
+        let mut px = Px { beauty: Rgb::zero(), terms: Terms::zero(), bg: Rgb::zero(), id: u32::MAX, obj: u32::MAX, depth: f32::INFINITY, normal: DVec3::ZERO };
+        let mut centre_done = false;
+        for j in 0..n {
+            for i in 0..n {
+                let sx = x as f64 + (i as f64 + 0.5) / n as f64;
+                let sy = y as f64 + (j as f64 + 0.5) / n as f64;
+                let dir = prep.frame_from_view.transform_vector3(scene.camera.view_ray(sx, sy, w, h));
+                counts.primary_rays += 1;
+                let is_centre = centre_sample == Some((i, j));
+                match prep.trace(dir) {
+                    Some(hit) => {
+                        let (terms, normal) = shade(&hit, dir, counts);
+                        px.terms.add_scaled(&terms, inv_count);
+                        if is_centre {
+                            px.id = hit.triangle;
+                            px.obj = prep.object_of(hit.triangle);
+                            px.depth = hit.t as f32;
+                            px.normal = normal;
+                        }
+                    }
+                    None => px.bg += background * inv_count,
+                }
+                centre_done |= is_centre;
+            }
+        }
+        if opt.aovs && !centre_done {
+            // even spp: the ids, depth and normal come from one extra pixel-centre ray
+            let dir = prep.frame_from_view.transform_vector3(scene.camera.view_ray(x as f64 + 0.5, y as f64 + 0.5, w, h));
+            counts.primary_rays += 1;
+            if let Some(hit) = prep.trace(dir) {
+                let front = hit.ng.dot(-dir) >= 0.0;
+                let nn = shading::orient_normal(hit.n.v3(), front, rs.two_sided);
+                px.id = hit.triangle;
+                px.obj = prep.object_of(hit.triangle);
+                px.depth = hit.t as f32;
+                px.normal = DVec3::new(nn.x, nn.y, nn.z);
+            }
+        }
+        if px.id != u32::MAX {
+            counts.hit_pixels += 1;
+        }
+        px.beauty = px.terms.total() + px.bg;
+        px
+    };
+
+    let rows: Vec<(Vec<Px>, Counts)> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            let mut c = Counts::default();
+            let row = (0..w).map(|x| pixel(x, y, &mut c)).collect();
+            progress.inc(1);
+            (row, c)
+        })
+        .collect();
+    progress.finish();
+
+    let mut counts = Counts { triangles: prep.triangles.len() as u64, degenerate_triangles: prep.degenerate, ..Default::default() };
+    let mut image = Image::new(w, h);
+    let mut aovs = opt.aovs.then(|| Aovs {
+        emissive: Image::new(w, h),
+        ambient: Image::new(w, h),
+        diffuse: Image::new(w, h),
+        specular: Image::new(w, h),
+        background: Image::new(w, h),
+        triangle_id: vec![u32::MAX; (w * h) as usize],
+        object_id: vec![u32::MAX; (w * h) as usize],
+        depth: vec![f32::INFINITY; (w * h) as usize],
+        normal: Image::new(w, h),
+    });
+    let f = |c: Rgb<f64>| c.to_f64_array().map(|v| v as f32);
+    for (y, (row, c)) in rows.into_iter().enumerate() {
+        counts += c;
+        for (x, px) in row.into_iter().enumerate() {
+            let i = y * w as usize + x;
+            image.pixels[i] = f(px.beauty);
+            if let Some(a) = aovs.as_mut() {
+                a.emissive.pixels[i] = f(px.terms.emissive);
+                a.ambient.pixels[i] = f(px.terms.ambient);
+                a.diffuse.pixels[i] = f(px.terms.diffuse);
+                a.specular.pixels[i] = f(px.terms.specular);
+                a.background.pixels[i] = f(px.bg);
+                a.triangle_id[i] = px.id;
+                a.object_id[i] = px.obj;
+                a.depth[i] = px.depth;
+                a.normal.pixels[i] = px.normal.to_array().map(|v| v as f32);
+            }
+        }
+    }
+    RenderOutput { image, aovs, counts, plan, build_s, render_s: t1.elapsed().as_secs_f64() }
+}
+
+#[allow(dead_code)]
+fn _assert_real<T: Real>(_: V3<T>) {}

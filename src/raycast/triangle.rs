@@ -1,0 +1,144 @@
+//! The watertight ray/triangle test of Woop, Benthin & Wald (JCGT 2(1), 2013).
+//!
+//! The ray is sheared so that it becomes the +z axis; the triangle's 2D edge functions
+//! `U, V, W` about the origin then decide the hit. An edge shared by two triangles gives
+//! the two the same edge function with opposite sign, so a ray through the edge hits at
+//! least one of them: no cracks. When an edge function is exactly 0 it is recomputed from
+//! `f64` products (the paper's fallback), so the sign of a tie is itself exact.
+
+use glam::{DVec3, Vec3};
+
+/// Per-ray precomputation: the dominant axis and the shear.
+#[derive(Clone, Copy, Debug)]
+pub struct ShearedRay {
+    org: Vec3,
+    k: [usize; 3],
+    s: [f32; 3],
+}
+
+/// A hit of the f32 test: the distance along the (unnormalized) direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriHit {
+    /// `t` such that the hit is `origin + t·direction`.
+    pub t: f32,
+}
+
+impl ShearedRay {
+    /// Prepares a ray (any non-zero direction).
+    #[inline]
+    pub fn new(org: Vec3, dir: Vec3) -> Self {
+        let a = dir.abs();
+        let kz = if a.x >= a.y && a.x >= a.z { 0 } else if a.y >= a.z { 1 } else { 2 };
+        let kx = (kz + 1) % 3;
+        let ky = (kx + 1) % 3;
+        let dz = dir[kz];
+        ShearedRay { org, k: [kx, ky, kz], s: [dir[kx] / dz, dir[ky] / dz, 1.0 / dz] }
+    }
+
+    /// Intersects triangle `(a, b, c)`; a hit needs `0 < t ≤ t_max`.
+    #[inline(always)]
+    pub fn intersect(&self, a: Vec3, b: Vec3, c: Vec3, t_max: f32) -> Option<TriHit> {
+        let [kx, ky, kz] = self.k;
+        let [sx, sy, sz] = self.s;
+        let a = a - self.org;
+        let b = b - self.org;
+        let c = c - self.org;
+        let (az, bz, cz) = (a[kz], b[kz], c[kz]);
+        let ax = a[kx] - sx * az;
+        let ay = a[ky] - sy * az;
+        let bx = b[kx] - sx * bz;
+        let by = b[ky] - sy * bz;
+        let cx = c[kx] - sx * cz;
+        let cy = c[ky] - sy * cz;
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            u = (cx as f64 * by as f64 - cy as f64 * bx as f64) as f32;
+            v = (ax as f64 * cy as f64 - ay as f64 * cx as f64) as f32;
+            w = (bx as f64 * ay as f64 - by as f64 * ax as f64) as f32;
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let t = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
+        // depth test without division: compare t·sign(det) against 0 and t_max·|det|
+        let (t, det) = if det < 0.0 { (-t, -det) } else { (t, det) };
+        if t <= 0.0 || t > t_max * det {
+            return None;
+        }
+        Some(TriHit { t: t / det })
+    }
+}
+
+/// The same test in `f64`, without rejection: barycentrics `(b0, b1, b2)` of the point where
+/// the line `org + t·dir` meets the triangle's plane, and `t`. Used to refine a hit found in
+/// `f32` to full precision. `None` if the triangle is degenerate as seen along the ray.
+#[inline]
+pub fn barycentric_f64(org: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<([f64; 3], f64)> {
+    let d = dir.abs();
+    let kz = if d.x >= d.y && d.x >= d.z { 0 } else if d.y >= d.z { 1 } else { 2 };
+    let kx = (kz + 1) % 3;
+    let ky = (kx + 1) % 3;
+    let (sx, sy, sz) = (dir[kx] / dir[kz], dir[ky] / dir[kz], 1.0 / dir[kz]);
+    let (a, b, c) = (a - org, b - org, c - org);
+    let (ax, ay) = (a[kx] - sx * a[kz], a[ky] - sy * a[kz]);
+    let (bx, by) = (b[kx] - sx * b[kz], b[ky] - sy * b[kz]);
+    let (cx, cy) = (c[kx] - sx * c[kz], c[ky] - sy * c[kz]);
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    let det = u + v + w;
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let t = (u * a[kz] + v * b[kz] + w * c[kz]) * sz / det;
+    Some(([u / det, v / det, w / det], t))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hits_inside_and_misses_outside() {
+        let r = ShearedRay::new(Vec3::new(0.25, 0.25, 1.0), Vec3::NEG_Z);
+        let (a, b, c) = (Vec3::ZERO, Vec3::X, Vec3::Y);
+        assert_eq!(r.intersect(a, b, c, f32::INFINITY), Some(TriHit { t: 1.0 }));
+        assert_eq!(r.intersect(a, c, b, f32::INFINITY), Some(TriHit { t: 1.0 }), "both windings");
+        let miss = ShearedRay::new(Vec3::new(0.75, 0.75, 1.0), Vec3::NEG_Z);
+        assert_eq!(miss.intersect(a, b, c, f32::INFINITY), None);
+        assert_eq!(r.intersect(a, b, c, 0.5), None, "beyond t_max");
+    }
+
+    #[test]
+    fn a_ray_through_a_shared_edge_hits_one_of_the_two_triangles() {
+        // Two triangles sharing the diagonal of the unit square; rays exactly on it.
+        let (p0, p1, p2, p3) = (Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y);
+        for i in 1..100 {
+            let s = i as f32 / 100.0;
+            let r = ShearedRay::new(Vec3::new(s, s, 2.0), Vec3::new(0.013, -0.007, -1.0));
+            let h1 = r.intersect(p0, p1, p2, f32::INFINITY);
+            let h2 = r.intersect(p0, p2, p3, f32::INFINITY);
+            // the ray is sheared a little, so it meets the plane near (s, s)
+            assert!(h1.is_some() || h2.is_some(), "crack at s = {s}");
+        }
+    }
+
+    #[test]
+    fn f64_barycentrics_reconstruct_the_hit_point() {
+        let (a, b, c) = (DVec3::new(0.1, 0.2, -3.0), DVec3::new(2.0, 0.1, -3.5), DVec3::new(0.3, 1.7, -2.5));
+        let want = [0.2, 0.5, 0.3];
+        let p = a * want[0] + b * want[1] + c * want[2];
+        let dir = p.normalize();
+        let (bary, t) = barycentric_f64(DVec3::ZERO, dir, a, b, c).unwrap();
+        for k in 0..3 {
+            assert!((bary[k] - want[k]).abs() < 1e-14, "{bary:?}");
+        }
+        assert!((t - p.length()).abs() < 1e-14);
+    }
+}

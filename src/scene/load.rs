@@ -1,0 +1,613 @@
+//! Scene file → [`Scene`]: defaults, units, enums, MTL overrides; every error located.
+
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use sha2::{Digest, Sha256};
+use toml::Spanned;
+
+use super::file::{self, LightKind, S, ShapeKind};
+use super::{Camera, Object, ObjectSource, RenderSettings, Scene, Tone, ToneKind};
+use crate::geometry::{self, NormalOptions, NormalSource, Shape, Weighting, model_matrix};
+use crate::math::Rgb;
+use crate::math::AsV3;
+use crate::shading::{Emitter, Light, Material, Model};
+
+/// The largest image side accepted.
+pub const MAX_SIDE: u32 = 16384;
+/// The largest `spp` accepted (`spp²` samples per pixel).
+pub const MAX_SPP: u32 = 64;
+/// The most triangles one scene may hold (ids are `u32`, `u32::MAX` meaning "none").
+pub const MAX_TRIANGLES: u64 = 200_000_000;
+
+/// A scene that cannot be loaded: the file, the line (where known), the field and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}{}: {}{message}", line.map(|l| format!(":{l}")).unwrap_or_default(),
+        field.as_ref().map(|f| format!("{f}: ")).unwrap_or_default())]
+pub struct SceneError {
+    /// The scene file (or mesh file) as given.
+    pub file: String,
+    /// 1-based line, where known.
+    pub line: Option<usize>,
+    /// The field, as a path (`light[1].intensity`), where known.
+    pub field: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+struct Ctx<'a> {
+    file: String,
+    text: &'a str,
+    dir: PathBuf,
+}
+
+impl Ctx<'_> {
+    fn line_of(&self, offset: usize) -> usize {
+        self.text[..offset.min(self.text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+    }
+    fn err(&self, span: Option<std::ops::Range<usize>>, field: &str, message: impl Into<String>) -> SceneError {
+        SceneError {
+            file: self.file.clone(),
+            line: span.map(|s| self.line_of(s.start)),
+            field: (!field.is_empty()).then(|| field.to_string()),
+            message: message.into(),
+        }
+    }
+    fn at<T>(&self, v: &Spanned<T>, field: &str, message: impl Into<String>) -> SceneError {
+        self.err(Some(v.span()), field, message)
+    }
+}
+
+type R<T> = Result<T, SceneError>;
+
+impl Scene {
+    /// Loads and validates a scene file (paths inside it are relative to it).
+    pub fn load(path: &Path) -> R<Scene> {
+        let display = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|e| SceneError {
+            file: display.clone(),
+            line: None,
+            field: None,
+            message: format!("cannot read the scene file: {e}"),
+        })?;
+        let text = String::from_utf8(bytes).map_err(|e| SceneError {
+            file: display.clone(),
+            line: None,
+            field: None,
+            message: format!("not UTF-8 text (byte {}): is this a scene file?", e.utf8_error().valid_up_to()),
+        })?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let mut scene = Scene::parse(&text, &display, &dir)?;
+        scene.path = Some(path.to_path_buf());
+        Ok(scene)
+    }
+
+    /// The built-in default scene.
+    pub fn default_scene() -> Scene {
+        Scene::parse(super::DEFAULT_SCENE, "<built-in default scene>", Path::new("."))
+            .expect("the built-in scene is valid (tested)")
+    }
+
+    /// Parses and validates scene text; `name` is used in messages, `dir` resolves mesh paths.
+    pub fn parse(text: &str, name: &str, dir: &Path) -> R<Scene> {
+        let cx = Ctx { file: name.to_string(), text, dir: dir.to_path_buf() };
+        let f: file::SceneFile = toml::from_str(text).map_err(|e| {
+            let span = e.span();
+            let field = span.clone().map(|s| key_at(text, s.start)).unwrap_or_default();
+            cx.err(span, &field, e.message().trim().to_string())
+        })?;
+        let mut warnings = Vec::new();
+        let render = render(&cx, f.render.as_ref())?;
+        let camera = camera(&cx, f.camera.as_ref())?;
+        let ambient = match f.ambient.as_ref().map(|a| a.get_ref()).and_then(|a| a.intensity.as_ref()) {
+            Some(i) => rgb(&cx, i, "ambient.intensity")?,
+            None => Rgb::zero(),
+        };
+        let lights = f.light.iter().enumerate().map(|(i, l)| light(&cx, l, i)).collect::<R<Vec<_>>>()?;
+        let mut objects = Vec::with_capacity(f.object.len());
+        let mut total: u64 = 0;
+        for (i, o) in f.object.iter().enumerate() {
+            let obj = object(&cx, o, i, &mut warnings)?;
+            total += obj.mesh.triangle_count() as u64;
+            if total > MAX_TRIANGLES {
+                return Err(cx.at(o, &format!("object[{i}]"), format!("the scene exceeds {MAX_TRIANGLES} triangles")));
+            }
+            objects.push(obj);
+        }
+        if objects.is_empty() {
+            warnings.push(format!("{name}: the scene has no objects; only the background is rendered"));
+        }
+        if lights.is_empty() && render.model >= Model::Lambert {
+            warnings.push(format!("{name}: the scene has no lights; only emissive and ambient terms light it"));
+        }
+        Ok(Scene {
+            path: None,
+            display_name: name.to_string(),
+            content_hash: hex(&Sha256::digest(text.as_bytes())),
+            render,
+            camera,
+            ambient,
+            lights,
+            objects,
+            warnings,
+        })
+    }
+}
+
+/// The value of an optional field.
+fn g<T: Copy>(v: &S<T>) -> Option<T> {
+    v.as_ref().map(|s| *s.get_ref())
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The dotted key whose value starts at `offset` (for serde's type errors, which give the
+/// span of the value but not the field's name): the key before `=` on that line, prefixed
+/// with the last table header above it.
+fn key_at(text: &str, offset: usize) -> String {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let line = text[line_start..].lines().next().unwrap_or("");
+    let key = line.split_once('=').map(|(k, _)| k.trim().to_string()).filter(|k| {
+        !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+    });
+    let header = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    match (header, key) {
+        (Some(h), Some(k)) => format!("{h}.{k}"),
+        (None, Some(k)) => k,
+        (Some(_), None) if line.trim_start().starts_with('[') => line.trim().trim_matches(|c| c == '[' || c == ']').to_string(),
+        (Some(h), None) => h,
+        (None, None) => String::new(),
+    }
+}
+
+fn finite(cx: &Ctx, v: &Spanned<f64>, field: &str) -> R<f64> {
+    let x = *v.get_ref();
+    if !x.is_finite() {
+        return Err(cx.at(v, field, format!("{x} is not a finite number")));
+    }
+    Ok(x)
+}
+
+fn non_negative(cx: &Ctx, v: &Spanned<f64>, field: &str) -> R<f64> {
+    let x = finite(cx, v, field)?;
+    if x < 0.0 {
+        return Err(cx.at(v, field, format!("{x} is negative (must be ≥ 0)")));
+    }
+    Ok(x)
+}
+
+fn positive(cx: &Ctx, v: &Spanned<f64>, field: &str) -> R<f64> {
+    let x = finite(cx, v, field)?;
+    if !(x > 0.0) {
+        return Err(cx.at(v, field, format!("{x} must be > 0")));
+    }
+    Ok(x)
+}
+
+fn vec3(cx: &Ctx, v: &Spanned<[f64; 3]>, field: &str) -> R<DVec3> {
+    let a = *v.get_ref();
+    if let Some(x) = a.iter().find(|x| !x.is_finite()) {
+        return Err(cx.at(v, field, format!("{x} is not a finite number")));
+    }
+    Ok(DVec3::from_array(a))
+}
+
+fn nonzero(cx: &Ctx, v: &Spanned<[f64; 3]>, field: &str) -> R<DVec3> {
+    let d = vec3(cx, v, field)?;
+    if !(d.length_squared() > 0.0) || !d.length_squared().is_finite() {
+        return Err(cx.at(v, field, "a zero-length vector has no direction"));
+    }
+    Ok(d)
+}
+
+fn rgb(cx: &Ctx, v: &Spanned<[f64; 3]>, field: &str) -> R<Rgb<f64>> {
+    let c = vec3(cx, v, field)?;
+    if let Some(x) = c.to_array().iter().find(|x| **x < 0.0) {
+        return Err(cx.at(v, field, format!("{x} is negative (coefficients and intensities must be ≥ 0)")));
+    }
+    Ok(Rgb::new(c.x, c.y, c.z))
+}
+
+fn side(cx: &Ctx, v: &Spanned<u32>, field: &str) -> R<u32> {
+    let x = *v.get_ref();
+    if x == 0 || x > MAX_SIDE {
+        return Err(cx.at(v, field, format!("{x} is outside 1..={MAX_SIDE} pixels")));
+    }
+    Ok(x)
+}
+
+fn render(cx: &Ctx, r: Option<&Spanned<file::RenderFile>>) -> R<RenderSettings> {
+    let empty;
+    let r = match r {
+        Some(r) => r.get_ref(),
+        None => {
+            empty = toml::from_str::<file::RenderFile>("").expect("empty table");
+            &empty
+        }
+    };
+    let exposure = match &r.exposure {
+        Some(e) => non_negative(cx, e, "render.exposure")?,
+        None => 1.0,
+    };
+    let tone = match g(&r.tone).unwrap_or(ToneKind::Clamp) {
+        ToneKind::Clamp => Tone::Clamp,
+        ToneKind::Normalize => Tone::Normalize,
+        ToneKind::Exposure => Tone::Exposure { exposure },
+    };
+    let spp = match &r.spp {
+        Some(s) if *s.get_ref() == 0 || *s.get_ref() > MAX_SPP => {
+            return Err(cx.at(s, "render.spp", format!("{} is outside 1..={MAX_SPP}", s.get_ref())));
+        }
+        Some(s) => *s.get_ref(),
+        None => 1,
+    };
+    Ok(RenderSettings {
+        width: r.width.as_ref().map(|w| side(cx, w, "render.width")).transpose()?.unwrap_or(640),
+        height: r.height.as_ref().map(|h| side(cx, h, "render.height")).transpose()?.unwrap_or(480),
+        model: g(&r.model).unwrap_or(Model::Phong),
+        shading: g(&r.shading).unwrap_or(super::ShadingMode::Phong),
+        interpolation: g(&r.interpolation).unwrap_or(super::Interpolation::Perspective),
+        flat_at: g(&r.flat_at).unwrap_or(super::FlatAt::Centroid),
+        viewer: g(&r.viewer).unwrap_or(super::Viewer::Local),
+        tone,
+        background: match &r.background {
+            Some(b) => rgb(cx, b, "render.background")?.to_f64_array(),
+            None => [0.0; 3],
+        },
+        spp,
+        shadows: g(&r.shadows).unwrap_or(false),
+        two_sided: g(&r.two_sided).unwrap_or(false),
+    })
+}
+
+fn camera(cx: &Ctx, c: Option<&Spanned<file::CameraFile>>) -> R<Camera> {
+    let mut cam = Camera {
+        eye: DVec3::new(0.0, 0.0, 4.0),
+        target: DVec3::ZERO,
+        up: DVec3::Y,
+        fov_y: 40f64.to_radians(),
+        near: 0.05,
+        far: 100.0,
+    };
+    let Some(c) = c else { return Ok(cam) };
+    let span = c.span();
+    let c = c.get_ref();
+    if let Some(v) = &c.eye {
+        cam.eye = vec3(cx, v, "camera.eye")?;
+    }
+    if let Some(v) = &c.target {
+        cam.target = vec3(cx, v, "camera.target")?;
+    }
+    if let Some(v) = &c.up {
+        cam.up = nonzero(cx, v, "camera.up")?;
+    }
+    let f = cam.target - cam.eye;
+    let place = c.target.as_ref().or(c.eye.as_ref()).map(|s| s.span()).unwrap_or(span.clone());
+    if !(f.length_squared() > 0.0) {
+        return Err(cx.err(Some(place), "camera.target", "eye == target: the camera has no view direction"));
+    }
+    let up_span = c.up.as_ref().map(|s| s.span()).unwrap_or(span.clone());
+    if !(f.normalize().cross(cam.up.normalize()).length() > 1e-9) {
+        return Err(cx.err(Some(up_span), "camera.up", "up is parallel to the view direction (target − eye)"));
+    }
+    if let Some(v) = &c.fov_y_deg {
+        let x = finite(cx, v, "camera.fov_y_deg")?;
+        if !(x > 0.0 && x < 180.0) {
+            return Err(cx.at(v, "camera.fov_y_deg", format!("{x} is outside (0, 180) degrees")));
+        }
+        cam.fov_y = x.to_radians();
+    }
+    if let Some(v) = &c.near {
+        cam.near = positive(cx, v, "camera.near")?;
+    }
+    if let Some(v) = &c.far {
+        cam.far = positive(cx, v, "camera.far")?;
+    }
+    if !(cam.far > cam.near) {
+        let s = c.far.as_ref().or(c.near.as_ref()).map(|s| s.span());
+        return Err(cx.err(s, "camera.far", format!("far ({}) must be greater than near ({})", cam.far, cam.near)));
+    }
+    Ok(cam)
+}
+
+fn light(cx: &Ctx, l: &Spanned<file::LightFile>, i: usize) -> R<Light<f64>> {
+    let span = l.span();
+    let l = l.get_ref();
+    let name = |f: &str| format!("light[{i}].{f}");
+    let kind = match &l.kind {
+        Some(k) => *k.get_ref(),
+        None => return Err(cx.err(Some(span), &name("kind"), "missing field `kind` (point, directional, spot or area)")),
+    };
+    let kind_name = match kind {
+        LightKind::Point => "point",
+        LightKind::Directional => "directional",
+        LightKind::Spot => "spot",
+        LightKind::Area => "area",
+    };
+    // fields that do not apply to this kind are errors, not silently ignored
+    let present: [(&str, Option<std::ops::Range<usize>>); 8] = [
+        ("position", l.position.as_ref().map(|s| s.span())),
+        ("direction", l.direction.as_ref().map(|s| s.span())),
+        ("attenuation", l.attenuation.as_ref().map(|s| s.span())),
+        ("cutoff_deg", l.cutoff_deg.as_ref().map(|s| s.span())),
+        ("exponent", l.exponent.as_ref().map(|s| s.span())),
+        ("u", l.u.as_ref().map(|s| s.span())),
+        ("v", l.v.as_ref().map(|s| s.span())),
+        ("samples", l.samples.as_ref().map(|s| s.span())),
+    ];
+    let allowed: &[&str] = match kind {
+        LightKind::Point => &["position", "attenuation"],
+        LightKind::Directional => &["direction"],
+        LightKind::Spot => &["position", "direction", "cutoff_deg", "exponent", "attenuation"],
+        LightKind::Area => &["position", "u", "v", "samples", "attenuation"],
+    };
+    for (f, s) in &present {
+        if let Some(s) = s {
+            if !allowed.contains(f) {
+                return Err(cx.err(Some(s.clone()), &name(f), format!("field `{f}` does not apply to a {kind_name} light")));
+            }
+        }
+    }
+    let need = |v: &S<[f64; 3]>, f: &str| -> R<Spanned<[f64; 3]>> {
+        v.clone().ok_or_else(|| cx.err(Some(span.clone()), &name(f), format!("a {kind_name} light needs `{f}`")))
+    };
+    let intensity = rgb(cx, &need(&l.intensity, "intensity")?, &name("intensity"))?;
+    let attenuation = match &l.attenuation {
+        Some(a) => {
+            let c = rgb(cx, a, &name("attenuation"))?;
+            if c.is_zero() {
+                return Err(cx.at(a, &name("attenuation"), "c1 = c2 = c3 = 0 makes f_att = 1/0 (omit the field for no attenuation)"));
+            }
+            Some(c.to_f64_array())
+        }
+        None => None,
+    };
+    let emitter = match kind {
+        LightKind::Point => Emitter::Point { position: vec3(cx, &need(&l.position, "position")?, &name("position"))?.v3() },
+        LightKind::Directional => Emitter::Directional {
+            direction: nonzero(cx, &need(&l.direction, "direction")?, &name("direction"))?.normalize().v3(),
+        },
+        LightKind::Spot => {
+            let position = vec3(cx, &need(&l.position, "position")?, &name("position"))?;
+            let axis = nonzero(cx, &need(&l.direction, "direction")?, &name("direction"))?.normalize();
+            let cutoff = match &l.cutoff_deg {
+                Some(c) => {
+                    let x = finite(cx, c, &name("cutoff_deg"))?;
+                    if !(x > 0.0 && x <= 90.0) {
+                        return Err(cx.at(c, &name("cutoff_deg"), format!("{x} is outside (0, 90] degrees")));
+                    }
+                    x
+                }
+                None => return Err(cx.err(Some(span), &name("cutoff_deg"), "a spot light needs `cutoff_deg`")),
+            };
+            let exponent = match &l.exponent {
+                Some(e) => non_negative(cx, e, &name("exponent"))?,
+                None => 0.0,
+            };
+            Emitter::Spot { position: position.v3(), axis: axis.v3(), cos_cutoff: cutoff.to_radians().cos(), exponent }
+        }
+        LightKind::Area => {
+            let position = vec3(cx, &need(&l.position, "position")?, &name("position"))?;
+            let u = vec3(cx, &need(&l.u, "u")?, &name("u"))?;
+            let v_s = need(&l.v, "v")?;
+            let v = vec3(cx, &v_s, &name("v"))?;
+            if !(u.cross(v).length_squared() > 0.0) {
+                return Err(cx.at(&v_s, &name("v"), "u × v = 0: the rectangle has no area"));
+            }
+            let samples = match &l.samples {
+                Some(s) => {
+                    let [a, b] = *s.get_ref();
+                    if a == 0 || b == 0 {
+                        return Err(cx.at(s, &name("samples"), "an area light needs at least 1 × 1 samples"));
+                    }
+                    if a as u64 * b as u64 > 65536 {
+                        return Err(cx.at(s, &name("samples"), format!("{a} × {b} samples is more than 65536")));
+                    }
+                    [a, b]
+                }
+                None => return Err(cx.err(Some(span), &name("samples"), "an area light needs `samples`")),
+            };
+            return Ok(Light::area(position, u, v, samples, intensity, attenuation));
+        }
+    };
+    Ok(Light { intensity, attenuation, emitter })
+}
+
+fn object(cx: &Ctx, o: &Spanned<file::ObjectFile>, i: usize, warnings: &mut Vec<String>) -> R<Object> {
+    let span = o.span();
+    let o = o.get_ref();
+    let name = |f: &str| format!("object[{i}].{f}");
+    let u32_of = |v: &S<u32>| v.as_ref().map(|s| *s.get_ref());
+    // shape parameters, and which shapes take them
+    let params: [(&str, Option<std::ops::Range<usize>>, &[ShapeKind]); 8] = {
+        use ShapeKind::*;
+        [
+            ("subdivisions", o.subdivisions.as_ref().map(|s| s.span()), &[Icosphere, Plane, Cube]),
+            ("segments", o.segments.as_ref().map(|s| s.span()), &[UvSphere, Torus, Cylinder]),
+            ("rings", o.rings.as_ref().map(|s| s.span()), &[UvSphere, Torus]),
+            ("radius", o.radius.as_ref().map(|s| s.span()), &[Icosphere, UvSphere, Cylinder]),
+            ("major_radius", o.major_radius.as_ref().map(|s| s.span()), &[Torus]),
+            ("minor_radius", o.minor_radius.as_ref().map(|s| s.span()), &[Torus]),
+            ("size", o.size.as_ref().map(|s| s.span()), &[Plane, Cube]),
+            ("height", o.height.as_ref().map(|s| s.span()), &[Cylinder]),
+        ]
+    };
+    let (src, source, mtl, display) = match (&o.mesh, &o.shape) {
+        (Some(m), Some(_)) => return Err(cx.at(m, &name("mesh"), "give either `mesh` or `shape`, not both")),
+        (None, None) => return Err(cx.err(Some(span), &name("mesh"), "an object needs `mesh` (an OBJ file) or `shape`")),
+        (Some(m), None) => {
+            if let Some((p, Some(s), _)) = params.iter().find(|(_, s, _)| s.is_some()) {
+                return Err(cx.err(Some(s.clone()), &name(p), format!("`{p}` is a shape parameter; it does not apply to a mesh")));
+            }
+            let path = cx.dir.join(m.get_ref());
+            let data = geometry::obj::load(&path).map_err(|e| SceneError {
+                file: e.path.display().to_string(),
+                line: e.line,
+                field: None,
+                message: format!("{} (mesh of {} in {}, line {})", e.message, name("mesh"), cx.file, cx.line_of(m.span().start)),
+            })?;
+            warnings.extend(data.warnings.iter().cloned());
+            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            (data.mesh, ObjectSource::File(path), data.materials, stem)
+        }
+        (None, Some(k)) => {
+            let kind = *k.get_ref();
+            for (p, s, kinds) in &params {
+                if let Some(s) = s {
+                    if !kinds.contains(&kind) {
+                        return Err(cx.err(Some(s.clone()), &name(p), format!("`{p}` does not apply to shape {}", shape_name(kind))));
+                    }
+                }
+            }
+            let pos = |v: &S<f64>, f: &str, d: f64| -> R<f64> {
+                v.as_ref().map(|s| positive(cx, s, &name(f))).transpose().map(|x| x.unwrap_or(d))
+            };
+            let count = |v: &S<u32>, f: &str, d: u32, lo: u32, hi: u32| -> R<u32> {
+                let x = u32_of(v).unwrap_or(d);
+                if x < lo || x > hi {
+                    let s = v.as_ref().map(|s| s.span()).unwrap_or(span.clone());
+                    return Err(cx.err(Some(s), &name(f), format!("{x} is outside {lo}..={hi}")));
+                }
+                Ok(x)
+            };
+            let shape = match kind {
+                ShapeKind::Icosphere => Shape::Icosphere {
+                    radius: pos(&o.radius, "radius", 1.0)?,
+                    subdivisions: count(&o.subdivisions, "subdivisions", 3, 0, 10)?,
+                },
+                ShapeKind::UvSphere => Shape::UvSphere {
+                    radius: pos(&o.radius, "radius", 1.0)?,
+                    segments: count(&o.segments, "segments", 32, 3, 1 << 14)?,
+                    rings: count(&o.rings, "rings", 16, 2, 1 << 14)?,
+                },
+                ShapeKind::Torus => Shape::Torus {
+                    major_radius: pos(&o.major_radius, "major_radius", 1.0)?,
+                    minor_radius: pos(&o.minor_radius, "minor_radius", 0.3)?,
+                    segments: count(&o.segments, "segments", 64, 3, 1 << 14)?,
+                    rings: count(&o.rings, "rings", 32, 3, 1 << 14)?,
+                },
+                ShapeKind::Plane => Shape::Plane {
+                    size: pos(&o.size, "size", 2.0)?,
+                    subdivisions: count(&o.subdivisions, "subdivisions", 0, 0, 13)?,
+                },
+                ShapeKind::Cube => Shape::Cube {
+                    size: pos(&o.size, "size", 2.0)?,
+                    subdivisions: count(&o.subdivisions, "subdivisions", 0, 0, 11)?,
+                },
+                ShapeKind::Cylinder => Shape::Cylinder {
+                    radius: pos(&o.radius, "radius", 1.0)?,
+                    height: pos(&o.height, "height", 2.0)?,
+                    segments: count(&o.segments, "segments", 32, 3, 1 << 20)?,
+                },
+            };
+            if shape.triangle_count() > MAX_TRIANGLES {
+                return Err(cx.err(Some(k.span()), &name("shape"), format!("{} triangles is more than {MAX_TRIANGLES}", shape.triangle_count())));
+            }
+            (shape.mesh(), ObjectSource::Shape(shape), vec![None], shape.name().to_string())
+        }
+    };
+    let crease_deg = match &o.crease_deg {
+        Some(c) => {
+            let x = finite(cx, c, &name("crease_deg"))?;
+            if !(0.0..=180.0).contains(&x) {
+                return Err(cx.at(c, &name("crease_deg"), format!("{x} is outside [0, 180] degrees")));
+            }
+            x
+        }
+        None => 180.0,
+    };
+    let normal_options = NormalOptions {
+        source: g(&o.normals).unwrap_or(NormalSource::File),
+        weighting: g(&o.weighting).unwrap_or(Weighting::Uniform),
+        crease_deg,
+        weld: g(&o.weld).unwrap_or(true),
+    };
+    let mesh = geometry::normals::build(&src, &normal_options).map_err(|e| {
+        let s = o.normals.as_ref().map(|s| s.span()).unwrap_or(span.clone());
+        cx.err(Some(s), &name("normals"), e.to_string())
+    })?;
+    let world_from_object = match &o.transform {
+        Some(t) => {
+            let t = t.get_ref();
+            let get = |v: &S<[f64; 3]>, f: &str, d: DVec3| -> R<DVec3> {
+                v.as_ref().map(|s| vec3(cx, s, &name(&format!("transform.{f}")))).transpose().map(|x| x.unwrap_or(d))
+            };
+            model_matrix(get(&t.scale, "scale", DVec3::ONE)?, get(&t.rotate_deg, "rotate_deg", DVec3::ZERO)?, get(&t.translate, "translate", DVec3::ZERO)?)
+        }
+        None => glam::DMat4::IDENTITY,
+    };
+    let materials = mtl
+        .iter()
+        .map(|m| material(cx, m.as_ref(), o.material.as_ref(), i, &display))
+        .collect::<R<Vec<_>>>()?;
+    let degenerate = mesh.degenerate_count();
+    if degenerate > 0 {
+        warnings.push(format!("{}: {} has {degenerate} zero-area triangle(s); no path shades them", cx.file, name("mesh")));
+    }
+    Ok(Object {
+        name: o.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or(display),
+        source,
+        normal_options,
+        world_from_object,
+        mesh,
+        materials,
+    })
+}
+
+fn shape_name(k: ShapeKind) -> &'static str {
+    match k {
+        ShapeKind::Icosphere => "icosphere",
+        ShapeKind::UvSphere => "uv-sphere",
+        ShapeKind::Torus => "torus",
+        ShapeKind::Plane => "plane",
+        ShapeKind::Cube => "cube",
+        ShapeKind::Cylinder => "cylinder",
+    }
+}
+
+/// Format defaults, then the MTL's values, then the scene's `[object.material]`, field by field.
+fn material(
+    cx: &Ctx,
+    mtl: Option<&geometry::obj::MtlMaterial>,
+    over: Option<&Spanned<file::MaterialFile>>,
+    i: usize,
+    mesh_name: &str,
+) -> R<Material<f64>> {
+    let mut m = Material::default();
+    if let Some(t) = mtl {
+        let check = |c: [f64; 3], f: &str| -> R<Rgb<f64>> {
+            if c.iter().any(|x| !x.is_finite() || *x < 0.0) {
+                return Err(SceneError {
+                    file: mesh_name.to_string(),
+                    line: None,
+                    field: Some(format!("MTL {f}")),
+                    message: format!("{c:?} must be finite and ≥ 0 (material of object[{i}] in {})", cx.file),
+                });
+            }
+            Ok(Rgb::new(c[0], c[1], c[2]))
+        };
+        if let Some(c) = t.ka { m.ka = check(c, "Ka")?; }
+        if let Some(c) = t.kd { m.kd = check(c, "Kd")?; }
+        if let Some(c) = t.ks { m.ks = check(c, "Ks")?; }
+        if let Some(c) = t.ke { m.ke = check(c, "Ke")?; }
+        if let Some(n) = t.ns { m.shininess = check([n; 3], "Ns")?.r; }
+    }
+    if let Some(o) = over {
+        let o = o.get_ref();
+        let name = |f: &str| format!("object[{i}].material.{f}");
+        if let Some(c) = &o.ke { m.ke = rgb(cx, c, &name("ke"))?; }
+        if let Some(c) = &o.ka { m.ka = rgb(cx, c, &name("ka"))?; }
+        if let Some(c) = &o.kd { m.kd = rgb(cx, c, &name("kd"))?; }
+        if let Some(c) = &o.ks { m.ks = rgb(cx, c, &name("ks"))?; }
+        if let Some(n) = &o.n { m.shininess = non_negative(cx, n, &name("n"))?; }
+    }
+    Ok(m)
+}

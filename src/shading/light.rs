@@ -1,0 +1,167 @@
+//! Light sources as the illumination model sees them: positions and directions in one space.
+//!
+//! The scene holds its lights in world space as `Light<f64>`; each renderer moves them to
+//! view space ([`Light::transformed`]) and to its own precision ([`Light::cast`]) once per
+//! render, never per pixel.
+
+use glam::DMat4;
+
+use crate::math::{Real, Rgb, V3};
+
+/// The empirical attenuation coefficients `(c1, c2, c3)`:
+/// `f_att = min(1, 1/(c1 + c2·d + c3·d²))`.
+pub type Attenuation<T> = [T; 3];
+
+/// One light of the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Light<T> {
+    /// `I_p`: the light's intensity (an area light spreads it over its samples).
+    pub intensity: Rgb<T>,
+    /// `None`: `f_att = 1` (always `None` for directional lights).
+    pub attenuation: Option<Attenuation<T>>,
+    /// Where the light is and how it emits.
+    pub emitter: Emitter<T>,
+}
+
+/// The geometric part of a light.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Emitter<T> {
+    /// An isotropic point at `position`.
+    Point {
+        /// Position.
+        position: V3<T>,
+    },
+    /// A light at infinity; `direction` (unit) is the way the light travels, so `L = −direction`.
+    Directional {
+        /// Unit direction of travel.
+        direction: V3<T>,
+    },
+    /// A point emitting into a cone around `axis` (unit, the way the light travels).
+    Spot {
+        /// Position.
+        position: V3<T>,
+        /// Unit cone axis.
+        axis: V3<T>,
+        /// `cos(cutoff)`: directions with `axis·(−L)` below it get nothing.
+        cos_cutoff: T,
+        /// Falloff exponent inside the cone (0 = hard edge).
+        exponent: T,
+    },
+    /// A rectangle `centre + s·u + t·v`, `s, t ∈ [−½, ½]`, approximated by a fixed grid of
+    /// isotropic point samples at the cell centres, each carrying `intensity / count`.
+    Area {
+        /// Sample positions, row by row (`t` outer, `s` inner).
+        samples: Vec<V3<T>>,
+    },
+}
+
+/// One point-like sample of a light, as seen from a surface point.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample<T> {
+    /// Index of the light in the scene's list.
+    pub light: usize,
+    /// Index of the sample within the light (0 for all but area lights).
+    pub sample: usize,
+    /// Unit vector from the surface point towards the sample.
+    pub l: V3<T>,
+    /// Distance to the sample; `None` for a directional light.
+    pub distance: Option<T>,
+}
+
+impl Light<f64> {
+    /// A rectangular area light from its centre, full edge vectors and sample grid.
+    ///
+    /// Sample `(i, j)` sits at `centre + ((i + ½)/nu − ½)·u + ((j + ½)/nv − ½)·v`.
+    pub fn area(
+        centre: glam::DVec3,
+        u: glam::DVec3,
+        v: glam::DVec3,
+        grid: [u32; 2],
+        intensity: Rgb<f64>,
+        attenuation: Option<Attenuation<f64>>,
+    ) -> Self {
+        let [nu, nv] = grid;
+        let mut samples = Vec::with_capacity((nu * nv) as usize);
+        for j in 0..nv {
+            for i in 0..nu {
+                let s = (i as f64 + 0.5) / nu as f64 - 0.5;
+                let t = (j as f64 + 0.5) / nv as f64 - 0.5;
+                samples.push(V3::from_f64(centre + u * s + v * t));
+            }
+        }
+        Light { intensity, attenuation, emitter: Emitter::Area { samples } }
+    }
+
+    /// The same light with positions mapped by the affine `m` and directions by its linear
+    /// part (renormalized). Used with the rigid `view_from_world`.
+    pub fn transformed(&self, m: &DMat4) -> Self {
+        let p = |x: V3<f64>| V3::from_f64(m.transform_point3(x.to_dvec3()));
+        let d = |x: V3<f64>| {
+            V3::from_f64(m.transform_vector3(x.to_dvec3()).normalize_or_zero())
+        };
+        let emitter = match &self.emitter {
+            Emitter::Point { position } => Emitter::Point { position: p(*position) },
+            Emitter::Directional { direction } => {
+                Emitter::Directional { direction: d(*direction) }
+            }
+            Emitter::Spot { position, axis, cos_cutoff, exponent } => Emitter::Spot {
+                position: p(*position),
+                axis: d(*axis),
+                cos_cutoff: *cos_cutoff,
+                exponent: *exponent,
+            },
+            Emitter::Area { samples } => {
+                Emitter::Area { samples: samples.iter().map(|s| p(*s)).collect() }
+            }
+        };
+        Light { intensity: self.intensity, attenuation: self.attenuation, emitter }
+    }
+
+    /// The same light in another precision.
+    pub fn cast<T: Real>(&self) -> Light<T> {
+        let v = |x: V3<f64>| V3::<T>::from_f64(x.to_dvec3());
+        let emitter = match &self.emitter {
+            Emitter::Point { position } => Emitter::Point { position: v(*position) },
+            Emitter::Directional { direction } => Emitter::Directional { direction: v(*direction) },
+            Emitter::Spot { position, axis, cos_cutoff, exponent } => Emitter::Spot {
+                position: v(*position),
+                axis: v(*axis),
+                cos_cutoff: T::from_f64(*cos_cutoff),
+                exponent: T::from_f64(*exponent),
+            },
+            Emitter::Area { samples } => {
+                Emitter::Area { samples: samples.iter().map(|s| v(*s)).collect() }
+            }
+        };
+        Light {
+            intensity: Rgb::from_array(self.intensity.to_f64_array()),
+            attenuation: self.attenuation.map(|c| c.map(T::from_f64)),
+            emitter,
+        }
+    }
+}
+
+impl<T> Light<T> {
+    /// Number of point-like samples (1 except for area lights).
+    pub fn sample_count(&self) -> usize {
+        match &self.emitter {
+            Emitter::Area { samples } => samples.len(),
+            _ => 1,
+        }
+    }
+
+    /// The light's kind, as spelled in the scene file.
+    pub fn kind_name(&self) -> &'static str {
+        match self.emitter {
+            Emitter::Point { .. } => "point",
+            Emitter::Directional { .. } => "directional",
+            Emitter::Spot { .. } => "spot",
+            Emitter::Area { .. } => "area",
+        }
+    }
+
+    /// True for lights with a position (all but directional): they need the distance `d`.
+    pub fn is_positional(&self) -> bool {
+        !matches!(self.emitter, Emitter::Directional { .. })
+    }
+}

@@ -1,0 +1,106 @@
+//! The JSON record of a run: the scene, every effective setting, the plan, counts, timings.
+
+use serde::Serialize;
+
+use crate::raycast::{Counts, Space};
+use crate::scene::{Camera, RenderSettings, Scene};
+use crate::shading::Plan;
+
+/// Timings in seconds.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Timings {
+    /// Reading the scene and its meshes, building normals.
+    pub load_s: f64,
+    /// Moving geometry to the render space and building the BVH.
+    pub build_s: f64,
+    /// Casting rays and shading.
+    pub render_s: f64,
+    /// Encoding and writing the image files (not this JSON).
+    pub write_s: f64,
+}
+
+/// The scene file a run used.
+#[derive(Clone, Debug, Serialize)]
+pub struct SceneInfo {
+    /// Path as given (or `<built-in default scene>`).
+    pub path: String,
+    /// SHA-256 of the file's bytes.
+    pub sha256: String,
+}
+
+/// One object, as rendered.
+#[derive(Clone, Debug, Serialize)]
+pub struct ObjectInfo {
+    /// Name.
+    pub name: String,
+    /// Source: a shape with its parameters, or a file.
+    pub source: crate::scene::ObjectSource,
+    /// Normal settings.
+    pub normals: crate::geometry::NormalOptions,
+    /// Triangles.
+    pub triangles: usize,
+    /// Unique vertices (after splitting for normals and materials).
+    pub vertices: usize,
+    /// First scene-global triangle id.
+    pub first_triangle: usize,
+}
+
+/// The record written by `render --json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RenderSummary {
+    /// `refshade` version.
+    pub refshade_version: &'static str,
+    /// The scene file.
+    pub scene: SceneInfo,
+    /// Effective `[render]` settings (after command-line overrides).
+    pub render: RenderSettings,
+    /// Effective camera.
+    pub camera: Camera,
+    /// Evaluation space and precision.
+    pub space: Space,
+    /// `"f64"`.
+    pub precision: &'static str,
+    /// Threads used.
+    pub threads: usize,
+    /// `[width, height]`.
+    pub image_size: [u32; 2],
+    /// Objects.
+    pub objects: Vec<ObjectInfo>,
+    /// Number of lights and of light samples.
+    pub lights: usize,
+    /// Total point-like light samples (area lights count their grid).
+    pub light_samples: usize,
+    /// The shading plan.
+    pub plan: Plan,
+    /// Counts.
+    pub counts: Counts,
+    /// Timings.
+    pub timings: Timings,
+    /// SHA-256 of the float image (bit-identical images have equal checksums).
+    pub image_sha256: String,
+    /// Files written.
+    pub outputs: Vec<String>,
+    /// Warnings from loading.
+    pub warnings: Vec<String>,
+}
+
+/// Per-object information of a scene.
+pub fn objects(scene: &Scene) -> Vec<ObjectInfo> {
+    let mut first = 0;
+    scene
+        .objects
+        .iter()
+        .map(|o| {
+            let info = ObjectInfo {
+                name: o.name.clone(),
+                source: o.source.clone(),
+                normals: o.normal_options,
+                triangles: o.mesh.triangle_count(),
+                vertices: o.mesh.positions.len(),
+                first_triangle: first,
+            };
+            first += info.triangles;
+            info
+        })
+        .collect()
+}
