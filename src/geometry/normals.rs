@@ -69,7 +69,12 @@ pub fn build(src: &SourceMesh, opt: &NormalOptions) -> Result<Mesh, NormalError>
         NormalSource::Faceted => unit_face.iter().map(|n| [*n; 3]).collect(),
         NormalSource::Smooth => smooth(src, opt, &face, &unit_face),
     };
-    Ok(assemble(src, &corner_normals, &unit_face))
+    // Welded smooth meshes share a vertex wherever position, normal and material agree.
+    let topo = match (opt.source, opt.weld) {
+        (NormalSource::Smooth, true) => weld(&src.positions),
+        _ => (0..src.positions.len() as u32).collect(),
+    };
+    Ok(assemble(src, &topo, &corner_normals, &unit_face))
 }
 
 fn face_cross(src: &SourceMesh, t: &[u32; 3]) -> DVec3 {
@@ -77,9 +82,19 @@ fn face_cross(src: &SourceMesh, t: &[u32; 3]) -> DVec3 {
     (b - a).cross(c - a)
 }
 
-/// One vertex per distinct (position index, normal bits, material) triple, in order of
+/// For each vertex, the first vertex at exactly the same position (−0 and +0 equal).
+fn weld(positions: &[DVec3]) -> Vec<u32> {
+    let mut seen: HashMap<[u64; 3], u32> = HashMap::with_capacity(positions.len());
+    positions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| *seen.entry(p.to_array().map(|x| (x + 0.0).to_bits())).or_insert(i as u32))
+        .collect()
+}
+
+/// One vertex per distinct (topological vertex, normal bits, material) triple, in order of
 /// first use.
-fn assemble(src: &SourceMesh, corners: &[[DVec3; 3]], unit_face: &[DVec3]) -> Mesh {
+fn assemble(src: &SourceMesh, topo: &[u32], corners: &[[DVec3; 3]], unit_face: &[DVec3]) -> Mesh {
     let mut map: HashMap<(u32, [u64; 3], u32), u32> = HashMap::with_capacity(src.positions.len());
     let mut mesh = Mesh {
         positions: Vec::with_capacity(src.positions.len()),
@@ -96,7 +111,7 @@ fn assemble(src: &SourceMesh, corners: &[[DVec3; 3]], unit_face: &[DVec3]) -> Me
                 Some(n) => n,
                 None => unit_face[t],
             };
-            let key = (tri[k], n.to_array().map(|x| (x + 0.0).to_bits()), mat);
+            let key = (topo[tri[k] as usize], n.to_array().map(|x| (x + 0.0).to_bits()), mat);
             out[k] = *map.entry(key).or_insert_with(|| {
                 mesh.positions.push(src.positions[tri[k] as usize]);
                 mesh.normals.push(n);
@@ -115,12 +130,7 @@ fn assemble(src: &SourceMesh, corners: &[[DVec3; 3]], unit_face: &[DVec3]) -> Me
 fn smooth(src: &SourceMesh, opt: &NormalOptions, face: &[DVec3], unit_face: &[DVec3]) -> Vec<[DVec3; 3]> {
     // Topological vertex of each source vertex: welded by exact position, or itself.
     let topo: Vec<u32> = if opt.weld {
-        let mut seen: HashMap<[u64; 3], u32> = HashMap::with_capacity(src.positions.len());
-        src.positions
-            .iter()
-            .enumerate()
-            .map(|(i, p)| *seen.entry(p.to_array().map(|x| (x + 0.0).to_bits())).or_insert(i as u32))
-            .collect()
+        weld(&src.positions)
     } else {
         (0..src.positions.len() as u32).collect()
     };

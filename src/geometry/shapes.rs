@@ -137,6 +137,9 @@ impl Shape {
 
     /// Builds the triangle mesh, with exact vertex normals and outward (CCW) winding.
     pub fn mesh(&self) -> SourceMesh {
+        // Vertices on creases (cube edges, cylinder rims) are split per face, and take the
+        // normal of their own face; the smooth shapes take the exact normal at the vertex.
+        let mut face_normals: Option<Vec<DVec3>> = None;
         let (positions, mut triangles) = match *self {
             Shape::Icosphere { radius, subdivisions } => icosphere(radius, subdivisions),
             Shape::UvSphere { radius, segments, rings } => uv_sphere(radius, segments, rings),
@@ -153,17 +156,24 @@ impl Shape {
                 let h = size / 2.0;
                 let mut pos = Vec::new();
                 let mut tris = Vec::new();
+                let mut normals = Vec::new();
                 for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
                     for sign in [1.0, -1.0] {
                         let n = axis * sign;
                         let u = DVec3::new(axis.y, axis.z, axis.x) * size;
                         let v = n.cross(u).normalize() * size;
                         grid(&mut pos, &mut tris, n * h, u, v, 1 << subdivisions);
+                        normals.resize(pos.len(), n);
                     }
                 }
+                face_normals = Some(normals);
                 (pos, tris)
             }
-            Shape::Cylinder { radius, height, segments } => cylinder(radius, height, segments),
+            Shape::Cylinder { radius, height, segments } => {
+                let (pos, tris, normals) = cylinder(radius, height, segments);
+                face_normals = Some(normals);
+                (pos, tris)
+            }
         };
         // Orient every triangle outward: its geometric normal must agree with the exact
         // normal at its centroid (all these surfaces are orientable and closed or planar).
@@ -174,7 +184,7 @@ impl Shape {
                 t.swap(1, 2);
             }
         }
-        let normals = positions.iter().map(|p| self.exact_normal(*p)).collect();
+        let normals = face_normals.unwrap_or_else(|| positions.iter().map(|p| self.exact_normal(*p)).collect());
         let material_ids = vec![0; triangles.len()];
         SourceMesh { positions, normals: Some(normals), triangles, material_ids }
     }
@@ -288,7 +298,7 @@ fn grid(pos: &mut Vec<DVec3>, tris: &mut Vec<[u32; 3]>, centre: DVec3, u: DVec3,
     }
 }
 
-fn cylinder(radius: f64, height: f64, segments: u32) -> (Vec<DVec3>, Vec<[u32; 3]>) {
+fn cylinder(radius: f64, height: f64, segments: u32) -> (Vec<DVec3>, Vec<[u32; 3]>, Vec<DVec3>) {
     use std::f64::consts::TAU;
     let h = height / 2.0;
     let rim = |s: u32, y: f64| {
@@ -297,10 +307,13 @@ fn cylinder(radius: f64, height: f64, segments: u32) -> (Vec<DVec3>, Vec<[u32; 3
     };
     let mut pos = Vec::new();
     let mut tris = Vec::new();
+    let mut normals = Vec::new();
     // side: its own ring of vertices at each end
     for s in 0..segments {
         pos.push(rim(s, -h));
         pos.push(rim(s, h));
+        let n = DVec3::new(rim(s, 0.0).x, 0.0, rim(s, 0.0).z) / radius;
+        normals.extend([n, n]);
     }
     for s in 0..segments {
         let (a, b) = (2 * s, 2 * s + 1);
@@ -315,11 +328,12 @@ fn cylinder(radius: f64, height: f64, segments: u32) -> (Vec<DVec3>, Vec<[u32; 3
         for s in 0..segments {
             pos.push(rim(s, y));
         }
+        normals.resize(pos.len(), DVec3::Y * y.signum());
         for s in 0..segments {
             tris.push([centre, centre + 1 + s, centre + 1 + (s + 1) % segments]);
         }
     }
-    (pos, tris)
+    (pos, tris, normals)
 }
 
 #[cfg(test)]
@@ -362,6 +376,27 @@ mod tests {
                     }
                 };
                 assert!(off.abs() < 1e-12, "{}: {p} off by {off}", s.name());
+            }
+        }
+    }
+
+    #[test]
+    fn vertex_normals_are_the_exact_normals_of_their_faces() {
+        // at every triangle's centroid (strictly inside one face of the true surface) the
+        // exact normal lies among the triangle's vertex normals: its angle to each is at most
+        // their largest pairwise angle (0 on flat faces: cube, plane, cylinder caps)
+        for s in all_shapes() {
+            let m = s.mesh();
+            let ns = m.normals.as_ref().unwrap();
+            for t in &m.triangles {
+                let [a, b, c] = t.map(|i| m.positions[i as usize]);
+                let exact = s.exact_normal((a + b + c) / 3.0);
+                let n = t.map(|i| ns[i as usize]);
+                let spread = n[0].angle_between(n[1]).max(n[1].angle_between(n[2])).max(n[2].angle_between(n[0]));
+                for v in n {
+                    let ang = v.angle_between(exact);
+                    assert!(ang <= spread + 1e-7, "{}: vertex normal {v} vs face {exact}", s.name());
+                }
             }
         }
     }

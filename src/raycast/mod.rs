@@ -6,4 +6,4 @@ pub mod render;
 pub mod triangle;
 
 pub use accel::{Accel, Hit};
-pub use render::{Aovs, Counts, RayCastOptions, RenderOutput, Space, render};
+pub use render::{Aovs, Counts, RayCastOptions, Reference, RenderOutput, Sample, Space, render};

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use super::accel::{Accel, Ray};
 use super::triangle::barycentric_f64;
 use crate::image::Image;
-use crate::math::{AsV3, Real, Rgb, V3};
+use crate::math::{AsV3, Rgb};
 use crate::progress::Progress;
 use crate::scene::{Scene, Viewer};
 use crate::shading::{self, Light, LightSample, Material, Plan, SurfacePoint, Terms};
@@ -55,7 +55,7 @@ pub struct Counts {
     pub triangles: u64,
     /// Zero-area triangles, left out of the BVH (no path shades them).
     pub degenerate_triangles: u64,
-    /// Pixels whose centre ray hit a surface.
+    /// Pixels where at least one sample hit a surface.
     pub hit_pixels: u64,
 }
 
@@ -206,9 +206,16 @@ impl Prepared {
         };
         let p = a * bary[0] + b * bary[1] + c * bary[2];
         let ng = (b - a).cross(c - a).normalize_or_zero();
-        let ns = self.normals[i0 as usize] * bary[0] + self.normals[i1 as usize] * bary[1] + self.normals[i2 as usize] * bary[2];
-        // interpolated normals that cancel fall back to the geometric normal (pbrt-v4)
-        let n = ns.try_normalize().unwrap_or(ng);
+        let (n0, n1, n2) = (self.normals[i0 as usize], self.normals[i1 as usize], self.normals[i2 as usize]);
+        // Equal corner normals (faceted shading, planes) are used as they are: interpolating
+        // and renormalizing them would only add rounding, and a flat face must shade to
+        // exactly one value.
+        let n = if n0 == n1 && n1 == n2 && n0 != DVec3::ZERO {
+            n0
+        } else {
+            // interpolated normals that cancel fall back to the geometric normal (pbrt-v4)
+            (n0 * bary[0] + n1 * bary[1] + n2 * bary[2]).try_normalize().unwrap_or(ng)
+        };
         let p_err = a.abs().max(b.abs()).max(c.abs()) * (16.0 * f32::EPSILON as f64);
         Some(SurfaceHit { triangle: hit.triangle, t, p, ng, n, p_err })
     }
@@ -234,99 +241,140 @@ impl Prepared {
     }
 }
 
-/// Renders the reference image of `scene`.
-pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
-    let t0 = Instant::now();
-    let prep = prepare(scene, opt.space);
-    let build_s = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    let plan = scene.plan();
-    let rs = &scene.render;
-    let (w, h) = (rs.width, rs.height);
-    let n = rs.spp;
-    let inv_count = 1.0 / (n * n) as f64;
-    let background = Rgb::<f64>::from_array(rs.background);
-    let ambient = scene.ambient;
-    let v_infinite = prep.frame_from_view.transform_vector3(DVec3::Z).normalize();
-    let centre_sample = (n % 2 == 1).then_some(((n - 1) / 2, (n - 1) / 2));
-    let progress = Progress::new(h as u64, "ray casting", opt.progress);
+/// One ray's result: what it hit and the terms of the equation there, in f64.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample {
+    /// Scene-global triangle id.
+    pub triangle: u32,
+    /// Object index.
+    pub object: u32,
+    /// Distance from the eye along the unit ray.
+    pub t: f64,
+    /// The hit point, in the render's space.
+    pub p: DVec3,
+    /// The oriented unit shading normal, in the render's space.
+    pub n: DVec3,
+    /// The four terms.
+    pub terms: Terms<f64>,
+}
 
-    struct Px {
-        beauty: Rgb<f64>,
-        terms: Terms<f64>,
-        bg: Rgb<f64>,
-        id: u32,
-        obj: u32,
-        depth: f32,
-        normal: DVec3,
+/// The reference renderer for one scene: geometry moved to the render space, the BVH, the
+/// shading plan. [`Reference::sample`] shades one ray; [`render`] shades every pixel.
+pub struct Reference<'a> {
+    scene: &'a Scene,
+    prep: Prepared,
+    plan: Plan,
+    v_infinite: DVec3,
+    /// Seconds spent in [`Reference::new`].
+    pub build_s: f64,
+}
+
+impl<'a> Reference<'a> {
+    /// Prepares `scene` for ray casting in `space`.
+    pub fn new(scene: &'a Scene, space: Space) -> Self {
+        let t0 = Instant::now();
+        let prep = prepare(scene, space);
+        let v_infinite = prep.frame_from_view.transform_vector3(DVec3::Z).normalize();
+        Reference { scene, prep, plan: scene.plan(), v_infinite, build_s: t0.elapsed().as_secs_f64() }
     }
 
-    let shade = |hit: &SurfaceHit, dir: DVec3, counts: &mut Counts| -> (Terms<f64>, DVec3) {
+    /// The shading plan in use.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// The unit ray direction (render space) through image point `(px, py)` in pixels.
+    pub fn ray_dir(&self, px: f64, py: f64) -> DVec3 {
+        let r = &self.scene.render;
+        self.prep.frame_from_view.transform_vector3(self.scene.camera.view_ray(px, py, r.width, r.height))
+    }
+
+    /// Traces the ray through image point `(px, py)` and shades what it hits; `None` on a
+    /// miss. `counts` receives the rays and evaluations spent.
+    pub fn sample(&self, px: f64, py: f64, counts: &mut Counts) -> Option<Sample> {
+        let dir = self.ray_dir(px, py);
+        counts.primary_rays += 1;
+        let hit = self.prep.trace(dir)?;
+        let rs = &self.scene.render;
         let front = hit.ng.dot(-dir) >= 0.0;
         let n = shading::orient_normal(hit.n.v3(), front, rs.two_sided);
         let v = match rs.viewer {
             Viewer::Local => (-dir).v3(),
-            Viewer::Infinite => v_infinite.v3(),
+            Viewer::Infinite => self.v_infinite.v3(),
         };
         let point = SurfacePoint { p: hit.p.v3(), n, v };
-        let m = &prep.materials[prep.material_of[hit.triangle as usize] as usize];
+        let m = &self.prep.materials[self.prep.material_of[hit.triangle as usize] as usize];
         counts.illumination_evaluations += 1;
         let mut shadow_rays = 0u64;
-        let terms = shading::illuminate(&plan, m, &point, ambient, &prep.lights, &mut |s: &LightSample<f64>| {
+        let terms = shading::illuminate(&self.plan, m, &point, self.scene.ambient, &self.prep.lights, &mut |s: &LightSample<f64>| {
             if rs.shadows {
                 shadow_rays += 1;
-                prep.visible(hit, s)
+                self.prep.visible(&hit, s)
             } else {
                 true
             }
         });
         counts.shadow_rays += shadow_rays;
-        (terms, DVec3::new(n.x, n.y, n.z))
-    };
+        Some(Sample {
+            triangle: hit.triangle,
+            object: self.prep.object_of(hit.triangle),
+            t: hit.t,
+            p: hit.p,
+            n: DVec3::new(n.x, n.y, n.z),
+            terms,
+        })
+    }
+}
+
+/// Renders the reference image of `scene`: `spp × spp` samples per pixel at the cell
+/// centres `(x + (i + ½)/spp, y + (j + ½)/spp)`, their terms averaged (misses count as
+/// background). Every pixel is a pure function of its coordinates, so the result is
+/// bit-identical for any number of threads.
+pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
+    let reference = Reference::new(scene, opt.space);
+    let t1 = Instant::now();
+    let rs = &scene.render;
+    let (w, h) = (rs.width, rs.height);
+    let n = rs.spp;
+    let inv_count = 1.0 / (n * n) as f64;
+    let background = Rgb::<f64>::from_array(rs.background);
+    let centre_sample = (n % 2 == 1).then_some(((n - 1) / 2, (n - 1) / 2));
+    let progress = Progress::new(h as u64, "ray casting", opt.progress);
+
+    struct Px {
+        terms: Terms<f64>,
+        bg: Rgb<f64>,
+        centre: Option<Sample>,
+    }
 
     let pixel = |x: u32, y: u32, counts: &mut Counts| -> Px {
-        let mut px = Px { beauty: Rgb::zero(), terms: Terms::zero(), bg: Rgb::zero(), id: u32::MAX, obj: u32::MAX, depth: f32::INFINITY, normal: DVec3::ZERO };
-        let mut centre_done = false;
+        let mut px = Px { terms: Terms::zero(), bg: Rgb::zero(), centre: None };
+        let mut any_hit = false;
         for j in 0..n {
             for i in 0..n {
                 let sx = x as f64 + (i as f64 + 0.5) / n as f64;
                 let sy = y as f64 + (j as f64 + 0.5) / n as f64;
-                let dir = prep.frame_from_view.transform_vector3(scene.camera.view_ray(sx, sy, w, h));
-                counts.primary_rays += 1;
-                let is_centre = centre_sample == Some((i, j));
-                match prep.trace(dir) {
-                    Some(hit) => {
-                        let (terms, normal) = shade(&hit, dir, counts);
-                        px.terms.add_scaled(&terms, inv_count);
-                        if is_centre {
-                            px.id = hit.triangle;
-                            px.obj = prep.object_of(hit.triangle);
-                            px.depth = hit.t as f32;
-                            px.normal = normal;
+                match reference.sample(sx, sy, counts) {
+                    Some(s) => {
+                        any_hit = true;
+                        px.terms.add_scaled(&s.terms, inv_count);
+                        if centre_sample == Some((i, j)) {
+                            px.centre = Some(s);
                         }
                     }
                     None => px.bg += background * inv_count,
                 }
-                centre_done |= is_centre;
             }
         }
-        if opt.aovs && !centre_done {
+        if opt.aovs && centre_sample.is_none() {
             // even spp: the ids, depth and normal come from one extra pixel-centre ray
-            let dir = prep.frame_from_view.transform_vector3(scene.camera.view_ray(x as f64 + 0.5, y as f64 + 0.5, w, h));
+            let mut extra = Counts::default();
+            px.centre = reference.sample(x as f64 + 0.5, y as f64 + 0.5, &mut extra);
             counts.primary_rays += 1;
-            if let Some(hit) = prep.trace(dir) {
-                let front = hit.ng.dot(-dir) >= 0.0;
-                let nn = shading::orient_normal(hit.n.v3(), front, rs.two_sided);
-                px.id = hit.triangle;
-                px.obj = prep.object_of(hit.triangle);
-                px.depth = hit.t as f32;
-                px.normal = DVec3::new(nn.x, nn.y, nn.z);
-            }
         }
-        if px.id != u32::MAX {
+        if any_hit {
             counts.hit_pixels += 1;
         }
-        px.beauty = px.terms.total() + px.bg;
         px
     };
 
@@ -341,6 +389,7 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
         .collect();
     progress.finish();
 
+    let prep = &reference.prep;
     let mut counts = Counts { triangles: prep.triangles.len() as u64, degenerate_triangles: prep.degenerate, ..Default::default() };
     let mut image = Image::new(w, h);
     let mut aovs = opt.aovs.then(|| Aovs {
@@ -359,22 +408,21 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
         counts += c;
         for (x, px) in row.into_iter().enumerate() {
             let i = y * w as usize + x;
-            image.pixels[i] = f(px.beauty);
+            image.pixels[i] = f(px.terms.total() + px.bg);
             if let Some(a) = aovs.as_mut() {
                 a.emissive.pixels[i] = f(px.terms.emissive);
                 a.ambient.pixels[i] = f(px.terms.ambient);
                 a.diffuse.pixels[i] = f(px.terms.diffuse);
                 a.specular.pixels[i] = f(px.terms.specular);
                 a.background.pixels[i] = f(px.bg);
-                a.triangle_id[i] = px.id;
-                a.object_id[i] = px.obj;
-                a.depth[i] = px.depth;
-                a.normal.pixels[i] = px.normal.to_array().map(|v| v as f32);
+                if let Some(s) = px.centre {
+                    a.triangle_id[i] = s.triangle;
+                    a.object_id[i] = s.object;
+                    a.depth[i] = s.t as f32;
+                    a.normal.pixels[i] = s.n.to_array().map(|v| v as f32);
+                }
             }
         }
     }
-    RenderOutput { image, aovs, counts, plan, build_s, render_s: t1.elapsed().as_secs_f64() }
+    RenderOutput { image, aovs, counts, plan: reference.plan.clone(), build_s: reference.build_s, render_s: t1.elapsed().as_secs_f64() }
 }
-
-#[allow(dead_code)]
-fn _assert_real<T: Real>(_: V3<T>) {}

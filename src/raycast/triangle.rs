@@ -121,10 +121,10 @@ mod tests {
         let (p0, p1, p2, p3) = (Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y);
         for i in 1..100 {
             let s = i as f32 / 100.0;
-            let r = ShearedRay::new(Vec3::new(s, s, 2.0), Vec3::new(0.013, -0.007, -1.0));
+            let d = Vec3::new(0.013, -0.007, -1.0);
+            let r = ShearedRay::new(Vec3::new(s, s, 0.0) - d * 2.0, d);
             let h1 = r.intersect(p0, p1, p2, f32::INFINITY);
             let h2 = r.intersect(p0, p2, p3, f32::INFINITY);
-            // the ray is sheared a little, so it meets the plane near (s, s)
             assert!(h1.is_some() || h2.is_some(), "crack at s = {s}");
         }
     }

@@ -1,0 +1,48 @@
+//! Shared helpers: scenes from TOML text, renders, assertions.
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use refshade::raycast::{self, RayCastOptions, RenderOutput, Space};
+use refshade::scene::Scene;
+
+/// A scene from TOML text, as if it were the file `test.toml` in `dir`.
+pub fn scene_in(text: &str, dir: &Path) -> Scene {
+    match Scene::parse(text, "test.toml", dir) {
+        Ok(s) => s,
+        Err(e) => panic!("test scene does not load: {e}\n{text}"),
+    }
+}
+
+/// A scene from TOML text (no mesh files).
+pub fn scene(text: &str) -> Scene {
+    scene_in(text, Path::new("."))
+}
+
+/// Renders with AOVs, view space.
+pub fn render(scene: &Scene) -> RenderOutput {
+    raycast::render(scene, &RayCastOptions { aovs: true, space: Space::View, progress: false })
+}
+
+/// Renders on a pool of exactly `threads` threads.
+pub fn render_on(scene: &Scene, threads: usize) -> RenderOutput {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| render(scene))
+}
+
+/// `|a − b| ≤ tol` per channel, with a message that shows all three.
+#[macro_export]
+macro_rules! assert_rgb_near {
+    ($got:expr, $want:expr, $tol:expr, $($ctx:tt)*) => {{
+        let (g, w, t): ([f64; 3], [f64; 3], f64) = ($got, $want, $tol);
+        for k in 0..3 {
+            assert!((g[k] - w[k]).abs() <= t,
+                "{}: channel {k}: got {:?}, want {:?}, diff {:e} > tol {:e}",
+                format!($($ctx)*), g, w, (g[k] - w[k]).abs(), t);
+        }
+    }};
+}
+
+/// Pixel `(x, y)` of an image as f64.
+pub fn px(im: &refshade::image::Image, x: u32, y: u32) -> [f64; 3] {
+    im.get(x, y).map(|v| v as f64)
+}

@@ -1,0 +1,14 @@
+//! One integration-test binary (ripgrep style): each module is one concern.
+
+mod common;
+
+/// The closed-form scenes of the reference renderer.
+mod closed_form;
+/// Ray casting: BVH vs brute force, watertightness, determinism.
+mod raycast;
+/// Normals under transforms.
+mod normals;
+/// Scene files: every scene in scenes/ renders; bad files fail with field and line.
+mod scene_file;
+/// The binary: exit codes, messages, output files.
+mod cli;
