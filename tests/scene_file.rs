@@ -103,3 +103,51 @@ fn invalid_values_name_their_line_and_field() {
         }
     }
 }
+
+/// OBJ + MTL: polygons split as fans (0, k, k+1) in face order, negative indices, materials
+/// per `usemtl`, the scene's `[object.material]` overriding the MTL field by field; a
+/// vertex shared across a texture seam stays one vertex for smoothing even with weld = false.
+#[test]
+fn obj_fans_materials_and_overrides() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(
+        d.path().join("m.mtl"),
+        "newmtl red\nKa 0.1 0.2 0.3\nKd 0.9 0.1 0.1\nNs 33\nnewmtl blue\nKd 0.1 0.1 0.9\nKs 0.5 0.5 0.5\n",
+    )
+    .unwrap();
+    std::fs::write(
+        d.path().join("m.obj"),
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1.3 0.8 0\nv 0.5 1.4 0\nv -0.3 0.8 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+usemtl red\nf 1/1 2/2 3/3 4/4 5/1\nusemtl blue\nf -5/4 -1/2 -2/3\n",
+    )
+    .unwrap();
+    let text = "[[object]]\nmesh = \"m.obj\"\nnormals = \"smooth\"\nweld = false\n[object.material]\nka = [0.5, 0.5, 0.5]\n";
+    let s = Scene::parse(text, "t.toml", d.path()).unwrap();
+    let o = &s.objects[0];
+    let tris: Vec<[glam::DVec3; 3]> = (0..o.mesh.triangle_count()).map(|t| o.mesh.corners(t)).collect();
+    let v = |i: usize| [glam::DVec3::ZERO, glam::DVec3::X, glam::DVec3::new(1.3, 0.8, 0.0), glam::DVec3::new(0.5, 1.4, 0.0), glam::DVec3::new(-0.3, 0.8, 0.0)][i];
+    assert_eq!(tris, vec![[v(0), v(1), v(2)], [v(0), v(2), v(3)], [v(0), v(3), v(4)], [v(0), v(4), v(3)]]);
+    let red = &o.materials[o.mesh.material_ids[0] as usize];
+    let blue = &o.materials[o.mesh.material_ids[3] as usize];
+    assert_eq!(red.ka.to_f64_array(), [0.5; 3], "the scene overrides Ka");
+    assert_eq!(red.kd.to_f64_array(), [0.9, 0.1, 0.1], "Kd from the MTL");
+    assert_eq!(red.shininess, 33.0);
+    assert_eq!(blue.ks.to_f64_array(), [0.5; 3]);
+    assert_eq!(blue.shininess, 1.0, "no Ns: the format's default");
+    // v1 is used with vt 1 and vt 4 (a seam): still one vertex for the red fan
+    let first = o.mesh.triangles[0][0];
+    assert_eq!(o.mesh.triangles[1][0], first);
+    assert_eq!(o.mesh.triangles[2][0], first);
+
+    std::fs::remove_file(d.path().join("m.mtl")).unwrap();
+    let s = Scene::parse(text, "t.toml", d.path()).unwrap();
+    assert!(s.warnings.iter().any(|w| w.contains("MTL")), "{:?}", s.warnings);
+    assert_eq!(s.objects[0].materials[0].kd.to_f64_array(), [0.8; 3], "defaults without the MTL");
+
+    std::fs::write(d.path().join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n").unwrap();
+    let e = Scene::parse("[[object]]\nmesh = \"bad.obj\"\nnormals = \"faceted\"\n", "t.toml", d.path()).unwrap_err().to_string();
+    assert!(e.contains("bad.obj:4") && e.contains("out of range"), "{e}");
+    std::fs::write(d.path().join("nan.obj"), "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let e = Scene::parse("[[object]]\nmesh = \"nan.obj\"\nnormals = \"faceted\"\n", "t.toml", d.path()).unwrap_err().to_string();
+    assert!(e.contains("nan.obj:2") && e.contains("finite"), "{e}");
+}

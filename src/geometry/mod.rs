@@ -16,10 +16,13 @@ use glam::DVec3;
 pub struct SourceMesh {
     /// Vertex positions (object space).
     pub positions: Vec<DVec3>,
-    /// The source's own vertex normals (OBJ `vn`, or a shape's exact normals), if any.
+    /// The source's own normals (OBJ `vn`, or a shape's exact normals), if any.
     pub normals: Option<Vec<DVec3>>,
-    /// Triangles (fan-split polygons), in face order.
+    /// Triangles (fan-split polygons) as indices into `positions`, in face order.
     pub triangles: Vec<[u32; 3]>,
+    /// The same triangles as indices into `normals` (OBJ faces index positions and normals
+    /// separately); `None`: `normals` is indexed like `positions`.
+    pub normal_triangles: Option<Vec<[u32; 3]>>,
     /// Per triangle, an index into the object's material list.
     pub material_ids: Vec<u32>,
 }

@@ -64,7 +64,8 @@ pub fn build(src: &SourceMesh, opt: &NormalOptions) -> Result<Mesh, NormalError>
     let corner_normals: Vec<[DVec3; 3]> = match opt.source {
         NormalSource::File => {
             let ns = src.normals.as_ref().ok_or(NormalError::NoFileNormals)?;
-            src.triangles.iter().map(|t| t.map(|i| ns[i as usize])).collect()
+            let idx = src.normal_triangles.as_ref().unwrap_or(&src.triangles);
+            idx.iter().map(|t| t.map(|i| ns[i as usize])).collect()
         }
         NormalSource::Faceted => unit_face.iter().map(|n| [*n; 3]).collect(),
         NormalSource::Smooth => smooth(src, opt, &face, &unit_face),
@@ -272,6 +273,7 @@ mod tests {
         let src = SourceMesh {
             positions: vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.0, 0.0, -1.0)],
             normals: None,
+            normal_triangles: None,
             triangles: vec![[0, 1, 2], [0, 3, 1]],
             material_ids: vec![0, 0],
         };
@@ -288,6 +290,7 @@ mod tests {
         let src = SourceMesh {
             positions: vec![DVec3::ZERO, DVec3::X, DVec3::Y],
             normals: None,
+            normal_triangles: None,
             triangles: vec![[0, 1, 2], [0, 2, 1]],
             material_ids: vec![0, 0],
         };

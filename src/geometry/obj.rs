@@ -52,7 +52,10 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
     let err = |line: Option<usize>, message: String| ObjError { path: path.to_owned(), line, message };
     let text = std::fs::read(path).map_err(|e| err(None, format!("cannot read the OBJ file: {e}")))?;
     let text = String::from_utf8_lossy(&text);
-    let opts = tobj::LoadOptions { single_index: true, triangulate: true, ignore_points: true, ignore_lines: true };
+    // Positions and normals keep their own indices (not tobj's single index, which would
+    // split a vertex wherever its faces use different `vt`/`vn`): a vertex is an OBJ `v`,
+    // so smooth normals with weld = false still average across texture seams.
+    let opts = tobj::LoadOptions { single_index: false, triangulate: true, ignore_points: true, ignore_lines: true };
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let mut warnings = Vec::new();
     let mut reader = std::io::Cursor::new(text.as_bytes());
@@ -78,6 +81,7 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
     let mut no_material: Option<u32> = None;
     let mut all_normals = true;
     let mut normals = Vec::new();
+    let mut normal_triangles = Vec::new();
     for model in &models {
         let m = &model.mesh;
         let base = data.mesh.positions.len() as u32;
@@ -101,11 +105,15 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
         for p in m.positions.chunks_exact(3) {
             data.mesh.positions.push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
         }
-        if m.normals.len() == m.positions.len() && !m.positions.is_empty() {
+        if !m.normals.is_empty() && m.normal_indices.len() == m.indices.len() {
+            let nbase = normals.len() as u32;
             for n in m.normals.chunks_exact(3) {
                 normals.push(DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64));
             }
-        } else if !m.positions.is_empty() {
+            for t in m.normal_indices.chunks_exact(3) {
+                normal_triangles.push([nbase + t[0], nbase + t[1], nbase + t[2]]);
+            }
+        } else if !m.indices.is_empty() {
             all_normals = false;
         }
         for t in m.indices.chunks_exact(3) {
@@ -113,15 +121,17 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
             data.mesh.material_ids.push(slot);
         }
     }
-    if let Some(i) = data.mesh.positions.iter().position(|p| !p.is_finite()) {
-        let line = nth_line_starting(&text, "v ", i);
-        return Err(err(line, format!("vertex {} has a non-finite coordinate", i + 1)));
+    if data.mesh.positions.iter().any(|p| !p.is_finite()) {
+        let line = first_non_finite(&text, "v");
+        return Err(err(line, "a vertex position is not a finite number".into()));
     }
     if all_normals && !normals.is_empty() {
-        if let Some(i) = normals.iter().position(|n| !n.is_finite()) {
-            return Err(err(None, format!("normal of vertex {} is not finite", i + 1)));
+        if normals.iter().any(|n| !n.is_finite()) {
+            let line = first_non_finite(&text, "vn");
+            return Err(err(line, "a vertex normal is not a finite number".into()));
         }
         data.mesh.normals = Some(normals);
+        data.mesh.normal_triangles = Some(normal_triangles);
     }
     if data.mesh.triangles.is_empty() {
         return Err(err(None, "the OBJ has no faces (an empty mesh)".into()));
@@ -135,12 +145,12 @@ fn parse3(s: &str) -> Option<[f64; 3]> {
     (v.len() == 3).then(|| [v[0], v[1], v[2]])
 }
 
-fn nth_line_starting(text: &str, prefix: &str, n: usize) -> Option<usize> {
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| l.trim_start().starts_with(prefix))
-        .nth(n)
-        .map(|(i, _)| i + 1)
+/// The first line `tag x y z …` holding a NaN or infinite number.
+fn first_non_finite(text: &str, tag: &str) -> Option<usize> {
+    text.lines().enumerate().find_map(|(i, l)| {
+        let mut w = l.split_whitespace();
+        (w.next() == Some(tag) && w.any(|x| x.parse::<f64>().is_ok_and(|v| !v.is_finite()))).then_some(i + 1)
+    })
 }
 
 /// tobj reports no line numbers: on a failed load, find the first line that is malformed

@@ -186,7 +186,7 @@ impl Shape {
         }
         let normals = face_normals.unwrap_or_else(|| positions.iter().map(|p| self.exact_normal(*p)).collect());
         let material_ids = vec![0; triangles.len()];
-        SourceMesh { positions, normals: Some(normals), triangles, material_ids }
+        SourceMesh { positions, normals: Some(normals), triangles, normal_triangles: None, material_ids }
     }
 }
 

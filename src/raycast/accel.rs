@@ -10,7 +10,7 @@ use std::time::Duration;
 use glam::{Vec3, Vec3A};
 use obvhs::{BvhBuildParams, aabb::Aabb, bvh2::Bvh2};
 
-use super::triangle::ShearedRay;
+use super::triangle::{Shear, dominant_axis};
 
 /// A closest hit.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,7 +112,25 @@ impl Accel {
 
     /// The closest hit with `0 < t ≤ t_max`.
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        let sheared = ShearedRay::new(ray.origin, ray.dir);
+        match dominant_axis(ray.dir) {
+            0 => self.closest(ray, t_max, Shear::<0>::new(ray.origin, ray.dir)),
+            1 => self.closest(ray, t_max, Shear::<1>::new(ray.origin, ray.dir)),
+            _ => self.closest(ray, t_max, Shear::<2>::new(ray.origin, ray.dir)),
+        }
+    }
+
+    /// True if any triangle other than `ignore` is hit with `0 < t ≤ t_max` (callers shorten
+    /// `t_max` to stop short of the light).
+    pub fn occluded(&self, ray: &Ray, t_max: f32, ignore: u32) -> bool {
+        match dominant_axis(ray.dir) {
+            0 => self.any(ray, t_max, ignore, Shear::<0>::new(ray.origin, ray.dir)),
+            1 => self.any(ray, t_max, ignore, Shear::<1>::new(ray.origin, ray.dir)),
+            _ => self.any(ray, t_max, ignore, Shear::<2>::new(ray.origin, ray.dir)),
+        }
+    }
+
+    #[inline(always)]
+    fn closest<const K: usize>(&self, ray: &Ray, t_max: f32, sheared: Shear<K>) -> Option<Hit> {
         let mut best: Option<(usize, f32)> = None;
         let mut t_max = t_max;
         self.traverse(ray, &mut t_max, |i, t_max| {
@@ -134,10 +152,8 @@ impl Accel {
         best.map(|(i, t)| Hit { triangle: self.ids[i], t })
     }
 
-    /// True if any triangle other than `ignore` is hit with `0 < t ≤ t_max` (callers shorten
-    /// `t_max` to stop short of the light).
-    pub fn occluded(&self, ray: &Ray, t_max: f32, ignore: u32) -> bool {
-        let sheared = ShearedRay::new(ray.origin, ray.dir);
+    #[inline(always)]
+    fn any<const K: usize>(&self, ray: &Ray, t_max: f32, ignore: u32, sheared: Shear<K>) -> bool {
         let mut hit = false;
         let mut limit = t_max;
         self.traverse(ray, &mut limit, |i, t_max| {

@@ -265,6 +265,7 @@ pub struct Reference<'a> {
     prep: Prepared,
     plan: Plan,
     v_infinite: DVec3,
+    grid: crate::scene::camera::PixelGrid,
     /// Seconds spent in [`Reference::new`].
     pub build_s: f64,
 }
@@ -275,7 +276,8 @@ impl<'a> Reference<'a> {
         let t0 = Instant::now();
         let prep = prepare(scene, space);
         let v_infinite = prep.frame_from_view.transform_vector3(DVec3::Z).normalize();
-        Reference { scene, prep, plan: scene.plan(), v_infinite, build_s: t0.elapsed().as_secs_f64() }
+        let grid = scene.camera.pixel_grid(scene.render.width, scene.render.height);
+        Reference { scene, prep, plan: scene.plan(), v_infinite, grid, build_s: t0.elapsed().as_secs_f64() }
     }
 
     /// The shading plan in use.
@@ -285,8 +287,7 @@ impl<'a> Reference<'a> {
 
     /// The unit ray direction (render space) through image point `(px, py)` in pixels.
     pub fn ray_dir(&self, px: f64, py: f64) -> DVec3 {
-        let r = &self.scene.render;
-        self.prep.frame_from_view.transform_vector3(self.scene.camera.view_ray(px, py, r.width, r.height))
+        self.prep.frame_from_view.transform_vector3(self.grid.view_ray(px, py))
     }
 
     /// Traces the ray through image point `(px, py)` and shades what it hits; `None` on a
@@ -341,88 +342,102 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
     let centre_sample = (n % 2 == 1).then_some(((n - 1) / 2, (n - 1) / 2));
     let progress = Progress::new(h as u64, "ray casting", opt.progress);
 
-    struct Px {
-        terms: Terms<f64>,
-        bg: Rgb<f64>,
-        centre: Option<Sample>,
+    /// One finished row, already in the output precision (f32), so the parallel part never
+    /// holds more than the final buffers.
+    #[derive(Default)]
+    struct Row {
+        beauty: Vec<[f32; 3]>,
+        terms: [Vec<[f32; 3]>; 5],
+        id: Vec<u32>,
+        obj: Vec<u32>,
+        depth: Vec<f32>,
+        normal: Vec<[f32; 3]>,
+        counts: Counts,
     }
+    let f = |c: Rgb<f64>| c.to_f64_array().map(|v| v as f32);
 
-    let pixel = |x: u32, y: u32, counts: &mut Counts| -> Px {
-        let mut px = Px { terms: Terms::zero(), bg: Rgb::zero(), centre: None };
-        let mut any_hit = false;
-        for j in 0..n {
-            for i in 0..n {
-                let sx = x as f64 + (i as f64 + 0.5) / n as f64;
-                let sy = y as f64 + (j as f64 + 0.5) / n as f64;
-                match reference.sample(sx, sy, counts) {
-                    Some(s) => {
-                        any_hit = true;
-                        px.terms.add_scaled(&s.terms, inv_count);
-                        if centre_sample == Some((i, j)) {
-                            px.centre = Some(s);
+    let row = |y: u32| -> Row {
+        let mut out = Row { beauty: Vec::with_capacity(w as usize), ..Default::default() };
+        let counts = &mut out.counts;
+        for x in 0..w {
+            let mut terms = Terms::zero();
+            let mut bg = Rgb::zero();
+            let mut centre = None;
+            let mut any_hit = false;
+            for j in 0..n {
+                for i in 0..n {
+                    let sx = x as f64 + (i as f64 + 0.5) / n as f64;
+                    let sy = y as f64 + (j as f64 + 0.5) / n as f64;
+                    match reference.sample(sx, sy, counts) {
+                        Some(s) => {
+                            any_hit = true;
+                            terms.add_scaled(&s.terms, inv_count);
+                            if centre_sample == Some((i, j)) {
+                                centre = Some(s);
+                            }
                         }
+                        None => bg += background * inv_count,
                     }
-                    None => px.bg += background * inv_count,
+                }
+            }
+            if opt.aovs && centre_sample.is_none() {
+                // even spp: the ids, depth and normal come from one extra pixel-centre ray
+                let mut extra = Counts::default();
+                centre = reference.sample(x as f64 + 0.5, y as f64 + 0.5, &mut extra);
+                counts.primary_rays += 1;
+            }
+            if any_hit {
+                counts.hit_pixels += 1;
+            }
+            out.beauty.push(f(terms.total() + bg));
+            if opt.aovs {
+                for (k, t) in [terms.emissive, terms.ambient, terms.diffuse, terms.specular, bg].into_iter().enumerate() {
+                    out.terms[k].push(f(t));
+                }
+                match centre {
+                    Some(s) => {
+                        out.id.push(s.triangle);
+                        out.obj.push(s.object);
+                        out.depth.push(s.t as f32);
+                        out.normal.push(s.n.to_array().map(|v| v as f32));
+                    }
+                    None => {
+                        out.id.push(u32::MAX);
+                        out.obj.push(u32::MAX);
+                        out.depth.push(f32::INFINITY);
+                        out.normal.push([0.0; 3]);
+                    }
                 }
             }
         }
-        if opt.aovs && centre_sample.is_none() {
-            // even spp: the ids, depth and normal come from one extra pixel-centre ray
-            let mut extra = Counts::default();
-            px.centre = reference.sample(x as f64 + 0.5, y as f64 + 0.5, &mut extra);
-            counts.primary_rays += 1;
-        }
-        if any_hit {
-            counts.hit_pixels += 1;
-        }
-        px
+        progress.inc(1);
+        out
     };
 
-    let rows: Vec<(Vec<Px>, Counts)> = (0..h)
-        .into_par_iter()
-        .map(|y| {
-            let mut c = Counts::default();
-            let row = (0..w).map(|x| pixel(x, y, &mut c)).collect();
-            progress.inc(1);
-            (row, c)
-        })
-        .collect();
+    let rows: Vec<Row> = (0..h).into_par_iter().map(row).collect();
     progress.finish();
 
     let prep = &reference.prep;
     let mut counts = Counts { triangles: prep.triangles.len() as u64, degenerate_triangles: prep.degenerate, ..Default::default() };
-    let mut image = Image::new(w, h);
-    let mut aovs = opt.aovs.then(|| Aovs {
-        emissive: Image::new(w, h),
-        ambient: Image::new(w, h),
-        diffuse: Image::new(w, h),
-        specular: Image::new(w, h),
-        background: Image::new(w, h),
-        triangle_id: vec![u32::MAX; (w * h) as usize],
-        object_id: vec![u32::MAX; (w * h) as usize],
-        depth: vec![f32::INFINITY; (w * h) as usize],
-        normal: Image::new(w, h),
-    });
-    let f = |c: Rgb<f64>| c.to_f64_array().map(|v| v as f32);
-    for (y, (row, c)) in rows.into_iter().enumerate() {
-        counts += c;
-        for (x, px) in row.into_iter().enumerate() {
-            let i = y * w as usize + x;
-            image.pixels[i] = f(px.terms.total() + px.bg);
-            if let Some(a) = aovs.as_mut() {
-                a.emissive.pixels[i] = f(px.terms.emissive);
-                a.ambient.pixels[i] = f(px.terms.ambient);
-                a.diffuse.pixels[i] = f(px.terms.diffuse);
-                a.specular.pixels[i] = f(px.terms.specular);
-                a.background.pixels[i] = f(px.bg);
-                if let Some(s) = px.centre {
-                    a.triangle_id[i] = s.triangle;
-                    a.object_id[i] = s.object;
-                    a.depth[i] = s.t as f32;
-                    a.normal.pixels[i] = s.n.to_array().map(|v| v as f32);
-                }
+    let mut image = Image { width: w, height: h, pixels: Vec::with_capacity((w * h) as usize) };
+    let mut bufs: [Vec<[f32; 3]>; 6] = Default::default();
+    let (mut ids, mut objs, mut depth) = (Vec::new(), Vec::new(), Vec::new());
+    for r in rows {
+        counts += r.counts;
+        image.pixels.extend_from_slice(&r.beauty);
+        if opt.aovs {
+            for k in 0..5 {
+                bufs[k].extend_from_slice(&r.terms[k]);
             }
+            bufs[5].extend_from_slice(&r.normal);
+            ids.extend_from_slice(&r.id);
+            objs.extend_from_slice(&r.obj);
+            depth.extend_from_slice(&r.depth);
         }
     }
+    let aovs = opt.aovs.then(|| {
+        let [emissive, ambient, diffuse, specular, background, normal] = bufs.map(|pixels| Image { width: w, height: h, pixels });
+        Aovs { emissive, ambient, diffuse, specular, background, triangle_id: ids, object_id: objs, depth, normal }
+    });
     RenderOutput { image, aovs, counts, plan: reference.plan.clone(), build_s: reference.build_s, render_s: t1.elapsed().as_secs_f64() }
 }

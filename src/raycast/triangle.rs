@@ -8,11 +8,18 @@
 
 use glam::{DVec3, Vec3};
 
-/// Per-ray precomputation: the dominant axis and the shear.
+/// The dominant axis of a direction (the largest |component|), the paper's `kz`.
+#[inline(always)]
+pub fn dominant_axis(dir: Vec3) -> usize {
+    let a = dir.abs();
+    if a.x >= a.y && a.x >= a.z { 0 } else if a.y >= a.z { 1 } else { 2 }
+}
+
+/// Per-ray precomputation for a ray whose dominant axis is `KZ` (a const, so that the
+/// permuted component accesses compile to fixed lanes; see [`dominant_axis`]).
 #[derive(Clone, Copy, Debug)]
-pub struct ShearedRay {
+pub struct Shear<const KZ: usize> {
     org: Vec3,
-    k: [usize; 3],
     s: [f32; 3],
 }
 
@@ -23,22 +30,21 @@ pub struct TriHit {
     pub t: f32,
 }
 
-impl ShearedRay {
-    /// Prepares a ray (any non-zero direction).
-    #[inline]
+impl<const KZ: usize> Shear<KZ> {
+    const KX: usize = (KZ + 1) % 3;
+    const KY: usize = (KZ + 2) % 3;
+
+    /// Prepares a ray; `dir[KZ]` must be non-zero (and should be the largest component).
+    #[inline(always)]
     pub fn new(org: Vec3, dir: Vec3) -> Self {
-        let a = dir.abs();
-        let kz = if a.x >= a.y && a.x >= a.z { 0 } else if a.y >= a.z { 1 } else { 2 };
-        let kx = (kz + 1) % 3;
-        let ky = (kx + 1) % 3;
-        let dz = dir[kz];
-        ShearedRay { org, k: [kx, ky, kz], s: [dir[kx] / dz, dir[ky] / dz, 1.0 / dz] }
+        let dz = dir[KZ];
+        Shear { org, s: [dir[Self::KX] / dz, dir[Self::KY] / dz, 1.0 / dz] }
     }
 
     /// Intersects triangle `(a, b, c)`; a hit needs `0 < t ≤ t_max`.
     #[inline(always)]
     pub fn intersect(&self, a: Vec3, b: Vec3, c: Vec3, t_max: f32) -> Option<TriHit> {
-        let [kx, ky, kz] = self.k;
+        let (kx, ky, kz) = (Self::KX, Self::KY, KZ);
         let [sx, sy, sz] = self.s;
         let a = a - self.org;
         let b = b - self.org;
@@ -72,6 +78,37 @@ impl ShearedRay {
             return None;
         }
         Some(TriHit { t: t / det })
+    }
+}
+
+/// The watertight test for a ray of any direction (dispatches on the dominant axis).
+#[derive(Clone, Copy, Debug)]
+pub enum ShearedRay {
+    /// Dominant axis x.
+    X(Shear<0>),
+    /// Dominant axis y.
+    Y(Shear<1>),
+    /// Dominant axis z.
+    Z(Shear<2>),
+}
+
+impl ShearedRay {
+    /// Prepares a ray (any non-zero direction).
+    pub fn new(org: Vec3, dir: Vec3) -> Self {
+        match dominant_axis(dir) {
+            0 => ShearedRay::X(Shear::new(org, dir)),
+            1 => ShearedRay::Y(Shear::new(org, dir)),
+            _ => ShearedRay::Z(Shear::new(org, dir)),
+        }
+    }
+
+    /// Intersects triangle `(a, b, c)`; a hit needs `0 < t ≤ t_max`.
+    pub fn intersect(&self, a: Vec3, b: Vec3, c: Vec3, t_max: f32) -> Option<TriHit> {
+        match self {
+            ShearedRay::X(s) => s.intersect(a, b, c, t_max),
+            ShearedRay::Y(s) => s.intersect(a, b, c, t_max),
+            ShearedRay::Z(s) => s.intersect(a, b, c, t_max),
+        }
     }
 }
 

@@ -57,11 +57,31 @@ impl Camera {
     /// `ndc_x = 2·px/width − 1`, `ndc_y = 1 − 2·py/height`.
     #[inline]
     pub fn view_ray(&self, px: f64, py: f64, width: u32, height: u32) -> DVec3 {
+        self.pixel_grid(width, height).view_ray(px, py)
+    }
+
+    /// The per-image constants of [`Camera::view_ray`], computed once.
+    pub fn pixel_grid(&self, width: u32, height: u32) -> PixelGrid {
         let t = (self.fov_y * 0.5).tan();
         let aspect = width as f64 / height as f64;
-        let x = (2.0 * px / width as f64 - 1.0) * t * aspect;
-        let y = (1.0 - 2.0 * py / height as f64) * t;
-        DVec3::new(x, y, -1.0).normalize()
+        PixelGrid { sx: 2.0 * t * aspect / width as f64, ox: t * aspect, sy: 2.0 * t / height as f64, oy: t }
+    }
+}
+
+/// Maps image points to view-space ray directions (see [`Camera::view_ray`]).
+#[derive(Clone, Copy, Debug)]
+pub struct PixelGrid {
+    sx: f64,
+    ox: f64,
+    sy: f64,
+    oy: f64,
+}
+
+impl PixelGrid {
+    /// `normalize((ndc_x·tan(fov/2)·aspect, ndc_y·tan(fov/2), −1))` for image point `(px, py)`.
+    #[inline(always)]
+    pub fn view_ray(&self, px: f64, py: f64) -> DVec3 {
+        DVec3::new(px * self.sx - self.ox, self.oy - py * self.sy, -1.0).normalize()
     }
 }
 
