@@ -67,7 +67,10 @@ n = 32.0
 "#;
 
 fn scenes() -> Vec<(&'static str, Scene)> {
-    let mut v = vec![("icosphere-1.3M", Scene::parse(ICOSPHERE, "icosphere", Path::new(".")).unwrap())];
+    let mut v = vec![(
+        "icosphere-1.3M",
+        Scene::parse(ICOSPHERE, "icosphere", Path::new(".")).unwrap(),
+    )];
     let meshes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
     if meshes.join("stanford-bunny.obj").is_file() {
         v.push(("bunny-69k", Scene::parse(BUNNY, "bunny", &meshes).unwrap()));
@@ -84,7 +87,11 @@ fn rays_and_tris(s: &Scene) -> (Vec<[Vec3; 3]>, Vec<Vec3>) {
     let mut tris = Vec::new();
     for o in &s.objects {
         let m = o.mesh_in(&view);
-        tris.extend(m.triangles.iter().map(|t| t.map(|i| m.positions[i as usize].as_vec3())));
+        tris.extend(
+            m.triangles
+                .iter()
+                .map(|t| t.map(|i| m.positions[i as usize].as_vec3())),
+        );
     }
     let grid = s.camera.pixel_grid(s.render.width, s.render.height);
     let mut dirs = Vec::with_capacity((s.render.width * s.render.height) as usize);
@@ -100,17 +107,33 @@ fn bench(c: &mut Criterion) {
     for (name, s) in scenes() {
         let (tris, dirs) = rays_and_tris(&s);
         let mut g = c.benchmark_group("raycast");
-        g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(2));
+        g.sample_size(10)
+            .measurement_time(Duration::from_secs(8))
+            .warm_up_time(Duration::from_secs(2));
 
-        g.bench_function(BenchmarkId::new("bvh_build_ours", name), |b| b.iter(|| Accel::build(&tris)));
+        g.bench_function(BenchmarkId::new("bvh_build_ours", name), |b| {
+            b.iter(|| Accel::build(&tris))
+        });
 
         let otris: Vec<obvhs::triangle::Triangle> = tris
             .iter()
-            .map(|t| obvhs::triangle::Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() })
+            .map(|t| obvhs::triangle::Triangle {
+                v0: t[0].into(),
+                v1: t[1].into(),
+                v2: t[2].into(),
+            })
             .collect();
         let mut core = Duration::ZERO;
-        let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&otris, obvhs::BvhBuildParams::medium_build(), &mut core);
-        let ordered: Vec<_> = bvh.primitive_indices.iter().map(|&i| otris[i as usize]).collect();
+        let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(
+            &otris,
+            obvhs::BvhBuildParams::medium_build(),
+            &mut core,
+        );
+        let ordered: Vec<_> = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| otris[i as usize])
+            .collect();
         g.bench_function(BenchmarkId::new("closest_hit_obvhs_bare", name), |b| {
             b.iter(|| {
                 dirs.par_iter()
@@ -129,12 +152,24 @@ fn bench(c: &mut Criterion) {
         g.bench_function(BenchmarkId::new("closest_hit_ours", name), |b| {
             b.iter(|| {
                 dirs.par_iter()
-                    .filter_map(|d| accel.intersect(&Ray { origin: Vec3::ZERO, dir: *d }, f32::INFINITY))
+                    .filter_map(|d| {
+                        accel.intersect(
+                            &Ray {
+                                origin: Vec3::ZERO,
+                                dir: *d,
+                            },
+                            f32::INFINITY,
+                        )
+                    })
                     .count()
             })
         });
 
-        let opt = RayCastOptions { aovs: false, space: Space::View, progress: false };
+        let opt = RayCastOptions {
+            aovs: false,
+            space: Space::View,
+            progress: false,
+        };
         g.bench_function(BenchmarkId::new("full_render", name), |b| {
             b.iter(|| refshade::raycast::render(&s, &opt).render_s)
         });

@@ -107,7 +107,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Render(a) => render(a),
         Command::Check { scene } => check(&scene),
-        Command::Mesh { scene, object, output } => mesh(&scene, object, &output),
+        Command::Mesh {
+            scene,
+            object,
+            output,
+        } => mesh(&scene, object, &output),
     }
 }
 
@@ -157,7 +161,12 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     }
     let png = match (&a.output, &a.exr, &a.aov, &a.json) {
         (None, None, None, None) => Some(match &a.scene {
-            Some(p) => PathBuf::from(format!("{}.png", p.file_stem().map(|s| s.to_string_lossy()).unwrap_or("refshade".into()))),
+            Some(p) => PathBuf::from(format!(
+                "{}.png",
+                p.file_stem()
+                    .map(|s| s.to_string_lossy())
+                    .unwrap_or("refshade".into())
+            )),
             None => PathBuf::from("refshade.png"),
         }),
         _ => a.output.clone(),
@@ -169,17 +178,31 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     }
     if let Some(dir) = &a.aov {
         if !dir.is_dir() {
-            let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let parent = dir
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
             if !parent.is_dir() {
-                bail!("--aov {}: the folder {} does not exist", dir.display(), parent.display());
+                bail!(
+                    "--aov {}: the folder {} does not exist",
+                    dir.display(),
+                    parent.display()
+                );
             }
         }
     }
-    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
     if threads == 0 {
         bail!("--threads 0: need at least one thread");
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("cannot start the worker threads")?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the worker threads")?;
     let opt = RayCastOptions {
         aovs: a.aov.is_some(),
         space: match a.space {
@@ -193,7 +216,10 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     let t_write = Instant::now();
     let (w, h) = (scene.render.width, scene.render.height);
     if let Some(p) = &png {
-        outputs.add(p, io::encode_png(w, h, &out.image.to_8bit(scene.render.tone)))?;
+        outputs.add(
+            p,
+            io::encode_png(w, h, &out.image.to_8bit(scene.render.tone)),
+        )?;
     }
     if let Some(p) = &a.exr {
         outputs.add(p, io::encode_exr(w, h, io::rgb_channels(&out.image)))?;
@@ -201,10 +227,13 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     let mut created_dir = None;
     if let (Some(dir), Some(aovs)) = (&a.aov, &out.aovs) {
         if !dir.is_dir() {
-            std::fs::create_dir(dir).with_context(|| format!("cannot create --aov folder {}", dir.display()))?;
+            std::fs::create_dir(dir)
+                .with_context(|| format!("cannot create --aov folder {}", dir.display()))?;
             created_dir = Some(dir.clone());
         }
-        let rgb = |name: &str, im: &crate::image::Image| (dir.join(name), io::encode_exr(w, h, io::rgb_channels(im)));
+        let rgb = |name: &str, im: &crate::image::Image| {
+            (dir.join(name), io::encode_exr(w, h, io::rgb_channels(im)))
+        };
         let files = vec![
             rgb("emissive.exr", &aovs.emissive),
             rgb("ambient.exr", &aovs.ambient),
@@ -212,9 +241,18 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
             rgb("specular.exr", &aovs.specular),
             rgb("background.exr", &aovs.background),
             rgb("normal.exr", &aovs.normal),
-            (dir.join("triangle_id.exr"), io::encode_exr(w, h, vec![Channel::U32("id", aovs.triangle_id.clone())])),
-            (dir.join("object_id.exr"), io::encode_exr(w, h, vec![Channel::U32("id", aovs.object_id.clone())])),
-            (dir.join("depth.exr"), io::encode_exr(w, h, vec![Channel::F32("Z", aovs.depth.clone())])),
+            (
+                dir.join("triangle_id.exr"),
+                io::encode_exr(w, h, vec![Channel::U32("id", aovs.triangle_id.clone())]),
+            ),
+            (
+                dir.join("object_id.exr"),
+                io::encode_exr(w, h, vec![Channel::U32("id", aovs.object_id.clone())]),
+            ),
+            (
+                dir.join("depth.exr"),
+                io::encode_exr(w, h, vec![Channel::F32("Z", aovs.depth.clone())]),
+            ),
         ];
         for (p, bytes) in files {
             outputs.add(&p, bytes)?;
@@ -231,7 +269,10 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     if let Some(p) = &a.json {
         let s = RenderSummary {
             refshade_version: env!("CARGO_PKG_VERSION"),
-            scene: SceneInfo { path: scene.display_name.clone(), sha256: scene.content_hash.clone() },
+            scene: SceneInfo {
+                path: scene.display_name.clone(),
+                sha256: scene.content_hash.clone(),
+            },
             render: scene.render,
             camera: scene.camera,
             space: opt.space,
@@ -243,7 +284,12 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
             light_samples: scene.lights.iter().map(|l| l.sample_count()).sum(),
             plan: out.plan.clone(),
             counts: out.counts,
-            timings: Timings { load_s, build_s: out.build_s, render_s: out.render_s, write_s },
+            timings: Timings {
+                load_s,
+                build_s: out.build_s,
+                render_s: out.render_s,
+                write_s,
+            },
             image_sha256: out.image.checksum(),
             outputs: written.clone(),
             warnings: scene.warnings.clone(),
@@ -264,19 +310,44 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
 fn check(path: &Path) -> Result<ExitCode> {
     let scene = load(Some(path))?;
     let r = &scene.render;
-    println!("scene {} (sha256 {})", scene.display_name, &scene.content_hash[..16]);
-    println!("image {}x{}, spp {}, model {}, viewer {:?}, shadows {}, two-sided {}", r.width, r.height, r.spp, r.model.name(), r.viewer, r.shadows, r.two_sided);
-    println!("objects: {} ({} triangles)", scene.objects.len(), scene.triangle_count());
+    println!(
+        "scene {} (sha256 {})",
+        scene.display_name,
+        &scene.content_hash[..16]
+    );
+    println!(
+        "image {}x{}, spp {}, model {}, viewer {:?}, shadows {}, two-sided {}",
+        r.width,
+        r.height,
+        r.spp,
+        r.model.name(),
+        r.viewer,
+        r.shadows,
+        r.two_sided
+    );
+    println!(
+        "objects: {} ({} triangles)",
+        scene.objects.len(),
+        scene.triangle_count()
+    );
     for (i, o) in summary::objects(&scene).iter().enumerate() {
         let src = match &o.source {
             crate::scene::ObjectSource::Shape(s) => format!("{s:?}"),
             crate::scene::ObjectSource::File(p) => p.display().to_string(),
         };
-        println!("  [{i}] {}: {} triangles, {} vertices, normals {:?}; {src}", o.name, o.triangles, o.vertices, o.normals.source);
+        println!(
+            "  [{i}] {}: {} triangles, {} vertices, normals {:?}; {src}",
+            o.name, o.triangles, o.vertices, o.normals.source
+        );
     }
     println!("lights: {}", scene.lights.len());
     for (i, l) in scene.lights.iter().enumerate() {
-        println!("  [{i}] {} ({} sample(s)), attenuation {}", l.kind_name(), l.sample_count(), if l.attenuation.is_some() { "yes" } else { "no" });
+        println!(
+            "  [{i}] {} ({} sample(s)), attenuation {}",
+            l.kind_name(),
+            l.sample_count(),
+            if l.attenuation.is_some() { "yes" } else { "no" }
+        );
     }
     println!("shading plan:");
     for reason in &scene.plan().reasons {
@@ -287,17 +358,32 @@ fn check(path: &Path) -> Result<ExitCode> {
 
 fn mesh(path: &Path, index: usize, output: &Path) -> Result<ExitCode> {
     let scene = load(Some(path))?;
-    let o = scene.objects.get(index).ok_or_else(|| anyhow!("--object {index}: the scene has {} object(s)", scene.objects.len()))?;
+    let o = scene.objects.get(index).ok_or_else(|| {
+        anyhow!(
+            "--object {index}: the scene has {} object(s)",
+            scene.objects.len()
+        )
+    })?;
     let mut out = OutputSet::new(inputs_of(&scene));
     out.check(output)?;
     let world = o.mesh_in(&glam::DMat4::IDENTITY);
-    let first: usize = scene.objects[..index].iter().map(|o| o.mesh.triangle_count()).sum();
+    let first: usize = scene.objects[..index]
+        .iter()
+        .map(|o| o.mesh.triangle_count())
+        .sum();
     let comment = format!(
         "refshade mesh: object {index} ({}) of {}\nworld space; triangle k here is scene triangle id {first} + k",
         o.name, scene.display_name
     );
-    out.add(output, crate::geometry::obj::write(&world, &comment).into_bytes())?;
+    out.add(
+        output,
+        crate::geometry::obj::write(&world, &comment).into_bytes(),
+    )?;
     out.commit()?;
-    eprintln!("wrote {} ({} triangles)", output.display(), world.triangle_count());
+    eprintln!(
+        "wrote {} ({} triangles)",
+        output.display(),
+        world.triangle_count()
+    );
     Ok(ExitCode::SUCCESS)
 }

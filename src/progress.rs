@@ -24,7 +24,10 @@ impl Progress {
             b.set_message(what.to_string());
             b
         });
-        Progress { bar, start: Instant::now() }
+        Progress {
+            bar,
+            start: Instant::now(),
+        }
     }
 
     /// Records `n` finished steps (callable from any thread).

@@ -4,7 +4,11 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn refshade(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_refshade")).current_dir(dir).args(args).output().expect("runs")
+    Command::new(env!("CARGO_BIN_EXE_refshade"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("runs")
 }
 
 const SMALL: &str = r#"
@@ -31,36 +35,93 @@ n = 16.0
 fn render_writes_every_output_and_a_consistent_json() {
     let d = tempfile::tempdir().unwrap();
     std::fs::write(d.path().join("s.toml"), SMALL).unwrap();
-    let o = refshade(d.path(), &["render", "s.toml", "-o", "a.png", "--exr", "a.exr", "--aov", "aov", "--json", "a.json", "--threads", "2"]);
+    let o = refshade(
+        d.path(),
+        &[
+            "render",
+            "s.toml",
+            "-o",
+            "a.png",
+            "--exr",
+            "a.exr",
+            "--aov",
+            "aov",
+            "--json",
+            "a.json",
+            "--threads",
+            "2",
+        ],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["a.png", "a.exr", "a.json", "aov/emissive.exr", "aov/ambient.exr", "aov/diffuse.exr", "aov/specular.exr", "aov/background.exr", "aov/triangle_id.exr", "aov/object_id.exr", "aov/depth.exr", "aov/normal.exr"] {
+    for f in [
+        "a.png",
+        "a.exr",
+        "a.json",
+        "aov/emissive.exr",
+        "aov/ambient.exr",
+        "aov/diffuse.exr",
+        "aov/specular.exr",
+        "aov/background.exr",
+        "aov/triangle_id.exr",
+        "aov/object_id.exr",
+        "aov/depth.exr",
+        "aov/normal.exr",
+    ] {
         assert!(d.path().join(f).is_file(), "{f} missing");
     }
-    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(d.path().join("a.json")).unwrap()).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("a.json")).unwrap()).unwrap();
     assert_eq!(j["image_size"], serde_json::json!([40, 30]));
     assert_eq!(j["counts"]["triangles"], 320);
     assert_eq!(j["counts"]["primary_rays"], 1200);
-    assert_eq!(j["counts"]["illumination_evaluations"], j["counts"]["hit_pixels"]);
+    assert_eq!(
+        j["counts"]["illumination_evaluations"],
+        j["counts"]["hit_pixels"]
+    );
     for k in ["load_s", "build_s", "render_s", "write_s"] {
         assert!(j["timings"][k].as_f64().unwrap() >= 0.0, "{k}");
     }
     assert_eq!(j["plan"]["specular"], "phong");
     // the EXR holds the same floats as the JSON checksum describes, and the AOV terms plus
     // the background add up to it
-    let exr = refshade::image::io::read_exr(&d.path().join("a.exr")).unwrap().rgb().unwrap();
+    let exr = refshade::image::io::read_exr(&d.path().join("a.exr"))
+        .unwrap()
+        .rgb()
+        .unwrap();
     assert_eq!(exr.checksum(), j["image_sha256"].as_str().unwrap());
-    let term = |n: &str| refshade::image::io::read_exr(&d.path().join("aov").join(n)).unwrap().rgb().unwrap();
-    let parts: Vec<_> = ["emissive.exr", "ambient.exr", "diffuse.exr", "specular.exr", "background.exr"].iter().map(|n| term(n)).collect();
+    let term = |n: &str| {
+        refshade::image::io::read_exr(&d.path().join("aov").join(n))
+            .unwrap()
+            .rgb()
+            .unwrap()
+    };
+    let parts: Vec<_> = [
+        "emissive.exr",
+        "ambient.exr",
+        "diffuse.exr",
+        "specular.exr",
+        "background.exr",
+    ]
+    .iter()
+    .map(|n| term(n))
+    .collect();
     for (i, p) in exr.pixels.iter().enumerate() {
         for k in 0..3 {
             let sum: f32 = parts.iter().map(|im| im.pixels[i][k]).sum();
             // each part was rounded to f32 separately: 5 roundings of values ≤ 2
-            assert!((sum - p[k]).abs() <= 5.0 * 2.0 * f32::EPSILON, "pixel {i}: {sum} vs {}", p[k]);
+            assert!(
+                (sum - p[k]).abs() <= 5.0 * 2.0 * f32::EPSILON,
+                "pixel {i}: {sum} vs {}",
+                p[k]
+            );
         }
     }
     let ids = refshade::image::io::read_exr(&d.path().join("aov/triangle_id.exr")).unwrap();
     let ids = ids.uint("id").unwrap();
-    assert_eq!(ids.iter().filter(|i| **i != u32::MAX).count() as u64, j["counts"]["hit_pixels"].as_u64().unwrap());
+    assert_eq!(
+        ids.iter().filter(|i| **i != u32::MAX).count() as u64,
+        j["counts"]["hit_pixels"].as_u64().unwrap()
+    );
 }
 
 #[test]
@@ -75,14 +136,25 @@ fn render_with_no_arguments_writes_the_default_scene() {
 #[test]
 fn check_prints_the_plan_without_rendering() {
     let d = tempfile::tempdir().unwrap();
-    std::fs::write(d.path().join("s.toml"), SMALL.replace("ks = [0.4, 0.4, 0.4]", "ks = [0.0, 0.0, 0.0]")).unwrap();
+    std::fs::write(
+        d.path().join("s.toml"),
+        SMALL.replace("ks = [0.4, 0.4, 0.4]", "ks = [0.0, 0.0, 0.0]"),
+    )
+    .unwrap();
     let o = refshade(d.path(), &["check", "s.toml"]);
     assert!(o.status.success());
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(out.contains("specular: off (every material has ks = 0)"), "{out}");
+    assert!(
+        out.contains("specular: off (every material has ks = 0)"),
+        "{out}"
+    );
     assert!(out.contains("no R or H"), "{out}");
     assert!(out.contains("320 triangles"), "{out}");
-    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 1, "check wrote a file");
+    assert_eq!(
+        std::fs::read_dir(d.path()).unwrap().count(),
+        1,
+        "check wrote a file"
+    );
 }
 
 #[test]
@@ -90,10 +162,17 @@ fn mesh_writes_the_final_world_space_triangles() {
     let d = tempfile::tempdir().unwrap();
     let text = SMALL.replace("subdivisions = 2", "subdivisions = 2\ntransform = { translate = [5.0, 0.0, 0.0], scale = [2.0, 1.0, 1.0] }\nnormals = \"faceted\"");
     std::fs::write(d.path().join("s.toml"), &text).unwrap();
-    let o = refshade(d.path(), &["mesh", "s.toml", "--object", "0", "-o", "m.obj"]);
+    let o = refshade(
+        d.path(),
+        &["mesh", "s.toml", "--object", "0", "-o", "m.obj"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // the written OBJ, loaded as a scene object with its own normals, is the same mesh
-    std::fs::write(d.path().join("t.toml"), "[[object]]\nmesh = \"m.obj\"\nnormals = \"file\"\n").unwrap();
+    std::fs::write(
+        d.path().join("t.toml"),
+        "[[object]]\nmesh = \"m.obj\"\nnormals = \"file\"\n",
+    )
+    .unwrap();
     let a = refshade::scene::Scene::load(&d.path().join("s.toml")).unwrap();
     let b = refshade::scene::Scene::load(&d.path().join("t.toml")).unwrap();
     let wa = a.objects[0].mesh_in(&glam::DMat4::IDENTITY);
@@ -102,14 +181,23 @@ fn mesh_writes_the_final_world_space_triangles() {
     for t in 0..wa.triangles.len() {
         let (ca, cb) = (wa.corners(t), wb.corners(t));
         for k in 0..3 {
-            assert_eq!(ca[k], cb[k], "triangle {t} corner {k}: positions round-trip exactly");
+            assert_eq!(
+                ca[k], cb[k],
+                "triangle {t} corner {k}: positions round-trip exactly"
+            );
         }
         // normals are renormalized on reading: equal to a few ulp
         let na = wa.normals[wa.triangles[t][0] as usize];
         assert!((na - wb.normals[wb.triangles[t][0] as usize]).length() < 1e-15);
     }
-    assert!(wa.positions.iter().all(|p| p.x > 2.9), "world space: translated");
-    let bad = refshade(d.path(), &["mesh", "s.toml", "--object", "3", "-o", "n.obj"]);
+    assert!(
+        wa.positions.iter().all(|p| p.x > 2.9),
+        "world space: translated"
+    );
+    let bad = refshade(
+        d.path(),
+        &["mesh", "s.toml", "--object", "3", "-o", "n.obj"],
+    );
     assert_eq!(bad.status.code(), Some(2));
     assert!(!d.path().join("n.obj").exists());
 }
@@ -123,16 +211,34 @@ fn bad_scenes_exit_2_name_the_field_and_write_nothing() {
         ("[render]\nwidht = 3\n", "widht"),
         ("[render]\nwidth = \"x\"\n", "render.width"),
         ("[render]\nexposure = nan\n", "render.exposure"),
-        ("[ambient]\nintensity = [-1.0, 0.0, 0.0]\n", "ambient.intensity"),
+        (
+            "[ambient]\nintensity = [-1.0, 0.0, 0.0]\n",
+            "ambient.intensity",
+        ),
         ("[camera]\nup = [0.0, 0.0, 0.0]\n", "camera.up"),
         ("[camera]\neye = [0.0, 0.0, 0.0]\n", "camera.target"),
         ("[camera]\neye = [0.0, 3.0, 0.0]\n", "camera.up"),
         ("[camera]\nfov_y_deg = 200.0\n", "camera.fov_y_deg"),
-        ("[[light]]\nkind = \"directional\"\ndirection = [0.0, 0.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\n", "light[0].direction"),
-        ("[[light]]\nkind = \"point\"\nposition = [0.0, 0.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nattenuation = [0.0, 0.0, 0.0]\n", "light[0].attenuation"),
-        ("[[light]]\nkind = \"spot\"\nposition = [0.0, 0.0, 0.0]\ndirection = [0.0, -1.0, 0.0]\ncutoff_deg = 120.0\nintensity = [1.0, 1.0, 1.0]\n", "light[0].cutoff_deg"),
-        ("[[light]]\nkind = \"area\"\nposition = [0.0, 0.0, 0.0]\nu = [1.0, 0.0, 0.0]\nv = [1.0, 0.0, 0.0]\nsamples = [1, 1]\nintensity = [1.0, 1.0, 1.0]\n", "light[0].v"),
-        ("[[light]]\nkind = \"area\"\nposition = [0.0, 0.0, 0.0]\nu = [1.0, 0.0, 0.0]\nv = [0.0, 0.0, 1.0]\nsamples = [3, 0]\nintensity = [1.0, 1.0, 1.0]\n", "light[0].samples"),
+        (
+            "[[light]]\nkind = \"directional\"\ndirection = [0.0, 0.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\n",
+            "light[0].direction",
+        ),
+        (
+            "[[light]]\nkind = \"point\"\nposition = [0.0, 0.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nattenuation = [0.0, 0.0, 0.0]\n",
+            "light[0].attenuation",
+        ),
+        (
+            "[[light]]\nkind = \"spot\"\nposition = [0.0, 0.0, 0.0]\ndirection = [0.0, -1.0, 0.0]\ncutoff_deg = 120.0\nintensity = [1.0, 1.0, 1.0]\n",
+            "light[0].cutoff_deg",
+        ),
+        (
+            "[[light]]\nkind = \"area\"\nposition = [0.0, 0.0, 0.0]\nu = [1.0, 0.0, 0.0]\nv = [1.0, 0.0, 0.0]\nsamples = [1, 1]\nintensity = [1.0, 1.0, 1.0]\n",
+            "light[0].v",
+        ),
+        (
+            "[[light]]\nkind = \"area\"\nposition = [0.0, 0.0, 0.0]\nu = [1.0, 0.0, 0.0]\nv = [0.0, 0.0, 1.0]\nsamples = [3, 0]\nintensity = [1.0, 1.0, 1.0]\n",
+            "light[0].samples",
+        ),
         ("[render]\nwidth = 16385\n", "render.width"),
         ("[render]\nheight = 0\n", "render.height"),
         ("[render]\nspp = 0\n", "render.spp"),
@@ -141,11 +247,23 @@ fn bad_scenes_exit_2_name_the_field_and_write_nothing() {
     for (text, needle) in cases {
         std::fs::write(d.path().join("s.toml"), text).unwrap();
         std::fs::write(d.path().join("old.png"), b"precious").unwrap();
-        let o = refshade(d.path(), &["render", "s.toml", "-o", "old.png", "--exr", "new.exr", "--json", "new.json", "--aov", "aovs"]);
+        let o = refshade(
+            d.path(),
+            &[
+                "render", "s.toml", "-o", "old.png", "--exr", "new.exr", "--json", "new.json",
+                "--aov", "aovs",
+            ],
+        );
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{text}: {err}");
-        assert!(err.contains(needle) && err.contains("s.toml"), "{text}: message {err:?} lacks {needle:?}");
-        assert_eq!(std::fs::read(d.path().join("old.png")).unwrap(), b"precious");
+        assert!(
+            err.contains(needle) && err.contains("s.toml"),
+            "{text}: message {err:?} lacks {needle:?}"
+        );
+        assert_eq!(
+            std::fs::read(d.path().join("old.png")).unwrap(),
+            b"precious"
+        );
         for f in ["new.exr", "new.json", "aovs"] {
             assert!(!d.path().join(f).exists(), "{text}: {f} was written");
         }
@@ -168,6 +286,9 @@ fn bad_output_paths_and_overrides_exit_2_before_rendering() {
         assert_eq!(o.status.code(), Some(2), "{args:?}");
         assert!(!String::from_utf8_lossy(&o.stderr).is_empty());
     }
-    assert_eq!(std::fs::read_to_string(d.path().join("s.toml")).unwrap(), SMALL);
+    assert_eq!(
+        std::fs::read_to_string(d.path().join("s.toml")).unwrap(),
+        SMALL
+    );
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 1);
 }

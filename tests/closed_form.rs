@@ -62,7 +62,10 @@ fn sphere_under_a_light_along_the_view_axis_matches_the_true_normal() {
                 .fold(0.0, f64::max);
             let (ia, ip) = ([0.1, 0.2, 0.3], [0.9, 0.8, 0.7]);
             let (ka, kd, ks, n) = ([0.5; 3], [0.6, 0.5, 0.4], 0.3, 8.0);
-            let tol = (0..3).map(|k| ip[k] * (kd[k] + ks * lip * n) * 1.2 * theta_e).fold(0.0, f64::max) + 1e-12;
+            let tol = (0..3)
+                .map(|k| ip[k] * (kd[k] + ks * lip * n) * 1.2 * theta_e)
+                .fold(0.0, f64::max)
+                + 1e-12;
             let r = Reference::new(&s, Space::View);
             let centre = s.camera.view_from_world().transform_point3(DVec3::ZERO);
             let mut worst = 0.0f64;
@@ -70,13 +73,18 @@ fn sphere_under_a_light_along_the_view_axis_matches_the_true_normal() {
             let mut counts = Counts::default();
             for y in 0..96 {
                 for x in 0..96 {
-                    let Some(hit) = r.sample(x as f64 + 0.5, y as f64 + 0.5, &mut counts) else { continue };
+                    let Some(hit) = r.sample(x as f64 + 0.5, y as f64 + 0.5, &mut counts) else {
+                        continue;
+                    };
                     hits += 1;
                     // the true sphere along the same ray (origin at the eye, unit d)
                     let d = r.ray_dir(x as f64 + 0.5, y as f64 + 0.5);
                     let b = d.dot(centre);
                     let disc = b * b - centre.length_squared() + 1.0;
-                    assert!(disc >= 0.0, "the mesh is inscribed: a mesh hit is a sphere hit");
+                    assert!(
+                        disc >= 0.0,
+                        "the mesh is inscribed: a mesh hit is a sphere hit"
+                    );
                     let p_true = d * (b - disc.sqrt());
                     let c = (p_true - centre).normalize().z.max(0.0);
                     let spec = match model {
@@ -84,18 +92,32 @@ fn sphere_under_a_light_along_the_view_axis_matches_the_true_normal() {
                         "blinn-phong" => c.powf(n),
                         _ => (2.0 * c * c - 1.0).max(0.0).powf(n),
                     };
-                    let want: [f64; 3] = std::array::from_fn(|k| ia[k] * ka[k] + ip[k] * (kd[k] * c + ks * spec));
+                    let want: [f64; 3] =
+                        std::array::from_fn(|k| ia[k] * ka[k] + ip[k] * (kd[k] * c + ks * spec));
                     let got = hit.terms.total().to_f64_array();
-                    assert_rgb_near!(got, want, tol, "{model}, subdivisions {subdivisions}, pixel ({x}, {y})");
-                    worst = (0..3).map(|k| (got[k] - want[k]).abs()).fold(worst, f64::max);
+                    assert_rgb_near!(
+                        got,
+                        want,
+                        tol,
+                        "{model}, subdivisions {subdivisions}, pixel ({x}, {y})"
+                    );
+                    worst = (0..3)
+                        .map(|k| (got[k] - want[k]).abs())
+                        .fold(worst, f64::max);
                 }
             }
-            assert!(hits > 3000, "the sphere must fill much of the frame ({hits} hits)");
+            assert!(
+                hits > 3000,
+                "the sphere must fill much of the frame ({hits} hits)"
+            );
             worst_by_level.push(worst);
         }
         eprintln!("{model}: worst error by subdivision level 2, 3, 4: {worst_by_level:?}");
         // finer tessellation, smaller error
-        assert!(worst_by_level.windows(2).all(|w| w[1] < w[0]), "{model}: {worst_by_level:?}");
+        assert!(
+            worst_by_level.windows(2).all(|w| w[1] < w[0]),
+            "{model}: {worst_by_level:?}"
+        );
     }
 }
 
@@ -128,11 +150,22 @@ fn a_large_quad_under_a_directional_light_gives_exactly_one_value() {
     );
     let out = render(&s);
     let ids = &out.aovs.as_ref().unwrap().triangle_id;
-    let hit: Vec<[f32; 3]> = out.image.pixels.iter().zip(ids).filter(|(_, id)| **id != u32::MAX).map(|(p, _)| *p).collect();
+    let hit: Vec<[f32; 3]> = out
+        .image
+        .pixels
+        .iter()
+        .zip(ids)
+        .filter(|(_, id)| **id != u32::MAX)
+        .map(|(p, _)| *p)
+        .collect();
     assert!(hit.len() > 2000);
-    assert!(hit.iter().all(|p| *p == hit[0]), "more than one value on a flat, directionally lit quad");
+    assert!(
+        hit.iter().all(|p| *p == hit[0]),
+        "more than one value on a flat, directionally lit quad"
+    );
     let cos = DVec3::new(-1.0, 2.0, 0.5).normalize().y; // N = +y, L = −direction
-    let want: [f64; 3] = std::array::from_fn(|k| 0.1 * 0.3 + [0.8, 0.7, 0.6][k] * [0.9, 0.6, 0.3][k] * cos);
+    let want: [f64; 3] =
+        std::array::from_fn(|k| 0.1 * 0.3 + [0.8, 0.7, 0.6][k] * [0.9, 0.6, 0.3][k] * cos);
     // f32 output: half an ulp of values below 1 is ≤ 6e-8
     assert_rgb_near!(hit[0].map(|v| v as f64), want, 1e-7, "plane value");
 }
@@ -170,13 +203,27 @@ fn phong_sphere_centre_pixel_with_n_l_v_aligned() {
             "#
         ));
         let want: [f64; 3] = std::array::from_fn(|k| {
-            [0.01, 0.02, 0.03][k] + [0.2, 0.3, 0.4][k] * [0.3, 0.2, 0.1][k] + [0.7, 0.8, 0.9][k] * ([0.5, 0.4, 0.3][k] + 0.25)
+            [0.01, 0.02, 0.03][k]
+                + [0.2, 0.3, 0.4][k] * [0.3, 0.2, 0.1][k]
+                + [0.7, 0.8, 0.9][k] * ([0.5, 0.4, 0.3][k] + 0.25)
         });
         let r = Reference::new(&s, Space::View);
-        let hit = r.sample(32.5, 32.5, &mut Counts::default()).expect("centre ray hits the pole");
+        let hit = r
+            .sample(32.5, 32.5, &mut Counts::default())
+            .expect("centre ray hits the pole");
         // the pole normal is (0, cos 90°, 1)·…: off the axis by 6e-17 only
-        assert_rgb_near!(hit.terms.total().to_f64_array(), want, 1e-12, "{model} centre (f64)");
-        assert_rgb_near!(px(&render(&s).image, 32, 32), want, 1e-7, "{model} centre (f32 image)");
+        assert_rgb_near!(
+            hit.terms.total().to_f64_array(),
+            want,
+            1e-12,
+            "{model} centre (f64)"
+        );
+        assert_rgb_near!(
+            px(&render(&s).image, 32, 32),
+            want,
+            1e-7,
+            "{model} centre (f32 image)"
+        );
     }
 }
 
@@ -206,8 +253,15 @@ fn point_light_attenuation_at_the_centre_pixel() {
         "#,
     );
     let f_att = 1.0 / (0.5 + 0.25 * 3.0 + 0.125 * 9.0);
-    let hit = Reference::new(&s, Space::View).sample(16.5, 16.5, &mut Counts::default()).unwrap();
-    assert_rgb_near!(hit.terms.total().to_f64_array(), [0.8 * f_att; 3], 1e-12, "attenuated centre");
+    let hit = Reference::new(&s, Space::View)
+        .sample(16.5, 16.5, &mut Counts::default())
+        .unwrap();
+    assert_rgb_near!(
+        hit.terms.total().to_f64_array(),
+        [0.8 * f_att; 3],
+        1e-12,
+        "attenuated centre"
+    );
 }
 
 /// A spot light straight above a floor, hard-edged: a floor point is lit iff its angle to
@@ -245,14 +299,20 @@ fn spot_cone_has_a_hard_edge_at_the_cutoff() {
     let (mut lit, mut dark) = (0, 0);
     for y in 0..64 {
         for x in 0..64 {
-            let Some(h) = r.sample(x as f64 + 0.5, y as f64 + 0.5, &mut Counts::default()) else { continue };
+            let Some(h) = r.sample(x as f64 + 0.5, y as f64 + 0.5, &mut Counts::default()) else {
+                continue;
+            };
             let pw = world_from_view.transform_point3(h.p);
             let rr = (pw.x * pw.x + pw.z * pw.z).sqrt();
             if (rr - radius).abs() < 1e-6 * radius {
                 continue;
             }
             let on = h.terms.diffuse.r > 0.0;
-            assert_eq!(on, rr < radius, "pixel ({x}, {y}) at r = {rr}, cone radius {radius}");
+            assert_eq!(
+                on,
+                rr < radius,
+                "pixel ({x}, {y}) at r = {rr}, cone radius {radius}"
+            );
             if on { lit += 1 } else { dark += 1 }
         }
     }
@@ -280,30 +340,38 @@ fn area_light_is_its_grid_of_point_samples() {
             "#
         ))
     };
-    let area1 = render(&base(r#"[[light]]
+    let area1 = render(&base(
+        r#"[[light]]
         kind = "area"
         position = [1.0, 3.0, 2.0]
         u = [1.0, 0.0, 0.0]
         v = [0.0, 0.0, 1.0]
         samples = [1, 1]
         intensity = [1.0, 0.5, 0.25]
-        attenuation = [1.0, 0.0, 0.1]"#));
-    let point = render(&base(r#"[[light]]
+        attenuation = [1.0, 0.0, 0.1]"#,
+    ));
+    let point = render(&base(
+        r#"[[light]]
         kind = "point"
         position = [1.0, 3.0, 2.0]
         intensity = [1.0, 0.5, 0.25]
-        attenuation = [1.0, 0.0, 0.1]"#));
+        attenuation = [1.0, 0.0, 0.1]"#,
+    ));
     assert_eq!(area1.image, point.image);
-    let area2 = render(&base(r#"[[light]]
+    let area2 = render(&base(
+        r#"[[light]]
         kind = "area"
         position = [1.0, 3.0, 2.0]
         u = [1.0, 0.0, 0.0]
         v = [0.0, 0.0, 1.0]
         samples = [2, 1]
-        intensity = [1.0, 0.5, 0.25]"#));
+        intensity = [1.0, 0.5, 0.25]"#,
+    ));
     let mut two = String::new();
     for x in [0.75, 1.25] {
-        two += &format!("[[light]]\nkind = \"point\"\nposition = [{x}, 3.0, 2.0]\nintensity = [0.5, 0.25, 0.125]\n");
+        two += &format!(
+            "[[light]]\nkind = \"point\"\nposition = [{x}, 3.0, 2.0]\nintensity = [0.5, 0.25, 0.125]\n"
+        );
     }
     let points2 = render(&base(&two));
     for (a, b) in area2.image.pixels.iter().zip(&points2.image.pixels) {

@@ -34,7 +34,11 @@ fn ellipsoid(scale: [f64; 3], eye: [f64; 3]) -> refshade::scene::Scene {
 /// surface, not from any normal transform. (Evaluated from `p_obj`, not from `x`: going
 /// through `x` would amplify the rounding of `x` by the 10⁸ of S⁻².)
 fn analytic(scale: DVec3, p_obj: DVec3) -> DVec3 {
-    let r = DMat3::from_mat4(model_matrix(DVec3::ONE, DVec3::new(20.0, 30.0, 40.0), DVec3::ZERO));
+    let r = DMat3::from_mat4(model_matrix(
+        DVec3::ONE,
+        DVec3::new(20.0, 30.0, 40.0),
+        DVec3::ZERO,
+    ));
     (r * (p_obj / scale)).normalize()
 }
 
@@ -51,15 +55,24 @@ fn vertex_normals_of_scaled_spheres_are_the_analytic_ellipsoid_normals() {
         for (i, n) in world.normals.iter().enumerate() {
             let want = analytic(sc, o.mesh.positions[i]);
             // |Δn| ≤ 1e-14: a few f64 roundings of a product of three matrices
-            assert!((*n - want).length() < 1e-14, "{scale:?} vertex {i}: {n} vs {want}");
+            assert!(
+                (*n - want).length() < 1e-14,
+                "{scale:?} vertex {i}: {n} vs {want}"
+            );
             let want_view = view.transform_vector3(want);
-            assert!((in_view.normals[i] - want_view).length() < 1e-14, "view space");
+            assert!(
+                (in_view.normals[i] - want_view).length() < 1e-14,
+                "view space"
+            );
             // the naive transform of the object normal by M itself
             let m = o.world_from_object;
             let naive = m.transform_vector3(o.mesh.normals[i]).normalize();
             naive_worst = naive_worst.max(naive.angle_between(want));
         }
-        assert!(naive_worst > 1.0, "{scale:?}: transforming normals by M would be off by {naive_worst} rad at worst");
+        assert!(
+            naive_worst > 1.0,
+            "{scale:?}: transforming normals by M would be off by {naive_worst} rad at worst"
+        );
     }
 }
 
@@ -69,7 +82,10 @@ fn vertex_normals_of_scaled_spheres_are_the_analytic_ellipsoid_normals() {
 /// triangle's largest chord.
 #[test]
 fn shaded_normals_of_scaled_spheres_stay_within_their_triangle_of_analytic_normals() {
-    for (scale, eye) in [([1.0, 1.0, 1e-4], [1.5, 1.0, 3.0]), ([1e4, 1.0, 1.0], [0.0, 0.3, 4.0])] {
+    for (scale, eye) in [
+        ([1.0, 1.0, 1e-4], [1.5, 1.0, 3.0]),
+        ([1e4, 1.0, 1.0], [0.0, 0.3, 4.0]),
+    ] {
         let s = ellipsoid(scale, eye);
         let o = &s.objects[0];
         let view = s.camera.view_from_world();
@@ -79,15 +95,29 @@ fn shaded_normals_of_scaled_spheres_stay_within_their_triangle_of_analytic_norma
         let mut hits = 0;
         for y in 0..48 {
             for x in 0..48 {
-                let Some(h) = r.sample(x as f64 + 0.5, y as f64 + 0.5, &mut Counts::default()) else { continue };
+                let Some(h) = r.sample(x as f64 + 0.5, y as f64 + 0.5, &mut Counts::default())
+                else {
+                    continue;
+                };
                 hits += 1;
                 let t = m.triangles[h.triangle as usize].map(|i| m.normals[i as usize]);
-                let chord = (t[0] - t[1]).length().max((t[1] - t[2]).length()).max((t[2] - t[0]).length());
+                let chord = (t[0] - t[1])
+                    .length()
+                    .max((t[1] - t[2]).length())
+                    .max((t[2] - t[0]).length());
                 // the analytic normal at the radial projection of the hit onto the ellipsoid
-                let p_obj = o.world_from_object.inverse().transform_point3(world_from_view.transform_point3(h.p));
-                let want = view.transform_vector3(analytic(DVec3::from_array(scale), p_obj.normalize()));
+                let p_obj = o
+                    .world_from_object
+                    .inverse()
+                    .transform_point3(world_from_view.transform_point3(h.p));
+                let want =
+                    view.transform_vector3(analytic(DVec3::from_array(scale), p_obj.normalize()));
                 // a front-facing hit: the shading normal is N itself (one-sided)
-                assert!((h.n - want).length() <= chord + 1e-9, "{scale:?} ({x}, {y}): {} vs {want}, chord {chord}", h.n);
+                assert!(
+                    (h.n - want).length() <= chord + 1e-9,
+                    "{scale:?} ({x}, {y}): {} vs {want}, chord {chord}",
+                    h.n
+                );
             }
         }
         assert!(hits > 100, "{scale:?}: {hits} hits");

@@ -20,9 +20,17 @@ fn triangle_ids_agree_with_brute_force_closest_hit() {
         let mut obj = String::new();
         let n = rng.random_range(5..60);
         for _ in 0..n {
-            let c = DVec3::new(rng.random_range(-1.5..1.5), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            let c = DVec3::new(
+                rng.random_range(-1.5..1.5),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
             for _ in 0..3 {
-                let p = c + DVec3::new(rng.random_range(-0.6..0.6), rng.random_range(-0.6..0.6), rng.random_range(-0.6..0.6));
+                let p = c + DVec3::new(
+                    rng.random_range(-0.6..0.6),
+                    rng.random_range(-0.6..0.6),
+                    rng.random_range(-0.6..0.6),
+                );
                 obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
             }
         }
@@ -49,7 +57,11 @@ fn triangle_ids_agree_with_brute_force_closest_hit() {
         );
         let view = s.camera.view_from_world();
         let m = s.objects[0].mesh_in(&view);
-        let tris: Vec<[Vec3; 3]> = m.triangles.iter().map(|t| t.map(|i| m.positions[i as usize].as_vec3())).collect();
+        let tris: Vec<[Vec3; 3]> = m
+            .triangles
+            .iter()
+            .map(|t| t.map(|i| m.positions[i as usize].as_vec3()))
+            .collect();
         let r = Reference::new(&s, Space::View);
         let ids = render(&s).aovs.unwrap().triangle_id;
         let mut hits = 0;
@@ -75,10 +87,23 @@ fn triangle_ids_agree_with_brute_force_closest_hit() {
 }
 
 fn random_view(rng: &mut StdRng, offset: f64) -> (DVec3, DVec3, DVec3) {
-    let dir = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+    let dir = DVec3::new(
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+    )
+    .normalize();
     let eye = dir * rng.random_range(2.5..5.0) + DVec3::splat(offset);
-    let target = DVec3::new(rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2)) + DVec3::splat(offset);
-    let mut up = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+    let target = DVec3::new(
+        rng.random_range(-0.2..0.2),
+        rng.random_range(-0.2..0.2),
+        rng.random_range(-0.2..0.2),
+    ) + DVec3::splat(offset);
+    let mut up = DVec3::new(
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+    );
     if up.normalize().cross(dir).length() < 0.1 {
         up = dir.any_orthogonal_vector();
     }
@@ -104,7 +129,10 @@ fn near_hit(origin: DVec3, d: DVec3, tris: &[[Vec3; 3]]) -> bool {
 fn closed_meshes_are_watertight_from_random_viewpoints() {
     let mut rng = StdRng::seed_from_u64(42);
     let mut checked = 0;
-    for shape in ["shape = \"icosphere\"\nsubdivisions = 3", "shape = \"torus\"\nsegments = 48\nrings = 24"] {
+    for shape in [
+        "shape = \"icosphere\"\nsubdivisions = 3",
+        "shape = \"torus\"\nsegments = 48\nrings = 24",
+    ] {
         for offset in [0.0, 1e5] {
             for _ in 0..50 {
                 let (eye, target, up) = random_view(&mut rng, offset);
@@ -126,21 +154,40 @@ fn closed_meshes_are_watertight_from_random_viewpoints() {
                     eye.x, eye.y, eye.z, target.x, target.y, target.z, up.x, up.y, up.z
                 ));
                 for space in [Space::View, Space::World] {
-                    let out = refshade::raycast::render(&s, &refshade::raycast::RayCastOptions { aovs: true, space, progress: false });
+                    let out = refshade::raycast::render(
+                        &s,
+                        &refshade::raycast::RayCastOptions {
+                            aovs: true,
+                            space,
+                            progress: false,
+                        },
+                    );
                     let ids = out.aovs.unwrap().triangle_id;
                     let frame = match space {
                         Space::View => s.camera.view_from_world(),
                         Space::World => DMat4::IDENTITY,
                     };
                     let m = s.objects[0].mesh_in(&frame);
-                    let tris: Vec<[Vec3; 3]> = m.triangles.iter().map(|t| t.map(|i| m.positions[i as usize].as_vec3())).collect();
+                    let tris: Vec<[Vec3; 3]> = m
+                        .triangles
+                        .iter()
+                        .map(|t| t.map(|i| m.positions[i as usize].as_vec3()))
+                        .collect();
                     let r = Reference::new(&s, space);
                     let origin = frame.transform_point3(s.camera.eye).as_vec3().as_dvec3();
                     let hit = |x: i32, y: i32| ids[(y * 64 + x) as usize] != u32::MAX;
                     for y in 1..63 {
                         for x in 1..63 {
-                            if !hit(x, y) && hit(x - 1, y) && hit(x + 1, y) && hit(x, y - 1) && hit(x, y + 1) {
-                                let d = r.ray_dir(x as f64 + 0.5, y as f64 + 0.5).as_vec3().as_dvec3();
+                            if !hit(x, y)
+                                && hit(x - 1, y)
+                                && hit(x + 1, y)
+                                && hit(x, y - 1)
+                                && hit(x, y + 1)
+                            {
+                                let d = r
+                                    .ray_dir(x as f64 + 0.5, y as f64 + 0.5)
+                                    .as_vec3()
+                                    .as_dvec3();
                                 assert!(
                                     !near_hit(origin, d, &tris),
                                     "leak: {shape:?} offset {offset} {space:?} pixel ({x}, {y}), eye {eye}"
@@ -212,12 +259,22 @@ fn images_are_bit_identical_for_any_thread_count() {
         let a = o.aovs.as_ref().unwrap();
         assert_eq!(o.image, base.image, "{threads} threads");
         assert_eq!(o.image.checksum(), base.image.checksum());
-        for (x, y) in [(&a.emissive, &a0.emissive), (&a.ambient, &a0.ambient), (&a.diffuse, &a0.diffuse), (&a.specular, &a0.specular), (&a.background, &a0.background), (&a.normal, &a0.normal)] {
+        for (x, y) in [
+            (&a.emissive, &a0.emissive),
+            (&a.ambient, &a0.ambient),
+            (&a.diffuse, &a0.diffuse),
+            (&a.specular, &a0.specular),
+            (&a.background, &a0.background),
+            (&a.normal, &a0.normal),
+        ] {
             assert_eq!(x, y);
         }
         assert_eq!(a.triangle_id, a0.triangle_id);
         assert_eq!(a.object_id, a0.object_id);
-        assert_eq!(a.depth.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), a0.depth.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        assert_eq!(
+            a.depth.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            a0.depth.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
         assert_eq!(o.counts, base.counts);
     }
 }
@@ -229,18 +286,30 @@ fn images_are_bit_identical_for_any_thread_count() {
 fn view_and_world_space_evaluation_agree() {
     let mut s = busy_scene();
     s.render.shadows = false;
-    let (rv, rw) = (Reference::new(&s, Space::View), Reference::new(&s, Space::World));
+    let (rv, rw) = (
+        Reference::new(&s, Space::View),
+        Reference::new(&s, Space::World),
+    );
     let (mut same, mut differ) = (0, 0);
     let mut worst = 0.0f64;
     for y in 0..47 {
         for x in 0..61 {
             let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
-            match (rv.sample(px, py, &mut Counts::default()), rw.sample(px, py, &mut Counts::default())) {
+            match (
+                rv.sample(px, py, &mut Counts::default()),
+                rw.sample(px, py, &mut Counts::default()),
+            ) {
                 (Some(a), Some(b)) if a.triangle == b.triangle => {
-                    let (ta, tb) = (a.terms.total().to_f64_array(), b.terms.total().to_f64_array());
+                    let (ta, tb) = (
+                        a.terms.total().to_f64_array(),
+                        b.terms.total().to_f64_array(),
+                    );
                     for k in 0..3 {
                         worst = worst.max((ta[k] - tb[k]).abs());
-                        assert!((ta[k] - tb[k]).abs() <= 1e-9, "pixel ({x}, {y}): {ta:?} vs {tb:?}");
+                        assert!(
+                            (ta[k] - tb[k]).abs() <= 1e-9,
+                            "pixel ({x}, {y}): {ta:?} vs {tb:?}"
+                        );
                     }
                     assert!((a.t - b.t).abs() <= 1e-9 * a.t);
                     same += 1;

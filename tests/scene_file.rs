@@ -29,7 +29,9 @@ fn scene_files() -> Vec<PathBuf> {
 fn every_scene_renders_without_nan_or_inf() {
     let files = scene_files();
     assert!(files.len() >= 20, "only {} scenes", files.len());
-    let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes").is_dir();
+    let shared = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/meshes")
+        .is_dir();
     for f in files {
         if f.components().any(|c| c.as_os_str() == "shared") && !shared {
             eprintln!("skipping {} (no ../shared/meshes)", f.display());
@@ -40,14 +42,49 @@ fn every_scene_renders_without_nan_or_inf() {
         s.render.width = 64;
         s.render.height = ((64.0 / aspect).round() as u32).max(1);
         s.render.spp = s.render.spp.min(2);
-        let out = render(&s, &RayCastOptions { aovs: true, space: Space::View, progress: false });
+        let out = render(
+            &s,
+            &RayCastOptions {
+                aovs: true,
+                space: Space::View,
+                progress: false,
+            },
+        );
         let a = out.aovs.unwrap();
-        for (name, im) in [("image", &out.image), ("emissive", &a.emissive), ("ambient", &a.ambient), ("diffuse", &a.diffuse), ("specular", &a.specular), ("normal", &a.normal), ("background", &a.background)] {
-            assert_eq!(im.non_finite_count(), 0, "{}: NaN/Inf in {name}", f.display());
-            assert!(im.pixels.iter().flatten().all(|v| *v >= 0.0 || name == "normal"), "{}: negative {name}", f.display());
+        for (name, im) in [
+            ("image", &out.image),
+            ("emissive", &a.emissive),
+            ("ambient", &a.ambient),
+            ("diffuse", &a.diffuse),
+            ("specular", &a.specular),
+            ("normal", &a.normal),
+            ("background", &a.background),
+        ] {
+            assert_eq!(
+                im.non_finite_count(),
+                0,
+                "{}: NaN/Inf in {name}",
+                f.display()
+            );
+            assert!(
+                im.pixels
+                    .iter()
+                    .flatten()
+                    .all(|v| *v >= 0.0 || name == "normal"),
+                "{}: negative {name}",
+                f.display()
+            );
         }
-        assert!(a.depth.iter().all(|d| d.is_finite() || *d == f32::INFINITY), "{}: depth", f.display());
-        assert!(out.counts.hit_pixels > 0, "{}: nothing visible", f.display());
+        assert!(
+            a.depth.iter().all(|d| d.is_finite() || *d == f32::INFINITY),
+            "{}: depth",
+            f.display()
+        );
+        assert!(
+            out.counts.hit_pixels > 0,
+            "{}: nothing visible",
+            f.display()
+        );
     }
 }
 
@@ -60,7 +97,8 @@ fn the_default_scene_loads() {
 /// Each invalid value is refused, naming the line and the field.
 #[test]
 fn invalid_values_name_their_line_and_field() {
-    let light = "[[light]]\nkind = \"point\"\nposition = [1.0, 1.0, 1.0]\nintensity = [1.0, 1.0, 1.0]\n";
+    let light =
+        "[[light]]\nkind = \"point\"\nposition = [1.0, 1.0, 1.0]\nintensity = [1.0, 1.0, 1.0]\n";
     let cases: Vec<(String, usize, &str)> = vec![
         ("[render]\nwidth = 0\n".into(), 2, "render.width"),
         ("[render]\nheight = 20000\n".into(), 2, "render.height"),
@@ -95,11 +133,19 @@ fn invalid_values_name_their_line_and_field() {
         ("[render\nwidth = 3\n".into(), 1, ""),
     ];
     for (text, line, field) in cases {
-        let e = Scene::parse(&text, "bad.toml", Path::new(".")).err().unwrap_or_else(|| panic!("accepted:\n{text}"));
+        let e = Scene::parse(&text, "bad.toml", Path::new("."))
+            .err()
+            .unwrap_or_else(|| panic!("accepted:\n{text}"));
         let msg = e.to_string();
-        assert!(msg.contains(field), "message {msg:?} does not name {field:?}\n{text}");
+        assert!(
+            msg.contains(field),
+            "message {msg:?} does not name {field:?}\n{text}"
+        );
         if field != "missing.obj" {
-            assert!(msg.starts_with(&format!("bad.toml:{line}:")), "message {msg:?} not at line {line}\n{text}");
+            assert!(
+                msg.starts_with(&format!("bad.toml:{line}:")),
+                "message {msg:?} not at line {line}\n{text}"
+            );
         }
     }
 }
@@ -124,9 +170,27 @@ usemtl red\nf 1/1 2/2 3/3 4/4 5/1\nusemtl blue\nf -5/4 -1/2 -2/3\n",
     let text = "[[object]]\nmesh = \"m.obj\"\nnormals = \"smooth\"\nweld = false\n[object.material]\nka = [0.5, 0.5, 0.5]\n";
     let s = Scene::parse(text, "t.toml", d.path()).unwrap();
     let o = &s.objects[0];
-    let tris: Vec<[glam::DVec3; 3]> = (0..o.mesh.triangle_count()).map(|t| o.mesh.corners(t)).collect();
-    let v = |i: usize| [glam::DVec3::ZERO, glam::DVec3::X, glam::DVec3::new(1.3, 0.8, 0.0), glam::DVec3::new(0.5, 1.4, 0.0), glam::DVec3::new(-0.3, 0.8, 0.0)][i];
-    assert_eq!(tris, vec![[v(0), v(1), v(2)], [v(0), v(2), v(3)], [v(0), v(3), v(4)], [v(0), v(4), v(3)]]);
+    let tris: Vec<[glam::DVec3; 3]> = (0..o.mesh.triangle_count())
+        .map(|t| o.mesh.corners(t))
+        .collect();
+    let v = |i: usize| {
+        [
+            glam::DVec3::ZERO,
+            glam::DVec3::X,
+            glam::DVec3::new(1.3, 0.8, 0.0),
+            glam::DVec3::new(0.5, 1.4, 0.0),
+            glam::DVec3::new(-0.3, 0.8, 0.0),
+        ][i]
+    };
+    assert_eq!(
+        tris,
+        vec![
+            [v(0), v(1), v(2)],
+            [v(0), v(2), v(3)],
+            [v(0), v(3), v(4)],
+            [v(0), v(4), v(3)]
+        ]
+    );
     let red = &o.materials[o.mesh.material_ids[0] as usize];
     let blue = &o.materials[o.mesh.material_ids[3] as usize];
     assert_eq!(red.ka.to_f64_array(), [0.5; 3], "the scene overrides Ka");
@@ -141,13 +205,41 @@ usemtl red\nf 1/1 2/2 3/3 4/4 5/1\nusemtl blue\nf -5/4 -1/2 -2/3\n",
 
     std::fs::remove_file(d.path().join("m.mtl")).unwrap();
     let s = Scene::parse(text, "t.toml", d.path()).unwrap();
-    assert!(s.warnings.iter().any(|w| w.contains("MTL")), "{:?}", s.warnings);
-    assert_eq!(s.objects[0].materials[0].kd.to_f64_array(), [0.8; 3], "defaults without the MTL");
+    assert!(
+        s.warnings.iter().any(|w| w.contains("MTL")),
+        "{:?}",
+        s.warnings
+    );
+    assert_eq!(
+        s.objects[0].materials[0].kd.to_f64_array(),
+        [0.8; 3],
+        "defaults without the MTL"
+    );
 
-    std::fs::write(d.path().join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n").unwrap();
-    let e = Scene::parse("[[object]]\nmesh = \"bad.obj\"\nnormals = \"faceted\"\n", "t.toml", d.path()).unwrap_err().to_string();
+    std::fs::write(
+        d.path().join("bad.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n",
+    )
+    .unwrap();
+    let e = Scene::parse(
+        "[[object]]\nmesh = \"bad.obj\"\nnormals = \"faceted\"\n",
+        "t.toml",
+        d.path(),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("bad.obj:4") && e.contains("out of range"), "{e}");
-    std::fs::write(d.path().join("nan.obj"), "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
-    let e = Scene::parse("[[object]]\nmesh = \"nan.obj\"\nnormals = \"faceted\"\n", "t.toml", d.path()).unwrap_err().to_string();
+    std::fs::write(
+        d.path().join("nan.obj"),
+        "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n",
+    )
+    .unwrap();
+    let e = Scene::parse(
+        "[[object]]\nmesh = \"nan.obj\"\nnormals = \"faceted\"\n",
+        "t.toml",
+        d.path(),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("nan.obj:2") && e.contains("finite"), "{e}");
 }

@@ -2,13 +2,13 @@
 
 mod common;
 
-/// The closed-form scenes of the reference renderer.
-mod closed_form;
-/// Ray casting: BVH vs brute force, watertightness, determinism.
-mod raycast;
-/// Normals under transforms.
-mod normals;
-/// Scene files: every scene in scenes/ renders; bad files fail with field and line.
-mod scene_file;
 /// The binary: exit codes, messages, output files.
 mod cli;
+/// The closed-form scenes of the reference renderer.
+mod closed_form;
+/// Normals under transforms.
+mod normals;
+/// Ray casting: BVH vs brute force, watertightness, determinism.
+mod raycast;
+/// Scene files: every scene in scenes/ renders; bad files fail with field and line.
+mod scene_file;

@@ -28,7 +28,11 @@ impl Mesh {
     #[inline]
     pub fn corners(&self, t: usize) -> [DVec3; 3] {
         let [a, b, c] = self.triangles[t];
-        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
     }
 
     /// The unnormalized geometric normal `(p1 − p0) × (p2 − p0)` of triangle `t`, whose
@@ -47,7 +51,9 @@ impl Mesh {
 
     /// Number of degenerate (zero-area) triangles, which no path shades.
     pub fn degenerate_count(&self) -> usize {
-        (0..self.triangles.len()).filter(|&t| self.is_degenerate(t)).count()
+        (0..self.triangles.len())
+            .filter(|&t| self.is_degenerate(t))
+            .count()
     }
 
     /// The mesh with positions mapped by the affine `m` and normals by the cofactor of its
@@ -55,8 +61,16 @@ impl Mesh {
     pub fn transformed(&self, m: &DMat4) -> Mesh {
         let cof = cofactor(DMat3::from_mat4(*m));
         Mesh {
-            positions: self.positions.iter().map(|p| m.transform_point3(*p)).collect(),
-            normals: self.normals.iter().map(|n| transform_normal(&cof, *n)).collect(),
+            positions: self
+                .positions
+                .iter()
+                .map(|p| m.transform_point3(*p))
+                .collect(),
+            normals: self
+                .normals
+                .iter()
+                .map(|n| transform_normal(&cof, *n))
+                .collect(),
             triangles: self.triangles.clone(),
             material_ids: self.material_ids.clone(),
         }
@@ -71,7 +85,11 @@ impl Mesh {
 /// and keeps normals consistent with the transformed winding when `det A < 0`
 /// (`(Aa)×(Ab) = cof(A)(a×b)`).
 pub fn cofactor(a: DMat3) -> DMat3 {
-    DMat3::from_cols(a.y_axis.cross(a.z_axis), a.z_axis.cross(a.x_axis), a.x_axis.cross(a.y_axis))
+    DMat3::from_cols(
+        a.y_axis.cross(a.z_axis),
+        a.z_axis.cross(a.x_axis),
+        a.x_axis.cross(a.y_axis),
+    )
 }
 
 /// `normalize(cof · n)`, or the zero vector where that is undefined (a normal the matrix

@@ -49,7 +49,9 @@ pub struct NormalOptions {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum NormalError {
     /// `normals = "file"` on a source without normals.
-    #[error("normals = \"file\" but the mesh has no vertex normals (use \"smooth\" or \"faceted\")")]
+    #[error(
+        "normals = \"file\" but the mesh has no vertex normals (use \"smooth\" or \"faceted\")"
+    )]
     NoFileNormals,
 }
 
@@ -89,7 +91,11 @@ fn weld(positions: &[DVec3]) -> Vec<u32> {
     positions
         .iter()
         .enumerate()
-        .map(|(i, p)| *seen.entry(p.to_array().map(|x| (x + 0.0).to_bits())).or_insert(i as u32))
+        .map(|(i, p)| {
+            *seen
+                .entry(p.to_array().map(|x| (x + 0.0).to_bits()))
+                .or_insert(i as u32)
+        })
         .collect()
 }
 
@@ -112,7 +118,11 @@ fn assemble(src: &SourceMesh, topo: &[u32], corners: &[[DVec3; 3]], unit_face: &
                 Some(n) => n,
                 None => unit_face[t],
             };
-            let key = (topo[tri[k] as usize], n.to_array().map(|x| (x + 0.0).to_bits()), mat);
+            let key = (
+                topo[tri[k] as usize],
+                n.to_array().map(|x| (x + 0.0).to_bits()),
+                mat,
+            );
             out[k] = *map.entry(key).or_insert_with(|| {
                 mesh.positions.push(src.positions[tri[k] as usize]);
                 mesh.normals.push(n);
@@ -128,7 +138,12 @@ fn assemble(src: &SourceMesh, topo: &[u32], corners: &[[DVec3; 3]], unit_face: &
 }
 
 /// Averaged normals per corner.
-fn smooth(src: &SourceMesh, opt: &NormalOptions, face: &[DVec3], unit_face: &[DVec3]) -> Vec<[DVec3; 3]> {
+fn smooth(
+    src: &SourceMesh,
+    opt: &NormalOptions,
+    face: &[DVec3],
+    unit_face: &[DVec3],
+) -> Vec<[DVec3; 3]> {
     // Topological vertex of each source vertex: welded by exact position, or itself.
     let topo: Vec<u32> = if opt.weld {
         weld(&src.positions)
@@ -144,7 +159,9 @@ fn smooth(src: &SourceMesh, opt: &NormalOptions, face: &[DVec3], unit_face: &[DV
             Weighting::Angle => {
                 let p = src.triangles[t].map(|i| src.positions[i as usize]);
                 let (a, b) = (p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]);
-                unit_face[t] * a.angle_between(b).max(0.0) * f64::from(face[t].length_squared() > 0.0)
+                unit_face[t]
+                    * a.angle_between(b).max(0.0)
+                    * f64::from(face[t].length_squared() > 0.0)
             }
         }
     };
@@ -174,8 +191,15 @@ fn smooth(src: &SourceMesh, opt: &NormalOptions, face: &[DVec3], unit_face: &[DV
             for k in 0..3 {
                 let (a, b) = (v[k], v[(k + 1) % 3]);
                 if a != b {
-                    let (ka, kb) = if a < b { (k, (k + 1) % 3) } else { ((k + 1) % 3, k) };
-                    edges.entry((a.min(b), a.max(b))).or_default().push((t, ka, kb));
+                    let (ka, kb) = if a < b {
+                        (k, (k + 1) % 3)
+                    } else {
+                        ((k + 1) % 3, k)
+                    };
+                    edges
+                        .entry((a.min(b), a.max(b)))
+                        .or_default()
+                        .push((t, ka, kb));
                 }
             }
         }
@@ -211,7 +235,11 @@ fn smooth(src: &SourceMesh, opt: &NormalOptions, face: &[DVec3], unit_face: &[DV
             [0, 1, 2].map(|k| {
                 let r = uf.find(t * 3 + k);
                 // A sum that cancels (opposed faces at one vertex) is no direction at all.
-                if sum[r].length() > 1e-6 * mass[r] { sum[r] } else { unit_face[t] }
+                if sum[r].length() > 1e-6 * mass[r] {
+                    sum[r]
+                } else {
+                    unit_face[t]
+                }
             })
         })
         .collect()
@@ -243,14 +271,32 @@ mod tests {
     use super::*;
     use crate::geometry::Shape;
 
-    fn opts(source: NormalSource, weighting: Weighting, crease_deg: f64, weld: bool) -> NormalOptions {
-        NormalOptions { source, weighting, crease_deg, weld }
+    fn opts(
+        source: NormalSource,
+        weighting: Weighting,
+        crease_deg: f64,
+        weld: bool,
+    ) -> NormalOptions {
+        NormalOptions {
+            source,
+            weighting,
+            crease_deg,
+            weld,
+        }
     }
 
     #[test]
     fn cube_crease_keeps_face_normals_and_180_averages_corners() {
-        let src = Shape::Cube { size: 2.0, subdivisions: 0 }.mesh();
-        let m = build(&src, &opts(NormalSource::Smooth, Weighting::Angle, 45.0, true)).unwrap();
+        let src = Shape::Cube {
+            size: 2.0,
+            subdivisions: 0,
+        }
+        .mesh();
+        let m = build(
+            &src,
+            &opts(NormalSource::Smooth, Weighting::Angle, 45.0, true),
+        )
+        .unwrap();
         for (t, tri) in m.triangles.iter().enumerate() {
             let f = m.face_cross(t).normalize();
             for &v in tri {
@@ -259,7 +305,11 @@ mod tests {
         }
         // crease 180, angle weights: every corner of a cube gets (±1, ±1, ±1)/√3 (each face
         // meets the corner at 90° in total).
-        let m = build(&src, &opts(NormalSource::Smooth, Weighting::Angle, 180.0, true)).unwrap();
+        let m = build(
+            &src,
+            &opts(NormalSource::Smooth, Weighting::Angle, 180.0, true),
+        )
+        .unwrap();
         for (p, n) in m.positions.iter().zip(&m.normals) {
             assert!((*n - p.normalize()).length() < 1e-14, "{p} {n}");
         }
@@ -277,7 +327,11 @@ mod tests {
             triangles: vec![[0, 1, 2], [0, 3, 1]],
             material_ids: vec![0, 0],
         };
-        let m = build(&src, &opts(NormalSource::Smooth, Weighting::Uniform, 180.0, true)).unwrap();
+        let m = build(
+            &src,
+            &opts(NormalSource::Smooth, Weighting::Uniform, 180.0, true),
+        )
+        .unwrap();
         let f0 = DVec3::Z;
         let f1 = DVec3::new(0.0, 0.0, -1.0).cross(DVec3::X).normalize(); // (0,1,0)×… = +y
         let want = (f0 + f1).normalize();
@@ -294,16 +348,26 @@ mod tests {
             triangles: vec![[0, 1, 2], [0, 2, 1]],
             material_ids: vec![0, 0],
         };
-        let m = build(&src, &opts(NormalSource::Smooth, Weighting::Uniform, 180.0, true)).unwrap();
+        let m = build(
+            &src,
+            &opts(NormalSource::Smooth, Weighting::Uniform, 180.0, true),
+        )
+        .unwrap();
         assert_eq!(m.normals[m.triangles[0][0] as usize], DVec3::Z);
         assert_eq!(m.normals[m.triangles[1][0] as usize], -DVec3::Z);
     }
 
     #[test]
     fn file_normals_are_required_for_file() {
-        let src = SourceMesh { normals: None, ..Default::default() };
+        let src = SourceMesh {
+            normals: None,
+            ..Default::default()
+        };
         assert_eq!(
-            build(&src, &opts(NormalSource::File, Weighting::Uniform, 180.0, true)),
+            build(
+                &src,
+                &opts(NormalSource::File, Weighting::Uniform, 180.0, true)
+            ),
             Err(NormalError::NoFileNormals)
         );
     }

@@ -49,29 +49,45 @@ pub struct ObjError {
 
 /// Reads an OBJ (and its MTL) with polygons split as fans `(0, k, k+1)`.
 pub fn load(path: &Path) -> Result<ObjData, ObjError> {
-    let err = |line: Option<usize>, message: String| ObjError { path: path.to_owned(), line, message };
-    let text = std::fs::read(path).map_err(|e| err(None, format!("cannot read the OBJ file: {e}")))?;
+    let err = |line: Option<usize>, message: String| ObjError {
+        path: path.to_owned(),
+        line,
+        message,
+    };
+    let text =
+        std::fs::read(path).map_err(|e| err(None, format!("cannot read the OBJ file: {e}")))?;
     let text = String::from_utf8_lossy(&text);
     // Positions and normals keep their own indices (not tobj's single index, which would
     // split a vertex wherever its faces use different `vt`/`vn`): a vertex is an OBJ `v`,
     // so smooth normals with weld = false still average across texture seams.
-    let opts = tobj::LoadOptions { single_index: false, triangulate: true, ignore_points: true, ignore_lines: true };
+    let opts = tobj::LoadOptions {
+        single_index: false,
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let mut warnings = Vec::new();
     let mut reader = std::io::Cursor::new(text.as_bytes());
     let (models, mtl) = tobj::load_obj_buf(&mut reader, &opts, |p| tobj::load_mtl(dir.join(p)))
         .map_err(|e| {
             let line = find_bad_line(&text);
-            err(line.as_ref().map(|(l, _)| *l), match line {
-                Some((_, why)) => format!("{e}: {why}"),
-                None => e.to_string(),
-            })
+            err(
+                line.as_ref().map(|(l, _)| *l),
+                match line {
+                    Some((_, why)) => format!("{e}: {why}"),
+                    None => e.to_string(),
+                },
+            )
         })?;
     let mtl = match mtl {
         Ok(m) => m,
         Err(e) => {
             if text.lines().any(|l| l.trim_start().starts_with("mtllib")) {
-                warnings.push(format!("{}: cannot read its MTL ({e}); material defaults apply", path.display()));
+                warnings.push(format!(
+                    "{}: cannot read its MTL ({e}); material defaults apply",
+                    path.display()
+                ));
             }
             Vec::new()
         }
@@ -103,7 +119,9 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
             }),
         };
         for p in m.positions.chunks_exact(3) {
-            data.mesh.positions.push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+            data.mesh
+                .positions
+                .push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
         }
         if !m.normals.is_empty() && m.normal_indices.len() == m.indices.len() {
             let nbase = normals.len() as u32;
@@ -117,7 +135,9 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
             all_normals = false;
         }
         for t in m.indices.chunks_exact(3) {
-            data.mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
+            data.mesh
+                .triangles
+                .push([base + t[0], base + t[1], base + t[2]]);
             data.mesh.material_ids.push(slot);
         }
     }
@@ -141,7 +161,10 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
 }
 
 fn parse3(s: &str) -> Option<[f64; 3]> {
-    let v: Vec<f64> = s.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    let v: Vec<f64> = s
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect();
     (v.len() == 3).then(|| [v[0], v[1], v[2]])
 }
 
@@ -149,7 +172,8 @@ fn parse3(s: &str) -> Option<[f64; 3]> {
 fn first_non_finite(text: &str, tag: &str) -> Option<usize> {
     text.lines().enumerate().find_map(|(i, l)| {
         let mut w = l.split_whitespace();
-        (w.next() == Some(tag) && w.any(|x| x.parse::<f64>().is_ok_and(|v| !v.is_finite()))).then_some(i + 1)
+        (w.next() == Some(tag) && w.any(|x| x.parse::<f64>().is_ok_and(|v| !v.is_finite())))
+            .then_some(i + 1)
     })
 }
 
@@ -165,9 +189,18 @@ fn find_bad_line(text: &str) -> Option<(usize, String)> {
             v.len() >= k && v.iter().take(k).all(|x| x.parse::<f64>().is_ok())
         };
         let bad = match tag {
-            "v" => { nv += 1; (!nums(w, 3)).then(|| "expected three numbers after `v`".to_string()) }
-            "vt" => { nvt += 1; (!nums(w, 1)).then(|| "expected numbers after `vt`".to_string()) }
-            "vn" => { nvn += 1; (!nums(w, 3)).then(|| "expected three numbers after `vn`".to_string()) }
+            "v" => {
+                nv += 1;
+                (!nums(w, 3)).then(|| "expected three numbers after `v`".to_string())
+            }
+            "vt" => {
+                nvt += 1;
+                (!nums(w, 1)).then(|| "expected numbers after `vt`".to_string())
+            }
+            "vn" => {
+                nvn += 1;
+                (!nums(w, 3)).then(|| "expected three numbers after `vn`".to_string())
+            }
             "f" => {
                 let refs: Vec<&str> = w.collect();
                 if refs.len() < 3 {

@@ -94,8 +94,12 @@ impl Shape {
     pub fn triangle_count(&self) -> u64 {
         match *self {
             Shape::Icosphere { subdivisions, .. } => 20 * 4u64.saturating_pow(subdivisions),
-            Shape::UvSphere { segments, rings, .. } => 2 * segments as u64 * (rings as u64 - 1),
-            Shape::Torus { segments, rings, .. } => 2 * segments as u64 * rings as u64,
+            Shape::UvSphere {
+                segments, rings, ..
+            } => 2 * segments as u64 * (rings as u64 - 1),
+            Shape::Torus {
+                segments, rings, ..
+            } => 2 * segments as u64 * rings as u64,
             Shape::Plane { subdivisions, .. } => 2 * 4u64.saturating_pow(subdivisions),
             Shape::Cube { subdivisions, .. } => 12 * 4u64.saturating_pow(subdivisions),
             Shape::Cylinder { segments, .. } => 4 * segments as u64,
@@ -141,15 +145,32 @@ impl Shape {
         // normal of their own face; the smooth shapes take the exact normal at the vertex.
         let mut face_normals: Option<Vec<DVec3>> = None;
         let (positions, mut triangles) = match *self {
-            Shape::Icosphere { radius, subdivisions } => icosphere(radius, subdivisions),
-            Shape::UvSphere { radius, segments, rings } => uv_sphere(radius, segments, rings),
-            Shape::Torus { major_radius, minor_radius, segments, rings } => {
-                torus(major_radius, minor_radius, segments, rings)
-            }
+            Shape::Icosphere {
+                radius,
+                subdivisions,
+            } => icosphere(radius, subdivisions),
+            Shape::UvSphere {
+                radius,
+                segments,
+                rings,
+            } => uv_sphere(radius, segments, rings),
+            Shape::Torus {
+                major_radius,
+                minor_radius,
+                segments,
+                rings,
+            } => torus(major_radius, minor_radius, segments, rings),
             Shape::Plane { size, subdivisions } => {
                 let mut pos = Vec::new();
                 let mut tris = Vec::new();
-                grid(&mut pos, &mut tris, DVec3::ZERO, DVec3::X * size, DVec3::Z * size, 1 << subdivisions);
+                grid(
+                    &mut pos,
+                    &mut tris,
+                    DVec3::ZERO,
+                    DVec3::X * size,
+                    DVec3::Z * size,
+                    1 << subdivisions,
+                );
                 (pos, tris)
             }
             Shape::Cube { size, subdivisions } => {
@@ -169,7 +190,11 @@ impl Shape {
                 face_normals = Some(normals);
                 (pos, tris)
             }
-            Shape::Cylinder { radius, height, segments } => {
+            Shape::Cylinder {
+                radius,
+                height,
+                segments,
+            } => {
                 let (pos, tris, normals) = cylinder(radius, height, segments);
                 face_normals = Some(normals);
                 (pos, tris)
@@ -184,27 +209,59 @@ impl Shape {
                 t.swap(1, 2);
             }
         }
-        let normals = face_normals.unwrap_or_else(|| positions.iter().map(|p| self.exact_normal(*p)).collect());
+        let normals = face_normals
+            .unwrap_or_else(|| positions.iter().map(|p| self.exact_normal(*p)).collect());
         let material_ids = vec![0; triangles.len()];
-        SourceMesh { positions, normals: Some(normals), triangles, normal_triangles: None, material_ids }
+        SourceMesh {
+            positions,
+            normals: Some(normals),
+            triangles,
+            normal_triangles: None,
+            material_ids,
+        }
     }
 }
 
 fn icosphere(radius: f64, subdivisions: u32) -> (Vec<DVec3>, Vec<[u32; 3]>) {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut pos: Vec<DVec3> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
     ]
     .iter()
     .map(|&(x, y, z)| DVec3::new(x, y, z).normalize() * radius)
     .collect();
     let mut tris: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..subdivisions {
         let mut mid: HashMap<(u32, u32), u32> = HashMap::with_capacity(tris.len() * 3 / 2);
@@ -233,7 +290,13 @@ fn uv_sphere(radius: f64, segments: u32, rings: u32) -> (Vec<DVec3>, Vec<[u32; 3
         let theta = PI * r as f64 / rings as f64;
         for s in 0..segments {
             let phi = TAU * s as f64 / segments as f64;
-            pos.push(DVec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()) * radius);
+            pos.push(
+                DVec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.cos(),
+                    theta.sin() * phi.sin(),
+                ) * radius,
+            );
         }
     }
     pos.push(-DVec3::Y * radius);
@@ -245,7 +308,12 @@ fn uv_sphere(radius: f64, segments: u32, rings: u32) -> (Vec<DVec3>, Vec<[u32; 3
     }
     for r in 1..rings - 1 {
         for s in 0..segments {
-            let (a, b, c, d) = (ring(r, s), ring(r, s + 1), ring(r + 1, s), ring(r + 1, s + 1));
+            let (a, b, c, d) = (
+                ring(r, s),
+                ring(r, s + 1),
+                ring(r + 1, s),
+                ring(r + 1, s + 1),
+            );
             tris.push([a, c, d]);
             tris.push([a, d, b]);
         }
@@ -342,19 +410,46 @@ mod tests {
 
     fn all_shapes() -> Vec<Shape> {
         vec![
-            Shape::Icosphere { radius: 1.5, subdivisions: 2 },
-            Shape::UvSphere { radius: 1.0, segments: 12, rings: 7 },
-            Shape::Torus { major_radius: 1.0, minor_radius: 0.3, segments: 16, rings: 8 },
-            Shape::Plane { size: 2.0, subdivisions: 2 },
-            Shape::Cube { size: 2.0, subdivisions: 1 },
-            Shape::Cylinder { radius: 1.0, height: 2.0, segments: 10 },
+            Shape::Icosphere {
+                radius: 1.5,
+                subdivisions: 2,
+            },
+            Shape::UvSphere {
+                radius: 1.0,
+                segments: 12,
+                rings: 7,
+            },
+            Shape::Torus {
+                major_radius: 1.0,
+                minor_radius: 0.3,
+                segments: 16,
+                rings: 8,
+            },
+            Shape::Plane {
+                size: 2.0,
+                subdivisions: 2,
+            },
+            Shape::Cube {
+                size: 2.0,
+                subdivisions: 1,
+            },
+            Shape::Cylinder {
+                radius: 1.0,
+                height: 2.0,
+                segments: 10,
+            },
         ]
     }
 
     #[test]
     fn triangle_counts_match_the_documented_formulas() {
         for s in all_shapes() {
-            assert_eq!(s.mesh().triangles.len() as u64, s.triangle_count(), "{}", s.name());
+            assert_eq!(
+                s.mesh().triangles.len() as u64,
+                s.triangle_count(),
+                "{}",
+                s.name()
+            );
         }
     }
 
@@ -364,9 +459,16 @@ mod tests {
             let m = s.mesh();
             for p in &m.positions {
                 let off = match s {
-                    Shape::Icosphere { radius, .. } | Shape::UvSphere { radius, .. } => p.length() - radius,
-                    Shape::Torus { major_radius, minor_radius, .. } => {
-                        (DVec3::new(p.x, 0.0, p.z).length() - major_radius).hypot(p.y) - minor_radius
+                    Shape::Icosphere { radius, .. } | Shape::UvSphere { radius, .. } => {
+                        p.length() - radius
+                    }
+                    Shape::Torus {
+                        major_radius,
+                        minor_radius,
+                        ..
+                    } => {
+                        (DVec3::new(p.x, 0.0, p.z).length() - major_radius).hypot(p.y)
+                            - minor_radius
                     }
                     Shape::Plane { .. } => p.y,
                     Shape::Cube { size, .. } => p.abs().max_element() - size / 2.0,
@@ -392,10 +494,17 @@ mod tests {
                 let [a, b, c] = t.map(|i| m.positions[i as usize]);
                 let exact = s.exact_normal((a + b + c) / 3.0);
                 let n = t.map(|i| ns[i as usize]);
-                let spread = n[0].angle_between(n[1]).max(n[1].angle_between(n[2])).max(n[2].angle_between(n[0]));
+                let spread = n[0]
+                    .angle_between(n[1])
+                    .max(n[1].angle_between(n[2]))
+                    .max(n[2].angle_between(n[0]));
                 for v in n {
                     let ang = v.angle_between(exact);
-                    assert!(ang <= spread + 1e-7, "{}: vertex normal {v} vs face {exact}", s.name());
+                    assert!(
+                        ang <= spread + 1e-7,
+                        "{}: vertex normal {v} vs face {exact}",
+                        s.name()
+                    );
                 }
             }
         }
@@ -405,11 +514,18 @@ mod tests {
     fn closed_shapes_have_every_edge_shared_by_two_opposite_triangles() {
         // On a closed, consistently wound mesh every directed edge appears once and its
         // reverse once. The cube and cylinder split vertices at creases, so weld by position.
-        for s in all_shapes().into_iter().filter(|s| !matches!(s, Shape::Plane { .. })) {
+        for s in all_shapes()
+            .into_iter()
+            .filter(|s| !matches!(s, Shape::Plane { .. }))
+        {
             let m = s.mesh();
             let key = |i: u32| {
                 let p = m.positions[i as usize];
-                ((p.x * 1e9).round() as i64, (p.y * 1e9).round() as i64, (p.z * 1e9).round() as i64)
+                (
+                    (p.x * 1e9).round() as i64,
+                    (p.y * 1e9).round() as i64,
+                    (p.z * 1e9).round() as i64,
+                )
             };
             let mut edges: HashMap<_, i32> = HashMap::new();
             for t in &m.triangles {
@@ -420,7 +536,12 @@ mod tests {
             }
             for ((a, b), n) in &edges {
                 assert_eq!(*n, 1, "{}: directed edge used {n} times", s.name());
-                assert_eq!(edges.get(&(*b, *a)), Some(&1), "{}: edge without its twin", s.name());
+                assert_eq!(
+                    edges.get(&(*b, *a)),
+                    Some(&1),
+                    "{}: edge without its twin",
+                    s.name()
+                );
             }
         }
     }

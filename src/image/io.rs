@@ -24,7 +24,10 @@ pub struct FileError {
 }
 
 fn ferr(path: &Path, message: impl std::fmt::Display) -> FileError {
-    FileError { path: path.to_owned(), message: message.to_string() }
+    FileError {
+        path: path.to_owned(),
+        message: message.to_string(),
+    }
 }
 
 /// Encodes an 8-bit RGB PNG.
@@ -72,7 +75,11 @@ pub fn encode_exr(width: u32, height: u32, channels: Vec<Channel>) -> Vec<u8> {
 /// An RGB float image as EXR channels R, G, B.
 pub fn rgb_channels(im: &Image) -> Vec<Channel<'static>> {
     let ch = |k: usize| im.pixels.iter().map(|p| p[k]).collect();
-    vec![Channel::F32("R", ch(0)), Channel::F32("G", ch(1)), Channel::F32("B", ch(2))]
+    vec![
+        Channel::F32("R", ch(0)),
+        Channel::F32("G", ch(1)),
+        Channel::F32("B", ch(2)),
+    ]
 }
 
 /// The channels of an EXR file, by name.
@@ -90,11 +97,17 @@ pub struct ExrData {
 impl ExrData {
     /// A float channel by name.
     pub fn float(&self, name: &str) -> Option<&[f32]> {
-        self.floats.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice())
+        self.floats
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
     }
     /// An integer channel by name.
     pub fn uint(&self, name: &str) -> Option<&[u32]> {
-        self.u32s.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice())
+        self.u32s
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
     }
     /// The R, G, B channels as an image.
     pub fn rgb(&self) -> Option<Image> {
@@ -102,7 +115,12 @@ impl ExrData {
         Some(Image {
             width: self.width,
             height: self.height,
-            pixels: r.iter().zip(g).zip(b).map(|((r, g), b)| [*r, *g, *b]).collect(),
+            pixels: r
+                .iter()
+                .zip(g)
+                .zip(b)
+                .map(|((r, g), b)| [*r, *g, *b])
+                .collect(),
         })
     }
 }
@@ -119,7 +137,12 @@ pub fn read_exr(path: &Path) -> Result<ExrData, FileError> {
         .map_err(|e| ferr(path, format!("cannot read EXR: {e}")))?;
     let layer = im.layer_data;
     let (w, h) = (layer.size.width() as u32, layer.size.height() as u32);
-    let mut out = ExrData { width: w, height: h, floats: Vec::new(), u32s: Vec::new() };
+    let mut out = ExrData {
+        width: w,
+        height: h,
+        floats: Vec::new(),
+        u32s: Vec::new(),
+    };
     for c in layer.channel_data.list {
         let name = c.name.to_string();
         match c.sample_data {
@@ -140,7 +163,10 @@ pub struct OutputSet {
 impl OutputSet {
     /// An empty set; `inputs` are files the run reads, which no output may overwrite.
     pub fn new(inputs: Vec<PathBuf>) -> Self {
-        OutputSet { files: Vec::new(), inputs }
+        OutputSet {
+            files: Vec::new(),
+            inputs,
+        }
     }
 
     /// Checks that `path` can be written (its folder exists, it is not an input) without
@@ -148,7 +174,10 @@ impl OutputSet {
     pub fn check(&self, path: &Path) -> Result<(), FileError> {
         let dir = parent_dir(path);
         if !dir.is_dir() {
-            return Err(ferr(path, format!("the folder {} does not exist", dir.display())));
+            return Err(ferr(
+                path,
+                format!("the folder {} does not exist", dir.display()),
+            ));
         }
         if path.is_dir() {
             return Err(ferr(path, "is a folder, not a file"));
@@ -156,7 +185,10 @@ impl OutputSet {
         let canon = |p: &Path| std::fs::canonicalize(p).ok();
         if let Some(out) = canon(path) {
             if self.inputs.iter().any(|i| canon(i).as_ref() == Some(&out)) {
-                return Err(ferr(path, "is also an input of this run; refusing to overwrite it"));
+                return Err(ferr(
+                    path,
+                    "is also an input of this run; refusing to overwrite it",
+                ));
             }
         }
         if self.files.iter().any(|(p, _)| p == path) {
@@ -187,7 +219,10 @@ impl OutputSet {
             }
         };
         for (path, bytes) in &self.files {
-            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let tmp = parent_dir(path).join(format!(".{name}.refshade-tmp-{}", std::process::id()));
             let res = (|| {
                 let mut f = std::fs::File::create(&tmp)?;
@@ -204,7 +239,10 @@ impl OutputSet {
         for (i, (tmp, path)) in temps.iter().enumerate() {
             if let Err(e) = std::fs::rename(tmp, path) {
                 cleanup(&temps[i..]);
-                return Err(ferr(path, format!("cannot move the finished file into place: {e}")));
+                return Err(ferr(
+                    path,
+                    format!("cannot move the finished file into place: {e}"),
+                ));
             }
         }
         Ok(())

@@ -18,7 +18,11 @@ pub struct Image {
 impl Image {
     /// A black image.
     pub fn new(width: u32, height: u32) -> Self {
-        Image { width, height, pixels: vec![[0.0; 3]; width as usize * height as usize] }
+        Image {
+            width,
+            height,
+            pixels: vec![[0.0; 3]; width as usize * height as usize],
+        }
     }
 
     /// The pixel at column `x`, row `y`.
@@ -28,12 +32,19 @@ impl Image {
 
     /// The largest channel value (0 for an empty or all-black image; NaNs are ignored).
     pub fn max_channel(&self) -> f32 {
-        self.pixels.iter().flatten().fold(0.0f32, |m, &v| if v > m { v } else { m })
+        self.pixels
+            .iter()
+            .flatten()
+            .fold(0.0f32, |m, &v| if v > m { v } else { m })
     }
 
     /// Number of NaN or infinite channel values.
     pub fn non_finite_count(&self) -> usize {
-        self.pixels.iter().flatten().filter(|v| !v.is_finite()).count()
+        self.pixels
+            .iter()
+            .flatten()
+            .filter(|v| !v.is_finite())
+            .count()
     }
 
     /// The 8-bit image after tone mapping: `round(255·clamp(T(I), 0, 1))`, no gamma, with
@@ -44,11 +55,20 @@ impl Image {
             Tone::Clamp => 1.0,
             Tone::Normalize => {
                 let m = self.max_channel();
-                if m > 0.0 && m.is_finite() { 1.0 / m } else if m > 0.0 { 0.0 } else { 1.0 }
+                if m > 0.0 && m.is_finite() {
+                    1.0 / m
+                } else if m > 0.0 {
+                    0.0
+                } else {
+                    1.0
+                }
             }
             Tone::Exposure { exposure } => exposure as f32,
         };
-        self.pixels.iter().map(|p| p.map(|v| to_byte(v * scale))).collect()
+        self.pixels
+            .iter()
+            .map(|p| p.map(|v| to_byte(v * scale)))
+            .collect()
     }
 
     /// A checksum of the float data (SHA-256 of the little-endian bytes, hex): equal
@@ -84,8 +104,16 @@ mod tests {
         im.pixels = vec![[0.5, 2.0, -1.0], [0.25, f32::NAN, 1.0]];
         assert_eq!(im.to_8bit(Tone::Clamp), vec![[128, 255, 0], [64, 0, 255]]);
         assert_eq!(im.to_8bit(Tone::Normalize)[0], [64, 255, 0]);
-        assert_eq!(im.to_8bit(Tone::Exposure { exposure: 0.5 })[1], [32, 0, 128]);
+        assert_eq!(
+            im.to_8bit(Tone::Exposure { exposure: 0.5 })[1],
+            [32, 0, 128]
+        );
         let black = Image::new(3, 3);
-        assert!(black.to_8bit(Tone::Normalize).iter().all(|p| *p == [0, 0, 0]));
+        assert!(
+            black
+                .to_8bit(Tone::Normalize)
+                .iter()
+                .all(|p| *p == [0, 0, 0])
+        );
     }
 }

@@ -57,7 +57,10 @@ impl Slab {
         // the interval it gives is then (−huge, +huge) or [0, huge): still conservative.
         let fix = |d: f32| if d == 0.0 { 1e-30f32.copysign(d) } else { d };
         let d = Vec3A::new(fix(ray.dir.x), fix(ray.dir.y), fix(ray.dir.z));
-        Slab { org: ray.origin.into(), inv: Vec3A::ONE / d }
+        Slab {
+            org: ray.origin.into(),
+            inv: Vec3A::ONE / d,
+        }
     }
     /// Entry distance of the box, or ∞ if the ray misses it within `[0, t_max]`.
     #[inline(always)]
@@ -66,7 +69,11 @@ impl Slab {
         let t2 = (b.max - self.org) * self.inv;
         let near = t1.min(t2).max_element().max(0.0);
         let far = t1.max(t2).min_element() * SLAB_GROW;
-        if near <= far && near <= t_max { near } else { f32::INFINITY }
+        if near <= far && near <= t_max {
+            near
+        } else {
+            f32::INFINITY
+        }
     }
 }
 
@@ -83,7 +90,15 @@ impl Accel {
             })
             .collect();
         if keep.is_empty() {
-            return (Accel { nodes: Vec::new(), tris: Vec::new(), ids: Vec::new(), max_depth: 0 }, start.elapsed());
+            return (
+                Accel {
+                    nodes: Vec::new(),
+                    tris: Vec::new(),
+                    ids: Vec::new(),
+                    max_depth: 0,
+                },
+                start.elapsed(),
+            );
         }
         let aabbs: Vec<Aabb> = keep
             .iter()
@@ -93,10 +108,24 @@ impl Accel {
             })
             .collect();
         let mut core = Duration::ZERO;
-        let bvh: Bvh2 = obvhs::bvh2::builder::build_bvh2(&aabbs, BvhBuildParams::medium_build(), &mut core);
-        let tris = bvh.primitive_indices.iter().map(|&p| triangles[keep[p as usize] as usize]).collect();
-        let ids = bvh.primitive_indices.iter().map(|&p| keep[p as usize]).collect();
-        let accel = Accel { max_depth: bvh.max_depth, nodes: bvh.nodes, tris, ids };
+        let bvh: Bvh2 =
+            obvhs::bvh2::builder::build_bvh2(&aabbs, BvhBuildParams::medium_build(), &mut core);
+        let tris = bvh
+            .primitive_indices
+            .iter()
+            .map(|&p| triangles[keep[p as usize] as usize])
+            .collect();
+        let ids = bvh
+            .primitive_indices
+            .iter()
+            .map(|&p| keep[p as usize])
+            .collect();
+        let accel = Accel {
+            max_depth: bvh.max_depth,
+            nodes: bvh.nodes,
+            tris,
+            ids,
+        };
         (accel, start.elapsed())
     }
 
@@ -149,7 +178,10 @@ impl Accel {
             }
             false
         });
-        best.map(|(i, t)| Hit { triangle: self.ids[i], t })
+        best.map(|(i, t)| Hit {
+            triangle: self.ids[i],
+            t,
+        })
     }
 
     #[inline(always)]
@@ -230,11 +262,13 @@ impl Accel {
                 }
                 sp -= 1;
                 node = stack[sp];
-                if slab.enter(&self.nodes[node as usize].aabb, *t_max).is_finite() {
+                if slab
+                    .enter(&self.nodes[node as usize].aabb, *t_max)
+                    .is_finite()
+                {
                     break;
                 }
             }
         }
     }
 }
-

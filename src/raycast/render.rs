@@ -37,7 +37,11 @@ pub struct RayCastOptions {
 
 impl Default for RayCastOptions {
     fn default() -> Self {
-        RayCastOptions { aovs: false, space: Space::View, progress: false }
+        RayCastOptions {
+            aovs: false,
+            space: Space::View,
+            progress: false,
+        }
     }
 }
 
@@ -140,7 +144,11 @@ fn prepare(scene: &Scene, space: Space) -> Prepared {
         material_of: Vec::with_capacity(scene.triangle_count()),
         object_start: Vec::new(),
         materials: Vec::new(),
-        lights: scene.lights.iter().map(|l| l.transformed(&frame_from_world)).collect(),
+        lights: scene
+            .lights
+            .iter()
+            .map(|l| l.transformed(&frame_from_world))
+            .collect(),
         accel: Accel::build(&[]).0,
         eye: frame_from_world.transform_point3(scene.camera.eye),
         frame_from_view: frame_from_world * view_from_world.inverse(),
@@ -153,8 +161,10 @@ fn prepare(scene: &Scene, space: Space) -> Prepared {
         p.object_start.push(p.triangles.len() as u32);
         p.positions.extend_from_slice(&m.positions);
         p.normals.extend_from_slice(&m.normals);
-        p.triangles.extend(m.triangles.iter().map(|t| t.map(|i| i + base)));
-        p.material_of.extend(m.material_ids.iter().map(|&i| i + mat_base));
+        p.triangles
+            .extend(m.triangles.iter().map(|t| t.map(|i| i + base)));
+        p.material_of
+            .extend(m.material_ids.iter().map(|&i| i + mat_base));
         p.materials.extend_from_slice(&o.materials);
     }
     p.object_start.push(p.triangles.len() as u32);
@@ -189,10 +199,17 @@ impl Prepared {
     /// The closest surface along `eye + t·dir` (unit `dir`), refined to f64.
     #[inline]
     fn trace(&self, dir: DVec3) -> Option<SurfaceHit> {
-        let ray = Ray { origin: self.eye.as_vec3(), dir: dir.as_vec3() };
+        let ray = Ray {
+            origin: self.eye.as_vec3(),
+            dir: dir.as_vec3(),
+        };
         let hit = self.accel.intersect(&ray, f32::INFINITY)?;
         let [i0, i1, i2] = self.triangles[hit.triangle as usize];
-        let (a, b, c) = (self.positions[i0 as usize], self.positions[i1 as usize], self.positions[i2 as usize]);
+        let (a, b, c) = (
+            self.positions[i0 as usize],
+            self.positions[i1 as usize],
+            self.positions[i2 as usize],
+        );
         // f64 refinement on the same triangle; the f32 test chose it, the f64 one places the
         // point. Barycentrics are clamped to the triangle (a hit found in f32 right at an
         // edge may lie a rounding error outside it in f64) and renormalized.
@@ -200,13 +217,24 @@ impl Prepared {
             Some((w, t)) => {
                 let w = w.map(|x| x.max(0.0));
                 let s = w[0] + w[1] + w[2];
-                (if s > 0.0 { w.map(|x| x / s) } else { [1.0 / 3.0; 3] }, t)
+                (
+                    if s > 0.0 {
+                        w.map(|x| x / s)
+                    } else {
+                        [1.0 / 3.0; 3]
+                    },
+                    t,
+                )
             }
             None => ([1.0 / 3.0; 3], hit.t as f64),
         };
         let p = a * bary[0] + b * bary[1] + c * bary[2];
         let ng = (b - a).cross(c - a).normalize_or_zero();
-        let (n0, n1, n2) = (self.normals[i0 as usize], self.normals[i1 as usize], self.normals[i2 as usize]);
+        let (n0, n1, n2) = (
+            self.normals[i0 as usize],
+            self.normals[i1 as usize],
+            self.normals[i2 as usize],
+        );
         // Equal corner normals (faceted shading, planes) are used as they are: interpolating
         // and renormalizing them would only add rounding, and a flat face must shade to
         // exactly one value.
@@ -214,10 +242,19 @@ impl Prepared {
             n0
         } else {
             // interpolated normals that cancel fall back to the geometric normal (pbrt-v4)
-            (n0 * bary[0] + n1 * bary[1] + n2 * bary[2]).try_normalize().unwrap_or(ng)
+            (n0 * bary[0] + n1 * bary[1] + n2 * bary[2])
+                .try_normalize()
+                .unwrap_or(ng)
         };
         let p_err = a.abs().max(b.abs()).max(c.abs()) * (16.0 * f32::EPSILON as f64);
-        Some(SurfaceHit { triangle: hit.triangle, t, p, ng, n, p_err })
+        Some(SurfaceHit {
+            triangle: hit.triangle,
+            t,
+            p,
+            ng,
+            n,
+            p_err,
+        })
     }
 
     /// Whether light sample `s` reaches the hit (a shadow ray, offset off the surface).
@@ -236,7 +273,10 @@ impl Prepared {
         if !(t_max > 0.0) {
             return true;
         }
-        let ray = Ray { origin: origin.as_vec3(), dir: l.as_vec3() };
+        let ray = Ray {
+            origin: origin.as_vec3(),
+            dir: l.as_vec3(),
+        };
         !self.accel.occluded(&ray, t_max, h.triangle)
     }
 }
@@ -276,8 +316,17 @@ impl<'a> Reference<'a> {
         let t0 = Instant::now();
         let prep = prepare(scene, space);
         let v_infinite = prep.frame_from_view.transform_vector3(DVec3::Z).normalize();
-        let grid = scene.camera.pixel_grid(scene.render.width, scene.render.height);
-        Reference { scene, prep, plan: scene.plan(), v_infinite, grid, build_s: t0.elapsed().as_secs_f64() }
+        let grid = scene
+            .camera
+            .pixel_grid(scene.render.width, scene.render.height);
+        Reference {
+            scene,
+            prep,
+            plan: scene.plan(),
+            v_infinite,
+            grid,
+            build_s: t0.elapsed().as_secs_f64(),
+        }
     }
 
     /// The shading plan in use.
@@ -287,7 +336,9 @@ impl<'a> Reference<'a> {
 
     /// The unit ray direction (render space) through image point `(px, py)` in pixels.
     pub fn ray_dir(&self, px: f64, py: f64) -> DVec3 {
-        self.prep.frame_from_view.transform_vector3(self.grid.view_ray(px, py))
+        self.prep
+            .frame_from_view
+            .transform_vector3(self.grid.view_ray(px, py))
     }
 
     /// Traces the ray through image point `(px, py)` and shades what it hits; `None` on a
@@ -303,18 +354,29 @@ impl<'a> Reference<'a> {
             Viewer::Local => (-dir).v3(),
             Viewer::Infinite => self.v_infinite.v3(),
         };
-        let point = SurfacePoint { p: hit.p.v3(), n, v };
+        let point = SurfacePoint {
+            p: hit.p.v3(),
+            n,
+            v,
+        };
         let m = &self.prep.materials[self.prep.material_of[hit.triangle as usize] as usize];
         counts.illumination_evaluations += 1;
         let mut shadow_rays = 0u64;
-        let terms = shading::illuminate(&self.plan, m, &point, self.scene.ambient, &self.prep.lights, &mut |s: &LightSample<f64>| {
-            if rs.shadows {
-                shadow_rays += 1;
-                self.prep.visible(&hit, s)
-            } else {
-                true
-            }
-        });
+        let terms = shading::illuminate(
+            &self.plan,
+            m,
+            &point,
+            self.scene.ambient,
+            &self.prep.lights,
+            &mut |s: &LightSample<f64>| {
+                if rs.shadows {
+                    shadow_rays += 1;
+                    self.prep.visible(&hit, s)
+                } else {
+                    true
+                }
+            },
+        );
         counts.shadow_rays += shadow_rays;
         Some(Sample {
             triangle: hit.triangle,
@@ -357,7 +419,10 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
     let f = |c: Rgb<f64>| c.to_f64_array().map(|v| v as f32);
 
     let row = |y: u32| -> Row {
-        let mut out = Row { beauty: Vec::with_capacity(w as usize), ..Default::default() };
+        let mut out = Row {
+            beauty: Vec::with_capacity(w as usize),
+            ..Default::default()
+        };
         let counts = &mut out.counts;
         for x in 0..w {
             let mut terms = Terms::zero();
@@ -391,7 +456,16 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
             }
             out.beauty.push(f(terms.total() + bg));
             if opt.aovs {
-                for (k, t) in [terms.emissive, terms.ambient, terms.diffuse, terms.specular, bg].into_iter().enumerate() {
+                for (k, t) in [
+                    terms.emissive,
+                    terms.ambient,
+                    terms.diffuse,
+                    terms.specular,
+                    bg,
+                ]
+                .into_iter()
+                .enumerate()
+                {
                     out.terms[k].push(f(t));
                 }
                 match centre {
@@ -418,8 +492,16 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
     progress.finish();
 
     let prep = &reference.prep;
-    let mut counts = Counts { triangles: prep.triangles.len() as u64, degenerate_triangles: prep.degenerate, ..Default::default() };
-    let mut image = Image { width: w, height: h, pixels: Vec::with_capacity((w * h) as usize) };
+    let mut counts = Counts {
+        triangles: prep.triangles.len() as u64,
+        degenerate_triangles: prep.degenerate,
+        ..Default::default()
+    };
+    let mut image = Image {
+        width: w,
+        height: h,
+        pixels: Vec::with_capacity((w * h) as usize),
+    };
     let mut bufs: [Vec<[f32; 3]>; 6] = Default::default();
     let (mut ids, mut objs, mut depth) = (Vec::new(), Vec::new(), Vec::new());
     for r in rows {
@@ -436,8 +518,29 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
         }
     }
     let aovs = opt.aovs.then(|| {
-        let [emissive, ambient, diffuse, specular, background, normal] = bufs.map(|pixels| Image { width: w, height: h, pixels });
-        Aovs { emissive, ambient, diffuse, specular, background, triangle_id: ids, object_id: objs, depth, normal }
+        let [emissive, ambient, diffuse, specular, background, normal] = bufs.map(|pixels| Image {
+            width: w,
+            height: h,
+            pixels,
+        });
+        Aovs {
+            emissive,
+            ambient,
+            diffuse,
+            specular,
+            background,
+            triangle_id: ids,
+            object_id: objs,
+            depth,
+            normal,
+        }
     });
-    RenderOutput { image, aovs, counts, plan: reference.plan.clone(), build_s: reference.build_s, render_s: t1.elapsed().as_secs_f64() }
+    RenderOutput {
+        image,
+        aovs,
+        counts,
+        plan: reference.plan.clone(),
+        build_s: reference.build_s,
+        render_s: t1.elapsed().as_secs_f64(),
+    }
 }

@@ -12,7 +12,13 @@ use glam::{DVec3, Vec3};
 #[inline(always)]
 pub fn dominant_axis(dir: Vec3) -> usize {
     let a = dir.abs();
-    if a.x >= a.y && a.x >= a.z { 0 } else if a.y >= a.z { 1 } else { 2 }
+    if a.x >= a.y && a.x >= a.z {
+        0
+    } else if a.y >= a.z {
+        1
+    } else {
+        2
+    }
 }
 
 /// Per-ray precomputation for a ray whose dominant axis is `KZ` (a const, so that the
@@ -38,7 +44,10 @@ impl<const KZ: usize> Shear<KZ> {
     #[inline(always)]
     pub fn new(org: Vec3, dir: Vec3) -> Self {
         let dz = dir[KZ];
-        Shear { org, s: [dir[Self::KX] / dz, dir[Self::KY] / dz, 1.0 / dz] }
+        Shear {
+            org,
+            s: [dir[Self::KX] / dz, dir[Self::KY] / dz, 1.0 / dz],
+        }
     }
 
     /// Intersects triangle `(a, b, c)`; a hit needs `0 < t ≤ t_max`.
@@ -116,9 +125,21 @@ impl ShearedRay {
 /// the line `org + t·dir` meets the triangle's plane, and `t`. Used to refine a hit found in
 /// `f32` to full precision. `None` if the triangle is degenerate as seen along the ray.
 #[inline]
-pub fn barycentric_f64(org: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<([f64; 3], f64)> {
+pub fn barycentric_f64(
+    org: DVec3,
+    dir: DVec3,
+    a: DVec3,
+    b: DVec3,
+    c: DVec3,
+) -> Option<([f64; 3], f64)> {
     let d = dir.abs();
-    let kz = if d.x >= d.y && d.x >= d.z { 0 } else if d.y >= d.z { 1 } else { 2 };
+    let kz = if d.x >= d.y && d.x >= d.z {
+        0
+    } else if d.y >= d.z {
+        1
+    } else {
+        2
+    };
     let kx = (kz + 1) % 3;
     let ky = (kx + 1) % 3;
     let (sx, sy, sz) = (dir[kx] / dir[kz], dir[ky] / dir[kz], 1.0 / dir[kz]);
@@ -146,7 +167,11 @@ mod tests {
         let r = ShearedRay::new(Vec3::new(0.25, 0.25, 1.0), Vec3::NEG_Z);
         let (a, b, c) = (Vec3::ZERO, Vec3::X, Vec3::Y);
         assert_eq!(r.intersect(a, b, c, f32::INFINITY), Some(TriHit { t: 1.0 }));
-        assert_eq!(r.intersect(a, c, b, f32::INFINITY), Some(TriHit { t: 1.0 }), "both windings");
+        assert_eq!(
+            r.intersect(a, c, b, f32::INFINITY),
+            Some(TriHit { t: 1.0 }),
+            "both windings"
+        );
         let miss = ShearedRay::new(Vec3::new(0.75, 0.75, 1.0), Vec3::NEG_Z);
         assert_eq!(miss.intersect(a, b, c, f32::INFINITY), None);
         assert_eq!(r.intersect(a, b, c, 0.5), None, "beyond t_max");
@@ -168,7 +193,11 @@ mod tests {
 
     #[test]
     fn f64_barycentrics_reconstruct_the_hit_point() {
-        let (a, b, c) = (DVec3::new(0.1, 0.2, -3.0), DVec3::new(2.0, 0.1, -3.5), DVec3::new(0.3, 1.7, -2.5));
+        let (a, b, c) = (
+            DVec3::new(0.1, 0.2, -3.0),
+            DVec3::new(2.0, 0.1, -3.5),
+            DVec3::new(0.3, 1.7, -2.5),
+        );
         let want = [0.2, 0.5, 0.3];
         let p = a * want[0] + b * want[1] + c * want[2];
         let dir = p.normalize();

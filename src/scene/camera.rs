@@ -64,7 +64,12 @@ impl Camera {
     pub fn pixel_grid(&self, width: u32, height: u32) -> PixelGrid {
         let t = (self.fov_y * 0.5).tan();
         let aspect = width as f64 / height as f64;
-        PixelGrid { sx: 2.0 * t * aspect / width as f64, ox: t * aspect, sy: 2.0 * t / height as f64, oy: t }
+        PixelGrid {
+            sx: 2.0 * t * aspect / width as f64,
+            ox: t * aspect,
+            sy: 2.0 * t / height as f64,
+            oy: t,
+        }
     }
 }
 

@@ -9,8 +9,8 @@ use toml::Spanned;
 use super::file::{self, LightKind, S, ShapeKind};
 use super::{Camera, Object, ObjectSource, RenderSettings, Scene, Tone, ToneKind};
 use crate::geometry::{self, NormalOptions, NormalSource, Shape, Weighting, model_matrix};
-use crate::math::Rgb;
 use crate::math::AsV3;
+use crate::math::Rgb;
 use crate::shading::{Emitter, Light, Material, Model};
 
 /// The largest image side accepted.
@@ -43,9 +43,18 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn line_of(&self, offset: usize) -> usize {
-        self.text[..offset.min(self.text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+        self.text[..offset.min(self.text.len())]
+            .bytes()
+            .filter(|&b| b == b'\n')
+            .count()
+            + 1
     }
-    fn err(&self, span: Option<std::ops::Range<usize>>, field: &str, message: impl Into<String>) -> SceneError {
+    fn err(
+        &self,
+        span: Option<std::ops::Range<usize>>,
+        field: &str,
+        message: impl Into<String>,
+    ) -> SceneError {
         SceneError {
             file: self.file.clone(),
             line: span.map(|s| self.line_of(s.start)),
@@ -74,7 +83,10 @@ impl Scene {
             file: display.clone(),
             line: None,
             field: None,
-            message: format!("not UTF-8 text (byte {}): is this a scene file?", e.utf8_error().valid_up_to()),
+            message: format!(
+                "not UTF-8 text (byte {}): is this a scene file?",
+                e.utf8_error().valid_up_to()
+            ),
         })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut scene = Scene::parse(&text, &display, &dir)?;
@@ -84,41 +96,70 @@ impl Scene {
 
     /// The built-in default scene.
     pub fn default_scene() -> Scene {
-        Scene::parse(super::DEFAULT_SCENE, "<built-in default scene>", Path::new("."))
-            .expect("the built-in scene is valid (tested)")
+        Scene::parse(
+            super::DEFAULT_SCENE,
+            "<built-in default scene>",
+            Path::new("."),
+        )
+        .expect("the built-in scene is valid (tested)")
     }
 
     /// Parses and validates scene text; `name` is used in messages, `dir` resolves mesh paths.
     pub fn parse(text: &str, name: &str, dir: &Path) -> R<Scene> {
-        let cx = Ctx { file: name.to_string(), text, dir: dir.to_path_buf() };
+        let cx = Ctx {
+            file: name.to_string(),
+            text,
+            dir: dir.to_path_buf(),
+        };
         let f: file::SceneFile = toml::from_str(text).map_err(|e| {
             let span = e.span();
-            let field = span.clone().map(|s| key_at(text, s.start)).unwrap_or_default();
+            let field = span
+                .clone()
+                .map(|s| key_at(text, s.start))
+                .unwrap_or_default();
             cx.err(span, &field, e.message().trim().to_string())
         })?;
         let mut warnings = Vec::new();
         let render = render(&cx, f.render.as_ref())?;
         let camera = camera(&cx, f.camera.as_ref())?;
-        let ambient = match f.ambient.as_ref().map(|a| a.get_ref()).and_then(|a| a.intensity.as_ref()) {
+        let ambient = match f
+            .ambient
+            .as_ref()
+            .map(|a| a.get_ref())
+            .and_then(|a| a.intensity.as_ref())
+        {
             Some(i) => rgb(&cx, i, "ambient.intensity")?,
             None => Rgb::zero(),
         };
-        let lights = f.light.iter().enumerate().map(|(i, l)| light(&cx, l, i)).collect::<R<Vec<_>>>()?;
+        let lights = f
+            .light
+            .iter()
+            .enumerate()
+            .map(|(i, l)| light(&cx, l, i))
+            .collect::<R<Vec<_>>>()?;
         let mut objects = Vec::with_capacity(f.object.len());
         let mut total: u64 = 0;
         for (i, o) in f.object.iter().enumerate() {
             let obj = object(&cx, o, i, &mut warnings)?;
             total += obj.mesh.triangle_count() as u64;
             if total > MAX_TRIANGLES {
-                return Err(cx.at(o, &format!("object[{i}]"), format!("the scene exceeds {MAX_TRIANGLES} triangles")));
+                return Err(cx.at(
+                    o,
+                    &format!("object[{i}]"),
+                    format!("the scene exceeds {MAX_TRIANGLES} triangles"),
+                ));
             }
             objects.push(obj);
         }
         if objects.is_empty() {
-            warnings.push(format!("{name}: the scene has no objects; only the background is rendered"));
+            warnings.push(format!(
+                "{name}: the scene has no objects; only the background is rendered"
+            ));
         }
         if lights.is_empty() && render.model >= Model::Lambert {
-            warnings.push(format!("{name}: the scene has no lights; only emissive and ambient terms light it"));
+            warnings.push(format!(
+                "{name}: the scene has no lights; only emissive and ambient terms light it"
+            ));
         }
         Ok(Scene {
             path: None,
@@ -150,9 +191,14 @@ fn key_at(text: &str, offset: usize) -> String {
     let offset = offset.min(text.len());
     let line_start = text[..offset].rfind('\n').map(|i| i + 1).unwrap_or(0);
     let line = text[line_start..].lines().next().unwrap_or("");
-    let key = line.split_once('=').map(|(k, _)| k.trim().to_string()).filter(|k| {
-        !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
-    });
+    let key = line
+        .split_once('=')
+        .map(|(k, _)| k.trim().to_string())
+        .filter(|k| {
+            !k.is_empty()
+                && k.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+        });
     let header = text[..line_start]
         .lines()
         .rev()
@@ -162,7 +208,10 @@ fn key_at(text: &str, offset: usize) -> String {
     match (header, key) {
         (Some(h), Some(k)) => format!("{h}.{k}"),
         (None, Some(k)) => k,
-        (Some(_), None) if line.trim_start().starts_with('[') => line.trim().trim_matches(|c| c == '[' || c == ']').to_string(),
+        (Some(_), None) if line.trim_start().starts_with('[') => line
+            .trim()
+            .trim_matches(|c| c == '[' || c == ']')
+            .to_string(),
         (Some(h), None) => h,
         (None, None) => String::new(),
     }
@@ -211,7 +260,11 @@ fn nonzero(cx: &Ctx, v: &Spanned<[f64; 3]>, field: &str) -> R<DVec3> {
 fn rgb(cx: &Ctx, v: &Spanned<[f64; 3]>, field: &str) -> R<Rgb<f64>> {
     let c = vec3(cx, v, field)?;
     if let Some(x) = c.to_array().iter().find(|x| **x < 0.0) {
-        return Err(cx.at(v, field, format!("{x} is negative (coefficients and intensities must be ≥ 0)")));
+        return Err(cx.at(
+            v,
+            field,
+            format!("{x} is negative (coefficients and intensities must be ≥ 0)"),
+        ));
     }
     Ok(Rgb::new(c.x, c.y, c.z))
 }
@@ -244,14 +297,28 @@ fn render(cx: &Ctx, r: Option<&Spanned<file::RenderFile>>) -> R<RenderSettings> 
     };
     let spp = match &r.spp {
         Some(s) if *s.get_ref() == 0 || *s.get_ref() > MAX_SPP => {
-            return Err(cx.at(s, "render.spp", format!("{} is outside 1..={MAX_SPP}", s.get_ref())));
+            return Err(cx.at(
+                s,
+                "render.spp",
+                format!("{} is outside 1..={MAX_SPP}", s.get_ref()),
+            ));
         }
         Some(s) => *s.get_ref(),
         None => 1,
     };
     Ok(RenderSettings {
-        width: r.width.as_ref().map(|w| side(cx, w, "render.width")).transpose()?.unwrap_or(640),
-        height: r.height.as_ref().map(|h| side(cx, h, "render.height")).transpose()?.unwrap_or(480),
+        width: r
+            .width
+            .as_ref()
+            .map(|w| side(cx, w, "render.width"))
+            .transpose()?
+            .unwrap_or(640),
+        height: r
+            .height
+            .as_ref()
+            .map(|h| side(cx, h, "render.height"))
+            .transpose()?
+            .unwrap_or(480),
         model: g(&r.model).unwrap_or(Model::Phong),
         shading: g(&r.shading).unwrap_or(super::ShadingMode::Phong),
         interpolation: g(&r.interpolation).unwrap_or(super::Interpolation::Perspective),
@@ -290,18 +357,35 @@ fn camera(cx: &Ctx, c: Option<&Spanned<file::CameraFile>>) -> R<Camera> {
         cam.up = nonzero(cx, v, "camera.up")?;
     }
     let f = cam.target - cam.eye;
-    let place = c.target.as_ref().or(c.eye.as_ref()).map(|s| s.span()).unwrap_or(span.clone());
+    let place = c
+        .target
+        .as_ref()
+        .or(c.eye.as_ref())
+        .map(|s| s.span())
+        .unwrap_or(span.clone());
     if !(f.length_squared() > 0.0) {
-        return Err(cx.err(Some(place), "camera.target", "eye == target: the camera has no view direction"));
+        return Err(cx.err(
+            Some(place),
+            "camera.target",
+            "eye == target: the camera has no view direction",
+        ));
     }
     let up_span = c.up.as_ref().map(|s| s.span()).unwrap_or(span.clone());
     if !(f.normalize().cross(cam.up.normalize()).length() > 1e-9) {
-        return Err(cx.err(Some(up_span), "camera.up", "up is parallel to the view direction (target − eye)"));
+        return Err(cx.err(
+            Some(up_span),
+            "camera.up",
+            "up is parallel to the view direction (target − eye)",
+        ));
     }
     if let Some(v) = &c.fov_y_deg {
         let x = finite(cx, v, "camera.fov_y_deg")?;
         if !(x > 0.0 && x < 180.0) {
-            return Err(cx.at(v, "camera.fov_y_deg", format!("{x} is outside (0, 180) degrees")));
+            return Err(cx.at(
+                v,
+                "camera.fov_y_deg",
+                format!("{x} is outside (0, 180) degrees"),
+            ));
         }
         cam.fov_y = x.to_radians();
     }
@@ -313,7 +397,11 @@ fn camera(cx: &Ctx, c: Option<&Spanned<file::CameraFile>>) -> R<Camera> {
     }
     if !(cam.far > cam.near) {
         let s = c.far.as_ref().or(c.near.as_ref()).map(|s| s.span());
-        return Err(cx.err(s, "camera.far", format!("far ({}) must be greater than near ({})", cam.far, cam.near)));
+        return Err(cx.err(
+            s,
+            "camera.far",
+            format!("far ({}) must be greater than near ({})", cam.far, cam.near),
+        ));
     }
     Ok(cam)
 }
@@ -324,7 +412,13 @@ fn light(cx: &Ctx, l: &Spanned<file::LightFile>, i: usize) -> R<Light<f64>> {
     let name = |f: &str| format!("light[{i}].{f}");
     let kind = match &l.kind {
         Some(k) => *k.get_ref(),
-        None => return Err(cx.err(Some(span), &name("kind"), "missing field `kind` (point, directional, spot or area)")),
+        None => {
+            return Err(cx.err(
+                Some(span),
+                &name("kind"),
+                "missing field `kind` (point, directional, spot or area)",
+            ));
+        }
     };
     let kind_name = match kind {
         LightKind::Point => "point",
@@ -346,53 +440,93 @@ fn light(cx: &Ctx, l: &Spanned<file::LightFile>, i: usize) -> R<Light<f64>> {
     let allowed: &[&str] = match kind {
         LightKind::Point => &["position", "attenuation"],
         LightKind::Directional => &["direction"],
-        LightKind::Spot => &["position", "direction", "cutoff_deg", "exponent", "attenuation"],
+        LightKind::Spot => &[
+            "position",
+            "direction",
+            "cutoff_deg",
+            "exponent",
+            "attenuation",
+        ],
         LightKind::Area => &["position", "u", "v", "samples", "attenuation"],
     };
     for (f, s) in &present {
         if let Some(s) = s {
             if !allowed.contains(f) {
-                return Err(cx.err(Some(s.clone()), &name(f), format!("field `{f}` does not apply to a {kind_name} light")));
+                return Err(cx.err(
+                    Some(s.clone()),
+                    &name(f),
+                    format!("field `{f}` does not apply to a {kind_name} light"),
+                ));
             }
         }
     }
     let need = |v: &S<[f64; 3]>, f: &str| -> R<Spanned<[f64; 3]>> {
-        v.clone().ok_or_else(|| cx.err(Some(span.clone()), &name(f), format!("a {kind_name} light needs `{f}`")))
+        v.clone().ok_or_else(|| {
+            cx.err(
+                Some(span.clone()),
+                &name(f),
+                format!("a {kind_name} light needs `{f}`"),
+            )
+        })
     };
     let intensity = rgb(cx, &need(&l.intensity, "intensity")?, &name("intensity"))?;
     let attenuation = match &l.attenuation {
         Some(a) => {
             let c = rgb(cx, a, &name("attenuation"))?;
             if c.is_zero() {
-                return Err(cx.at(a, &name("attenuation"), "c1 = c2 = c3 = 0 makes f_att = 1/0 (omit the field for no attenuation)"));
+                return Err(cx.at(
+                    a,
+                    &name("attenuation"),
+                    "c1 = c2 = c3 = 0 makes f_att = 1/0 (omit the field for no attenuation)",
+                ));
             }
             Some(c.to_f64_array())
         }
         None => None,
     };
     let emitter = match kind {
-        LightKind::Point => Emitter::Point { position: vec3(cx, &need(&l.position, "position")?, &name("position"))?.v3() },
+        LightKind::Point => Emitter::Point {
+            position: vec3(cx, &need(&l.position, "position")?, &name("position"))?.v3(),
+        },
         LightKind::Directional => Emitter::Directional {
-            direction: nonzero(cx, &need(&l.direction, "direction")?, &name("direction"))?.normalize().v3(),
+            direction: nonzero(cx, &need(&l.direction, "direction")?, &name("direction"))?
+                .normalize()
+                .v3(),
         },
         LightKind::Spot => {
             let position = vec3(cx, &need(&l.position, "position")?, &name("position"))?;
-            let axis = nonzero(cx, &need(&l.direction, "direction")?, &name("direction"))?.normalize();
+            let axis =
+                nonzero(cx, &need(&l.direction, "direction")?, &name("direction"))?.normalize();
             let cutoff = match &l.cutoff_deg {
                 Some(c) => {
                     let x = finite(cx, c, &name("cutoff_deg"))?;
                     if !(x > 0.0 && x <= 90.0) {
-                        return Err(cx.at(c, &name("cutoff_deg"), format!("{x} is outside (0, 90] degrees")));
+                        return Err(cx.at(
+                            c,
+                            &name("cutoff_deg"),
+                            format!("{x} is outside (0, 90] degrees"),
+                        ));
                     }
                     x
                 }
-                None => return Err(cx.err(Some(span), &name("cutoff_deg"), "a spot light needs `cutoff_deg`")),
+                None => {
+                    return Err(cx.err(
+                        Some(span),
+                        &name("cutoff_deg"),
+                        "a spot light needs `cutoff_deg`",
+                    ));
+                }
             };
             let exponent = match &l.exponent {
                 Some(e) => non_negative(cx, e, &name("exponent"))?,
                 None => 0.0,
             };
-            Emitter::Spot { position: position.v3(), axis: axis.v3(), cos_cutoff: cutoff.to_radians().cos(), exponent }
+            Emitter::Spot {
+                position: position.v3(),
+                axis: axis.v3(),
+                cos_cutoff: cutoff.to_radians().cos(),
+                exponent,
+            }
         }
         LightKind::Area => {
             let position = vec3(cx, &need(&l.position, "position")?, &name("position"))?;
@@ -406,22 +540,45 @@ fn light(cx: &Ctx, l: &Spanned<file::LightFile>, i: usize) -> R<Light<f64>> {
                 Some(s) => {
                     let [a, b] = *s.get_ref();
                     if a == 0 || b == 0 {
-                        return Err(cx.at(s, &name("samples"), "an area light needs at least 1 × 1 samples"));
+                        return Err(cx.at(
+                            s,
+                            &name("samples"),
+                            "an area light needs at least 1 × 1 samples",
+                        ));
                     }
                     if a as u64 * b as u64 > 65536 {
-                        return Err(cx.at(s, &name("samples"), format!("{a} × {b} samples is more than 65536")));
+                        return Err(cx.at(
+                            s,
+                            &name("samples"),
+                            format!("{a} × {b} samples is more than 65536"),
+                        ));
                     }
                     [a, b]
                 }
-                None => return Err(cx.err(Some(span), &name("samples"), "an area light needs `samples`")),
+                None => {
+                    return Err(cx.err(
+                        Some(span),
+                        &name("samples"),
+                        "an area light needs `samples`",
+                    ));
+                }
             };
             return Ok(Light::area(position, u, v, samples, intensity, attenuation));
         }
     };
-    Ok(Light { intensity, attenuation, emitter })
+    Ok(Light {
+        intensity,
+        attenuation,
+        emitter,
+    })
 }
 
-fn object(cx: &Ctx, o: &Spanned<file::ObjectFile>, i: usize, warnings: &mut Vec<String>) -> R<Object> {
+fn object(
+    cx: &Ctx,
+    o: &Spanned<file::ObjectFile>,
+    i: usize,
+    warnings: &mut Vec<String>,
+) -> R<Object> {
     let span = o.span();
     let o = o.get_ref();
     let name = |f: &str| format!("object[{i}].{f}");
@@ -430,32 +587,77 @@ fn object(cx: &Ctx, o: &Spanned<file::ObjectFile>, i: usize, warnings: &mut Vec<
     let params: [(&str, Option<std::ops::Range<usize>>, &[ShapeKind]); 8] = {
         use ShapeKind::*;
         [
-            ("subdivisions", o.subdivisions.as_ref().map(|s| s.span()), &[Icosphere, Plane, Cube]),
-            ("segments", o.segments.as_ref().map(|s| s.span()), &[UvSphere, Torus, Cylinder]),
-            ("rings", o.rings.as_ref().map(|s| s.span()), &[UvSphere, Torus]),
-            ("radius", o.radius.as_ref().map(|s| s.span()), &[Icosphere, UvSphere, Cylinder]),
-            ("major_radius", o.major_radius.as_ref().map(|s| s.span()), &[Torus]),
-            ("minor_radius", o.minor_radius.as_ref().map(|s| s.span()), &[Torus]),
+            (
+                "subdivisions",
+                o.subdivisions.as_ref().map(|s| s.span()),
+                &[Icosphere, Plane, Cube],
+            ),
+            (
+                "segments",
+                o.segments.as_ref().map(|s| s.span()),
+                &[UvSphere, Torus, Cylinder],
+            ),
+            (
+                "rings",
+                o.rings.as_ref().map(|s| s.span()),
+                &[UvSphere, Torus],
+            ),
+            (
+                "radius",
+                o.radius.as_ref().map(|s| s.span()),
+                &[Icosphere, UvSphere, Cylinder],
+            ),
+            (
+                "major_radius",
+                o.major_radius.as_ref().map(|s| s.span()),
+                &[Torus],
+            ),
+            (
+                "minor_radius",
+                o.minor_radius.as_ref().map(|s| s.span()),
+                &[Torus],
+            ),
             ("size", o.size.as_ref().map(|s| s.span()), &[Plane, Cube]),
             ("height", o.height.as_ref().map(|s| s.span()), &[Cylinder]),
         ]
     };
     let (src, source, mtl, display) = match (&o.mesh, &o.shape) {
-        (Some(m), Some(_)) => return Err(cx.at(m, &name("mesh"), "give either `mesh` or `shape`, not both")),
-        (None, None) => return Err(cx.err(Some(span), &name("mesh"), "an object needs `mesh` (an OBJ file) or `shape`")),
+        (Some(m), Some(_)) => {
+            return Err(cx.at(m, &name("mesh"), "give either `mesh` or `shape`, not both"));
+        }
+        (None, None) => {
+            return Err(cx.err(
+                Some(span),
+                &name("mesh"),
+                "an object needs `mesh` (an OBJ file) or `shape`",
+            ));
+        }
         (Some(m), None) => {
             if let Some((p, Some(s), _)) = params.iter().find(|(_, s, _)| s.is_some()) {
-                return Err(cx.err(Some(s.clone()), &name(p), format!("`{p}` is a shape parameter; it does not apply to a mesh")));
+                return Err(cx.err(
+                    Some(s.clone()),
+                    &name(p),
+                    format!("`{p}` is a shape parameter; it does not apply to a mesh"),
+                ));
             }
             let path = cx.dir.join(m.get_ref());
             let data = geometry::obj::load(&path).map_err(|e| SceneError {
                 file: e.path.display().to_string(),
                 line: e.line,
                 field: None,
-                message: format!("{} (mesh of {} in {}, line {})", e.message, name("mesh"), cx.file, cx.line_of(m.span().start)),
+                message: format!(
+                    "{} (mesh of {} in {}, line {})",
+                    e.message,
+                    name("mesh"),
+                    cx.file,
+                    cx.line_of(m.span().start)
+                ),
             })?;
             warnings.extend(data.warnings.iter().cloned());
-            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let stem = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             (data.mesh, ObjectSource::File(path), data.materials, stem)
         }
         (None, Some(k)) => {
@@ -463,12 +665,19 @@ fn object(cx: &Ctx, o: &Spanned<file::ObjectFile>, i: usize, warnings: &mut Vec<
             for (p, s, kinds) in &params {
                 if let Some(s) = s {
                     if !kinds.contains(&kind) {
-                        return Err(cx.err(Some(s.clone()), &name(p), format!("`{p}` does not apply to shape {}", shape_name(kind))));
+                        return Err(cx.err(
+                            Some(s.clone()),
+                            &name(p),
+                            format!("`{p}` does not apply to shape {}", shape_name(kind)),
+                        ));
                     }
                 }
             }
             let pos = |v: &S<f64>, f: &str, d: f64| -> R<f64> {
-                v.as_ref().map(|s| positive(cx, s, &name(f))).transpose().map(|x| x.unwrap_or(d))
+                v.as_ref()
+                    .map(|s| positive(cx, s, &name(f)))
+                    .transpose()
+                    .map(|x| x.unwrap_or(d))
             };
             let count = |v: &S<u32>, f: &str, d: u32, lo: u32, hi: u32| -> R<u32> {
                 let x = u32_of(v).unwrap_or(d);
@@ -509,16 +718,32 @@ fn object(cx: &Ctx, o: &Spanned<file::ObjectFile>, i: usize, warnings: &mut Vec<
                 },
             };
             if shape.triangle_count() > MAX_TRIANGLES {
-                return Err(cx.err(Some(k.span()), &name("shape"), format!("{} triangles is more than {MAX_TRIANGLES}", shape.triangle_count())));
+                return Err(cx.err(
+                    Some(k.span()),
+                    &name("shape"),
+                    format!(
+                        "{} triangles is more than {MAX_TRIANGLES}",
+                        shape.triangle_count()
+                    ),
+                ));
             }
-            (shape.mesh(), ObjectSource::Shape(shape), vec![None], shape.name().to_string())
+            (
+                shape.mesh(),
+                ObjectSource::Shape(shape),
+                vec![None],
+                shape.name().to_string(),
+            )
         }
     };
     let crease_deg = match &o.crease_deg {
         Some(c) => {
             let x = finite(cx, c, &name("crease_deg"))?;
             if !(0.0..=180.0).contains(&x) {
-                return Err(cx.at(c, &name("crease_deg"), format!("{x} is outside [0, 180] degrees")));
+                return Err(cx.at(
+                    c,
+                    &name("crease_deg"),
+                    format!("{x} is outside [0, 180] degrees"),
+                ));
             }
             x
         }
@@ -538,9 +763,16 @@ fn object(cx: &Ctx, o: &Spanned<file::ObjectFile>, i: usize, warnings: &mut Vec<
         Some(t) => {
             let t = t.get_ref();
             let get = |v: &S<[f64; 3]>, f: &str, d: DVec3| -> R<DVec3> {
-                v.as_ref().map(|s| vec3(cx, s, &name(&format!("transform.{f}")))).transpose().map(|x| x.unwrap_or(d))
+                v.as_ref()
+                    .map(|s| vec3(cx, s, &name(&format!("transform.{f}"))))
+                    .transpose()
+                    .map(|x| x.unwrap_or(d))
             };
-            model_matrix(get(&t.scale, "scale", DVec3::ONE)?, get(&t.rotate_deg, "rotate_deg", DVec3::ZERO)?, get(&t.translate, "translate", DVec3::ZERO)?)
+            model_matrix(
+                get(&t.scale, "scale", DVec3::ONE)?,
+                get(&t.rotate_deg, "rotate_deg", DVec3::ZERO)?,
+                get(&t.translate, "translate", DVec3::ZERO)?,
+            )
         }
         None => glam::DMat4::IDENTITY,
     };
@@ -550,10 +782,18 @@ fn object(cx: &Ctx, o: &Spanned<file::ObjectFile>, i: usize, warnings: &mut Vec<
         .collect::<R<Vec<_>>>()?;
     let degenerate = mesh.degenerate_count();
     if degenerate > 0 {
-        warnings.push(format!("{}: {} has {degenerate} zero-area triangle(s); no path shades them", cx.file, name("mesh")));
+        warnings.push(format!(
+            "{}: {} has {degenerate} zero-area triangle(s); no path shades them",
+            cx.file,
+            name("mesh")
+        ));
     }
     Ok(Object {
-        name: o.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or(display),
+        name: o
+            .name
+            .as_ref()
+            .map(|n| n.get_ref().clone())
+            .unwrap_or(display),
         source,
         normal_options,
         world_from_object,
@@ -589,25 +829,48 @@ fn material(
                     file: mesh_name.to_string(),
                     line: None,
                     field: Some(format!("MTL {f}")),
-                    message: format!("{c:?} must be finite and ≥ 0 (material of object[{i}] in {})", cx.file),
+                    message: format!(
+                        "{c:?} must be finite and ≥ 0 (material of object[{i}] in {})",
+                        cx.file
+                    ),
                 });
             }
             Ok(Rgb::new(c[0], c[1], c[2]))
         };
-        if let Some(c) = t.ka { m.ka = check(c, "Ka")?; }
-        if let Some(c) = t.kd { m.kd = check(c, "Kd")?; }
-        if let Some(c) = t.ks { m.ks = check(c, "Ks")?; }
-        if let Some(c) = t.ke { m.ke = check(c, "Ke")?; }
-        if let Some(n) = t.ns { m.shininess = check([n; 3], "Ns")?.r; }
+        if let Some(c) = t.ka {
+            m.ka = check(c, "Ka")?;
+        }
+        if let Some(c) = t.kd {
+            m.kd = check(c, "Kd")?;
+        }
+        if let Some(c) = t.ks {
+            m.ks = check(c, "Ks")?;
+        }
+        if let Some(c) = t.ke {
+            m.ke = check(c, "Ke")?;
+        }
+        if let Some(n) = t.ns {
+            m.shininess = check([n; 3], "Ns")?.r;
+        }
     }
     if let Some(o) = over {
         let o = o.get_ref();
         let name = |f: &str| format!("object[{i}].material.{f}");
-        if let Some(c) = &o.ke { m.ke = rgb(cx, c, &name("ke"))?; }
-        if let Some(c) = &o.ka { m.ka = rgb(cx, c, &name("ka"))?; }
-        if let Some(c) = &o.kd { m.kd = rgb(cx, c, &name("kd"))?; }
-        if let Some(c) = &o.ks { m.ks = rgb(cx, c, &name("ks"))?; }
-        if let Some(n) = &o.n { m.shininess = non_negative(cx, n, &name("n"))?; }
+        if let Some(c) = &o.ke {
+            m.ke = rgb(cx, c, &name("ke"))?;
+        }
+        if let Some(c) = &o.ka {
+            m.ka = rgb(cx, c, &name("ka"))?;
+        }
+        if let Some(c) = &o.kd {
+            m.kd = rgb(cx, c, &name("kd"))?;
+        }
+        if let Some(c) = &o.ks {
+            m.ks = rgb(cx, c, &name("ks"))?;
+        }
+        if let Some(n) = &o.n {
+            m.shininess = non_negative(cx, n, &name("n"))?;
+        }
     }
     Ok(m)
 }

@@ -20,7 +20,9 @@ use crate::math::Rgb;
 use crate::shading::{Light, Material, Model};
 
 /// The rasterizer's shading model (`render.shading`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum ShadingMode {
     /// One evaluation per triangle.
@@ -32,7 +34,9 @@ pub enum ShadingMode {
 }
 
 /// How the rasterizer interpolates (`render.interpolation`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Interpolation {
     /// 1/w-correct, as GPUs do.
@@ -42,7 +46,9 @@ pub enum Interpolation {
 }
 
 /// Where flat shading evaluates the model (`render.flat_at`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum FlatAt {
     /// The triangle's centroid.
@@ -52,7 +58,9 @@ pub enum FlatAt {
 }
 
 /// Where `V` points (`render.viewer`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Viewer {
     /// `V` points from the surface point to the eye.
@@ -147,7 +155,8 @@ impl Object {
     /// The mesh in the frame `frame_from_world · world_from_object` (positions by the affine
     /// map, normals by its cofactor matrix, renormalized).
     pub fn mesh_in(&self, frame_from_world: &DMat4) -> Mesh {
-        self.mesh.transformed(&(*frame_from_world * self.world_from_object))
+        self.mesh
+            .transformed(&(*frame_from_world * self.world_from_object))
     }
 }
 
@@ -185,11 +194,19 @@ impl Scene {
 
     /// Every material of every object, in order (for the shading plan).
     pub fn all_materials(&self) -> Vec<Material<f64>> {
-        self.objects.iter().flat_map(|o| o.materials.iter().copied()).collect()
+        self.objects
+            .iter()
+            .flat_map(|o| o.materials.iter().copied())
+            .collect()
     }
 
     /// The shading plan of this scene (which terms are evaluated, and why).
     pub fn plan(&self) -> crate::shading::Plan {
-        crate::shading::Plan::new(self.render.model, &self.all_materials(), self.ambient, &self.lights)
+        crate::shading::Plan::new(
+            self.render.model,
+            &self.all_materials(),
+            self.ambient,
+            &self.lights,
+        )
     }
 }

@@ -89,49 +89,71 @@ impl Light<f64> {
                 samples.push(V3::from_f64(centre + u * s + v * t));
             }
         }
-        Light { intensity, attenuation, emitter: Emitter::Area { samples } }
+        Light {
+            intensity,
+            attenuation,
+            emitter: Emitter::Area { samples },
+        }
     }
 
     /// The same light with positions mapped by the affine `m` and directions by its linear
     /// part (renormalized). Used with the rigid `view_from_world`.
     pub fn transformed(&self, m: &DMat4) -> Self {
         let p = |x: V3<f64>| V3::from_f64(m.transform_point3(x.to_dvec3()));
-        let d = |x: V3<f64>| {
-            V3::from_f64(m.transform_vector3(x.to_dvec3()).normalize_or_zero())
-        };
+        let d = |x: V3<f64>| V3::from_f64(m.transform_vector3(x.to_dvec3()).normalize_or_zero());
         let emitter = match &self.emitter {
-            Emitter::Point { position } => Emitter::Point { position: p(*position) },
-            Emitter::Directional { direction } => {
-                Emitter::Directional { direction: d(*direction) }
-            }
-            Emitter::Spot { position, axis, cos_cutoff, exponent } => Emitter::Spot {
+            Emitter::Point { position } => Emitter::Point {
+                position: p(*position),
+            },
+            Emitter::Directional { direction } => Emitter::Directional {
+                direction: d(*direction),
+            },
+            Emitter::Spot {
+                position,
+                axis,
+                cos_cutoff,
+                exponent,
+            } => Emitter::Spot {
                 position: p(*position),
                 axis: d(*axis),
                 cos_cutoff: *cos_cutoff,
                 exponent: *exponent,
             },
-            Emitter::Area { samples } => {
-                Emitter::Area { samples: samples.iter().map(|s| p(*s)).collect() }
-            }
+            Emitter::Area { samples } => Emitter::Area {
+                samples: samples.iter().map(|s| p(*s)).collect(),
+            },
         };
-        Light { intensity: self.intensity, attenuation: self.attenuation, emitter }
+        Light {
+            intensity: self.intensity,
+            attenuation: self.attenuation,
+            emitter,
+        }
     }
 
     /// The same light in another precision.
     pub fn cast<T: Real>(&self) -> Light<T> {
         let v = |x: V3<f64>| V3::<T>::from_f64(x.to_dvec3());
         let emitter = match &self.emitter {
-            Emitter::Point { position } => Emitter::Point { position: v(*position) },
-            Emitter::Directional { direction } => Emitter::Directional { direction: v(*direction) },
-            Emitter::Spot { position, axis, cos_cutoff, exponent } => Emitter::Spot {
+            Emitter::Point { position } => Emitter::Point {
+                position: v(*position),
+            },
+            Emitter::Directional { direction } => Emitter::Directional {
+                direction: v(*direction),
+            },
+            Emitter::Spot {
+                position,
+                axis,
+                cos_cutoff,
+                exponent,
+            } => Emitter::Spot {
                 position: v(*position),
                 axis: v(*axis),
                 cos_cutoff: T::from_f64(*cos_cutoff),
                 exponent: T::from_f64(*exponent),
             },
-            Emitter::Area { samples } => {
-                Emitter::Area { samples: samples.iter().map(|s| v(*s)).collect() }
-            }
+            Emitter::Area { samples } => Emitter::Area {
+                samples: samples.iter().map(|s| v(*s)).collect(),
+            },
         };
         Light {
             intensity: Rgb::from_array(self.intensity.to_f64_array()),

@@ -27,7 +27,19 @@ pub use plan::{Plan, Specular};
 use crate::math::{Real, Rgb, V3};
 
 /// Which terms of the equation a scene evaluates (`render.model`): each level adds one.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    Hash,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Model {
     /// `I = ke`.
@@ -199,7 +211,12 @@ pub fn illuminate<T: Real>(
             if !(w > T::ZERO) {
                 return;
             }
-            let s = LightSample { light: li, sample, l, distance };
+            let s = LightSample {
+                light: li,
+                sample,
+                l,
+                distance,
+            };
             if !visible(&s) {
                 return;
             }
@@ -238,7 +255,12 @@ pub fn illuminate<T: Real>(
                     each(0, l, Some(d), T::ONE, light.intensity)
                 }
             }
-            Emitter::Spot { position, axis, cos_cutoff, exponent } => {
+            Emitter::Spot {
+                position,
+                axis,
+                cos_cutoff,
+                exponent,
+            } => {
                 if let Some((l, d)) = towards(*position) {
                     let spot = terms::spot_factor(axis.dot(-l), *cos_cutoff, *exponent);
                     if spot > T::ZERO {

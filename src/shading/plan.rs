@@ -42,13 +42,27 @@ impl Plan {
     /// A term is evaluated only if the model includes it *and* some material has a non-zero
     /// coefficient for it *and* (for the light sums) some light has a non-zero intensity;
     /// per material, [`super::illuminate`] skips a term whose coefficients are zero.
-    pub fn new(model: Model, materials: &[Material<f64>], ambient: Rgb<f64>, lights: &[Light<f64>]) -> Plan {
+    pub fn new(
+        model: Model,
+        materials: &[Material<f64>],
+        ambient: Rgb<f64>,
+        lights: &[Light<f64>],
+    ) -> Plan {
         let mut reasons = Vec::new();
-        let any = |f: &dyn Fn(&Material<f64>) -> Rgb<f64>| materials.iter().any(|m| !f(m).is_zero());
+        let any =
+            |f: &dyn Fn(&Material<f64>) -> Rgb<f64>| materials.iter().any(|m| !f(m).is_zero());
         let lit: Vec<&Light<f64>> = lights.iter().filter(|l| !l.intensity.is_zero()).collect();
-        let mut term = |name: &str, level: Model, coef: bool, coef_name: &str, extra: Option<(bool, &str)>| -> bool {
+        let mut term = |name: &str,
+                        level: Model,
+                        coef: bool,
+                        coef_name: &str,
+                        extra: Option<(bool, &str)>|
+         -> bool {
             if model < level {
-                reasons.push(format!("{name}: off (model \"{}\" stops below it)", model.name()));
+                reasons.push(format!(
+                    "{name}: off (model \"{}\" stops below it)",
+                    model.name()
+                ));
                 return false;
             }
             if !coef {
@@ -65,12 +79,27 @@ impl Plan {
             true
         };
         let emissive = term("emissive", Model::Emissive, any(&|m| m.ke), "ke", None);
-        let ambient_on = term("ambient", Model::Ambient, any(&|m| m.ka), "ka",
-            Some((!ambient.is_zero(), "ambient intensity I_a = 0")));
-        let diffuse = term("diffuse", Model::Lambert, any(&|m| m.kd), "kd",
-            Some((!lit.is_empty(), "no light with non-zero intensity")));
-        let spec_on = term("specular", Model::Phong, any(&|m| m.ks), "ks",
-            Some((!lit.is_empty(), "no light with non-zero intensity")));
+        let ambient_on = term(
+            "ambient",
+            Model::Ambient,
+            any(&|m| m.ka),
+            "ka",
+            Some((!ambient.is_zero(), "ambient intensity I_a = 0")),
+        );
+        let diffuse = term(
+            "diffuse",
+            Model::Lambert,
+            any(&|m| m.kd),
+            "kd",
+            Some((!lit.is_empty(), "no light with non-zero intensity")),
+        );
+        let spec_on = term(
+            "specular",
+            Model::Phong,
+            any(&|m| m.ks),
+            "ks",
+            Some((!lit.is_empty(), "no light with non-zero intensity")),
+        );
         let specular = match (spec_on, model) {
             (true, Model::BlinnPhong) => Some(Specular::Blinn),
             (true, _) => Some(Specular::Phong),
@@ -96,8 +125,22 @@ impl Plan {
             } else {
                 "f_att: never computed (no light sets attenuation)".into()
             });
-            reasons.push(if spot { "spot cone: computed".into() } else { "spot cone: none".into() });
+            reasons.push(if spot {
+                "spot cone: computed".into()
+            } else {
+                "spot cone: none".into()
+            });
         }
-        Plan { model, emissive, ambient: ambient_on, diffuse, specular, distance, attenuation, spot, reasons }
+        Plan {
+            model,
+            emissive,
+            ambient: ambient_on,
+            diffuse,
+            specular,
+            distance,
+            attenuation,
+            spot,
+            reasons,
+        }
     }
 }

@@ -21,12 +21,23 @@ pub fn scene(text: &str) -> Scene {
 
 /// Renders with AOVs, view space.
 pub fn render(scene: &Scene) -> RenderOutput {
-    raycast::render(scene, &RayCastOptions { aovs: true, space: Space::View, progress: false })
+    raycast::render(
+        scene,
+        &RayCastOptions {
+            aovs: true,
+            space: Space::View,
+            progress: false,
+        },
+    )
 }
 
 /// Renders on a pool of exactly `threads` threads.
 pub fn render_on(scene: &Scene, threads: usize) -> RenderOutput {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| render(scene))
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| render(scene))
 }
 
 /// `|a − b| ≤ tol` per channel, with a message that shows all three.
