@@ -99,46 +99,34 @@ impl Light<f64> {
     /// The same light with positions mapped by the affine `m` and directions by its linear
     /// part (renormalized). Used with the rigid `view_from_world`.
     pub fn transformed(&self, m: &DMat4) -> Self {
-        let p = |x: V3<f64>| V3::from_f64(m.transform_point3(x.to_dvec3()));
-        let d = |x: V3<f64>| V3::from_f64(m.transform_vector3(x.to_dvec3()).normalize_or_zero());
-        let emitter = match &self.emitter {
-            Emitter::Point { position } => Emitter::Point {
-                position: p(*position),
-            },
-            Emitter::Directional { direction } => Emitter::Directional {
-                direction: d(*direction),
-            },
-            Emitter::Spot {
-                position,
-                axis,
-                cos_cutoff,
-                exponent,
-            } => Emitter::Spot {
-                position: p(*position),
-                axis: d(*axis),
-                cos_cutoff: *cos_cutoff,
-                exponent: *exponent,
-            },
-            Emitter::Area { samples } => Emitter::Area {
-                samples: samples.iter().map(|s| p(*s)).collect(),
-            },
-        };
-        Light {
-            intensity: self.intensity,
-            attenuation: self.attenuation,
-            emitter,
-        }
+        self.map(
+            |x| V3::from_f64(m.transform_point3(x.to_dvec3())),
+            |x| V3::from_f64(m.transform_vector3(x.to_dvec3()).normalize_or_zero()),
+            |x| x,
+        )
     }
 
     /// The same light in another precision.
     pub fn cast<T: Real>(&self) -> Light<T> {
         let v = |x: V3<f64>| V3::<T>::from_f64(x.to_dvec3());
+        self.map(v, v, T::from_f64)
+    }
+
+    /// Every position through `pos`, every direction through `dir`, every scalar through
+    /// `scalar` (the one walk over the variants that [`Light::transformed`] and
+    /// [`Light::cast`] share).
+    fn map<U: Real>(
+        &self,
+        pos: impl Fn(V3<f64>) -> V3<U>,
+        dir: impl Fn(V3<f64>) -> V3<U>,
+        scalar: impl Fn(f64) -> U,
+    ) -> Light<U> {
         let emitter = match &self.emitter {
             Emitter::Point { position } => Emitter::Point {
-                position: v(*position),
+                position: pos(*position),
             },
             Emitter::Directional { direction } => Emitter::Directional {
-                direction: v(*direction),
+                direction: dir(*direction),
             },
             Emitter::Spot {
                 position,
@@ -146,18 +134,19 @@ impl Light<f64> {
                 cos_cutoff,
                 exponent,
             } => Emitter::Spot {
-                position: v(*position),
-                axis: v(*axis),
-                cos_cutoff: T::from_f64(*cos_cutoff),
-                exponent: T::from_f64(*exponent),
+                position: pos(*position),
+                axis: dir(*axis),
+                cos_cutoff: scalar(*cos_cutoff),
+                exponent: scalar(*exponent),
             },
             Emitter::Area { samples } => Emitter::Area {
-                samples: samples.iter().map(|s| v(*s)).collect(),
+                samples: samples.iter().map(|s| pos(*s)).collect(),
             },
         };
+        let i = self.intensity;
         Light {
-            intensity: Rgb::from_array(self.intensity.to_f64_array()),
-            attenuation: self.attenuation.map(|c| c.map(T::from_f64)),
+            intensity: Rgb::new(scalar(i.r), scalar(i.g), scalar(i.b)),
+            attenuation: self.attenuation.map(|c| c.map(&scalar)),
             emitter,
         }
     }
