@@ -148,6 +148,33 @@ fn bench(c: &mut Criterion) {
             })
         });
 
+        let cw = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &otris,
+            obvhs::BvhBuildParams::medium_build(),
+            &mut core,
+        );
+        let cw_ordered: Vec<_> = cw
+            .primitive_indices
+            .iter()
+            .map(|&i| otris[i as usize])
+            .collect();
+        g.bench_function(
+            BenchmarkId::new("closest_hit_obvhs_cwbvh_bare", name),
+            |b| {
+                b.iter(|| {
+                    dirs.par_iter()
+                        .map(|d| {
+                            let ray = obvhs::ray::Ray::new_inf(Vec3A::ZERO, (*d).into());
+                            let mut hit = obvhs::ray::RayHit::none();
+                            cw.ray_traverse(ray, &mut hit, |r, id| cw_ordered[id].intersect(r));
+                            hit.primitive_id
+                        })
+                        .filter(|&id| id != u32::MAX)
+                        .count()
+                })
+            },
+        );
+
         let (accel, _) = Accel::build(&tris);
         g.bench_function(BenchmarkId::new("closest_hit_ours", name), |b| {
             b.iter(|| {

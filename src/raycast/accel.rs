@@ -7,8 +7,9 @@
 
 use std::time::Duration;
 
-use glam::{Vec3, Vec3A};
+use glam::Vec3;
 use obvhs::{BvhBuildParams, aabb::Aabb, bvh2::Bvh2};
+use wide::f32x8;
 
 use super::triangle::{Shear, dominant_axis};
 
@@ -21,14 +22,64 @@ pub struct Hit {
     pub t: f32,
 }
 
+/// Children per node of the wide tree, and triangles per leaf block.
+const WIDTH: usize = 8;
+
+/// Marks a child slot that is a leaf; the other bits are then the index of its
+/// [`TriBlock`].
+const LEAF: u32 = 1 << 31;
+
+/// One node of the 8-wide tree, structure-of-arrays so that the eight slab tests of a node
+/// are a handful of vector instructions. Empty slots have an inverted box (min = +∞,
+/// max = −∞), which every ray misses.
+#[derive(Clone, Debug)]
+#[repr(C, align(64))]
+struct Node8 {
+    /// `[min x, min y, min z, max x, max y, max z]`, one lane per child.
+    bounds: [f32x8; 6],
+    /// Inner child: its node index. Leaf: `LEAF | block index`.
+    child: [u32; WIDTH],
+}
+
+impl Node8 {
+    fn empty() -> Node8 {
+        let (inf, ninf) = (f32x8::splat(f32::INFINITY), f32x8::splat(f32::NEG_INFINITY));
+        Node8 {
+            bounds: [inf, inf, inf, ninf, ninf, ninf],
+            child: [0; WIDTH],
+        }
+    }
+}
+
+/// The triangles of one leaf (obvhs leaves hold 1 to 8), one lane each, so that a leaf is
+/// one 8-wide watertight test.
+#[derive(Clone, Debug)]
+#[repr(C, align(32))]
+struct TriBlock {
+    /// `corner[k][axis]`: coordinate `axis` of corner `k`, per lane.
+    corner: [[f32x8; 3]; 3],
+    /// Scene-global triangle id per lane.
+    id: [u32; WIDTH],
+    /// Bit i set when lane i holds a triangle.
+    valid: u32,
+}
+
 /// The BVH and the triangles in traversal order.
+///
+/// obvhs builds a binary tree (PLOC, reinsertion, leaves of up to 8 triangles); we collapse
+/// it into an 8-wide tree, as Embree does on AVX2 machines, and store each leaf's triangles
+/// as one 8-lane block: a node visit tests eight boxes at once and a leaf visit eight
+/// triangles at once. The results are those of the scalar tests, lane by lane (the same
+/// operations in the same order, no contraction), so ids do not depend on the SIMD width.
 pub struct Accel {
-    nodes: Vec<obvhs::bvh2::node::Bvh2Node>,
-    /// Triangle corners, in BVH leaf order.
-    tris: Vec<[Vec3; 3]>,
-    /// For each entry of `tris`, its scene-global triangle id.
-    ids: Vec<u32>,
-    max_depth: usize,
+    nodes: Vec<Node8>,
+    blocks: Vec<TriBlock>,
+    triangles: usize,
+    /// Stack entries a traversal can need: (WIDTH − 1) per level of the wide tree, plus one
+    /// (each visit pops one entry and pushes at most WIDTH).
+    stack_size: usize,
+    /// Root box (for a ray that misses the whole scene, one test).
+    root: Aabb,
 }
 
 /// A ray in f32 for traversal.
@@ -46,34 +97,216 @@ pub struct Ray {
 /// through boxes.
 const SLAB_GROW: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
+/// The ray's slab-test constants: origin, reciprocal direction, and for each axis which of
+/// the node's bound rows is the near plane (`min` for a positive direction, `max` for a
+/// negative one), so that near and far need no per-lane min/max of the two planes.
 struct Slab {
-    org: Vec3A,
-    inv: Vec3A,
+    org: [f32x8; 3],
+    inv: [f32x8; 3],
+    near_row: [usize; 3],
+    far_row: [usize; 3],
 }
 
 impl Slab {
     fn new(ray: &Ray) -> Self {
-        // A zero component becomes ±1e-30 so that (bound − origin)·inv is never 0·∞ = NaN;
-        // the interval it gives is then (−huge, +huge) or [0, huge): still conservative.
-        let fix = |d: f32| if d == 0.0 { 1e-30f32.copysign(d) } else { d };
-        let d = Vec3A::new(fix(ray.dir.x), fix(ray.dir.y), fix(ray.dir.z));
+        let d = ray.dir.to_array();
+        // The sign bit, not `< 0`, picks the near plane: a −0 component has inverse −∞.
+        let near_row = [0, 1, 2].map(|k| if d[k].is_sign_negative() { k + 3 } else { k });
+        let o = ray.origin.to_array();
         Slab {
-            org: ray.origin.into(),
-            inv: Vec3A::ONE / d,
+            org: o.map(f32x8::splat),
+            inv: d.map(|x| f32x8::splat(1.0 / x)),
+            near_row,
+            far_row: near_row.map(|r| (r + 3) % 6),
         }
     }
-    /// Entry distance of the box, or ∞ if the ray misses it within `[0, t_max]`.
+
+    /// Entry distances of a node's eight boxes, and the mask of those the ray enters within
+    /// `[0, t_max]`.
+    ///
+    /// A zero direction component has inverse ±∞: the slab then gives (−∞, +∞) when the
+    /// origin is inside it, an empty interval when outside, and NaN (0·∞) when the origin is
+    /// exactly on a bound — which `max`/`min` ignore (they return the non-NaN operand), so a
+    /// ray running along a box face counts as inside (conservative).
     #[inline(always)]
-    fn enter(&self, b: &Aabb, t_max: f32) -> f32 {
-        let t1 = (b.min - self.org) * self.inv;
-        let t2 = (b.max - self.org) * self.inv;
-        let near = t1.min(t2).max_element().max(0.0);
-        let far = t1.max(t2).min_element() * SLAB_GROW;
-        if near <= far && near <= t_max {
-            near
-        } else {
-            f32::INFINITY
+    fn enter8(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
+        let mut near = f32x8::ZERO;
+        let mut far = f32x8::splat(f32::INFINITY);
+        for k in 0..3 {
+            let tn = (n.bounds[self.near_row[k]] - self.org[k]) * self.inv[k];
+            let tf = (n.bounds[self.far_row[k]] - self.org[k]) * self.inv[k];
+            near = near.max(tn);
+            far = far.min(tf);
         }
+        // far grown for rounding, then capped by t_max: a box entered after the current
+        // closest hit is skipped
+        let far = (far * f32x8::splat(SLAB_GROW)).fast_min(f32x8::splat(t_max));
+        (near.simd_le(far).to_bitmask(), near.to_array())
+    }
+}
+
+/// Collapses the obvhs binary subtree at `n2` into wide nodes appended to `out` (depth
+/// first, so that a subtree is contiguous in memory), its leaves into `blocks`; returns the
+/// index of its root node and the depth of the wide subtree (1 for a node whose children are
+/// all leaves). Each wide node takes its binary node's children, then repeatedly
+/// opens the inner child with the largest surface area until it has eight children or only
+/// leaves.
+fn collapse(
+    bvh: &Bvh2,
+    n2: usize,
+    tris: &[[Vec3; 3]],
+    keep: &[u32],
+    out: &mut Vec<Node8>,
+    blocks: &mut Vec<TriBlock>,
+) -> (u32, usize) {
+    let nodes = &bvh.nodes;
+    let index = out.len();
+    out.push(Node8::empty());
+    let node = &nodes[n2];
+    let mut kids: Vec<usize> = if node.prim_count > 0 {
+        vec![n2]
+    } else {
+        vec![node.first_index as usize, node.first_index as usize + 1]
+    };
+    while kids.len() < WIDTH {
+        let widest = kids
+            .iter()
+            .enumerate()
+            .filter(|&(_, &k)| nodes[k].prim_count == 0)
+            .max_by(|a, b| {
+                nodes[*a.1]
+                    .aabb
+                    .half_area()
+                    .total_cmp(&nodes[*b.1].aabb.half_area())
+            })
+            .map(|(slot, _)| slot);
+        let Some(slot) = widest else { break };
+        let k = kids.swap_remove(slot);
+        kids.push(nodes[k].first_index as usize);
+        kids.push(nodes[k].first_index as usize + 1);
+    }
+    let mut bounds = [[f32::INFINITY; WIDTH]; 6];
+    bounds[3..].fill([f32::NEG_INFINITY; WIDTH]);
+    let mut child = [0u32; WIDTH];
+    let mut depth = 1;
+    for (slot, &k) in kids.iter().enumerate() {
+        let b = &nodes[k];
+        for axis in 0..3 {
+            bounds[axis][slot] = b.aabb.min[axis];
+            bounds[axis + 3][slot] = b.aabb.max[axis];
+        }
+        if b.prim_count > 0 {
+            assert!(
+                (1..=WIDTH as u32).contains(&b.prim_count),
+                "obvhs leaves hold 1 to 8"
+            );
+            child[slot] = LEAF | blocks.len() as u32;
+            let mut corner = [[[0.0f32; WIDTH]; 3]; 3];
+            let mut id = [u32::MAX; WIDTH];
+            for lane in 0..b.prim_count as usize {
+                let prim = keep[bvh.primitive_indices[b.first_index as usize + lane] as usize];
+                for (k, p) in tris[prim as usize].iter().enumerate() {
+                    for axis in 0..3 {
+                        corner[k][axis][lane] = p[axis];
+                    }
+                }
+                id[lane] = prim;
+            }
+            blocks.push(TriBlock {
+                corner: corner.map(|c| c.map(f32x8::new)),
+                id,
+                valid: (1u32 << b.prim_count) - 1,
+            });
+            assert!(blocks.len() <= LEAF as usize, "more than 2^31 leaves");
+        } else {
+            let (c, d) = collapse(bvh, k, tris, keep, out, blocks);
+            child[slot] = c;
+            depth = depth.max(d + 1);
+        }
+    }
+    out[index] = Node8 {
+        bounds: bounds.map(f32x8::new),
+        child,
+    };
+    (index as u32, depth)
+}
+
+/// The ray's shear for the 8-wide watertight test (see [`Shear`]); `KZ` is the dominant
+/// axis.
+struct Shear8<const KZ: usize> {
+    scalar: Shear<KZ>,
+    org: [f32x8; 3],
+    s: [f32x8; 3],
+}
+
+impl<const KZ: usize> Shear8<KZ> {
+    const KX: usize = (KZ + 1) % 3;
+    const KY: usize = (KZ + 2) % 3;
+
+    fn new(org: Vec3, dir: Vec3) -> Self {
+        let scalar = Shear::<KZ>::new(org, dir);
+        Shear8 {
+            org: org.to_array().map(f32x8::splat),
+            s: scalar.coefficients().map(f32x8::splat),
+            scalar,
+        }
+    }
+
+    /// Lanes of `b` hit with `0 < t ≤ t_max` (within `mask`), and their `t` (the other
+    /// lanes' `t` is meaningless). Lane by lane the same arithmetic as
+    /// [`Shear::intersect`]; a lane with an edge function exactly 0 is redone by the scalar
+    /// test, which has the exact f64 fallback.
+    #[inline(always)]
+    fn intersect(&self, b: &TriBlock, t_max: f32, mask: u32) -> (u32, [f32; WIDTH]) {
+        let (kx, ky, kz) = (Self::KX, Self::KY, KZ);
+        let [sx, sy, sz] = self.s;
+        let p = |k: usize, axis: usize| b.corner[k][axis] - self.org[axis];
+        let (az, bz, cz) = (p(0, kz), p(1, kz), p(2, kz));
+        let ax = p(0, kx) - sx * az;
+        let ay = p(0, ky) - sy * az;
+        let bx = p(1, kx) - sx * bz;
+        let by = p(1, ky) - sy * bz;
+        let cx = p(2, kx) - sx * cz;
+        let cy = p(2, ky) - sy * cz;
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        let zero = f32x8::ZERO;
+        let neg = u.simd_lt(zero) | v.simd_lt(zero) | w.simd_lt(zero);
+        let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
+        let det = u + v + w;
+        let t = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
+        // depth test without division: compare t·sign(det) against 0 and t_max·|det|
+        let flip = det.simd_lt(zero);
+        let t = flip.bitselect(-t, t);
+        let det = flip.bitselect(-det, det);
+        let ok = !(neg & pos)
+            & det.simd_ne(zero)
+            & t.simd_gt(zero)
+            & t.simd_le(f32x8::splat(t_max) * det);
+        let ties = (u.simd_eq(zero) | v.simd_eq(zero) | w.simd_eq(zero)).to_bitmask() & mask;
+        let mut hits = ok.to_bitmask() & mask & !ties;
+        let mut out = (t / det).to_array();
+        let mut rest = ties;
+        while rest != 0 {
+            let lane = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let corner = |k: usize| {
+                Vec3::new(
+                    b.corner[k][0].to_array()[lane],
+                    b.corner[k][1].to_array()[lane],
+                    b.corner[k][2].to_array()[lane],
+                )
+            };
+            if let Some(h) = self
+                .scalar
+                .intersect(corner(0), corner(1), corner(2), t_max)
+            {
+                hits |= 1 << lane;
+                out[lane] = h.t;
+            }
+        }
+        (hits, out)
     }
 }
 
@@ -93,9 +326,10 @@ impl Accel {
             return (
                 Accel {
                     nodes: Vec::new(),
-                    tris: Vec::new(),
-                    ids: Vec::new(),
-                    max_depth: 0,
+                    blocks: Vec::new(),
+                    triangles: 0,
+                    stack_size: 0,
+                    root: Aabb::INVALID,
                 },
                 start.elapsed(),
             );
@@ -110,41 +344,36 @@ impl Accel {
         let mut core = Duration::ZERO;
         let bvh: Bvh2 =
             obvhs::bvh2::builder::build_bvh2(&aabbs, BvhBuildParams::medium_build(), &mut core);
-        let tris = bvh
-            .primitive_indices
-            .iter()
-            .map(|&p| triangles[keep[p as usize] as usize])
-            .collect();
-        let ids = bvh
-            .primitive_indices
-            .iter()
-            .map(|&p| keep[p as usize])
-            .collect();
+        let mut nodes = Vec::with_capacity(bvh.nodes.len() / 4 + 1);
+        let mut blocks = Vec::with_capacity(bvh.nodes.len() / 2 + 1);
+        let (_, depth) = collapse(&bvh, 0, triangles, &keep, &mut nodes, &mut blocks);
         let accel = Accel {
-            max_depth: bvh.max_depth,
-            nodes: bvh.nodes,
-            tris,
-            ids,
+            stack_size: (WIDTH - 1) * depth + 1,
+            root: bvh.nodes[0].aabb,
+            nodes,
+            blocks,
+            triangles: keep.len(),
         };
         (accel, start.elapsed())
     }
 
     /// Number of triangles in the tree.
     pub fn len(&self) -> usize {
-        self.tris.len()
+        self.triangles
     }
 
     /// True when the tree holds no triangle.
     pub fn is_empty(&self) -> bool {
-        self.tris.is_empty()
+        self.triangles == 0
     }
 
-    /// The closest hit with `0 < t ≤ t_max`.
+    /// The closest hit with `0 < t ≤ t_max`; of hits at equal `t`, the smallest id (so the
+    /// answer does not depend on the tree's leaf order).
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         match dominant_axis(ray.dir) {
-            0 => self.closest(ray, t_max, Shear::<0>::new(ray.origin, ray.dir)),
-            1 => self.closest(ray, t_max, Shear::<1>::new(ray.origin, ray.dir)),
-            _ => self.closest(ray, t_max, Shear::<2>::new(ray.origin, ray.dir)),
+            0 => self.closest(ray, t_max, Shear8::<0>::new(ray.origin, ray.dir)),
+            1 => self.closest(ray, t_max, Shear8::<1>::new(ray.origin, ray.dir)),
+            _ => self.closest(ray, t_max, Shear8::<2>::new(ray.origin, ray.dir)),
         }
     }
 
@@ -152,121 +381,277 @@ impl Accel {
     /// `t_max` to stop short of the light).
     pub fn occluded(&self, ray: &Ray, t_max: f32, ignore: u32) -> bool {
         match dominant_axis(ray.dir) {
-            0 => self.any(ray, t_max, ignore, Shear::<0>::new(ray.origin, ray.dir)),
-            1 => self.any(ray, t_max, ignore, Shear::<1>::new(ray.origin, ray.dir)),
-            _ => self.any(ray, t_max, ignore, Shear::<2>::new(ray.origin, ray.dir)),
+            0 => self.any(ray, t_max, ignore, Shear8::<0>::new(ray.origin, ray.dir)),
+            1 => self.any(ray, t_max, ignore, Shear8::<1>::new(ray.origin, ray.dir)),
+            _ => self.any(ray, t_max, ignore, Shear8::<2>::new(ray.origin, ray.dir)),
         }
     }
 
     #[inline(always)]
-    fn closest<const K: usize>(&self, ray: &Ray, t_max: f32, sheared: Shear<K>) -> Option<Hit> {
-        let mut best: Option<(usize, f32)> = None;
+    fn closest<const K: usize>(&self, ray: &Ray, t_max: f32, sheared: Shear8<K>) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
         let mut t_max = t_max;
-        self.traverse(ray, &mut t_max, |i, t_max| {
-            let [a, b, c] = self.tris[i];
-            if let Some(h) = sheared.intersect(a, b, c, *t_max) {
-                // ties at equal t resolved by the smaller id, so the answer does not depend
-                // on the tree's leaf order
+        self.traverse(ray, &mut t_max, |b, t_max| {
+            let (mut hits, t) = sheared.intersect(b, *t_max, b.valid);
+            while hits != 0 {
+                let lane = hits.trailing_zeros() as usize;
+                hits &= hits - 1;
+                let (t, id) = (t[lane], b.id[lane]);
+                // a later hit at exactly the same t wins only with a smaller id
                 let better = match best {
-                    Some((j, bt)) => h.t < bt || (h.t == bt && self.ids[i] < self.ids[j]),
-                    None => true,
+                    Some(h) => t < h.t || (t == h.t && id < h.triangle),
+                    None => t <= *t_max,
                 };
                 if better {
-                    best = Some((i, h.t));
-                    *t_max = h.t;
+                    best = Some(Hit { triangle: id, t });
+                    *t_max = t;
                 }
             }
             false
         });
-        best.map(|(i, t)| Hit {
-            triangle: self.ids[i],
-            t,
-        })
+        best
     }
 
     #[inline(always)]
-    fn any<const K: usize>(&self, ray: &Ray, t_max: f32, ignore: u32, sheared: Shear<K>) -> bool {
-        let mut hit = false;
+    fn any<const K: usize>(&self, ray: &Ray, t_max: f32, ignore: u32, sheared: Shear8<K>) -> bool {
         let mut limit = t_max;
-        self.traverse(ray, &mut limit, |i, t_max| {
-            if self.ids[i] == ignore {
-                return false;
+        let mut hit = false;
+        self.traverse(ray, &mut limit, |b, t_max| {
+            let mut mask = b.valid;
+            for lane in 0..WIDTH {
+                if b.id[lane] == ignore {
+                    mask &= !(1 << lane);
+                }
             }
-            let [a, b, c] = self.tris[i];
-            if sheared.intersect(a, b, c, *t_max).is_some() {
-                hit = true;
-                return true;
-            }
-            false
+            hit = sheared.intersect(b, *t_max, mask).0 != 0;
+            hit
         });
         hit
     }
 
-    /// Visits every leaf triangle whose box the ray enters before `t_max` (near child
-    /// first); `leaf(i, t_max)` may shrink `t_max` and returns `true` to stop.
+    /// Visits every leaf block whose box the ray enters before `t_max` (nearest box first);
+    /// `leaf(block, t_max)` may shrink `t_max` and returns `true` to stop.
     #[inline(always)]
-    fn traverse(&self, ray: &Ray, t_max: &mut f32, mut leaf: impl FnMut(usize, &mut f32) -> bool) {
-        if self.nodes.is_empty() {
+    fn traverse(
+        &self,
+        ray: &Ray,
+        t_max: &mut f32,
+        mut leaf: impl FnMut(&TriBlock, &mut f32) -> bool,
+    ) {
+        if self.nodes.is_empty() || !enters(&self.root, ray, *t_max) {
             return;
         }
+
         let slab = Slab::new(ray);
-        let mut small = [0u32; 128];
-        let mut big: Vec<u32> = Vec::new();
-        let stack: &mut [u32] = if self.max_depth < small.len() {
+        // (child entry, its entry distance); the nearest box is on top
+        let mut small = [(0u32, 0f32); 128];
+        let mut big: Vec<(u32, f32)> = Vec::new();
+        let stack: &mut [(u32, f32)] = if self.stack_size <= small.len() {
             &mut small
         } else {
-            big.resize(self.max_depth * 2 + 2, 0);
+            big.resize(self.stack_size, (0, 0.0));
             &mut big
         };
-        let mut sp = 0usize;
-        let root = &self.nodes[0];
-        if slab.enter(&root.aabb, *t_max) == f32::INFINITY {
-            return;
-        }
-        let mut node = 0u32;
-        loop {
-            let n = &self.nodes[node as usize];
-            if n.prim_count > 0 {
-                for i in n.first_index..n.first_index + n.prim_count {
-                    if leaf(i as usize, t_max) {
-                        return;
-                    }
-                }
-            } else {
-                let (l, r) = (n.first_index, n.first_index + 1);
-                let tl = slab.enter(&self.nodes[l as usize].aabb, *t_max);
-                let tr = slab.enter(&self.nodes[r as usize].aabb, *t_max);
-                match (tl.is_finite(), tr.is_finite()) {
-                    (true, true) => {
-                        let (near, far) = if tl <= tr { (l, r) } else { (r, l) };
-                        stack[sp] = far;
-                        sp += 1;
-                        node = near;
-                        continue;
-                    }
-                    (true, false) => {
-                        node = l;
-                        continue;
-                    }
-                    (false, true) => {
-                        node = r;
-                        continue;
-                    }
-                    (false, false) => {}
-                }
+        stack[0] = (0, 0.0);
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (entry, t_enter) = stack[sp];
+            // the box was entered beyond a hit found since it was pushed
+            if t_enter > *t_max {
+                continue;
             }
-            // pop the next box still in front of the current closest hit
-            loop {
-                if sp == 0 {
+            if entry & LEAF != 0 {
+                if leaf(&self.blocks[(entry & !LEAF) as usize], t_max) {
                     return;
                 }
-                sp -= 1;
-                node = stack[sp];
-                if slab
-                    .enter(&self.nodes[node as usize].aabb, *t_max)
-                    .is_finite()
-                {
-                    break;
+                continue;
+            }
+            let node = &self.nodes[entry as usize];
+            let (mut mask, t) = slab.enter8(node, *t_max);
+            let base = sp;
+            while mask != 0 {
+                let i = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                // insertion: this node's children sorted by entry distance, nearest on top
+                // (ties keep slot order, so the visit order is a function of the ray alone)
+                let mut j = sp;
+                while j > base && stack[j - 1].1 < t[i] {
+                    stack[j] = stack[j - 1];
+                    j -= 1;
+                }
+                stack[j] = (node.child[i], t[i]);
+                sp += 1;
+            }
+        }
+    }
+}
+
+/// Whether the ray enters box `b` within `[0, t_max]` (the scalar slab test, conservative
+/// as [`Slab::enter8`], with the same treatment of zero direction components).
+fn enters(b: &Aabb, ray: &Ray, t_max: f32) -> bool {
+    let (mut near, mut far) = (0.0f32, f32::INFINITY);
+    for k in 0..3 {
+        let inv = 1.0 / ray.dir[k];
+        let t1 = (b.min[k] - ray.origin[k]) * inv;
+        let t2 = (b.max[k] - ray.origin[k]) * inv;
+        if t1.is_nan() || t2.is_nan() {
+            continue; // origin on a bound, zero direction: no constraint from this axis
+        }
+        near = near.max(t1.min(t2));
+        far = far.min(t1.max(t2));
+    }
+    near <= (far * SLAB_GROW).min(t_max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::raycast::triangle::ShearedRay;
+    use rand::{Rng, SeedableRng, rngs::StdRng};
+
+    /// A soup of random triangles (some sharing vertices, some degenerate) and random rays.
+    fn soup(rng: &mut StdRng, n: usize) -> Vec<[Vec3; 3]> {
+        let mut v = |s: f32| Vec3::new(rng.random(), rng.random(), rng.random()) * s;
+        let mut tris: Vec<[Vec3; 3]> = Vec::with_capacity(n);
+        for i in 0..n {
+            let a = v(4.0) - Vec3::splat(2.0);
+            let t = match i % 7 {
+                // shares an edge with the previous triangle (exercises ties)
+                0 if i > 0 => {
+                    let [p, q, _] = tris[i - 1];
+                    [q, p, a]
+                }
+                1 => [a, a, a + Vec3::X], // degenerate: left out
+                _ => [a, a + v(0.5), a + v(0.5)],
+            };
+            tris.push(t);
+        }
+        tris
+    }
+
+    /// The closest hit by testing every triangle (the scalar watertight test), ties by id.
+    fn brute_closest(tris: &[[Vec3; 3]], ray: &Ray) -> Option<Hit> {
+        let r = ShearedRay::new(ray.origin, ray.dir);
+        let mut best: Option<Hit> = None;
+        for (i, [a, b, c]) in tris.iter().enumerate() {
+            let n = (*b - *a).cross(*c - *a);
+            if n.length_squared() == 0.0 {
+                continue;
+            }
+            if let Some(h) = r.intersect(*a, *b, *c, f32::INFINITY) {
+                if best.is_none_or(|b| h.t < b.t) {
+                    best = Some(Hit {
+                        triangle: i as u32,
+                        t: h.t,
+                    });
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn wide_traversal_equals_brute_force() {
+        let mut rng = StdRng::seed_from_u64(7);
+        for n in [1, 5, 9, 64, 700] {
+            let tris = soup(&mut rng, n);
+            let (accel, _) = Accel::build(&tris);
+            for _ in 0..3000 {
+                let origin = Vec3::new(rng.random(), rng.random(), rng.random()) * 6.0 - 3.0;
+                let target = Vec3::new(rng.random(), rng.random(), rng.random()) * 2.0 - 1.0;
+                let ray = Ray {
+                    origin,
+                    dir: target - origin,
+                };
+                let want = brute_closest(&tris, &ray);
+                let got = accel.intersect(&ray, f32::INFINITY);
+                // equal t: either triangle is the closest; the tree must pick the smaller id
+                // as brute force (which keeps the first, smallest) does
+                assert_eq!(got, want, "n = {n}, ray {ray:?}");
+                let Some(hit) = want else {
+                    assert!(!accel.occluded(&ray, f32::INFINITY, u32::MAX));
+                    continue;
+                };
+                assert!(accel.occluded(&ray, f32::INFINITY, u32::MAX));
+                assert!(
+                    !accel.occluded(&ray, hit.t * 0.999, u32::MAX),
+                    "nothing before"
+                );
+                // ignoring the hit triangle: occluded iff brute force finds another
+                let others: Vec<[Vec3; 3]> = tris
+                    .iter()
+                    .enumerate()
+                    .map(|(i, t)| {
+                        if i as u32 == hit.triangle {
+                            [Vec3::ZERO; 3]
+                        } else {
+                            *t
+                        }
+                    })
+                    .collect();
+                assert_eq!(
+                    accel.occluded(&ray, f32::INFINITY, hit.triangle),
+                    brute_closest(&others, &ray).is_some()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn axis_parallel_rays_and_empty_trees() {
+        let (empty, _) = Accel::build(&[]);
+        let ray = Ray {
+            origin: Vec3::ZERO,
+            dir: Vec3::Z,
+        };
+        assert_eq!(empty.intersect(&ray, f32::INFINITY), None);
+        assert!(!empty.occluded(&ray, f32::INFINITY, u32::MAX));
+        // a unit square in z = 1, rays along +z with zero x and y components
+        let tris = [
+            [
+                Vec3::new(0.0, 0.0, 1.0),
+                Vec3::new(1.0, 0.0, 1.0),
+                Vec3::new(1.0, 1.0, 1.0),
+            ],
+            [
+                Vec3::new(0.0, 0.0, 1.0),
+                Vec3::new(1.0, 1.0, 1.0),
+                Vec3::new(0.0, 1.0, 1.0),
+            ],
+        ];
+        let (accel, _) = Accel::build(&tris);
+        for i in 0..=10 {
+            for j in 0..=10 {
+                let ray = Ray {
+                    origin: Vec3::new(i as f32 / 10.0, j as f32 / 10.0, 0.0),
+                    dir: Vec3::Z,
+                };
+                let h = accel.intersect(&ray, f32::INFINITY);
+                assert_eq!(h.map(|h| h.t), Some(1.0), "({i}, {j}): square is closed");
+            }
+        }
+        // a 32×32 grid of unit quads: many inner boxes with faces on the grid lines, rays
+        // along ±z (and −0 components) exactly on those lines
+        let mut grid = Vec::new();
+        for y in 0..32 {
+            for x in 0..32 {
+                let p = |dx: i32, dy: i32| Vec3::new((x + dx) as f32, (y + dy) as f32, 1.0);
+                grid.push([p(0, 0), p(1, 0), p(1, 1)]);
+                grid.push([p(0, 0), p(1, 1), p(0, 1)]);
+            }
+        }
+        let (accel, _) = Accel::build(&grid);
+        for i in 0..=64 {
+            for j in 0..=64 {
+                let (x, y) = (i as f32 / 2.0, j as f32 / 2.0);
+                for (oz, dir) in [(0.0, Vec3::Z), (2.0, Vec3::new(-0.0, -0.0, -1.0))] {
+                    let ray = Ray {
+                        origin: Vec3::new(x, y, oz),
+                        dir,
+                    };
+                    let h = accel.intersect(&ray, f32::INFINITY);
+                    assert_eq!(h.map(|h| h.t), Some(1.0), "({x}, {y}) along {dir}");
                 }
             }
         }

@@ -97,6 +97,25 @@ pub struct Aovs {
     pub normal: Image,
 }
 
+impl Aovs {
+    /// Buffers for a `width × height` image, initialized to the background values (black,
+    /// no id, infinite depth, zero normal).
+    fn new(width: u32, height: u32) -> Self {
+        let n = (width * height) as usize;
+        Aovs {
+            emissive: Image::new(width, height),
+            ambient: Image::new(width, height),
+            diffuse: Image::new(width, height),
+            specular: Image::new(width, height),
+            background: Image::new(width, height),
+            triangle_id: vec![u32::MAX; n],
+            object_id: vec![u32::MAX; n],
+            depth: vec![f32::INFINITY; n],
+            normal: Image::new(width, height),
+        }
+    }
+}
+
 /// The result of a render.
 pub struct RenderOutput {
     /// `I` per pixel (linear, before tone mapping).
@@ -404,27 +423,73 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
     let centre_sample = (n % 2 == 1).then_some(((n - 1) / 2, (n - 1) / 2));
     let progress = Progress::new(h as u64, "ray casting", opt.progress);
 
-    /// One finished row, already in the output precision (f32), so the parallel part never
-    /// holds more than the final buffers.
-    #[derive(Default)]
-    struct Row {
-        beauty: Vec<[f32; 3]>,
-        terms: [Vec<[f32; 3]>; 5],
-        id: Vec<u32>,
-        obj: Vec<u32>,
-        depth: Vec<f32>,
-        normal: Vec<[f32; 3]>,
-        counts: Counts,
-    }
     let f = |c: Rgb<f64>| c.to_f64_array().map(|v| v as f32);
+    let mut image = Image::new(w, h);
+    let mut aovs = opt.aovs.then(|| Aovs::new(w, h));
 
-    let row = |y: u32| -> Row {
-        let mut out = Row {
-            beauty: Vec::with_capacity(w as usize),
-            ..Default::default()
-        };
-        let counts = &mut out.counts;
+    /// One row of every output buffer (the AOV slices are empty without AOVs): the rows are
+    /// disjoint, so the parallel loop writes the final buffers in place.
+    struct RowOut<'a> {
+        y: u32,
+        beauty: &'a mut [[f32; 3]],
+        terms: [&'a mut [[f32; 3]]; 5],
+        normal: &'a mut [[f32; 3]],
+        id: &'a mut [u32],
+        obj: &'a mut [u32],
+        depth: &'a mut [f32],
+    }
+    let rows: Vec<RowOut> = {
+        let wu = w as usize;
+        let mut beauty = image.pixels.chunks_mut(wu);
+        let mut next = || beauty.next().unwrap();
+        match aovs.as_mut() {
+            Some(a) => {
+                let mut e = a.emissive.pixels.chunks_mut(wu);
+                let mut am = a.ambient.pixels.chunks_mut(wu);
+                let mut d = a.diffuse.pixels.chunks_mut(wu);
+                let mut sp = a.specular.pixels.chunks_mut(wu);
+                let mut bg = a.background.pixels.chunks_mut(wu);
+                let mut nr = a.normal.pixels.chunks_mut(wu);
+                let mut id = a.triangle_id.chunks_mut(wu);
+                let mut ob = a.object_id.chunks_mut(wu);
+                let mut de = a.depth.chunks_mut(wu);
+                (0..h)
+                    .map(|y| RowOut {
+                        y,
+                        beauty: next(),
+                        terms: [
+                            e.next().unwrap(),
+                            am.next().unwrap(),
+                            d.next().unwrap(),
+                            sp.next().unwrap(),
+                            bg.next().unwrap(),
+                        ],
+                        normal: nr.next().unwrap(),
+                        id: id.next().unwrap(),
+                        obj: ob.next().unwrap(),
+                        depth: de.next().unwrap(),
+                    })
+                    .collect()
+            }
+            None => (0..h)
+                .map(|y| RowOut {
+                    y,
+                    beauty: next(),
+                    terms: Default::default(),
+                    normal: &mut [],
+                    id: &mut [],
+                    obj: &mut [],
+                    depth: &mut [],
+                })
+                .collect(),
+        }
+    };
+
+    let row = |out: RowOut| -> Counts {
+        let y = out.y;
+        let mut counts = Counts::default();
         for x in 0..w {
+            let xi = x as usize;
             let mut terms = Terms::zero();
             let mut bg = Rgb::zero();
             let mut centre = None;
@@ -433,7 +498,7 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
                 for i in 0..n {
                     let sx = x as f64 + (i as f64 + 0.5) / n as f64;
                     let sy = y as f64 + (j as f64 + 0.5) / n as f64;
-                    match reference.sample(sx, sy, counts) {
+                    match reference.sample(sx, sy, &mut counts) {
                         Some(s) => {
                             any_hit = true;
                             terms.add_scaled(&s.terms, inv_count);
@@ -454,87 +519,41 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
             if any_hit {
                 counts.hit_pixels += 1;
             }
-            out.beauty.push(f(terms.total() + bg));
+            out.beauty[xi] = f(terms.total() + bg);
             if opt.aovs {
-                for (k, t) in [
+                let parts = [
                     terms.emissive,
                     terms.ambient,
                     terms.diffuse,
                     terms.specular,
                     bg,
-                ]
-                .into_iter()
-                .enumerate()
-                {
-                    out.terms[k].push(f(t));
+                ];
+                for (k, t) in parts.into_iter().enumerate() {
+                    out.terms[k][xi] = f(t);
                 }
-                match centre {
-                    Some(s) => {
-                        out.id.push(s.triangle);
-                        out.obj.push(s.object);
-                        out.depth.push(s.t as f32);
-                        out.normal.push(s.n.to_array().map(|v| v as f32));
-                    }
-                    None => {
-                        out.id.push(u32::MAX);
-                        out.obj.push(u32::MAX);
-                        out.depth.push(f32::INFINITY);
-                        out.normal.push([0.0; 3]);
-                    }
+                if let Some(s) = centre {
+                    out.id[xi] = s.triangle;
+                    out.obj[xi] = s.object;
+                    out.depth[xi] = s.t as f32;
+                    out.normal[xi] = s.n.to_array().map(|v| v as f32);
                 }
             }
         }
         progress.inc(1);
-        out
+        counts
     };
 
-    let rows: Vec<Row> = (0..h).into_par_iter().map(row).collect();
-    progress.finish();
-
-    let prep = &reference.prep;
-    let mut counts = Counts {
-        triangles: prep.triangles.len() as u64,
-        degenerate_triangles: prep.degenerate,
-        ..Default::default()
-    };
-    let mut image = Image {
-        width: w,
-        height: h,
-        pixels: Vec::with_capacity((w * h) as usize),
-    };
-    let mut bufs: [Vec<[f32; 3]>; 6] = Default::default();
-    let (mut ids, mut objs, mut depth) = (Vec::new(), Vec::new(), Vec::new());
-    for r in rows {
-        counts += r.counts;
-        image.pixels.extend_from_slice(&r.beauty);
-        if opt.aovs {
-            for k in 0..5 {
-                bufs[k].extend_from_slice(&r.terms[k]);
-            }
-            bufs[5].extend_from_slice(&r.normal);
-            ids.extend_from_slice(&r.id);
-            objs.extend_from_slice(&r.obj);
-            depth.extend_from_slice(&r.depth);
-        }
-    }
-    let aovs = opt.aovs.then(|| {
-        let [emissive, ambient, diffuse, specular, background, normal] = bufs.map(|pixels| Image {
-            width: w,
-            height: h,
-            pixels,
+    let mut counts = rows
+        .into_par_iter()
+        .map(row)
+        .reduce(Counts::default, |mut a, b| {
+            a += b;
+            a
         });
-        Aovs {
-            emissive,
-            ambient,
-            diffuse,
-            specular,
-            background,
-            triangle_id: ids,
-            object_id: objs,
-            depth,
-            normal,
-        }
-    });
+    progress.finish();
+    let prep = &reference.prep;
+    counts.triangles = prep.triangles.len() as u64;
+    counts.degenerate_triangles = prep.degenerate;
     RenderOutput {
         image,
         aovs,

@@ -50,6 +50,11 @@ impl<const KZ: usize> Shear<KZ> {
         }
     }
 
+    /// The shear coefficients `(d_kx/d_kz, d_ky/d_kz, 1/d_kz)`.
+    pub fn coefficients(&self) -> [f32; 3] {
+        self.s
+    }
+
     /// Intersects triangle `(a, b, c)`; a hit needs `0 < t ≤ t_max`.
     #[inline(always)]
     pub fn intersect(&self, a: Vec3, b: Vec3, c: Vec3, t_max: f32) -> Option<TriHit> {
