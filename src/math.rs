@@ -56,12 +56,20 @@ pub trait Real:
     /// The larger of the two (IEEE maxNum: a NaN operand is ignored).
     #[inline(always)]
     fn max(self, o: Self) -> Self {
-        if self >= o || o.partial_cmp(&o).is_none() { self } else { o }
+        if self >= o || o.partial_cmp(&o).is_none() {
+            self
+        } else {
+            o
+        }
     }
     /// The smaller of the two (IEEE minNum: a NaN operand is ignored).
     #[inline(always)]
     fn min(self, o: Self) -> Self {
-        if self <= o || o.partial_cmp(&o).is_none() { self } else { o }
+        if self <= o || o.partial_cmp(&o).is_none() {
+            self
+        } else {
+            o
+        }
     }
     /// `self` clamped to `[lo, hi]`.
     #[inline(always)]

@@ -18,6 +18,8 @@ use super::triangle::{Shear, dominant_axis};
 pub struct Hit {
     /// The scene-global triangle id.
     pub triangle: u32,
+    /// The triangle's position in [`Accel::leaf_order`] (for data laid out in that order).
+    pub slot: u32,
     /// Distance along the ray direction as given (f32 precision).
     pub t: f32,
 }
@@ -62,6 +64,8 @@ struct TriBlock {
     id: [u32; WIDTH],
     /// Bit i set when lane i holds a triangle.
     valid: u32,
+    /// Leaf-order index of lane 0 (the lanes follow consecutively).
+    first_slot: u32,
 }
 
 /// The BVH and the triangles in traversal order.
@@ -74,7 +78,8 @@ struct TriBlock {
 pub struct Accel {
     nodes: Vec<Node8>,
     blocks: Vec<TriBlock>,
-    triangles: usize,
+    /// Scene-global ids of the triangles in the tree, in leaf (depth-first) order.
+    leaf_order: Vec<u32>,
     /// Stack entries a traversal can need: (WIDTH − 1) per level of the wide tree, plus one
     /// (each visit pops one entry and pushes at most WIDTH).
     stack_size: usize,
@@ -158,6 +163,7 @@ fn collapse(
     keep: &[u32],
     out: &mut Vec<Node8>,
     blocks: &mut Vec<TriBlock>,
+    leaf_order: &mut Vec<u32>,
 ) -> (u32, usize) {
     let nodes = &bvh.nodes;
     let index = out.len();
@@ -216,10 +222,12 @@ fn collapse(
                 corner: corner.map(|c| c.map(f32x8::new)),
                 id,
                 valid: (1u32 << b.prim_count) - 1,
+                first_slot: leaf_order.len() as u32,
             });
+            leaf_order.extend_from_slice(&id[..b.prim_count as usize]);
             assert!(blocks.len() <= LEAF as usize, "more than 2^31 leaves");
         } else {
-            let (c, d) = collapse(bvh, k, tris, keep, out, blocks);
+            let (c, d) = collapse(bvh, k, tris, keep, out, blocks, leaf_order);
             child[slot] = c;
             depth = depth.max(d + 1);
         }
@@ -327,7 +335,7 @@ impl Accel {
                 Accel {
                     nodes: Vec::new(),
                     blocks: Vec::new(),
-                    triangles: 0,
+                    leaf_order: Vec::new(),
                     stack_size: 0,
                     root: Aabb::INVALID,
                 },
@@ -346,25 +354,41 @@ impl Accel {
             obvhs::bvh2::builder::build_bvh2(&aabbs, BvhBuildParams::medium_build(), &mut core);
         let mut nodes = Vec::with_capacity(bvh.nodes.len() / 4 + 1);
         let mut blocks = Vec::with_capacity(bvh.nodes.len() / 2 + 1);
-        let (_, depth) = collapse(&bvh, 0, triangles, &keep, &mut nodes, &mut blocks);
+        let mut leaf_order = Vec::with_capacity(keep.len());
+        let (_, depth) = collapse(
+            &bvh,
+            0,
+            triangles,
+            &keep,
+            &mut nodes,
+            &mut blocks,
+            &mut leaf_order,
+        );
         let accel = Accel {
             stack_size: (WIDTH - 1) * depth + 1,
             root: bvh.nodes[0].aabb,
             nodes,
             blocks,
-            triangles: keep.len(),
+            leaf_order,
         };
         (accel, start.elapsed())
     }
 
     /// Number of triangles in the tree.
     pub fn len(&self) -> usize {
-        self.triangles
+        self.leaf_order.len()
     }
 
     /// True when the tree holds no triangle.
     pub fn is_empty(&self) -> bool {
-        self.triangles == 0
+        self.leaf_order.is_empty()
+    }
+
+    /// The scene-global ids of the triangles in the tree, in the order the leaves are laid
+    /// out: neighbours in this order are neighbours in space, so per-triangle data stored
+    /// in this order ([`Hit::slot`]) is read with few cache misses by coherent rays.
+    pub fn leaf_order(&self) -> &[u32] {
+        &self.leaf_order
     }
 
     /// The closest hit with `0 < t ≤ t_max`; of hits at equal `t`, the smallest id (so the
@@ -391,7 +415,7 @@ impl Accel {
     fn closest<const K: usize>(&self, ray: &Ray, t_max: f32, sheared: Shear8<K>) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut t_max = t_max;
-        self.traverse(ray, &mut t_max, |b, t_max| {
+        self.traverse(ray, &mut t_max, |_, b, t_max| {
             let (mut hits, t) = sheared.intersect(b, *t_max, b.valid);
             while hits != 0 {
                 let lane = hits.trailing_zeros() as usize;
@@ -403,7 +427,11 @@ impl Accel {
                     None => t <= *t_max,
                 };
                 if better {
-                    best = Some(Hit { triangle: id, t });
+                    best = Some(Hit {
+                        triangle: id,
+                        slot: b.first_slot + lane as u32,
+                        t,
+                    });
                     *t_max = t;
                 }
             }
@@ -416,7 +444,7 @@ impl Accel {
     fn any<const K: usize>(&self, ray: &Ray, t_max: f32, ignore: u32, sheared: Shear8<K>) -> bool {
         let mut limit = t_max;
         let mut hit = false;
-        self.traverse(ray, &mut limit, |b, t_max| {
+        self.traverse(ray, &mut limit, |_, b, t_max| {
             let mut mask = b.valid;
             for lane in 0..WIDTH {
                 if b.id[lane] == ignore {
@@ -430,13 +458,13 @@ impl Accel {
     }
 
     /// Visits every leaf block whose box the ray enters before `t_max` (nearest box first);
-    /// `leaf(block, t_max)` may shrink `t_max` and returns `true` to stop.
+    /// `leaf(index, block, t_max)` may shrink `t_max` and returns `true` to stop.
     #[inline(always)]
     fn traverse(
         &self,
         ray: &Ray,
         t_max: &mut f32,
-        mut leaf: impl FnMut(&TriBlock, &mut f32) -> bool,
+        mut leaf: impl FnMut(u32, &TriBlock, &mut f32) -> bool,
     ) {
         if self.nodes.is_empty() || !enters(&self.root, ray, *t_max) {
             return;
@@ -462,7 +490,8 @@ impl Accel {
                 continue;
             }
             if entry & LEAF != 0 {
-                if leaf(&self.blocks[(entry & !LEAF) as usize], t_max) {
+                let index = entry & !LEAF;
+                if leaf(index, &self.blocks[index as usize], t_max) {
                     return;
                 }
                 continue;
@@ -543,6 +572,7 @@ mod tests {
                 if best.is_none_or(|b| h.t < b.t) {
                     best = Some(Hit {
                         triangle: i as u32,
+                        slot: 0,
                         t: h.t,
                     });
                 }
@@ -566,6 +596,10 @@ mod tests {
                 };
                 let want = brute_closest(&tris, &ray);
                 let got = accel.intersect(&ray, f32::INFINITY);
+                if let Some(h) = got {
+                    assert_eq!(accel.leaf_order()[h.slot as usize], h.triangle);
+                }
+                let got = got.map(|h| Hit { slot: 0, ..h });
                 // equal t: either triangle is the closest; the tree must pick the smaller id
                 // as brute force (which keeps the first, smallest) does
                 assert_eq!(got, want, "n = {n}, ray {ray:?}");

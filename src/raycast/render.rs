@@ -133,12 +133,22 @@ pub struct RenderOutput {
 }
 
 /// The scene's geometry, lights and materials in the render space, and the BVH over it.
+///
+/// The per-triangle and per-vertex arrays used after a hit are laid out in the BVH's leaf
+/// order ([`Accel::leaf_order`]; vertices renumbered by first use in that order), not in
+/// file order: adjacent pixels then read adjacent memory. With file order, refining and
+/// shading a hit cost more than finding it on a 1.3M-triangle mesh (cache misses).
 struct Prepared {
+    /// Vertex positions, in first-use order of `triangles`.
     positions: Vec<DVec3>,
+    /// Vertex normals, same order.
     normals: Vec<DVec3>,
+    /// Per BVH slot: its corners, as indices into `positions` / `normals`.
     triangles: Vec<[u32; 3]>,
-    /// Per triangle: index into `materials`.
+    /// Per BVH slot: index into `materials`.
     material_of: Vec<u32>,
+    /// Triangles in the scene (including degenerate ones, which have no slot).
+    triangle_count: usize,
     /// First triangle id of each object (and the total at the end).
     object_start: Vec<u32>,
     materials: Vec<Material<f64>>,
@@ -169,6 +179,7 @@ fn prepare(scene: &Scene, space: Space) -> Prepared {
             .map(|l| l.transformed(&frame_from_world))
             .collect(),
         accel: Accel::build(&[]).0,
+        triangle_count: 0,
         eye: frame_from_world.transform_point3(scene.camera.eye),
         frame_from_view: frame_from_world * view_from_world.inverse(),
         degenerate: 0,
@@ -193,13 +204,36 @@ fn prepare(scene: &Scene, space: Space) -> Prepared {
         .map(|t| t.map(|i| p.positions[i as usize].as_vec3()))
         .collect();
     p.accel = Accel::build(&f32_tris).0;
+    p.triangle_count = p.triangles.len();
     p.degenerate = (f32_tris.len() - p.accel.len()) as u64;
+    // lay the hit data out in leaf order (see `Prepared`)
+    let mut new_index = vec![u32::MAX; p.positions.len()];
+    let (mut positions, mut normals) = (Vec::new(), Vec::new());
+    let mut triangles = Vec::with_capacity(p.accel.len());
+    let mut material_of = Vec::with_capacity(p.accel.len());
+    for &id in p.accel.leaf_order() {
+        let corners = p.triangles[id as usize].map(|v| {
+            let v = v as usize;
+            if new_index[v] == u32::MAX {
+                new_index[v] = positions.len() as u32;
+                positions.push(p.positions[v]);
+                normals.push(p.normals[v]);
+            }
+            new_index[v]
+        });
+        triangles.push(corners);
+        material_of.push(p.material_of[id as usize]);
+    }
+    (p.positions, p.normals, p.triangles, p.material_of) =
+        (positions, normals, triangles, material_of);
     p
 }
 
 /// Geometry at a refined hit.
 struct SurfaceHit {
     triangle: u32,
+    /// BVH slot (index into the leaf-ordered arrays).
+    slot: u32,
     t: f64,
     p: DVec3,
     /// Unit geometric normal (from the winding).
@@ -223,7 +257,7 @@ impl Prepared {
             dir: dir.as_vec3(),
         };
         let hit = self.accel.intersect(&ray, f32::INFINITY)?;
-        let [i0, i1, i2] = self.triangles[hit.triangle as usize];
+        let [i0, i1, i2] = self.triangles[hit.slot as usize];
         let (a, b, c) = (
             self.positions[i0 as usize],
             self.positions[i1 as usize],
@@ -238,7 +272,8 @@ impl Prepared {
                 let s = w[0] + w[1] + w[2];
                 (
                     if s > 0.0 {
-                        w.map(|x| x / s)
+                        let inv = 1.0 / s;
+                        w.map(|x| x * inv)
                     } else {
                         [1.0 / 3.0; 3]
                     },
@@ -268,6 +303,7 @@ impl Prepared {
         let p_err = a.abs().max(b.abs()).max(c.abs()) * (16.0 * f32::EPSILON as f64);
         Some(SurfaceHit {
             triangle: hit.triangle,
+            slot: hit.slot,
             t,
             p,
             ng,
@@ -378,7 +414,7 @@ impl<'a> Reference<'a> {
             n,
             v,
         };
-        let m = &self.prep.materials[self.prep.material_of[hit.triangle as usize] as usize];
+        let m = &self.prep.materials[self.prep.material_of[hit.slot as usize] as usize];
         counts.illumination_evaluations += 1;
         let mut shadow_rays = 0u64;
         let terms = shading::illuminate(
@@ -552,7 +588,7 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
         });
     progress.finish();
     let prep = &reference.prep;
-    counts.triangles = prep.triangles.len() as u64;
+    counts.triangles = prep.triangle_count as u64;
     counts.degenerate_triangles = prep.degenerate;
     RenderOutput {
         image,

@@ -147,7 +147,11 @@ pub fn barycentric_f64(
     };
     let kx = (kz + 1) % 3;
     let ky = (kx + 1) % 3;
-    let (sx, sy, sz) = (dir[kx] / dir[kz], dir[ky] / dir[kz], 1.0 / dir[kz]);
+    // two divisions instead of seven: the shear by 1/d_kz and the normalization by 1/det
+    // (each a product with a correctly rounded reciprocal: about one ulp more than
+    // dividing, far below the f32 hit this refines)
+    let sz = 1.0 / dir[kz];
+    let (sx, sy) = (dir[kx] * sz, dir[ky] * sz);
     let (a, b, c) = (a - org, b - org, c - org);
     let (ax, ay) = (a[kx] - sx * a[kz], a[ky] - sy * a[kz]);
     let (bx, by) = (b[kx] - sx * b[kz], b[ky] - sy * b[kz]);
@@ -159,8 +163,9 @@ pub fn barycentric_f64(
     if det == 0.0 || !det.is_finite() {
         return None;
     }
-    let t = (u * a[kz] + v * b[kz] + w * c[kz]) * sz / det;
-    Some(([u / det, v / det, w / det], t))
+    let inv = 1.0 / det;
+    let t = (u * a[kz] + v * b[kz] + w * c[kz]) * sz * inv;
+    Some(([u * inv, v * inv, w * inv], t))
 }
 
 #[cfg(test)]
