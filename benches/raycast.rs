@@ -192,6 +192,20 @@ fn bench(c: &mut Criterion) {
             })
         });
 
+        g.bench_function(BenchmarkId::new("closest_hit_ours_packets", name), |b| {
+            b.iter(|| {
+                dirs.par_chunks(refshade::raycast::accel::PACKET)
+                    .map(|p| {
+                        accel
+                            .intersect_packet(Vec3::ZERO, p, f32::INFINITY)
+                            .iter()
+                            .filter(|h| h.is_some())
+                            .count()
+                    })
+                    .sum::<usize>()
+            })
+        });
+
         let opt = RayCastOptions {
             aovs: false,
             space: Space::View,

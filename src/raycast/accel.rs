@@ -294,6 +294,9 @@ impl<const KZ: usize> Shear8<KZ> {
             & t.simd_le(f32x8::splat(t_max) * det);
         let ties = (u.simd_eq(zero) | v.simd_eq(zero) | w.simd_eq(zero)).to_bitmask() & mask;
         let mut hits = ok.to_bitmask() & mask & !ties;
+        if hits | ties == 0 {
+            return (0, [0.0; WIDTH]); // the common case: skip the division
+        }
         let mut out = (t / det).to_array();
         let mut rest = ties;
         while rest != 0 {
@@ -315,6 +318,88 @@ impl<const KZ: usize> Shear8<KZ> {
             }
         }
         (hits, out)
+    }
+}
+
+impl<const KZ: usize> Shear8<KZ> {
+    /// Tests block `b` and keeps the closest hit in `best` (ties at equal `t`: the smaller
+    /// id, so that the answer does not depend on the order blocks are visited in),
+    /// shrinking `t_max` to it.
+    #[inline(always)]
+    fn closest_in(&self, b: &TriBlock, t_max: &mut f32, best: &mut Option<Hit>) {
+        let (mut hits, t) = self.intersect(b, *t_max, b.valid);
+        while hits != 0 {
+            let lane = hits.trailing_zeros() as usize;
+            hits &= hits - 1;
+            let (t, id) = (t[lane], b.id[lane]);
+            let better = match best {
+                Some(h) => t < h.t || (t == h.t && id < h.triangle),
+                None => t <= *t_max,
+            };
+            if better {
+                *best = Some(Hit {
+                    triangle: id,
+                    slot: b.first_slot + lane as u32,
+                    t,
+                });
+                *t_max = t;
+            }
+        }
+    }
+}
+
+/// Rays per packet in [`Accel::intersect_packet`].
+pub const PACKET: usize = 16;
+
+/// The slab test of a whole packet of rays from one origin whose direction components
+/// have one sign per axis (and are non-zero). For a bound at signed offset `a = b − o`
+/// (the same for every ray) the rays' entry distances `a·inv_r` lie between `a·inv_lo`
+/// and `a·inv_hi`, the extremes of the rays' reciprocals; since rounding is monotone, the
+/// smallest of the rays' *computed* near distances is exactly `fl(a·inv_lo)` (or `_hi`, by
+/// the sign of `a`), and likewise the largest far distance. A box is entered by the beam
+/// when `max near ≤ min far` over axes of those extremes — implied by any single ray
+/// entering it, so no box a ray would visit is culled.
+struct Beam {
+    org: [f32x8; 3],
+    inv_lo: [f32x8; 3],
+    inv_hi: [f32x8; 3],
+    near_row: [usize; 3],
+    far_row: [usize; 3],
+}
+
+impl Beam {
+    fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
+        let inv = |k: usize| dirs.iter().map(move |d| 1.0 / d[k]);
+        let lo = [0, 1, 2].map(|k| inv(k).fold(f32::INFINITY, f32::min));
+        let hi = [0, 1, 2].map(|k| inv(k).fold(f32::NEG_INFINITY, f32::max));
+        let near_row = [0, 1, 2].map(|k| if dirs[0][k] < 0.0 { k + 3 } else { k });
+        Beam {
+            org: origin.to_array().map(f32x8::splat),
+            inv_lo: lo.map(f32x8::splat),
+            inv_hi: hi.map(f32x8::splat),
+            near_row,
+            far_row: near_row.map(|r| (r + 3) % 6),
+        }
+    }
+
+    /// As [`Slab::enter8`], for the beam: the mask of boxes some ray of the packet may enter
+    /// within `[0, t_max]`, and the smallest entry distance over the rays.
+    #[inline(always)]
+    fn enter8(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
+        let mut near = f32x8::ZERO;
+        let mut far = f32x8::splat(f32::INFINITY);
+        for k in 0..3 {
+            // no NaN here: the reciprocals are finite and non-zero
+            let a = n.bounds[self.near_row[k]] - self.org[k];
+            let c = n.bounds[self.far_row[k]] - self.org[k];
+            // a·inv is monotone in inv: its extremes over the rays are at lo and hi
+            let (a_lo, a_hi) = (a * self.inv_lo[k], a * self.inv_hi[k]);
+            let (c_lo, c_hi) = (c * self.inv_lo[k], c * self.inv_hi[k]);
+            near = near.fast_max(a_lo.fast_min(a_hi));
+            far = far.fast_min(c_lo.fast_max(c_hi));
+        }
+        let far = (far * f32x8::splat(SLAB_GROW)).fast_min(f32x8::splat(t_max));
+        (near.simd_le(far).to_bitmask(), near.to_array())
     }
 }
 
@@ -416,28 +501,88 @@ impl Accel {
         let mut best: Option<Hit> = None;
         let mut t_max = t_max;
         self.traverse(ray, &mut t_max, |_, b, t_max| {
-            let (mut hits, t) = sheared.intersect(b, *t_max, b.valid);
-            while hits != 0 {
-                let lane = hits.trailing_zeros() as usize;
-                hits &= hits - 1;
-                let (t, id) = (t[lane], b.id[lane]);
-                // a later hit at exactly the same t wins only with a smaller id
-                let better = match best {
-                    Some(h) => t < h.t || (t == h.t && id < h.triangle),
-                    None => t <= *t_max,
-                };
-                if better {
-                    best = Some(Hit {
-                        triangle: id,
-                        slot: b.first_slot + lane as u32,
-                        t,
-                    });
-                    *t_max = t;
-                }
-            }
+            sheared.closest_in(b, t_max, &mut best);
             false
         });
         best
+    }
+
+    /// The closest hits of up to [`PACKET`] rays from one `origin` (primary rays of
+    /// neighbouring pixels), each exactly what [`Accel::intersect`] gives for that ray.
+    ///
+    /// The rays traverse the tree together: a node's boxes are tested once against the
+    /// *beam* of the packet (interval arithmetic over the rays' reciprocal directions, see
+    /// [`Beam`]) instead of once per ray, and a leaf the beam enters is tested with every
+    /// ray. Coherent rays share most of their nodes, so this does far fewer node visits.
+    /// Rays whose direction components change sign across the packet, or are zero, or whose
+    /// dominant axes differ, go one at a time.
+    pub fn intersect_packet(&self, origin: Vec3, dirs: &[Vec3], t_max: f32) -> Vec<Option<Hit>> {
+        assert!(dirs.len() <= PACKET, "at most {PACKET} rays per packet");
+        let single = |d: &Vec3| self.intersect(&Ray { origin, dir: *d }, t_max);
+        let Some(first) = dirs.first() else {
+            return Vec::new();
+        };
+        let axis = dominant_axis(*first);
+        let coherent = dirs.len() > 1
+            && dirs.iter().all(|d| {
+                dominant_axis(*d) == axis
+                    && (0..3).all(|k| d[k] != 0.0 && (d[k] < 0.0) == (first[k] < 0.0))
+            });
+        if !coherent || self.nodes.is_empty() {
+            return dirs.iter().map(single).collect();
+        }
+        match axis {
+            0 => self.closest_packet::<0>(origin, dirs, t_max),
+            1 => self.closest_packet::<1>(origin, dirs, t_max),
+            _ => self.closest_packet::<2>(origin, dirs, t_max),
+        }
+    }
+
+    fn closest_packet<const K: usize>(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        t_max: f32,
+    ) -> Vec<Option<Hit>> {
+        let n = dirs.len();
+        let sheared: Vec<Shear8<K>> = dirs.iter().map(|d| Shear8::new(origin, *d)).collect();
+        let mut best: [Option<Hit>; PACKET] = [None; PACKET];
+        let mut limit = [t_max; PACKET];
+        let beam = Beam::new(origin, dirs);
+        // the packet's bound: a box entered beyond every ray's current closest hit is skipped
+        let mut t_bound = t_max;
+        let mut stack = vec![(0u32, 0f32); self.stack_size.max(1)];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (entry, t_enter) = stack[sp];
+            if t_enter > t_bound {
+                continue;
+            }
+            if entry & LEAF != 0 {
+                let b = &self.blocks[(entry & !LEAF) as usize];
+                for r in 0..n {
+                    sheared[r].closest_in(b, &mut limit[r], &mut best[r]);
+                }
+                t_bound = limit[..n].iter().fold(0.0f32, |a, &b| a.max(b));
+                continue;
+            }
+            let node = &self.nodes[entry as usize];
+            let (mut mask, t) = beam.enter8(node, t_bound);
+            let base = sp;
+            while mask != 0 {
+                let i = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let mut j = sp;
+                while j > base && stack[j - 1].1 < t[i] {
+                    stack[j] = stack[j - 1];
+                    j -= 1;
+                }
+                stack[j] = (node.child[i], t[i]);
+                sp += 1;
+            }
+        }
+        best[..n].to_vec()
     }
 
     #[inline(always)]
@@ -628,6 +773,39 @@ mod tests {
                     accel.occluded(&ray, f32::INFINITY, hit.triangle),
                     brute_closest(&others, &ray).is_some()
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn packets_give_each_ray_its_own_closest_hit() {
+        let mut rng = StdRng::seed_from_u64(11);
+        for n in [3, 40, 700, 3000] {
+            let tris = soup(&mut rng, n);
+            let (accel, _) = Accel::build(&tris);
+            for _ in 0..400 {
+                let origin = Vec3::new(rng.random(), rng.random(), rng.random()) * 6.0 - 3.0;
+                // a pixel-like fan of rays about a random centre direction; its spread
+                // sometimes crosses an axis (sign change) or a dominant-axis boundary
+                let centre =
+                    Vec3::new(rng.random(), rng.random(), rng.random()) * 2.0 - 1.0 - origin * 0.3;
+                let spread: f32 = rng.random::<f32>() * 0.2;
+                let count = rng.random_range(1..=PACKET);
+                let dirs: Vec<Vec3> = (0..count)
+                    .map(|i| {
+                        let (u, v) = ((i % 4) as f32, (i / 4) as f32);
+                        centre + Vec3::new(u, v, 0.5 * u - v) * spread
+                    })
+                    .collect();
+                let got = accel.intersect_packet(origin, &dirs, f32::INFINITY);
+                for (d, g) in dirs.iter().zip(&got) {
+                    let want = accel.intersect(&Ray { origin, dir: *d }, f32::INFINITY);
+                    assert_eq!(*g, want, "n = {n}, origin {origin}, dir {d}");
+                    assert_eq!(
+                        g.map(|h| h.triangle),
+                        brute_closest(&tris, &Ray { origin, dir: *d }).map(|h| h.triangle)
+                    );
+                }
             }
         }
     }

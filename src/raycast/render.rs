@@ -5,7 +5,7 @@ use std::time::Instant;
 use glam::{DMat4, DVec3, Vec3};
 use rayon::prelude::*;
 
-use super::accel::{Accel, Ray};
+use super::accel::{Accel, Hit, PACKET, Ray};
 use super::triangle::barycentric_f64;
 use crate::image::Image;
 use crate::math::{AsV3, Rgb};
@@ -257,6 +257,12 @@ impl Prepared {
             dir: dir.as_vec3(),
         };
         let hit = self.accel.intersect(&ray, f32::INFINITY)?;
+        Some(self.refine(dir, hit))
+    }
+
+    /// The f64 surface point of an f32 hit along `eye + t·dir`.
+    #[inline]
+    fn refine(&self, dir: DVec3, hit: Hit) -> SurfaceHit {
         let [i0, i1, i2] = self.triangles[hit.slot as usize];
         let (a, b, c) = (
             self.positions[i0 as usize],
@@ -301,7 +307,7 @@ impl Prepared {
                 .unwrap_or(ng)
         };
         let p_err = a.abs().max(b.abs()).max(c.abs()) * (16.0 * f32::EPSILON as f64);
-        Some(SurfaceHit {
+        SurfaceHit {
             triangle: hit.triangle,
             slot: hit.slot,
             t,
@@ -309,7 +315,7 @@ impl Prepared {
             ng,
             n,
             p_err,
-        })
+        }
     }
 
     /// Whether light sample `s` reaches the hit (a shadow ray, offset off the surface).
@@ -402,6 +408,36 @@ impl<'a> Reference<'a> {
         let dir = self.ray_dir(px, py);
         counts.primary_rays += 1;
         let hit = self.prep.trace(dir)?;
+        Some(self.shade(dir, &hit, counts))
+    }
+
+    /// [`Reference::sample`] for each image point of `points` (traced together as packets of
+    /// neighbouring rays, [`Accel::intersect_packet`]; the results are the same as one by
+    /// one), in order, into `out`.
+    pub fn sample_many(
+        &self,
+        points: &[(f64, f64)],
+        counts: &mut Counts,
+        out: &mut Vec<Option<Sample>>,
+    ) {
+        out.clear();
+        let origin = self.prep.eye.as_vec3();
+        for chunk in points.chunks(PACKET) {
+            let dirs: Vec<DVec3> = chunk.iter().map(|&(x, y)| self.ray_dir(x, y)).collect();
+            let f32_dirs: Vec<Vec3> = dirs.iter().map(|d| d.as_vec3()).collect();
+            let hits = self
+                .prep
+                .accel
+                .intersect_packet(origin, &f32_dirs, f32::INFINITY);
+            counts.primary_rays += chunk.len() as u64;
+            for (dir, hit) in dirs.iter().zip(hits) {
+                out.push(hit.map(|h| self.shade(*dir, &self.prep.refine(*dir, h), counts)));
+            }
+        }
+    }
+
+    /// Shades the refined hit of the primary ray along `dir`.
+    fn shade(&self, dir: DVec3, hit: &SurfaceHit, counts: &mut Counts) -> Sample {
         let rs = &self.scene.render;
         let front = hit.ng.dot(-dir) >= 0.0;
         let n = shading::orient_normal(hit.n.v3(), front, rs.two_sided);
@@ -426,21 +462,21 @@ impl<'a> Reference<'a> {
             &mut |s: &LightSample<f64>| {
                 if rs.shadows {
                     shadow_rays += 1;
-                    self.prep.visible(&hit, s)
+                    self.prep.visible(hit, s)
                 } else {
                     true
                 }
             },
         );
         counts.shadow_rays += shadow_rays;
-        Some(Sample {
+        Sample {
             triangle: hit.triangle,
             object: self.prep.object_of(hit.triangle),
             t: hit.t,
             p: hit.p,
             n: DVec3::new(n.x, n.y, n.z),
             terms,
-        })
+        }
     }
 }
 
@@ -521,10 +557,29 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
         }
     };
 
+    // pixels per packet group: all their samples traced together (at least one pixel)
+    let group = (PACKET / (n * n) as usize).max(1) as u32;
     let row = |out: RowOut| -> Counts {
         let y = out.y;
         let mut counts = Counts::default();
+        let mut points = Vec::with_capacity((group * n * n) as usize);
+        let mut samples = Vec::with_capacity(points.capacity());
         for x in 0..w {
+            if x % group == 0 {
+                points.clear();
+                for px in x..(x + group).min(w) {
+                    for j in 0..n {
+                        for i in 0..n {
+                            let sx = px as f64 + (i as f64 + 0.5) / n as f64;
+                            let sy = y as f64 + (j as f64 + 0.5) / n as f64;
+                            points.push((sx, sy));
+                        }
+                    }
+                }
+                reference.sample_many(&points, &mut counts, &mut samples);
+            }
+            let first = ((x % group) * n * n) as usize;
+            let mut pixel_samples = samples[first..first + (n * n) as usize].iter();
             let xi = x as usize;
             let mut terms = Terms::zero();
             let mut bg = Rgb::zero();
@@ -532,14 +587,12 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
             let mut any_hit = false;
             for j in 0..n {
                 for i in 0..n {
-                    let sx = x as f64 + (i as f64 + 0.5) / n as f64;
-                    let sy = y as f64 + (j as f64 + 0.5) / n as f64;
-                    match reference.sample(sx, sy, &mut counts) {
+                    match pixel_samples.next().unwrap() {
                         Some(s) => {
                             any_hit = true;
                             terms.add_scaled(&s.terms, inv_count);
                             if centre_sample == Some((i, j)) {
-                                centre = Some(s);
+                                centre = Some(*s);
                             }
                         }
                         None => bg += background * inv_count,
