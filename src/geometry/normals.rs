@@ -1,6 +1,8 @@
 //! Vertex normals: from the source, averaged from the faces, or one per face.
 
-use std::collections::HashMap;
+// Fx hashing: the keys are our own vertex indices and float bits, not attacker-chosen, and
+// SipHash was most of the load time of a 1.3M-triangle mesh.
+use rustc_hash::FxHashMap as HashMap;
 
 use glam::DVec3;
 
@@ -87,7 +89,8 @@ fn face_cross(src: &SourceMesh, t: &[u32; 3]) -> DVec3 {
 
 /// For each vertex, the first vertex at exactly the same position (−0 and +0 equal).
 fn weld(positions: &[DVec3]) -> Vec<u32> {
-    let mut seen: HashMap<[u64; 3], u32> = HashMap::with_capacity(positions.len());
+    let mut seen: HashMap<[u64; 3], u32> =
+        HashMap::with_capacity_and_hasher(positions.len(), Default::default());
     positions
         .iter()
         .enumerate()
@@ -102,7 +105,8 @@ fn weld(positions: &[DVec3]) -> Vec<u32> {
 /// One vertex per distinct (topological vertex, normal bits, material) triple, in order of
 /// first use.
 fn assemble(src: &SourceMesh, topo: &[u32], corners: &[[DVec3; 3]], unit_face: &[DVec3]) -> Mesh {
-    let mut map: HashMap<(u32, [u64; 3], u32), u32> = HashMap::with_capacity(src.positions.len());
+    let mut map: HashMap<(u32, [u64; 3], u32), u32> =
+        HashMap::with_capacity_and_hasher(src.positions.len(), Default::default());
     let mut mesh = Mesh {
         positions: Vec::with_capacity(src.positions.len()),
         normals: Vec::with_capacity(src.positions.len()),
@@ -176,16 +180,20 @@ fn smooth(
     // corners joined across edges no sharper than the crease angle.
     let mut uf = UnionFind::new(n_tris * 3);
     if opt.crease_deg >= 180.0 {
-        let mut first: HashMap<u32, usize> = HashMap::new();
+        // the first corner seen at each topological vertex
+        let mut first = vec![usize::MAX; src.positions.len()];
         for t in 0..n_tris {
             for (k, v) in tri_topo(t).into_iter().enumerate() {
-                let c = *first.entry(v).or_insert(t * 3 + k);
-                uf.union(c, t * 3 + k);
+                let c = &mut first[v as usize];
+                if *c == usize::MAX {
+                    *c = t * 3 + k;
+                }
+                uf.union(*c, t * 3 + k);
             }
         }
     } else {
         let cos_crease = opt.crease_deg.to_radians().cos();
-        let mut edges: HashMap<(u32, u32), Vec<(usize, usize, usize)>> = HashMap::new();
+        let mut edges: HashMap<(u32, u32), Vec<(usize, usize, usize)>> = HashMap::default();
         for t in 0..n_tris {
             let v = tri_topo(t);
             for k in 0..3 {
