@@ -9,6 +9,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Parser, Subcommand};
 
 use crate::image::io::{self, Channel, OutputSet};
+use crate::raster::{self, RasterOptions};
 use crate::raycast::{self, RayCastOptions, Space};
 use crate::scene::Scene;
 use crate::summary::{self, RenderSummary, SceneInfo, Timings};
@@ -26,6 +27,9 @@ pub struct Cli {
 enum Command {
     /// Ray-cast the reference image of a scene (no SCENE: the built-in default scene).
     Render(RenderArgs),
+    /// Rasterize a scene with flat, Gouraud or Phong shading (the interpolated models the
+    /// reference measures), in f32.
+    Raster(RasterArgs),
     /// Load and validate a scene and print what would be evaluated, without rendering.
     Check {
         /// The scene file.
@@ -44,8 +48,9 @@ enum Command {
     },
 }
 
+/// What every frame command writes, and how big.
 #[derive(Args, Debug)]
-struct RenderArgs {
+struct FrameArgs {
     /// The scene file (default: the built-in scene).
     scene: Option<PathBuf>,
     /// 8-bit PNG after tone mapping (default when no output is named: SCENE.png, or
@@ -67,15 +72,33 @@ struct RenderArgs {
     /// Override render.height.
     #[arg(long)]
     height: Option<u32>,
-    /// Override render.spp.
-    #[arg(long)]
-    spp: Option<u32>,
     /// Worker threads (default: all cores). The image does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+struct RenderArgs {
+    #[command(flatten)]
+    frame: FrameArgs,
+    /// Override render.spp.
+    #[arg(long)]
+    spp: Option<u32>,
     /// The space to evaluate in (world is for verifying that the choice does not matter).
     #[arg(long, value_enum, default_value = "view")]
     space: SpaceArg,
+}
+
+#[derive(Args, Debug)]
+struct RasterArgs {
+    #[command(flatten)]
+    frame: FrameArgs,
+    /// Override render.shading.
+    #[arg(long, value_enum)]
+    shading: Option<crate::scene::ShadingMode>,
+    /// Override render.interpolation.
+    #[arg(long, value_enum)]
+    interpolation: Option<crate::scene::Interpolation>,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -106,6 +129,7 @@ pub fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Render(a) => render(a),
+        Command::Raster(a) => raster(a),
         Command::Check { scene } => check(&scene),
         Command::Mesh {
             scene,
@@ -137,7 +161,108 @@ fn inputs_of(scene: &Scene) -> Vec<PathBuf> {
     v
 }
 
+/// One computed frame, whichever path made it.
+struct Frame {
+    image: crate::image::Image,
+    aovs: Option<crate::image::Aovs>,
+    plan: crate::shading::Plan,
+    counts: summary::Counts,
+    build_s: f64,
+    render_s: f64,
+}
+
 fn render(a: RenderArgs) -> Result<ExitCode> {
+    let spp = a.spp;
+    let space = match a.space {
+        SpaceArg::View => Space::View,
+        SpaceArg::World => Space::World,
+    };
+    run_frame(
+        &a.frame,
+        |scene| {
+            if let Some(s) = spp {
+                if s == 0 || s > crate::scene::load::MAX_SPP {
+                    bail!("--spp {s} is outside 1..={}", crate::scene::load::MAX_SPP);
+                }
+                scene.render.spp = s;
+            }
+            Ok(())
+        },
+        |scene, aovs| {
+            let opt = RayCastOptions {
+                aovs,
+                space,
+                progress: true,
+            };
+            let out = raycast::render(scene, &opt);
+            Frame {
+                image: out.image,
+                aovs: out.aovs,
+                plan: out.plan,
+                counts: summary::Counts::RayCast(out.counts),
+                build_s: out.build_s,
+                render_s: out.render_s,
+            }
+        },
+        |_| summary::Path::RayCast { space },
+    )
+}
+
+fn raster(a: RasterArgs) -> Result<ExitCode> {
+    let (shading, interpolation) = (a.shading, a.interpolation);
+    run_frame(
+        &a.frame,
+        |scene| {
+            if let Some(m) = shading {
+                scene.render.shading = m;
+            }
+            if let Some(i) = interpolation {
+                scene.render.interpolation = i;
+            }
+            if scene.render.spp > 1 {
+                scene.warnings.push(format!(
+                    "render.spp = {}: the rasterizer takes one sample per pixel centre",
+                    scene.render.spp
+                ));
+            }
+            if scene.render.shadows {
+                scene
+                    .warnings
+                    .push("render.shadows = true: the rasterizer casts no shadows".into());
+            }
+            Ok(())
+        },
+        |scene, aovs| {
+            let opt = RasterOptions {
+                aovs,
+                progress: true,
+                ..RasterOptions::of(scene)
+            };
+            let out = raster::render(scene, &opt);
+            Frame {
+                image: out.image,
+                aovs: out.aovs,
+                plan: out.plan,
+                counts: summary::Counts::Raster(out.counts),
+                build_s: out.build_s,
+                render_s: out.render_s,
+            }
+        },
+        |scene| summary::Path::Raster {
+            shading: scene.render.shading,
+            interpolation: scene.render.interpolation,
+        },
+    )
+}
+
+/// Loads the scene, applies the overrides, checks every output path, computes the frame on
+/// the requested threads, then writes all files atomically (and the JSON last).
+fn run_frame(
+    a: &FrameArgs,
+    adjust: impl FnOnce(&mut Scene) -> Result<()>,
+    compute: impl FnOnce(&Scene, bool) -> Frame + Send,
+    path: impl FnOnce(&Scene) -> summary::Path,
+) -> Result<ExitCode> {
     let t_load = Instant::now();
     let mut scene = load(a.scene.as_deref())?;
     let load_s = t_load.elapsed().as_secs_f64();
@@ -153,12 +278,12 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     if let Some(h) = a.height {
         scene.render.height = side(h, "--height")?;
     }
-    if let Some(s) = a.spp {
-        if s == 0 || s > crate::scene::load::MAX_SPP {
-            bail!("--spp {s} is outside 1..={}", crate::scene::load::MAX_SPP);
-        }
-        scene.render.spp = s;
+    let warned = scene.warnings.len();
+    adjust(&mut scene)?;
+    for w in &scene.warnings[warned..] {
+        eprintln!("warning: {w}");
     }
+    let path = path(&scene);
     let png = match (&a.output, &a.exr, &a.aov, &a.json) {
         (None, None, None, None) => Some(match &a.scene {
             Some(p) => PathBuf::from(format!(
@@ -203,15 +328,7 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
         .num_threads(threads)
         .build()
         .context("cannot start the worker threads")?;
-    let opt = RayCastOptions {
-        aovs: a.aov.is_some(),
-        space: match a.space {
-            SpaceArg::View => Space::View,
-            SpaceArg::World => Space::World,
-        },
-        progress: true,
-    };
-    let out = pool.install(|| raycast::render(&scene, &opt));
+    let out = pool.install(|| compute(&scene, a.aov.is_some()));
 
     let t_write = Instant::now();
     let (w, h) = (scene.render.width, scene.render.height);
@@ -267,16 +384,20 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     }
     let write_s = t_write.elapsed().as_secs_f64();
     if let Some(p) = &a.json {
+        let precision = match path {
+            summary::Path::RayCast { .. } => "f64",
+            summary::Path::Raster { .. } => "f32",
+        };
         let s = RenderSummary {
             refshade_version: env!("CARGO_PKG_VERSION"),
             scene: SceneInfo {
                 path: scene.display_name.clone(),
                 sha256: scene.content_hash.clone(),
             },
+            path,
             render: scene.render,
             camera: scene.camera,
-            space: opt.space,
-            precision: "f64",
+            precision,
             threads,
             image_size: [w, h],
             objects: summary::objects(&scene),

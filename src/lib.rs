@@ -23,6 +23,7 @@ pub mod geometry;
 pub mod image;
 pub mod math;
 pub mod progress;
+pub mod raster;
 pub mod raycast;
 pub mod scene;
 pub mod shading;

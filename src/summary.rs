@@ -2,18 +2,50 @@
 
 use serde::Serialize;
 
-use crate::raycast::{Counts, Space};
+use crate::raster::RasterCounts;
+use crate::raycast::Space;
 use crate::scene::{Camera, RenderSettings, Scene};
 use crate::shading::Plan;
+
+/// Which renderer made the image, and its settings.
+#[derive(Clone, Copy, Debug, Serialize)]
+#[serde(tag = "renderer", rename_all = "kebab-case")]
+pub enum Path {
+    /// The per-pixel ray-cast reference.
+    RayCast {
+        /// The space it evaluated in.
+        space: Space,
+    },
+    /// The rasterizer.
+    Raster {
+        /// Flat, Gouraud or Phong.
+        shading: crate::scene::ShadingMode,
+        /// Perspective-correct or screen-linear.
+        interpolation: crate::scene::Interpolation,
+    },
+}
+
+/// What the renderer counted (rays for the reference, triangles and fragments for the
+/// rasterizer; both have `illumination_evaluations` and `triangles`).
+#[derive(Clone, Copy, Debug, Serialize)]
+#[serde(untagged)]
+pub enum Counts {
+    /// The reference's counts.
+    RayCast(crate::raycast::Counts),
+    /// The rasterizer's counts.
+    Raster(RasterCounts),
+}
 
 /// Timings in seconds.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct Timings {
     /// Reading the scene and its meshes, building normals.
     pub load_s: f64,
-    /// Moving geometry to the render space and building the BVH.
+    /// Moving geometry to the render space and building the BVH (reference) or to view
+    /// and clip space (rasterizer).
     pub build_s: f64,
-    /// Casting rays and shading.
+    /// Casting rays and shading (reference); lighting, setup, rasterizing and shading
+    /// (rasterizer).
     pub render_s: f64,
     /// Encoding and writing the image files (not this JSON).
     pub write_s: f64,
@@ -52,13 +84,14 @@ pub struct RenderSummary {
     pub refshade_version: &'static str,
     /// The scene file.
     pub scene: SceneInfo,
+    /// The renderer and its settings (flattened: `"renderer"` and its fields).
+    #[serde(flatten)]
+    pub path: Path,
     /// Effective `[render]` settings (after command-line overrides).
     pub render: RenderSettings,
     /// Effective camera.
     pub camera: Camera,
-    /// Evaluation space and precision.
-    pub space: Space,
-    /// `"f64"`.
+    /// `"f64"` for the reference, `"f32"` for the rasterizer.
     pub precision: &'static str,
     /// Threads used.
     pub threads: usize,

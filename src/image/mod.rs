@@ -2,6 +2,57 @@
 
 pub mod io;
 
+pub use aov::Aovs;
+
+mod aov {
+    use super::Image;
+
+    /// Per-pixel buffers beside the beauty image, the same for every path (the reference and
+    /// the rasterizer write the same files).
+    #[derive(Clone, Debug)]
+    pub struct Aovs {
+        /// The emissive term (averaged over the pixel's samples).
+        pub emissive: Image,
+        /// The ambient term.
+        pub ambient: Image,
+        /// The diffuse term.
+        pub diffuse: Image,
+        /// The specular term.
+        pub specular: Image,
+        /// The background's share (background colour × fraction of samples that missed), so
+        /// that `emissive + ambient + diffuse + specular + background` is the beauty image.
+        pub background: Image,
+        /// Scene-global triangle id under the pixel centre, `u32::MAX` where nothing was hit.
+        pub triangle_id: Vec<u32>,
+        /// Object index under the pixel centre, `u32::MAX` where nothing was hit.
+        pub object_id: Vec<u32>,
+        /// Distance from the eye to the surface under the pixel centre (`+∞` on background).
+        pub depth: Vec<f32>,
+        /// The oriented shading normal under the pixel centre, in the render's space (view
+        /// space by default); 0 on background.
+        pub normal: Image,
+    }
+
+    impl Aovs {
+        /// Buffers for a `width × height` image, initialized to the background values (black,
+        /// no id, infinite depth, zero normal).
+        pub fn new(width: u32, height: u32) -> Self {
+            let n = width as usize * height as usize;
+            Aovs {
+                emissive: Image::new(width, height),
+                ambient: Image::new(width, height),
+                diffuse: Image::new(width, height),
+                specular: Image::new(width, height),
+                background: Image::new(width, height),
+                triangle_id: vec![u32::MAX; n],
+                object_id: vec![u32::MAX; n],
+                depth: vec![f32::INFINITY; n],
+                normal: Image::new(width, height),
+            }
+        }
+    }
+}
+
 use crate::scene::Tone;
 
 /// A linear RGB image, row-major, row 0 at the top.

@@ -5,5 +5,6 @@ pub mod accel;
 pub mod render;
 pub mod triangle;
 
+pub use crate::image::Aovs;
 pub use accel::{Accel, Hit};
-pub use render::{Aovs, Counts, RayCastOptions, Reference, RenderOutput, Sample, Space, render};
+pub use render::{Counts, RayCastOptions, Reference, RenderOutput, Sample, Space, render};

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 
 use super::accel::{Accel, Hit, PACKET, Ray};
 use super::triangle::barycentric_f64;
-use crate::image::Image;
+use crate::image::{Aovs, Image};
 use crate::math::{AsV3, Rgb};
 use crate::progress::Progress;
 use crate::scene::{Scene, Viewer};
@@ -69,50 +69,6 @@ impl std::ops::AddAssign for Counts {
         self.shadow_rays += o.shadow_rays;
         self.illumination_evaluations += o.illumination_evaluations;
         self.hit_pixels += o.hit_pixels;
-    }
-}
-
-/// Per-pixel buffers beside the beauty image.
-#[derive(Clone, Debug)]
-pub struct Aovs {
-    /// The emissive term (averaged over the pixel's samples).
-    pub emissive: Image,
-    /// The ambient term.
-    pub ambient: Image,
-    /// The diffuse term.
-    pub diffuse: Image,
-    /// The specular term.
-    pub specular: Image,
-    /// The background's share (background colour × fraction of samples that missed), so
-    /// that `emissive + ambient + diffuse + specular + background` is the beauty image.
-    pub background: Image,
-    /// Scene-global triangle id under the pixel centre, `u32::MAX` where nothing was hit.
-    pub triangle_id: Vec<u32>,
-    /// Object index under the pixel centre, `u32::MAX` where nothing was hit.
-    pub object_id: Vec<u32>,
-    /// Distance from the eye to the surface under the pixel centre (`+∞` on background).
-    pub depth: Vec<f32>,
-    /// The oriented shading normal under the pixel centre, in the render's space (view
-    /// space by default); 0 on background.
-    pub normal: Image,
-}
-
-impl Aovs {
-    /// Buffers for a `width × height` image, initialized to the background values (black,
-    /// no id, infinite depth, zero normal).
-    fn new(width: u32, height: u32) -> Self {
-        let n = (width * height) as usize;
-        Aovs {
-            emissive: Image::new(width, height),
-            ambient: Image::new(width, height),
-            diffuse: Image::new(width, height),
-            specular: Image::new(width, height),
-            background: Image::new(width, height),
-            triangle_id: vec![u32::MAX; n],
-            object_id: vec![u32::MAX; n],
-            depth: vec![f32::INFINITY; n],
-            normal: Image::new(width, height),
-        }
     }
 }
 

@@ -1,0 +1,660 @@
+//! The rasterizer: flat, Gouraud and Phong shading (the seed's "Shading" to "Phong
+//! shading"), rasterized as a GPU does it, through the same [`crate::shading::illuminate`] as
+//! the reference, in `f32`.
+//!
+//! Pipeline: vertices to view space (`M = View·Model`, normals by the cofactor matrix, as in
+//! the reference) and clip space (gluPerspective with `camera.near`/`far`); clipping and
+//! fixed-point setup ([`setup`]); triangles binned into horizontal bands of [`BAND`] rows;
+//! per band (in parallel) a visibility pass — edge functions with the top-left rule at pixel
+//! centres, a less-than depth test on NDC depth with ties to the smaller triangle id — then
+//! a resolve pass that shades each pixel's visible triangle once (deferred shading: no
+//! evaluation is spent on hidden fragments). No back-face culling: `render.two_sided`
+//! decides how back faces are lit, as in the reference.
+//!
+//! Every pixel depends only on the set of triangles covering it, never on the order they
+//! arrive in or on the thread count: the image is bit-identical for any number of threads.
+
+pub mod setup;
+
+use std::time::Instant;
+
+use glam::DVec4;
+use rayon::prelude::*;
+
+use crate::image::{Aovs, Image};
+use crate::math::{Rgb, V3};
+use crate::progress::Progress;
+use crate::scene::{FlatAt, Interpolation, Scene, ShadingMode, Viewer};
+use crate::shading::{self, Light, LightSample, Material, Plan, SurfacePoint, Terms};
+use setup::{Screen, Setup, SetupCounts, edge, is_top_left};
+
+/// Rows per band: the unit of binning and of parallel work (a band's depth and id buffers,
+/// 1920 × 32 × 8 bytes, stay in the L2 cache).
+pub const BAND: u32 = 32;
+
+/// Options of one rasterized frame.
+#[derive(Clone, Copy, Debug)]
+pub struct RasterOptions {
+    /// Flat, Gouraud or Phong.
+    pub shading: ShadingMode,
+    /// Perspective-correct or screen-linear interpolation of every attribute.
+    pub interpolation: Interpolation,
+    /// Also produce the per-term, id, depth and normal buffers.
+    pub aovs: bool,
+    /// Show a progress bar on stderr for long frames.
+    pub progress: bool,
+}
+
+impl RasterOptions {
+    /// The scene's own `render.shading` and `render.interpolation`, no AOVs.
+    pub fn of(scene: &Scene) -> Self {
+        RasterOptions {
+            shading: scene.render.shading,
+            interpolation: scene.render.interpolation,
+            aovs: false,
+            progress: false,
+        }
+    }
+}
+
+/// What a frame counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RasterCounts {
+    /// Triangles in the scene.
+    pub triangles: u64,
+    /// Triangles cut by the near, far or guard-band planes (drawn in pieces).
+    pub clipped_triangles: u64,
+    /// Triangles outside the view volume or off the pixel grid (nothing to draw).
+    pub culled_triangles: u64,
+    /// Triangles of zero area in 3D or on the sub-pixel grid (no path shades them).
+    pub degenerate_triangles: u64,
+    /// Screen pieces rasterized (one per drawn triangle, more for clipped ones).
+    pub pieces: u64,
+    /// Pixel centres inside a piece (before the depth test).
+    pub fragments: u64,
+    /// Pixels with a visible surface (each shaded once).
+    pub covered_pixels: u64,
+    /// Calls of the illumination model: flat, triangles shaded; Gouraud, vertices lit (a
+    /// vertex of both front- and back-facing triangles with `two_sided` is lit twice);
+    /// Phong, visible fragments.
+    pub illumination_evaluations: u64,
+}
+
+/// The result of a frame (the same buffers as the reference's).
+pub struct RasterOutput {
+    /// `I` per pixel (linear, before tone mapping).
+    pub image: Image,
+    /// The extra buffers, if asked for.
+    pub aovs: Option<Aovs>,
+    /// What was counted.
+    pub counts: RasterCounts,
+    /// The shading plan used.
+    pub plan: Plan,
+    /// Seconds moving geometry to view and clip space.
+    pub build_s: f64,
+    /// Seconds lighting, setting up, rasterizing and shading.
+    pub render_s: f64,
+}
+
+/// The scene in view space, f32 for shading, f64 clip coordinates for setup.
+struct Prepared {
+    /// View-space vertex positions.
+    pos: Vec<V3<f32>>,
+    /// View-space unit vertex normals.
+    nrm: Vec<V3<f32>>,
+    /// Clip-space vertex positions.
+    clip: Vec<DVec4>,
+    triangles: Vec<[u32; 3]>,
+    /// Per triangle: index into `materials`.
+    material_of: Vec<u32>,
+    /// Per triangle: the unit geometric normal (view space, from the winding).
+    face: Vec<V3<f32>>,
+    /// Per triangle: seen from its front (winding counter-clockwise towards the eye).
+    front: Vec<bool>,
+    /// Per triangle: non-zero area in 3D.
+    valid: Vec<bool>,
+    object_start: Vec<u32>,
+    materials: Vec<Material<f32>>,
+    lights: Vec<Light<f32>>,
+}
+
+fn prepare(scene: &Scene) -> Prepared {
+    let view = scene.camera.view_from_world();
+    let aspect = scene.render.width as f64 / scene.render.height as f64;
+    let proj = scene.camera.clip_from_view(aspect);
+    let mut p = Prepared {
+        pos: Vec::new(),
+        nrm: Vec::new(),
+        clip: Vec::new(),
+        triangles: Vec::new(),
+        material_of: Vec::new(),
+        face: Vec::new(),
+        front: Vec::new(),
+        valid: Vec::new(),
+        object_start: Vec::new(),
+        materials: Vec::new(),
+        lights: scene
+            .lights
+            .iter()
+            .map(|l| l.transformed(&view).cast::<f32>())
+            .collect(),
+    };
+    for o in &scene.objects {
+        let m = o.mesh_in(&view);
+        let base = p.pos.len() as u32;
+        let mat_base = p.materials.len() as u32;
+        p.object_start.push(p.triangles.len() as u32);
+        p.pos.extend(m.positions.iter().map(|&x| V3::from_f64(x)));
+        p.nrm.extend(m.normals.iter().map(|&x| V3::from_f64(x)));
+        p.clip
+            .extend(m.positions.iter().map(|&x| proj * x.extend(1.0)));
+        for (t, tri) in m.triangles.iter().enumerate() {
+            let [a, b, c] = m.corners(t);
+            let ng = (b - a).cross(c - a);
+            p.valid.push(ng.length_squared() > 0.0 && ng.is_finite());
+            let unit = ng.normalize_or_zero();
+            p.face.push(V3::from_f64(unit));
+            // the eye is the origin: the side of the plane it is on
+            p.front.push(unit.dot(-a) >= 0.0);
+            p.triangles.push(tri.map(|i| i + base));
+        }
+        p.material_of
+            .extend(m.material_ids.iter().map(|&i| i + mat_base));
+        p.materials
+            .extend(o.materials.iter().map(|m| m.cast::<f32>()));
+    }
+    p.object_start.push(p.triangles.len() as u32);
+    p
+}
+
+impl Prepared {
+    fn object_of(&self, triangle: u32) -> u32 {
+        (self.object_start.partition_point(|&s| s <= triangle) - 1) as u32
+    }
+}
+
+/// The per-frame shading context: one call of the illumination model at a view-space point.
+struct Shader<'a> {
+    plan: &'a Plan,
+    ambient: Rgb<f32>,
+    lights: &'a [Light<f32>],
+    viewer: Viewer,
+    two_sided: bool,
+}
+
+impl Shader<'_> {
+    /// `illuminate` at `p` with normal `n` (oriented for the side seen), in f32.
+    #[inline]
+    fn eval(&self, m: &Material<f32>, p: V3<f32>, n: V3<f32>) -> Terms<f32> {
+        let v = match self.viewer {
+            Viewer::Local => (-p).try_normalize().unwrap_or(V3::new(0.0, 0.0, 1.0)),
+            Viewer::Infinite => V3::new(0.0, 0.0, 1.0),
+        };
+        let point = SurfacePoint { p, n, v };
+        shading::illuminate(
+            self.plan,
+            m,
+            &point,
+            self.ambient,
+            self.lights,
+            &mut |_: &LightSample<f32>| true,
+        )
+    }
+
+    fn orient(&self, n: V3<f32>, front: bool) -> V3<f32> {
+        shading::orient_normal(n, front, self.two_sided)
+    }
+}
+
+/// Renders `scene` with the rasterizer.
+pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
+    let t0 = Instant::now();
+    let prep = prepare(scene);
+    let build_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let rs = &scene.render;
+    let (w, h) = (rs.width, rs.height);
+    let plan = scene.plan();
+    let shader = Shader {
+        plan: &plan,
+        ambient: Rgb::new(
+            scene.ambient.r as f32,
+            scene.ambient.g as f32,
+            scene.ambient.b as f32,
+        ),
+        lights: &prep.lights,
+        viewer: rs.viewer,
+        two_sided: rs.two_sided,
+    };
+    let mut counts = RasterCounts {
+        triangles: prep.triangles.len() as u64,
+        ..Default::default()
+    };
+
+    // Setup, in parallel over chunks of triangles, concatenated in triangle order.
+    let screen = Screen::new(w, h);
+    let chunks: Vec<(Vec<Setup>, SetupCounts)> = prep
+        .triangles
+        .par_chunks(4096)
+        .enumerate()
+        .map(|(ci, chunk)| {
+            let mut out = Vec::with_capacity(chunk.len());
+            let mut c = SetupCounts::default();
+            for (k, tri) in chunk.iter().enumerate() {
+                let t = ci * 4096 + k;
+                if !prep.valid[t] {
+                    c.degenerate += 1;
+                    continue;
+                }
+                let s = screen.setup(t as u32, tri.map(|i| prep.clip[i as usize]), &mut out);
+                c.clipped += s.clipped;
+                c.culled += s.culled;
+                c.degenerate += s.degenerate;
+            }
+            (out, c)
+        })
+        .collect();
+    let mut pieces = Vec::with_capacity(prep.triangles.len());
+    for (s, c) in chunks {
+        pieces.extend(s);
+        counts.clipped_triangles += c.clipped;
+        counts.culled_triangles += c.culled;
+        counts.degenerate_triangles += c.degenerate;
+    }
+    counts.pieces = pieces.len() as u64;
+
+    // Lighting that does not depend on pixels: per triangle (flat) or per vertex (Gouraud).
+    let mut drawn = vec![false; prep.triangles.len()];
+    for s in &pieces {
+        drawn[s.triangle as usize] = true;
+    }
+    let lit = Lit::compute(opt.shading, rs.flat_at, &prep, &shader, &drawn);
+    counts.illumination_evaluations += lit.evaluations;
+
+    // Binning into bands, in piece order.
+    let bands = h.div_ceil(BAND) as usize;
+    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); bands];
+    for (i, s) in pieces.iter().enumerate() {
+        for b in (s.bbox[1] / BAND)..=(s.bbox[3] / BAND) {
+            bins[b as usize].push(i as u32);
+        }
+    }
+
+    let background = Rgb::new(
+        rs.background[0] as f32,
+        rs.background[1] as f32,
+        rs.background[2] as f32,
+    );
+    let mut image = Image::new(w, h);
+    let mut aovs = opt.aovs.then(|| Aovs::new(w, h));
+    let progress = Progress::new(bands as u64, "rasterizing", opt.progress);
+    let ctx = BandContext {
+        prep: &prep,
+        pieces: &pieces,
+        shader: &shader,
+        lit: &lit,
+        opt,
+        width: w,
+        background,
+    };
+    let band_len = (BAND * w) as usize;
+    let outs = split_bands(&mut image, aovs.as_mut(), band_len);
+    let band_counts: Vec<(u64, u64, u64)> = outs
+        .into_par_iter()
+        .enumerate()
+        .map(|(b, out)| {
+            let c = ctx.band(b as u32, &bins[b], out);
+            progress.inc(1);
+            c
+        })
+        .collect();
+    progress.finish();
+    for (fragments, covered, evals) in band_counts {
+        counts.fragments += fragments;
+        counts.covered_pixels += covered;
+        counts.illumination_evaluations += evals;
+    }
+    RasterOutput {
+        image,
+        aovs,
+        counts,
+        plan,
+        build_s,
+        render_s: t1.elapsed().as_secs_f64(),
+    }
+}
+
+/// Terms computed before rasterization.
+struct Lit {
+    /// Flat: per triangle. Gouraud: per vertex, front side.
+    front: Vec<Terms<f32>>,
+    /// Gouraud with `two_sided`: per vertex, lit with the flipped normal (zero where no
+    /// back-facing triangle uses the vertex).
+    back: Vec<Terms<f32>>,
+    evaluations: u64,
+}
+
+impl Lit {
+    fn compute(
+        mode: ShadingMode,
+        flat_at: FlatAt,
+        prep: &Prepared,
+        shader: &Shader,
+        drawn: &[bool],
+    ) -> Lit {
+        match mode {
+            ShadingMode::Phong => Lit {
+                front: Vec::new(),
+                back: Vec::new(),
+                evaluations: 0,
+            },
+            ShadingMode::Flat => {
+                // the seed's recipe: one evaluation with the face normal, L and V from one
+                // point of the face
+                let front: Vec<Terms<f32>> = (0..prep.triangles.len())
+                    .into_par_iter()
+                    .map(|t| {
+                        if !drawn[t] {
+                            return Terms::zero();
+                        }
+                        let [a, b, c] = prep.triangles[t].map(|i| prep.pos[i as usize]);
+                        let p = match flat_at {
+                            FlatAt::Centroid => (a + b + c) * (1.0 / 3.0),
+                            FlatAt::FirstVertex => a,
+                        };
+                        let n = shader.orient(prep.face[t], prep.front[t]);
+                        let m = &prep.materials[prep.material_of[t] as usize];
+                        shader.eval(m, p, n)
+                    })
+                    .collect();
+                let evaluations = drawn.iter().filter(|&&d| d).count() as u64;
+                Lit {
+                    front,
+                    back: Vec::new(),
+                    evaluations,
+                }
+            }
+            ShadingMode::Gouraud => {
+                // which sides of each vertex are needed, and its material
+                let nv = prep.pos.len();
+                let mut need = vec![0u8; nv]; // bit 0: front, bit 1: back
+                let mut mat = vec![0u32; nv];
+                for (t, tri) in prep.triangles.iter().enumerate() {
+                    if !drawn[t] {
+                        continue;
+                    }
+                    let side = if prep.front[t] || !shader.two_sided {
+                        1
+                    } else {
+                        2
+                    };
+                    for &v in tri {
+                        need[v as usize] |= side;
+                        mat[v as usize] = prep.material_of[t];
+                    }
+                }
+                let lit: Vec<(Terms<f32>, Terms<f32>)> = (0..nv)
+                    .into_par_iter()
+                    .map(|v| {
+                        let m = &prep.materials[mat[v] as usize];
+                        let (p, n) = (prep.pos[v], prep.nrm[v]);
+                        let f = if need[v] & 1 != 0 {
+                            shader.eval(m, p, n)
+                        } else {
+                            Terms::zero()
+                        };
+                        let b = if need[v] & 2 != 0 {
+                            shader.eval(m, p, -n)
+                        } else {
+                            Terms::zero()
+                        };
+                        (f, b)
+                    })
+                    .collect();
+                let evaluations = need.iter().map(|&n| n.count_ones() as u64).sum();
+                let (front, back) = lit.into_iter().unzip();
+                Lit {
+                    front,
+                    back,
+                    evaluations,
+                }
+            }
+        }
+    }
+}
+
+/// One band of every output buffer (AOV slices empty without AOVs).
+struct BandOut<'a> {
+    beauty: &'a mut [[f32; 3]],
+    terms: [&'a mut [[f32; 3]]; 5],
+    normal: &'a mut [[f32; 3]],
+    id: &'a mut [u32],
+    obj: &'a mut [u32],
+    depth: &'a mut [f32],
+}
+
+fn split_bands<'a>(
+    image: &'a mut Image,
+    aovs: Option<&'a mut Aovs>,
+    len: usize,
+) -> Vec<BandOut<'a>> {
+    let beauty = image.pixels.chunks_mut(len);
+    match aovs {
+        Some(a) => {
+            let mut e = a.emissive.pixels.chunks_mut(len);
+            let mut am = a.ambient.pixels.chunks_mut(len);
+            let mut d = a.diffuse.pixels.chunks_mut(len);
+            let mut sp = a.specular.pixels.chunks_mut(len);
+            let mut bg = a.background.pixels.chunks_mut(len);
+            let mut nr = a.normal.pixels.chunks_mut(len);
+            let mut id = a.triangle_id.chunks_mut(len);
+            let mut ob = a.object_id.chunks_mut(len);
+            let mut de = a.depth.chunks_mut(len);
+            beauty
+                .map(|b| BandOut {
+                    beauty: b,
+                    terms: [
+                        e.next().unwrap(),
+                        am.next().unwrap(),
+                        d.next().unwrap(),
+                        sp.next().unwrap(),
+                        bg.next().unwrap(),
+                    ],
+                    normal: nr.next().unwrap(),
+                    id: id.next().unwrap(),
+                    obj: ob.next().unwrap(),
+                    depth: de.next().unwrap(),
+                })
+                .collect()
+        }
+        None => beauty
+            .map(|b| BandOut {
+                beauty: b,
+                terms: Default::default(),
+                normal: &mut [],
+                id: &mut [],
+                obj: &mut [],
+                depth: &mut [],
+            })
+            .collect(),
+    }
+}
+
+struct BandContext<'a> {
+    prep: &'a Prepared,
+    pieces: &'a [Setup],
+    shader: &'a Shader<'a>,
+    lit: &'a Lit,
+    opt: &'a RasterOptions,
+    width: u32,
+    background: Rgb<f32>,
+}
+
+#[inline(always)]
+fn rgb(c: Rgb<f32>) -> [f32; 3] {
+    [c.r, c.g, c.b]
+}
+
+/// The edge functions of a piece at pixel centre `(x + ½, y + ½)`, for `λ_0, λ_1, λ_2`.
+#[inline(always)]
+fn edges_at(s: &Setup, x: u32, y: u32) -> [i64; 3] {
+    let p = [
+        x as i64 * setup::ONE + setup::ONE / 2,
+        y as i64 * setup::ONE + setup::ONE / 2,
+    ];
+    let [v0, v1, v2] = s.v;
+    [edge(v1, v2, p), edge(v2, v0, p), edge(v0, v1, p)]
+}
+
+impl BandContext<'_> {
+    /// Visibility then shading of band `b`; returns (fragments, covered pixels, evaluations).
+    fn band(&self, b: u32, bin: &[u32], out: BandOut) -> (u64, u64, u64) {
+        let w = self.width as usize;
+        let y_base = b * BAND;
+        let rows = out.beauty.len() / w;
+        let n = rows * w;
+        let mut depth = vec![f32::INFINITY; n];
+        let mut winner = vec![u32::MAX; n];
+        let mut fragments = 0u64;
+        for &pi in bin {
+            let s = &self.pieces[pi as usize];
+            let ya = s.bbox[1].max(y_base);
+            let yb = s.bbox[3].min(y_base + rows as u32 - 1);
+            let (xa, xb) = (s.bbox[0], s.bbox[2]);
+            let [v0, v1, v2] = s.v;
+            // edge k is opposite vertex k; its increments per pixel step in x and y
+            let ends = [(v1, v2), (v2, v0), (v0, v1)];
+            let step_x = ends.map(|(a, b)| -(b[1] - a[1]) * setup::ONE);
+            let step_y = ends.map(|(a, b)| (b[0] - a[0]) * setup::ONE);
+            // a centre exactly on an edge counts only for top-left edges: E − bias ≥ 0
+            let bias = ends.map(|(a, b)| if is_top_left(a, b) { 0 } else { 1 });
+            let mut row_e = edges_at(s, xa, ya);
+            let tri = s.triangle;
+            for y in ya..=yb {
+                let mut e = row_e;
+                let row = (y - y_base) as usize * w;
+                for x in xa..=xb {
+                    if e[0] >= bias[0] && e[1] >= bias[1] && e[2] >= bias[2] {
+                        fragments += 1;
+                        let l1 = e[1] as f32 * s.inv_area;
+                        let l2 = e[2] as f32 * s.inv_area;
+                        let z = s.z[0] + l1 * (s.z[1] - s.z[0]) + l2 * (s.z[2] - s.z[0]);
+                        let i = row + x as usize;
+                        let cur = winner[i];
+                        let closer = z < depth[i]
+                            || (z == depth[i]
+                                && cur != u32::MAX
+                                && tri < self.pieces[cur as usize].triangle);
+                        if closer {
+                            depth[i] = z;
+                            winner[i] = pi;
+                        }
+                    }
+                    for k in 0..3 {
+                        e[k] += step_x[k];
+                    }
+                }
+                for k in 0..3 {
+                    row_e[k] += step_y[k];
+                }
+            }
+        }
+        let (covered, evals) = self.resolve(y_base, &winner, out);
+        (fragments, covered, evals)
+    }
+
+    /// Shades every pixel of the band once, from its visible piece.
+    fn resolve(&self, y_base: u32, winner: &[u32], out: BandOut) -> (u64, u64) {
+        let w = self.width as usize;
+        let prep = self.prep;
+        let (mut covered, mut evals) = (0u64, 0u64);
+        for (i, &pi) in winner.iter().enumerate() {
+            if pi == u32::MAX {
+                out.beauty[i] = rgb(self.background);
+                if self.opt.aovs {
+                    out.terms[4][i] = rgb(self.background);
+                }
+                continue;
+            }
+            covered += 1;
+            let s = &self.pieces[pi as usize];
+            let (x, y) = ((i % w) as u32, y_base + (i / w) as u32);
+            // screen-space barycentrics of the piece, from its unsnapped vertices (a snapped
+            // piece whose exact area is 0 or negative falls back to the snapped ones)
+            let mut l = if s.inv_exact_area > 0.0 {
+                let c = [x as f64 + 0.5, y as f64 + 0.5];
+                let [v0, v1, v2] = s.exact;
+                let l1 = setup::edge_f64(v2, v0, c) * s.inv_exact_area;
+                let l2 = setup::edge_f64(v0, v1, c) * s.inv_exact_area;
+                [(1.0 - l1 - l2) as f32, l1 as f32, l2 as f32]
+            } else {
+                let e = edges_at(s, x, y);
+                [
+                    e[0] as f32 * s.inv_area,
+                    e[1] as f32 * s.inv_area,
+                    e[2] as f32 * s.inv_area,
+                ]
+            };
+            if self.opt.interpolation == Interpolation::Perspective {
+                let q = [l[0] * s.inv_w[0], l[1] * s.inv_w[1], l[2] * s.inv_w[2]];
+                let sum = q[0] + q[1] + q[2];
+                l = q.map(|x| x / sum);
+            }
+            // barycentrics in the original triangle
+            let beta = if s.identity {
+                l
+            } else {
+                let mut b = [0.0f32; 3];
+                for (k, lk) in l.iter().enumerate() {
+                    for j in 0..3 {
+                        b[j] += lk * s.bary[k][j];
+                    }
+                }
+                b
+            };
+            let t = s.triangle as usize;
+            let [i0, i1, i2] = prep.triangles[t].map(|v| v as usize);
+            let interp = |a: &[V3<f32>]| a[i0] * beta[0] + a[i1] * beta[1] + a[i2] * beta[2];
+            let p = interp(&prep.pos);
+            let front = prep.front[t];
+            let (terms, n) = match self.opt.shading {
+                ShadingMode::Flat => (self.lit.front[t], self.shader.orient(prep.face[t], front)),
+                ShadingMode::Gouraud => {
+                    let side = if front || !self.shader.two_sided {
+                        &self.lit.front
+                    } else {
+                        &self.lit.back
+                    };
+                    let mut terms = Terms::zero();
+                    terms.add_scaled(&side[i0], beta[0]);
+                    terms.add_scaled(&side[i1], beta[1]);
+                    terms.add_scaled(&side[i2], beta[2]);
+                    let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
+                    (terms, self.shader.orient(n, front))
+                }
+                ShadingMode::Phong => {
+                    // interpolated normals that cancel fall back to the face normal, as in
+                    // the reference
+                    let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
+                    let n = self.shader.orient(n, front);
+                    let m = &prep.materials[prep.material_of[t] as usize];
+                    evals += 1;
+                    (self.shader.eval(m, p, n), n)
+                }
+            };
+            out.beauty[i] = rgb(terms.total());
+            if self.opt.aovs {
+                out.terms[0][i] = rgb(terms.emissive);
+                out.terms[1][i] = rgb(terms.ambient);
+                out.terms[2][i] = rgb(terms.diffuse);
+                out.terms[3][i] = rgb(terms.specular);
+                out.terms[4][i] = [0.0; 3];
+                out.id[i] = s.triangle;
+                out.obj[i] = prep.object_of(s.triangle);
+                out.depth[i] = p.length();
+                out.normal[i] = [n.x, n.y, n.z];
+            }
+        }
+        (covered, evals)
+    }
+}
