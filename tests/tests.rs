@@ -8,6 +8,8 @@ mod cli;
 mod closed_form;
 /// Normals under transforms.
 mod normals;
+/// The rasterizer: coverage, agreement with the reference, interpolation, clipping.
+mod raster;
 /// Ray casting: BVH vs brute force, watertightness, determinism.
 mod raycast;
 /// Scene files: every scene in scenes/ renders; bad files fail with field and line.

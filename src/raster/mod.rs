@@ -506,6 +506,63 @@ fn edges_at(s: &Setup, x: u32, y: u32) -> [i64; 3] {
     [edge(v1, v2, p), edge(v2, v0, p), edge(v0, v1, p)]
 }
 
+/// Calls `f(x, y, edges)` for every pixel of rows `y0..=y1` whose centre the piece covers
+/// (the top-left rule on its edges), with the three edge functions there.
+#[inline(always)]
+fn for_each_fragment(s: &Setup, y0: u32, y1: u32, mut f: impl FnMut(u32, u32, [i64; 3])) {
+    let ya = s.bbox[1].max(y0);
+    let yb = s.bbox[3].min(y1);
+    if ya > yb {
+        return;
+    }
+    let (xa, xb) = (s.bbox[0], s.bbox[2]);
+    let [v0, v1, v2] = s.v;
+    // edge k is opposite vertex k; its increments per pixel step in x and y
+    let ends = [(v1, v2), (v2, v0), (v0, v1)];
+    let step_x = ends.map(|(a, b)| -(b[1] - a[1]) * setup::ONE);
+    let step_y = ends.map(|(a, b)| (b[0] - a[0]) * setup::ONE);
+    // a centre exactly on an edge counts only for top-left edges: E − bias ≥ 0
+    let bias = ends.map(|(a, b)| if is_top_left(a, b) { 0 } else { 1 });
+    let mut row_e = edges_at(s, xa, ya);
+    for y in ya..=yb {
+        let mut e = row_e;
+        for x in xa..=xb {
+            if e[0] >= bias[0] && e[1] >= bias[1] && e[2] >= bias[2] {
+                f(x, y, e);
+            }
+            for k in 0..3 {
+                e[k] += step_x[k];
+            }
+        }
+        for k in 0..3 {
+            row_e[k] += step_y[k];
+        }
+    }
+}
+
+/// The overdraw map: for every pixel, how many triangle pieces cover its centre, with no
+/// depth test (row-major). With the top-left rule a mesh that covers a region without
+/// overlapping itself counts exactly 1 there, and a closed mesh an even number
+/// everywhere: the check that coverage has no cracks and no double hits.
+pub fn coverage(scene: &Scene) -> Vec<u32> {
+    let prep = prepare(scene);
+    let (w, h) = (scene.render.width, scene.render.height);
+    let screen = Screen::new(w, h);
+    let mut pieces = Vec::new();
+    for (t, tri) in prep.triangles.iter().enumerate() {
+        if prep.valid[t] {
+            screen.setup(t as u32, tri.map(|i| prep.clip[i as usize]), &mut pieces);
+        }
+    }
+    let mut count = vec![0u32; w as usize * h as usize];
+    for s in &pieces {
+        for_each_fragment(s, 0, h - 1, |x, y, _| {
+            count[y as usize * w as usize + x as usize] += 1
+        });
+    }
+    count
+}
+
 impl BandContext<'_> {
     /// Visibility then shading of band `b`; returns (fragments, covered pixels, evaluations).
     fn band(&self, b: u32, bin: &[u32], out: BandOut) -> (u64, u64, u64) {
@@ -518,46 +575,24 @@ impl BandContext<'_> {
         let mut fragments = 0u64;
         for &pi in bin {
             let s = &self.pieces[pi as usize];
-            let ya = s.bbox[1].max(y_base);
-            let yb = s.bbox[3].min(y_base + rows as u32 - 1);
-            let (xa, xb) = (s.bbox[0], s.bbox[2]);
-            let [v0, v1, v2] = s.v;
-            // edge k is opposite vertex k; its increments per pixel step in x and y
-            let ends = [(v1, v2), (v2, v0), (v0, v1)];
-            let step_x = ends.map(|(a, b)| -(b[1] - a[1]) * setup::ONE);
-            let step_y = ends.map(|(a, b)| (b[0] - a[0]) * setup::ONE);
-            // a centre exactly on an edge counts only for top-left edges: E − bias ≥ 0
-            let bias = ends.map(|(a, b)| if is_top_left(a, b) { 0 } else { 1 });
-            let mut row_e = edges_at(s, xa, ya);
             let tri = s.triangle;
-            for y in ya..=yb {
-                let mut e = row_e;
-                let row = (y - y_base) as usize * w;
-                for x in xa..=xb {
-                    if e[0] >= bias[0] && e[1] >= bias[1] && e[2] >= bias[2] {
-                        fragments += 1;
-                        let l1 = e[1] as f32 * s.inv_area;
-                        let l2 = e[2] as f32 * s.inv_area;
-                        let z = s.z[0] + l1 * (s.z[1] - s.z[0]) + l2 * (s.z[2] - s.z[0]);
-                        let i = row + x as usize;
-                        let cur = winner[i];
-                        let closer = z < depth[i]
-                            || (z == depth[i]
-                                && cur != u32::MAX
-                                && tri < self.pieces[cur as usize].triangle);
-                        if closer {
-                            depth[i] = z;
-                            winner[i] = pi;
-                        }
-                    }
-                    for k in 0..3 {
-                        e[k] += step_x[k];
-                    }
+            let y_end = y_base + rows as u32 - 1;
+            for_each_fragment(s, y_base, y_end, |x, y, e| {
+                fragments += 1;
+                let l1 = e[1] as f32 * s.inv_area;
+                let l2 = e[2] as f32 * s.inv_area;
+                let z = s.z[0] + l1 * (s.z[1] - s.z[0]) + l2 * (s.z[2] - s.z[0]);
+                let i = (y - y_base) as usize * w + x as usize;
+                let cur = winner[i];
+                let closer = z < depth[i]
+                    || (z == depth[i]
+                        && cur != u32::MAX
+                        && tri < self.pieces[cur as usize].triangle);
+                if closer {
+                    depth[i] = z;
+                    winner[i] = pi;
                 }
-                for k in 0..3 {
-                    row_e[k] += step_y[k];
-                }
-            }
+            });
         }
         let (covered, evals) = self.resolve(y_base, &winner, out);
         (fragments, covered, evals)
