@@ -72,7 +72,10 @@ fn closed_meshes_cover_every_pixel_an_even_number_of_times() {
             let s = closed_mesh_scene(shape, dir.map(|x| x * dist));
             let count = raster::coverage(&s);
             let odd = count.iter().filter(|&&c| c % 2 == 1).count();
-            assert_eq!(odd, 0, "{shape} from {dir:?}: {odd} pixels with an odd count");
+            assert_eq!(
+                odd, 0,
+                "{shape} from {dir:?}: {odd} pixels with an odd count"
+            );
             let out = phong(&s);
             let ids = out.aovs.unwrap().triangle_id;
             for (i, &c) in count.iter().enumerate() {
@@ -149,6 +152,43 @@ n = 20.0
     }
 }
 
+/// A grid whose vertices all project exactly onto pixel centres (a 16×16 grid of 4-pixel
+/// cells seen head-on, 65×65 pixels), so that every edge — horizontal, vertical and
+/// diagonal — runs through pixel centres: the fill rule alone decides them. Inside, every
+/// pixel is covered exactly once; of the grid's border, the top and left edges are drawn
+/// and the bottom and right ones are not (the top-left rule).
+#[test]
+fn edges_through_pixel_centres_follow_the_top_left_rule() {
+    let s = scene(&format!(
+        r#"
+[render]
+width = 65
+height = 65
+[camera]
+eye = [0.0, 1.0, 0.0]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+fov_y_deg = 90.0
+[[light]]
+kind = "directional"
+direction = [0.0, -1.0, 0.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "plane"
+size = {}
+subdivisions = 4
+"#,
+        128.0 / 65.0
+    ));
+    let count = raster::coverage(&s);
+    for y in 0..65 {
+        for x in 0..65 {
+            let want = if x < 64 && y < 64 { 1 } else { 0 };
+            assert_eq!(count[y * 65 + x], want, "pixel ({x}, {y})");
+        }
+    }
+}
+
 fn scene_files() -> Vec<PathBuf> {
     let mut v = Vec::new();
     let mut stack = vec![PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes")];
@@ -189,7 +229,11 @@ fn screen_distance(s: &Scene, id: u32, c: [f64; 2]) -> f64 {
             let m = o.mesh_in(&view);
             let p = m.corners((id - first) as usize).map(|q| {
                 let k = proj * q.extend(1.0);
-                [(k.x / k.w + 1.0) * 0.5 * w, (1.0 - k.y / k.w) * 0.5 * h, k.w]
+                [
+                    (k.x / k.w + 1.0) * 0.5 * w,
+                    (1.0 - k.y / k.w) * 0.5 * h,
+                    k.w,
+                ]
             });
             if p.iter().any(|q| q[2] <= 0.0) {
                 return f64::INFINITY;
@@ -239,8 +283,13 @@ fn triangle_ids_match_the_reference_on_the_scenes() {
                 continue;
             }
             let c = [(i % w) as f64 + 0.5, (i / w) as f64 + 0.5];
-            let d = [ref_ids[i], ras_ids[i]]
-                .map(|id| if id == u32::MAX { 0.0 } else { screen_distance(&s, id, c) });
+            let d = [ref_ids[i], ras_ids[i]].map(|id| {
+                if id == u32::MAX {
+                    0.0
+                } else {
+                    screen_distance(&s, id, c)
+                }
+            });
             // (a miss on one side counts 0: the other triangle's edge is then a silhouette)
             assert!(
                 d.iter().all(|&x| x <= 1.0 / 64.0),
@@ -283,7 +332,10 @@ fn phong_matches_the_f64_reference_within_f32_bounds() {
             .fold(0.0f64, f64::max);
         let r = render(&s);
         let p = phong(&s);
-        let (rid, pid) = (&r.aovs.as_ref().unwrap().triangle_id, &p.aovs.unwrap().triangle_id);
+        let (rid, pid) = (
+            &r.aovs.as_ref().unwrap().triangle_id,
+            &p.aovs.unwrap().triangle_id,
+        );
         for i in 0..rid.len() {
             if rid[i] == u32::MAX || rid[i] != pid[i] {
                 continue;
@@ -334,7 +386,10 @@ n = 10.0
     );
     let r = render(&s);
     let f = raster_with(&s, ShadingMode::Flat, Interpolation::Perspective);
-    let (rid, fid) = (&r.aovs.as_ref().unwrap().triangle_id, &f.aovs.unwrap().triangle_id);
+    let (rid, fid) = (
+        &r.aovs.as_ref().unwrap().triangle_id,
+        &f.aovs.unwrap().triangle_id,
+    );
     let mut checked = 0;
     for i in 0..rid.len() {
         if rid[i] == u32::MAX || rid[i] != fid[i] {
@@ -344,7 +399,10 @@ n = 10.0
         for k in 0..3 {
             let (a, b) = (r.image.pixels[i][k] as f64, f.image.pixels[i][k] as f64);
             // one f32 evaluation: 16 roundings, times (1 + n) for the power
-            assert!((a - b).abs() <= 16.0 * F32_EPS * 11.0, "pixel {i}: {a} vs {b}");
+            assert!(
+                (a - b).abs() <= 16.0 * F32_EPS * 11.0,
+                "pixel {i}: {a} vs {b}"
+            );
         }
     }
     assert!(checked > 5000);
@@ -443,7 +501,10 @@ fn screen_interpolation_is_the_scanline_formula() {
         }
         let want = ib - (ib - ia) * (xb - xp) / (xb - xa);
         let got = diffuse_r(&out, i);
-        assert!((got - want).abs() < 1e-5, "pixel {i}: {got} vs scanline {want}");
+        assert!(
+            (got - want).abs() < 1e-5,
+            "pixel {i}: {got} vs scanline {want}"
+        );
         checked += 1;
     }
     assert!(checked > 1000, "{checked}");
@@ -481,8 +542,14 @@ fn perspective_and_screen_differ_by_the_predicted_amount() {
             let den: f64 = (0..3).map(|k| l[k] / w[k]).sum();
             let persp: f64 = (0..3).map(|k| l[k] * inten[k] / w[k]).sum::<f64>() / den;
             let screen: f64 = (0..3).map(|k| l[k] * inten[k]).sum();
-            assert!((diffuse_r(&p, i) - persp).abs() < 1e-5, "tilt {tilt} pixel {i}");
-            assert!((diffuse_r(&q, i) - screen).abs() < 1e-5, "tilt {tilt} pixel {i}");
+            assert!(
+                (diffuse_r(&p, i) - persp).abs() < 1e-5,
+                "tilt {tilt} pixel {i}"
+            );
+            assert!(
+                (diffuse_r(&q, i) - screen).abs() < 1e-5,
+                "tilt {tilt} pixel {i}"
+            );
             max_diff = max_diff.max((persp - screen).abs());
         }
         let ratio = w.iter().cloned().fold(0.0, f64::max) / w.iter().cloned().fold(1e9, f64::min);
@@ -524,9 +591,15 @@ subdivisions = 2
     let r = render(&s);
     for mode in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong] {
         let p = raster_with(&s, mode, Interpolation::Perspective);
-        assert!(p.counts.clipped_triangles > 0, "the plane crosses the near plane");
+        assert!(
+            p.counts.clipped_triangles > 0,
+            "the plane crosses the near plane"
+        );
         assert!(p.image.pixels.iter().flatten().all(|v| v.is_finite()));
-        let (rid, pid) = (&r.aovs.as_ref().unwrap().triangle_id, &p.aovs.unwrap().triangle_id);
+        let (rid, pid) = (
+            &r.aovs.as_ref().unwrap().triangle_id,
+            &p.aovs.unwrap().triangle_id,
+        );
         let missing = (0..rid.len())
             .filter(|&i| (rid[i] == u32::MAX) != (pid[i] == u32::MAX))
             .count();
@@ -536,13 +609,21 @@ subdivisions = 2
 
 fn images(out: &RasterOutput) -> Vec<&Image> {
     let a = out.aovs.as_ref().unwrap();
-    vec![&out.image, &a.emissive, &a.ambient, &a.diffuse, &a.specular, &a.normal]
+    vec![
+        &out.image,
+        &a.emissive,
+        &a.ambient,
+        &a.diffuse,
+        &a.specular,
+        &a.normal,
+    ]
 }
 
 /// The same scene gives bit-identical images and AOVs with 1, 2 and 8 threads.
 #[test]
 fn bit_identical_for_any_thread_count() {
-    let s = small(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/geometry/cube-creases.toml"));
+    let s =
+        small(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/geometry/cube-creases.toml"));
     for mode in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong] {
         let run = |t: usize| {
             rayon::ThreadPoolBuilder::new()
@@ -554,7 +635,10 @@ fn bit_identical_for_any_thread_count() {
         let one = run(1);
         for t in [2, 8] {
             let other = run(t);
-            assert!(images(&one) == images(&other), "{mode:?}: {t} threads differ");
+            assert!(
+                images(&one) == images(&other),
+                "{mode:?}: {t} threads differ"
+            );
             let (a, b) = (one.aovs.as_ref().unwrap(), other.aovs.as_ref().unwrap());
             assert!(a.triangle_id == b.triangle_id && a.depth == b.depth);
         }
