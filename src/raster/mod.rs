@@ -302,11 +302,16 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     let band_counts: Vec<(u64, u64, u64)> = outs
         .into_par_iter()
         .enumerate()
-        .map(|(b, out)| {
-            let c = ctx.band(b as u32, &bins[b], out);
-            progress.inc(1);
-            c
-        })
+        // one depth and one id buffer per worker, reused band after band (allocating them
+        // per band cost a page fault per 4 KiB each time)
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(depth, winner), (b, out)| {
+                let c = ctx.band(b as u32, &bins[b], out, depth, winner);
+                progress.inc(1);
+                c
+            },
+        )
         .collect();
     progress.finish();
     for (fragments, covered, evals) in band_counts {
@@ -565,13 +570,22 @@ pub fn coverage(scene: &Scene) -> Vec<u32> {
 
 impl BandContext<'_> {
     /// Visibility then shading of band `b`; returns (fragments, covered pixels, evaluations).
-    fn band(&self, b: u32, bin: &[u32], out: BandOut) -> (u64, u64, u64) {
+    fn band(
+        &self,
+        b: u32,
+        bin: &[u32],
+        out: BandOut,
+        depth: &mut Vec<f32>,
+        winner: &mut Vec<u32>,
+    ) -> (u64, u64, u64) {
         let w = self.width as usize;
         let y_base = b * BAND;
         let rows = out.beauty.len() / w;
         let n = rows * w;
-        let mut depth = vec![f32::INFINITY; n];
-        let mut winner = vec![u32::MAX; n];
+        depth.clear();
+        depth.resize(n, f32::INFINITY);
+        winner.clear();
+        winner.resize(n, u32::MAX);
         let mut fragments = 0u64;
         for &pi in bin {
             let s = &self.pieces[pi as usize];
@@ -594,7 +608,7 @@ impl BandContext<'_> {
                 }
             });
         }
-        let (covered, evals) = self.resolve(y_base, &winner, out);
+        let (covered, evals) = self.resolve(y_base, winner, out);
         (fragments, covered, evals)
     }
 
@@ -603,7 +617,12 @@ impl BandContext<'_> {
         let w = self.width as usize;
         let prep = self.prep;
         let (mut covered, mut evals) = (0u64, 0u64);
+        let (mut row, mut col) = (0usize, usize::MAX);
         for (i, &pi) in winner.iter().enumerate() {
+            col = col.wrapping_add(1);
+            if col == w {
+                (row, col) = (row + 1, 0);
+            }
             if pi == u32::MAX {
                 out.beauty[i] = rgb(self.background);
                 if self.opt.aovs {
@@ -613,7 +632,12 @@ impl BandContext<'_> {
             }
             covered += 1;
             let s = &self.pieces[pi as usize];
-            let (x, y) = ((i % w) as u32, y_base + (i / w) as u32);
+            let (x, y) = (col as u32, y_base + row as u32);
+            if self.opt.shading == ShadingMode::Flat && !self.opt.aovs {
+                // one colour per triangle: no interpolation needed
+                out.beauty[i] = rgb(self.lit.front[s.triangle as usize].total());
+                continue;
+            }
             // screen-space barycentrics of the piece, from its unsnapped vertices (a snapped
             // piece whose exact area is 0 or negative falls back to the snapped ones)
             let mut l = if s.inv_exact_area > 0.0 {
@@ -632,8 +656,8 @@ impl BandContext<'_> {
             };
             if self.opt.interpolation == Interpolation::Perspective {
                 let q = [l[0] * s.inv_w[0], l[1] * s.inv_w[1], l[2] * s.inv_w[2]];
-                let sum = q[0] + q[1] + q[2];
-                l = q.map(|x| x / sum);
+                let inv = 1.0 / (q[0] + q[1] + q[2]);
+                l = q.map(|x| x * inv);
             }
             // barycentrics in the original triangle
             let beta = if s.identity {
@@ -650,7 +674,13 @@ impl BandContext<'_> {
             let t = s.triangle as usize;
             let [i0, i1, i2] = prep.triangles[t].map(|v| v as usize);
             let interp = |a: &[V3<f32>]| a[i0] * beta[0] + a[i1] * beta[1] + a[i2] * beta[2];
-            let p = interp(&prep.pos);
+            let aovs = self.opt.aovs;
+            // the position is needed to shade (Phong) and for the depth AOV only
+            let p = if aovs || self.opt.shading == ShadingMode::Phong {
+                interp(&prep.pos)
+            } else {
+                V3::zero()
+            };
             let front = prep.front[t];
             let (terms, n) = match self.opt.shading {
                 ShadingMode::Flat => (self.lit.front[t], self.shader.orient(prep.face[t], front)),
@@ -664,7 +694,12 @@ impl BandContext<'_> {
                     terms.add_scaled(&side[i0], beta[0]);
                     terms.add_scaled(&side[i1], beta[1]);
                     terms.add_scaled(&side[i2], beta[2]);
-                    let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
+                    // the normal only for the AOV: Gouraud shading does not use it
+                    let n = if aovs {
+                        interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t])
+                    } else {
+                        V3::zero()
+                    };
                     (terms, self.shader.orient(n, front))
                 }
                 ShadingMode::Phong => {

@@ -138,25 +138,35 @@ impl Screen {
             }
         }
         let id = [DVec3::X, DVec3::Y, DVec3::Z];
-        let mut poly: Vec<ClipVertex> = (0..3)
-            .map(|k| ClipVertex {
-                clip: clip[k],
-                bary: id[k],
-            })
-            .collect();
-        if any_cut {
-            counts.clipped = 1;
-            for p in &planes {
-                poly = clip_polygon(&poly, p);
-                if poly.len() < 3 {
+        let corner = |k: usize| ClipVertex {
+            clip: clip[k],
+            bary: id[k],
+        };
+        let before = out.len();
+        if !any_cut {
+            // the common case: inside every plane, drawn as it is
+            let tri = [corner(0), corner(1), corner(2)];
+            self.piece(triangle, tri, true, out);
+            if out.len() == before {
+                if self.snapped_area(&tri) == 0 {
+                    counts.degenerate = 1;
+                } else {
                     counts.culled = 1;
-                    return counts;
                 }
             }
+            return counts;
         }
-        let before = out.len();
+        counts.clipped = 1;
+        let mut poly: Vec<ClipVertex> = (0..3).map(corner).collect();
+        for p in &planes {
+            poly = clip_polygon(&poly, p);
+            if poly.len() < 3 {
+                counts.culled = 1;
+                return counts;
+            }
+        }
         for k in 1..poly.len() - 1 {
-            self.piece(triangle, [poly[0], poly[k], poly[k + 1]], !any_cut, out);
+            self.piece(triangle, [poly[0], poly[k], poly[k + 1]], false, out);
         }
         if out.len() == before {
             // nothing left: zero area on the grid, or no pixel centre in reach
@@ -170,10 +180,10 @@ impl Screen {
     }
 
     fn snapped_area(&self, poly: &[ClipVertex]) -> i64 {
-        let s: Vec<[i64; 2]> = poly.iter().map(|v| self.snap(v.clip)).collect();
+        let s0 = self.snap(poly[0].clip);
         let mut a = 0i64;
-        for k in 1..s.len().saturating_sub(1) {
-            a += edge(s[0], s[k], s[k + 1]).abs();
+        for k in 1..poly.len().saturating_sub(1) {
+            a += edge(s0, self.snap(poly[k].clip), self.snap(poly[k + 1].clip)).abs();
         }
         a
     }

@@ -1,0 +1,126 @@
+//! The rasterizer at 1920×1080 beside the reference, same scenes, same run: flat, Gouraud
+//! and Phong (perspective-correct), and the ray-cast reference of the same scene.
+//!
+//! Scenes: the 1,310,720-triangle icosphere filling the frame (procedural) and the Stanford
+//! bunny (needs ../shared/meshes, skipped without it), as in `benches/raycast.rs` and the
+//! Mesa peer's timing scenes. Each iteration is one whole frame (`raster::render`,
+//! `raycast::render`), including moving the geometry to view space.
+
+use std::path::Path;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use refshade::raster::{self, RasterOptions};
+use refshade::raycast::{self, RayCastOptions, Space};
+use refshade::scene::{Interpolation, Scene, ShadingMode};
+
+const COMMON: &str = r#"
+[render]
+width = 1920
+height = 1080
+model = "phong"
+[ambient]
+intensity = [0.2, 0.2, 0.2]
+"#;
+
+fn scenes() -> Vec<(&'static str, Scene)> {
+    let ico = format!(
+        r#"{COMMON}
+[camera]
+eye = [0.0, 0.0, 3.0]
+fov_y_deg = 22.0
+[[light]]
+kind = "point"
+position = [3.0, 4.0, 5.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "icosphere"
+subdivisions = 8
+[object.material]
+ka = [0.2, 0.2, 0.2]
+kd = [0.5, 0.6, 0.7]
+ks = [0.5, 0.5, 0.5]
+n = 32.0
+"#
+    );
+    let bunny = format!(
+        r#"{COMMON}
+[camera]
+eye = [-0.03, 0.10, 0.2]
+target = [-0.03, 0.10, 0.0]
+fov_y_deg = 22.0
+[[light]]
+kind = "point"
+position = [0.3, 0.5, 0.6]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+mesh = "stanford-bunny.obj"
+normals = "smooth"
+[object.material]
+ka = [0.2, 0.2, 0.2]
+kd = [0.7, 0.6, 0.5]
+ks = [0.5, 0.5, 0.5]
+n = 32.0
+"#
+    );
+    let mut v = vec![(
+        "icosphere-1.3M",
+        Scene::parse(&ico, "icosphere", Path::new(".")).unwrap(),
+    )];
+    let meshes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
+    if meshes.join("stanford-bunny.obj").is_file() {
+        v.push(("bunny-69k", Scene::parse(&bunny, "bunny", &meshes).unwrap()));
+    } else {
+        eprintln!("../shared/meshes not found: skipping the bunny");
+    }
+    v
+}
+
+fn bench(c: &mut Criterion) {
+    for (name, s) in scenes() {
+        let mut g = c.benchmark_group("raster");
+        g.sample_size(10)
+            .measurement_time(Duration::from_secs(6))
+            .warm_up_time(Duration::from_secs(1));
+        for (label, shading) in [
+            ("flat", ShadingMode::Flat),
+            ("gouraud", ShadingMode::Gouraud),
+            ("phong", ShadingMode::Phong),
+        ] {
+            let opt = RasterOptions {
+                shading,
+                interpolation: Interpolation::Perspective,
+                aovs: false,
+                progress: false,
+            };
+            let out = raster::render(&s, &opt);
+            let secs = out.render_s;
+            eprintln!(
+                "{name} {label}: {} triangles, {} fragments, {} shaded pixels, {} evaluations; \
+                 one frame render_s {:.1} ms = {:.1} Mtri/s, {:.1} Mfrag/s",
+                out.counts.triangles,
+                out.counts.fragments,
+                out.counts.covered_pixels,
+                out.counts.illumination_evaluations,
+                secs * 1e3,
+                out.counts.triangles as f64 / secs / 1e6,
+                out.counts.fragments as f64 / secs / 1e6
+            );
+            g.bench_function(BenchmarkId::new(label, name), |b| {
+                b.iter(|| raster::render(&s, &opt).render_s)
+            });
+        }
+        let opt = RayCastOptions {
+            aovs: false,
+            space: Space::View,
+            progress: false,
+        };
+        g.bench_function(BenchmarkId::new("reference", name), |b| {
+            b.iter(|| raycast::render(&s, &opt).render_s)
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
