@@ -10,10 +10,13 @@
 //! ```
 //!
 //! is implemented once, in [`shading`]. The reference ([`raycast`]) finds the visible surface
-//! of every pixel by casting a ray through a BVH and evaluates it there in `f64`.
+//! of every pixel by casting a ray through a BVH and evaluates it there in `f64`; the
+//! rasterizer ([`raster`]) draws the same triangles with flat, Gouraud or Phong shading in
+//! `f32`, calling the same code.
 //!
 //! Module map: [`scene`] (file → validated scene), [`geometry`] (meshes, shapes, normals),
-//! [`shading`] (the equation), [`raycast`] (the reference), [`image`] (buffers and files),
+//! [`shading`] (the equation), [`raycast`] (the reference), [`raster`] (the interpolated
+//! models), [`image`] (buffers and files),
 //! [`summary`] (the JSON record of a run), [`cli`] (the command line).
 
 #![warn(missing_docs)]

@@ -292,3 +292,71 @@ fn bad_output_paths_and_overrides_exit_2_before_rendering() {
     );
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 1);
 }
+
+#[test]
+fn raster_writes_the_same_outputs_and_counts_its_work() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), SMALL).unwrap();
+    for (mode, evals_key) in [
+        ("flat", "pieces"),
+        ("gouraud", ""),
+        ("phong", "covered_pixels"),
+    ] {
+        let json = format!("{mode}.json");
+        let aov = format!("aov-{mode}");
+        let o = refshade(
+            d.path(),
+            &[
+                "raster",
+                "s.toml",
+                "--shading",
+                mode,
+                "--interpolation",
+                "screen",
+                "--exr",
+                "a.exr",
+                "--aov",
+                &aov,
+                "--json",
+                &json,
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for f in ["triangle_id.exr", "depth.exr", "normal.exr", "specular.exr"] {
+            assert!(d.path().join(&aov).join(f).is_file(), "{mode}: {f} missing");
+        }
+        let j: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.path().join(&json)).unwrap()).unwrap();
+        assert_eq!(j["renderer"], "raster");
+        assert_eq!(j["shading"], mode);
+        assert_eq!(j["interpolation"], "screen");
+        assert_eq!(j["precision"], "f32");
+        assert_eq!(j["counts"]["triangles"], 320);
+        let evals = j["counts"]["illumination_evaluations"].as_u64().unwrap();
+        if evals_key.is_empty() {
+            // Gouraud: one evaluation per lit vertex, fewer than the triangles' corners
+            assert!(evals > 0 && evals < 3 * 320, "{evals}");
+        } else {
+            assert_eq!(evals, j["counts"][evals_key].as_u64().unwrap(), "{mode}");
+        }
+        let ids =
+            refshade::image::io::read_exr(&d.path().join(&aov).join("triangle_id.exr")).unwrap();
+        let covered = ids
+            .uint("id")
+            .unwrap()
+            .iter()
+            .filter(|i| **i != u32::MAX)
+            .count();
+        assert_eq!(
+            covered as u64,
+            j["counts"]["covered_pixels"].as_u64().unwrap()
+        );
+    }
+    // a bad shading name is a usage error: exit 2, nothing written
+    let o = refshade(
+        d.path(),
+        &["raster", "s.toml", "--shading", "wireframe", "-o", "x.png"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!d.path().join("x.png").exists());
+}
