@@ -302,7 +302,7 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     let band_counts: Vec<(u64, u64, u64)> = outs
         .into_par_iter()
         .enumerate()
-        // one depth and one id buffer per worker, reused band after band (allocating them
+        // one key and one id buffer per worker, reused band after band (allocating them
         // per band cost a page fault per 4 KiB each time)
         .map_init(
             || (Vec::new(), Vec::new()),
@@ -511,6 +511,17 @@ fn edges_at(s: &Setup, x: u32, y: u32) -> [i64; 3] {
     [edge(v1, v2, p), edge(v2, v0, p), edge(v0, v1, p)]
 }
 
+/// The bits of a (non-NaN) f32 as a u32 that sorts in the same order (−0 taken as +0).
+#[inline(always)]
+fn ordered(z: f32) -> u32 {
+    let b = (z + 0.0).to_bits();
+    if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
+}
+
 /// Calls `f(x, y, edges)` for every pixel of rows `y0..=y1` whose centre the piece covers
 /// (the top-left rule on its edges), with the three edge functions there.
 #[inline(always)]
@@ -575,39 +586,36 @@ impl BandContext<'_> {
         b: u32,
         bin: &[u32],
         out: BandOut,
-        depth: &mut Vec<f32>,
+        keys: &mut Vec<u64>,
         winner: &mut Vec<u32>,
     ) -> (u64, u64, u64) {
         let w = self.width as usize;
         let y_base = b * BAND;
         let rows = out.beauty.len() / w;
         let n = rows * w;
-        depth.clear();
-        depth.resize(n, f32::INFINITY);
-        winner.clear();
-        winner.resize(n, u32::MAX);
+        // The depth test as one integer minimum: key = (depth as ordered bits) << 32 | piece.
+        // Pieces are numbered in triangle order, so equal depths go to the smaller
+        // triangle id, whatever order the pieces are drawn in.
+        keys.clear();
+        keys.resize(n, u64::MAX);
         let mut fragments = 0u64;
         for &pi in bin {
             let s = &self.pieces[pi as usize];
-            let tri = s.triangle;
             let y_end = y_base + rows as u32 - 1;
             for_each_fragment(s, y_base, y_end, |x, y, e| {
                 fragments += 1;
                 let l1 = e[1] as f32 * s.inv_area;
                 let l2 = e[2] as f32 * s.inv_area;
                 let z = s.z[0] + l1 * (s.z[1] - s.z[0]) + l2 * (s.z[2] - s.z[0]);
+                let key = (ordered(z) as u64) << 32 | pi as u64;
                 let i = (y - y_base) as usize * w + x as usize;
-                let cur = winner[i];
-                let closer = z < depth[i]
-                    || (z == depth[i]
-                        && cur != u32::MAX
-                        && tri < self.pieces[cur as usize].triangle);
-                if closer {
-                    depth[i] = z;
-                    winner[i] = pi;
+                if key < keys[i] {
+                    keys[i] = key;
                 }
             });
         }
+        winner.clear();
+        winner.extend(keys.iter().map(|&k| k as u32));
         let (covered, evals) = self.resolve(y_base, winner, out);
         (fragments, covered, evals)
     }
@@ -726,5 +734,33 @@ impl BandContext<'_> {
             }
         }
         (covered, evals)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ordered;
+
+    #[test]
+    fn ordered_bits_sort_like_the_floats() {
+        let v = [
+            -f32::INFINITY,
+            -1.0,
+            -0.5,
+            -1e-30,
+            -0.0,
+            0.0,
+            1e-30,
+            0.25,
+            1.0,
+            f32::INFINITY,
+        ];
+        for w in v.windows(2) {
+            if w[0] == w[1] {
+                assert_eq!(ordered(w[0]), ordered(w[1]), "−0 and +0 are one depth");
+            } else {
+                assert!(ordered(w[0]) < ordered(w[1]), "{} < {}", w[0], w[1]);
+            }
+        }
     }
 }
