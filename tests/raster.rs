@@ -642,5 +642,16 @@ fn bit_identical_for_any_thread_count() {
             let (a, b) = (one.aovs.as_ref().unwrap(), other.aovs.as_ref().unwrap());
             assert!(a.triangle_id == b.triangle_id && a.depth == b.depth);
         }
+        // and the image does not depend on whether AOVs are written
+        let plain = raster::render(
+            &s,
+            &RasterOptions {
+                shading: mode,
+                interpolation: Interpolation::Perspective,
+                aovs: false,
+                progress: false,
+            },
+        );
+        assert!(plain.image == one.image, "{mode:?}: --aov changes the image");
     }
 }

@@ -336,6 +336,11 @@ struct Lit {
     /// Gouraud with `two_sided`: per vertex, lit with the flipped normal (zero where no
     /// back-facing triangle uses the vertex).
     back: Vec<Terms<f32>>,
+    /// Gouraud: `front` and `back` summed per vertex. The beauty image interpolates these
+    /// (the sum of interpolated terms is the interpolated sum; one colour instead of four
+    /// per corner), with or without AOVs, so the image does not depend on `--aov`.
+    front_total: Vec<Rgb<f32>>,
+    back_total: Vec<Rgb<f32>>,
     evaluations: u64,
 }
 
@@ -351,6 +356,8 @@ impl Lit {
             ShadingMode::Phong => Lit {
                 front: Vec::new(),
                 back: Vec::new(),
+                front_total: Vec::new(),
+                back_total: Vec::new(),
                 evaluations: 0,
             },
             ShadingMode::Flat => {
@@ -376,6 +383,8 @@ impl Lit {
                 Lit {
                     front,
                     back: Vec::new(),
+                    front_total: Vec::new(),
+                    back_total: Vec::new(),
                     evaluations,
                 }
             }
@@ -417,8 +426,10 @@ impl Lit {
                     })
                     .collect();
                 let evaluations = need.iter().map(|&n| n.count_ones() as u64).sum();
-                let (front, back) = lit.into_iter().unzip();
+                let (front, back): (Vec<Terms<f32>>, Vec<Terms<f32>>) = lit.into_iter().unzip();
                 Lit {
+                    front_total: front.iter().map(|t| t.total()).collect(),
+                    back_total: back.iter().map(|t| t.total()).collect(),
                     front,
                     back,
                     evaluations,
@@ -693,21 +704,19 @@ impl BandContext<'_> {
             let (terms, n) = match self.opt.shading {
                 ShadingMode::Flat => (self.lit.front[t], self.shader.orient(prep.face[t], front)),
                 ShadingMode::Gouraud => {
-                    let side = if front || !self.shader.two_sided {
-                        &self.lit.front
-                    } else {
-                        &self.lit.back
-                    };
+                    let back = !front && self.shader.two_sided;
+                    let total = if back { &self.lit.back_total } else { &self.lit.front_total };
+                    out.beauty[i] =
+                        rgb(total[i0] * beta[0] + total[i1] * beta[1] + total[i2] * beta[2]);
+                    if !aovs {
+                        continue;
+                    }
+                    let side = if back { &self.lit.back } else { &self.lit.front };
                     let mut terms = Terms::zero();
                     terms.add_scaled(&side[i0], beta[0]);
                     terms.add_scaled(&side[i1], beta[1]);
                     terms.add_scaled(&side[i2], beta[2]);
-                    // the normal only for the AOV: Gouraud shading does not use it
-                    let n = if aovs {
-                        interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t])
-                    } else {
-                        V3::zero()
-                    };
+                    let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
                     (terms, self.shader.orient(n, front))
                 }
                 ShadingMode::Phong => {
@@ -720,7 +729,9 @@ impl BandContext<'_> {
                     (self.shader.eval(m, p, n), n)
                 }
             };
-            out.beauty[i] = rgb(terms.total());
+            if self.opt.shading != ShadingMode::Gouraud {
+                out.beauty[i] = rgb(terms.total());
+            }
             if self.opt.aovs {
                 out.terms[0][i] = rgb(terms.emissive);
                 out.terms[1][i] = rgb(terms.ambient);
