@@ -12,6 +12,12 @@ Not a test: the project's tests never need the peers. Run with the peer's venv p
 
   PY=$HOME/.cache/refshade-peers/venv-gl/bin/python
   $PY docs/tools/mesa_compare.py ../shared/peers/gl/scenes/*.toml
+  $PY docs/tools/mesa_compare.py --convert scenes/geometry/*.toml
+
+With --convert, each scene is one of ours: every object is written to OBJ with
+`refshade mesh` (world space, the normals in use), the peer renders a copy of the scene that
+points at those files (`normals = "file"`, no transforms), and refshade renders the original,
+so the check also covers the mesh export.
 """
 import json
 import os
@@ -33,16 +39,64 @@ def exr_channels(path):
         return {k: np.asarray(v.pixels) for k, v in f.channels().items()}
 
 
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
+    raise TypeError(v)
+
+
+def convert(scene, binary, out):
+    """Our scene -> a scene of OBJ files written by `refshade mesh`; returns its path."""
+    import tomllib
+    with open(scene, "rb") as f:
+        doc = tomllib.load(f)
+    name = os.path.splitext(os.path.basename(scene))[0]
+    lines = []
+    for table in ("render", "camera", "ambient"):
+        if table in doc:
+            lines.append(f"[{table}]")
+            lines += [f"{k} = {toml_value(v)}" for k, v in doc[table].items()]
+    for light in doc.get("light", []):
+        lines.append("[[light]]")
+        lines += [f"{k} = {toml_value(v)}" for k, v in light.items()]
+    for i, obj in enumerate(doc.get("object", [])):
+        path = os.path.join(out, f"{name}.obj{i}.obj")
+        subprocess.run([binary, "mesh", scene, "--object", str(i), "-o", path], check=True,
+                       stderr=subprocess.DEVNULL)
+        lines.append("[[object]]")
+        lines.append(f"mesh = {toml_value(path)}")
+        lines.append('normals = "file"')
+        if "material" in obj:
+            lines.append("[object.material]")
+            lines += [f"{k} = {toml_value(v)}" for k, v in obj["material"].items()]
+    conv = os.path.join(out, f"{name}.converted.toml")
+    with open(conv, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return conv
+
+
 def main():
     out = os.environ.get("OUT", "/tmp/refshade-mesa")
+    args = sys.argv[1:]
+    converting = "--convert" in args
+    args = [a for a in args if a != "--convert"]
     modes = os.environ.get("MODES", "flat,gouraud,phong").split(",")
     os.makedirs(out, exist_ok=True)
     binary = os.path.join(ROOT, "target", "release", "refshade")
-    for scene in sys.argv[1:]:
+    for scene in args:
         name = os.path.splitext(os.path.basename(scene))[0]
+        peer_scene = convert(scene, binary, out) if converting else scene
         for mode in modes:
             prefix = os.path.join(out, f"{name}.{mode}")
-            subprocess.run([sys.executable, os.path.join(PEER, "glpeer.py"), scene, "--pipeline", "glsl",
+            subprocess.run([sys.executable, os.path.join(PEER, "glpeer.py"), peer_scene, "--pipeline", "glsl",
                             "--shading", mode, "--ids", "--frames", "3", "--out", prefix],
                            check=True, stdout=subprocess.DEVNULL)
             subprocess.run([binary, "raster", scene, "--shading", mode, "--exr", prefix + ".rs.exr",
