@@ -652,6 +652,9 @@ fn bit_identical_for_any_thread_count() {
                 progress: false,
             },
         );
-        assert!(plain.image == one.image, "{mode:?}: --aov changes the image");
+        assert!(
+            plain.image == one.image,
+            "{mode:?}: --aov changes the image"
+        );
     }
 }

@@ -8,6 +8,8 @@ mod cli;
 mod closed_form;
 /// Normals under transforms.
 mod normals;
+/// Property tests of the illumination model.
+mod properties;
 /// The rasterizer: coverage, agreement with the reference, interpolation, clipping.
 mod raster;
 /// Ray casting: BVH vs brute force, watertightness, determinism.

@@ -705,13 +705,21 @@ impl BandContext<'_> {
                 ShadingMode::Flat => (self.lit.front[t], self.shader.orient(prep.face[t], front)),
                 ShadingMode::Gouraud => {
                     let back = !front && self.shader.two_sided;
-                    let total = if back { &self.lit.back_total } else { &self.lit.front_total };
+                    let total = if back {
+                        &self.lit.back_total
+                    } else {
+                        &self.lit.front_total
+                    };
                     out.beauty[i] =
                         rgb(total[i0] * beta[0] + total[i1] * beta[1] + total[i2] * beta[2]);
                     if !aovs {
                         continue;
                     }
-                    let side = if back { &self.lit.back } else { &self.lit.front };
+                    let side = if back {
+                        &self.lit.back
+                    } else {
+                        &self.lit.front
+                    };
                     let mut terms = Terms::zero();
                     terms.add_scaled(&side[i0], beta[0]);
                     terms.add_scaled(&side[i1], beta[1]);
