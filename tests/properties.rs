@@ -226,7 +226,7 @@ proptest! {
     #[test]
     fn a_common_rotation_changes_nothing(
         m in material(), lights in prop::collection::vec(light(), 1..4),
-        n in unit(), v in unit(), axis in unit(), angle in 0.0f64..6.28, model in 0..5usize,
+        n in unit(), v in unit(), axis in unit(), angle in 0.0f64..std::f64::consts::TAU, model in 0..5usize,
     ) {
         let r = glam::DQuat::from_axis_angle(axis, angle);
         let a = eval(MODELS[model], &m, DVec3::ZERO, n, v, &lights);

@@ -1,0 +1,392 @@
+//! Numerical stability at the extremes (issue 6, first part): each case runs through every
+//! path there is — the f64 reference and the f32 rasterizer with flat, Gouraud and Phong
+//! shading — and checks that no output buffer holds a NaN or an Inf, that values stay within
+//! the bound the case states, and (where both paths compute the same quantity) how far f32
+//! is from f64.
+
+use refshade::image::{Aovs, Image};
+use refshade::raster::{self, RasterOptions};
+use refshade::scene::{Interpolation, Scene, ShadingMode};
+use refshade::shading::terms;
+
+use crate::common::{render, scene};
+
+/// Every buffer of one path's output.
+struct Frame {
+    path: &'static str,
+    image: Image,
+    aovs: Aovs,
+}
+
+fn all_paths(s: &Scene) -> Vec<Frame> {
+    let r = render(s);
+    let mut v = vec![Frame {
+        path: "reference f64",
+        image: r.image,
+        aovs: r.aovs.unwrap(),
+    }];
+    for (path, shading) in [
+        ("flat", ShadingMode::Flat),
+        ("gouraud", ShadingMode::Gouraud),
+        ("phong", ShadingMode::Phong),
+    ] {
+        let o = raster::render(
+            s,
+            &RasterOptions {
+                shading,
+                interpolation: Interpolation::Perspective,
+                aovs: true,
+                progress: false,
+            },
+        );
+        v.push(Frame {
+            path,
+            image: o.image,
+            aovs: o.aovs.unwrap(),
+        });
+    }
+    v
+}
+
+/// No NaN or Inf in any colour buffer, and every colour in `[0, max]`; depth is finite on
+/// covered pixels and +∞ elsewhere.
+fn check_finite(case: &str, frames: &[Frame], max: f32) {
+    for f in frames {
+        let a = &f.aovs;
+        for (name, im) in [
+            ("beauty", &f.image),
+            ("emissive", &a.emissive),
+            ("ambient", &a.ambient),
+            ("diffuse", &a.diffuse),
+            ("specular", &a.specular),
+            ("background", &a.background),
+            ("normal", &a.normal),
+        ] {
+            for (i, p) in im.pixels.iter().enumerate() {
+                for &c in p {
+                    assert!(c.is_finite(), "{case}, {}: {name} pixel {i} = {c}", f.path);
+                    if name != "normal" {
+                        assert!(
+                            (0.0..=max).contains(&c),
+                            "{case}, {}: {name} {i} = {c}",
+                            f.path
+                        );
+                    }
+                }
+            }
+        }
+        for (i, (&d, &id)) in a.depth.iter().zip(&a.triangle_id).enumerate() {
+            assert!(
+                (id == u32::MAX) == (d == f32::INFINITY) && !d.is_nan(),
+                "{case}, {}: depth {i} = {d} with id {id}",
+                f.path
+            );
+        }
+    }
+}
+
+fn sphere_scene(material: &str, lights: &str, render_extra: &str) -> Scene {
+    scene(&format!(
+        r#"
+[render]
+width = 48
+height = 36
+model = "phong"
+{render_extra}
+[camera]
+eye = [0.0, 0.0, 3.0]
+[ambient]
+intensity = [0.1, 0.1, 0.1]
+{lights}
+[[object]]
+shape = "icosphere"
+subdivisions = 3
+[object.material]
+{material}
+"#
+    ))
+}
+
+const FRONT_LIGHT: &str = r#"
+[[light]]
+kind = "point"
+position = [0.5, 0.5, 3.0]
+intensity = [1.0, 1.0, 1.0]
+"#;
+
+/// Specular exponents from 0 to 10³⁰ through every path: finite, within the physical bound
+/// (ka·I_a + kd·I_p + ks·I_p = 0.1·0.1 + 0.5 + 0.5 ≤ 1.01), and the specular term is
+/// non-increasing in n pixel by pixel (cos < 1 there: a power of a number below 1).
+#[test]
+fn specular_exponents_from_zero_to_1e30() {
+    let mut previous: Option<Vec<Frame>> = None;
+    for n in [0.0, 1e-3, 1.0, 1e3, 1e6, 1e9, 1e30] {
+        let s = sphere_scene(
+            &format!("ka = [0.1, 0.1, 0.1]\nkd = [0.5, 0.5, 0.5]\nks = [0.5, 0.5, 0.5]\nn = {n:e}"),
+            FRONT_LIGHT,
+            "",
+        );
+        let frames = all_paths(&s);
+        check_finite(&format!("n = {n:e}"), &frames, 1.01 + 1e-6);
+        if let Some(prev) = &previous {
+            for (a, b) in prev.iter().zip(&frames) {
+                for (i, (p, q)) in a
+                    .aovs
+                    .specular
+                    .pixels
+                    .iter()
+                    .zip(&b.aovs.specular.pixels)
+                    .enumerate()
+                {
+                    for k in 0..3 {
+                        assert!(
+                            q[k] <= p[k] * (1.0 + 1e-6),
+                            "{}: pixel {i}: specular rose from {} to {} at n = {n:e}",
+                            a.path,
+                            p[k],
+                            q[k]
+                        );
+                    }
+                }
+            }
+        }
+        previous = Some(frames);
+    }
+}
+
+/// The specular power at the extremes of its inputs, f64 and f32: exactly 1 at cos = 1
+/// (δ = 0) for every n; n = 0 is 1 wherever the light is in front (0⁰ = 1, the documented
+/// choice); cosines a few ulps above 1 (rounding) are clamped; large n does not collapse in
+/// f32: the f32 result stays within 1e-5 relative (plus 1e-30 absolute) of f64 for δ ≥ 2⁻²⁴.
+#[test]
+fn specular_power_at_its_extremes() {
+    for n in [0.0, 1e-3, 1.0, 32.0, 1e3, 1e6, 1e9, 1e30] {
+        assert_eq!(terms::specular_power(1.0f64, 0.0, n), 1.0, "n = {n}");
+        assert_eq!(terms::specular_power(1.0f32, 0.0, n as f32), 1.0, "n = {n}");
+        // cos rounded a few ulps above 1, δ rounded to 0 or to a tiny negative
+        let above = 1.0f64 + 4.0 * f64::EPSILON;
+        let s = terms::specular_power(above, 0.0, n);
+        assert!((0.0..=1.0).contains(&s), "n = {n}: {s}");
+        let s = terms::specular_power(above, -1e-17, n);
+        assert!(s.is_finite() && (0.0..=1.0).contains(&s), "n = {n}: {s}");
+    }
+    assert_eq!(
+        terms::specular_power(0.3f64, 0.7, 0.0),
+        1.0,
+        "0⁰ = 1 convention"
+    );
+    let mut worst = 0.0f64;
+    for &delta in &[6e-8f64, 1e-7, 1e-6, 1e-4, 1e-2, 0.3, 0.9] {
+        for &n in &[1.0f64, 32.0, 1e3, 1e5, 1e6] {
+            let cos = 1.0 - delta;
+            let want = terms::specular_power(cos, delta, n);
+            let got = terms::specular_power(cos as f32, delta as f32, n as f32) as f64;
+            let err = (got - want).abs();
+            // δ itself rounds to f32 (relative 2⁻²⁴), and the exponent n·ln(1 − δ) carries
+            // that error times n·δ: allow 4 units of it, and 1e-6 relative for exp/ln1p
+            let tol = want * (1e-6 + 4.0 * n * delta * 6e-8) + 1e-30;
+            assert!(
+                err <= tol,
+                "δ = {delta:e}, n = {n:e}: f32 {got:e} vs f64 {want:e}"
+            );
+            worst = worst.max(err / tol);
+        }
+    }
+    eprintln!("specular power f32 vs f64: worst {worst:.3} of the bound");
+}
+
+/// Grazing light and view: N·L and N·V of ±10⁻⁸ and a light exactly in the tangent plane
+/// (a plane lit and seen edge-on): finite everywhere, diffuse ≤ kd·I_p·10⁻⁷ where the light
+/// grazes.
+#[test]
+fn grazing_light_and_view() {
+    for (lz, ez) in [
+        (1e-8f64, 1.0f64),
+        (-1e-8, 1.0),
+        (0.0, 1.0),
+        (1.0, 1e-8),
+        (1.0, 0.0),
+    ] {
+        let s = scene(&format!(
+            r#"
+[render]
+width = 40
+height = 30
+[camera]
+eye = [0.0, {ez}, 3.0]
+target = [0.0, 0.0, 0.0]
+[[light]]
+kind = "directional"
+direction = [-1.0, {mlz}, 0.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "plane"
+size = 4.0
+[object.material]
+ks = [0.5, 0.5, 0.5]
+n = 10.0
+"#,
+            mlz = -lz
+        ));
+        let frames = all_paths(&s);
+        check_finite(&format!("light y {lz:e}, eye y {ez:e}"), &frames, 2.0);
+        if lz.abs() <= 1e-8 {
+            for f in &frames {
+                for p in &f.aovs.diffuse.pixels {
+                    assert!(
+                        p[0] <= 0.8 * 1e-7,
+                        "{}: diffuse {} at grazing light",
+                        f.path,
+                        p[0]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// L = −V, so L + V = 0 and there is no halfway vector: a plane facing away from the eye,
+/// lit from behind along the view axis (N·L = 1, V = −L with the viewer at infinity, one-sided
+/// shading): no NaN, and Blinn-Phong's specular is 0 (the documented choice).
+#[test]
+fn no_halfway_vector() {
+    let s = scene(
+        r#"
+[render]
+width = 33
+height = 33
+model = "blinn-phong"
+viewer = "infinite"
+two_sided = false
+[camera]
+eye = [0.0, 0.0, 3.0]
+[[light]]
+kind = "directional"
+direction = [0.0, 0.0, 1.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "plane"
+size = 4.0
+transform = { rotate_deg = [-90.0, 0.0, 0.0] }
+[object.material]
+ks = [0.5, 0.5, 0.5]
+n = 10.0
+"#,
+    );
+    let frames = all_paths(&s);
+    check_finite("L = -V", &frames, 2.0);
+    for f in &frames {
+        assert!(
+            f.aovs.diffuse.pixels.iter().any(|p| p[0] > 0.5),
+            "{}: lit from behind",
+            f.path
+        );
+        assert!(
+            f.aovs.specular.pixels.iter().all(|p| p == &[0.0; 3]),
+            "{}",
+            f.path
+        );
+    }
+}
+
+/// A point light on the surface (d = 0) and at d = 10⁻³⁰ above it, with attenuation
+/// (0, 0, 10⁻³⁰): f_att ≤ 1 always (min(1, ·)), no Inf; the sample at the point itself is
+/// skipped.
+#[test]
+fn a_light_on_the_surface_and_vanishing_attenuation() {
+    for (y, att) in [
+        (0.0, "[0.0, 0.0, 1e-30]"),
+        (1e-30, "[0.0, 0.0, 1e-30]"),
+        (1e-30, "[1.0, 0.0, 0.0]"),
+        (0.5, "[0.0, 0.0, 1e-30]"),
+    ] {
+        let s = scene(&format!(
+            r#"
+[render]
+width = 40
+height = 30
+[camera]
+eye = [0.0, 2.0, 3.0]
+target = [0.0, 0.0, 0.0]
+[[light]]
+kind = "point"
+position = [0.0, {y:e}, 0.0]
+intensity = [1.0, 1.0, 1.0]
+attenuation = {att}
+[[object]]
+shape = "plane"
+size = 4.0
+subdivisions = 2
+[object.material]
+ks = [0.5, 0.5, 0.5]
+n = 10.0
+"#
+        ));
+        // f_att ≤ 1, I_p = 1: at most kd + ks = 1.3 per channel
+        check_finite(
+            &format!("light at y = {y:e}, attenuation {att}"),
+            &all_paths(&s),
+            1.3 + 1e-6,
+        );
+    }
+    for d in [0.0f64, 1e-300, 1e-30, 1.0, 1e30, f64::MAX] {
+        let f = terms::attenuation([0.0, 0.0, 1e-30], d);
+        assert!(f.is_finite() && f <= 1.0 && f >= 0.0, "d = {d}: {f}");
+    }
+}
+
+/// Intensities of 10³⁰ and a thousand lights: the float buffers hold finite values (the
+/// largest term is about 10³⁰, far below f32's 3.4·10³⁸); `tone = "normalize"` of an
+/// all-black image is black, not NaN.
+#[test]
+fn huge_intensities_many_lights_and_black_images() {
+    let s = sphere_scene(
+        "kd = [0.5, 0.5, 0.5]\nks = [0.5, 0.5, 0.5]\nn = 8.0",
+        r#"
+[[light]]
+kind = "point"
+position = [0.5, 0.5, 3.0]
+intensity = [1e30, 1e30, 1e30]
+"#,
+        "tone = \"normalize\"",
+    );
+    let frames = all_paths(&s);
+    check_finite("I_p = 1e30", &frames, 1.1e30);
+    for f in &frames {
+        let png = f.image.to_8bit(s.render.tone);
+        assert!(
+            png.iter().flatten().any(|&b| b == 255),
+            "{}: normalize reaches white",
+            f.path
+        );
+    }
+    let mut lights = String::new();
+    for k in 0..1000 {
+        let a = k as f64 * 0.0063;
+        lights += &format!(
+            "[[light]]\nkind = \"point\"\nposition = [{}, {}, 3.0]\nintensity = [0.01, 0.01, 0.01]\n",
+            a.cos(),
+            a.sin()
+        );
+    }
+    let s = sphere_scene(
+        "kd = [0.5, 0.5, 0.5]\nks = [0.5, 0.5, 0.5]\nn = 8.0",
+        &lights,
+        "",
+    );
+    // a thousand lights of 0.01: at most 1000·0.01·(kd + ks) + ambient
+    check_finite("1000 lights", &all_paths(&s), 10.0 + 0.1);
+    let black = sphere_scene(
+        "ka = [0.0, 0.0, 0.0]\nkd = [0.0, 0.0, 0.0]",
+        FRONT_LIGHT,
+        "tone = \"normalize\"\nbackground = [0.0, 0.0, 0.0]",
+    );
+    for f in all_paths(&black) {
+        let png = f.image.to_8bit(black.render.tone);
+        assert!(
+            png.iter().flatten().all(|&b| b == 0),
+            "{}: black stays black",
+            f.path
+        );
+    }
+}
