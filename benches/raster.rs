@@ -114,6 +114,7 @@ fn bench(c: &mut Criterion) {
             aovs: false,
             space: Space::View,
             progress: false,
+            precision: refshade::raycast::Precision::F64,
         };
         g.bench_function(BenchmarkId::new("reference", name), |b| {
             b.iter(|| raycast::render(&s, &opt).render_s)

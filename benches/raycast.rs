@@ -210,6 +210,7 @@ fn bench(c: &mut Criterion) {
             aovs: false,
             space: Space::View,
             progress: false,
+            precision: refshade::raycast::Precision::F64,
         };
         g.bench_function(BenchmarkId::new("full_render", name), |b| {
             b.iter(|| refshade::raycast::render(&s, &opt).render_s)

@@ -10,7 +10,7 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::image::io::{self, Channel, OutputSet};
 use crate::raster::{self, RasterOptions};
-use crate::raycast::{self, RayCastOptions, Space};
+use crate::raycast::{self, Precision, RayCastOptions, Space};
 use crate::scene::Scene;
 use crate::summary::{self, RenderSummary, SceneInfo, Timings};
 
@@ -87,6 +87,10 @@ struct RenderArgs {
     /// The space to evaluate in (world is for verifying that the choice does not matter).
     #[arg(long, value_enum, default_value = "view")]
     space: SpaceArg,
+    /// The precision of the illumination model (f32: what single precision costs; the hit
+    /// point is refined in f64 either way).
+    #[arg(long, value_enum, default_value = "f64")]
+    precision: Precision,
 }
 
 #[derive(Args, Debug)]
@@ -167,12 +171,15 @@ struct Frame {
     aovs: Option<crate::image::Aovs>,
     plan: crate::shading::Plan,
     counts: summary::Counts,
+    /// `"f64"` or `"f32"`: the illumination model's precision.
+    precision: &'static str,
     build_s: f64,
     render_s: f64,
 }
 
 fn render(a: RenderArgs) -> Result<ExitCode> {
     let spp = a.spp;
+    let precision = a.precision;
     let space = match a.space {
         SpaceArg::View => Space::View,
         SpaceArg::World => Space::World,
@@ -193,6 +200,7 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
                 aovs,
                 space,
                 progress: true,
+                precision,
             };
             let out = raycast::render(scene, &opt);
             Frame {
@@ -200,6 +208,10 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
                 aovs: out.aovs,
                 plan: out.plan,
                 counts: summary::Counts::RayCast(out.counts),
+                precision: match precision {
+                    Precision::F64 => "f64",
+                    Precision::F32 => "f32",
+                },
                 build_s: out.build_s,
                 render_s: out.render_s,
             }
@@ -244,6 +256,7 @@ fn raster(a: RasterArgs) -> Result<ExitCode> {
                 aovs: out.aovs,
                 plan: out.plan,
                 counts: summary::Counts::Raster(out.counts),
+                precision: "f32",
                 build_s: out.build_s,
                 render_s: out.render_s,
             }
@@ -384,10 +397,6 @@ fn run_frame(
     }
     let write_s = t_write.elapsed().as_secs_f64();
     if let Some(p) = &a.json {
-        let precision = match path {
-            summary::Path::RayCast { .. } => "f64",
-            summary::Path::Raster { .. } => "f32",
-        };
         let s = RenderSummary {
             refshade_version: env!("CARGO_PKG_VERSION"),
             scene: SceneInfo {
@@ -397,7 +406,7 @@ fn run_frame(
             path,
             render: scene.render,
             camera: scene.camera,
-            precision,
+            precision: out.precision,
             threads,
             image_size: [w, h],
             objects: summary::objects(&scene),

@@ -360,3 +360,27 @@ fn raster_writes_the_same_outputs_and_counts_its_work() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!d.path().join("x.png").exists());
 }
+
+#[test]
+fn render_precision_f32_is_recorded() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), SMALL).unwrap();
+    for p in ["f32", "f64"] {
+        let json = format!("{p}.json");
+        let o = refshade(
+            d.path(),
+            &["render", "s.toml", "--precision", p, "--json", &json],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.path().join(&json)).unwrap()).unwrap();
+        assert_eq!(j["precision"], p);
+        assert_eq!(j["renderer"], "ray-cast");
+    }
+    let o = refshade(
+        d.path(),
+        &["render", "s.toml", "--precision", "f16", "-o", "x.png"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!d.path().join("x.png").exists());
+}

@@ -1,11 +1,12 @@
 //! Numerical stability at the extremes (issue 6, first part): each case runs through every
-//! path there is — the f64 reference and the f32 rasterizer with flat, Gouraud and Phong
-//! shading — and checks that no output buffer holds a NaN or an Inf, that values stay within
+//! path there is — the reference in f64 and in f32 (`--precision f32`) and the f32
+//! rasterizer with flat, Gouraud and Phong shading — and checks that no output buffer holds a NaN or an Inf, that values stay within
 //! the bound the case states, and (where both paths compute the same quantity) how far f32
 //! is from f64.
 
 use refshade::image::{Aovs, Image};
 use refshade::raster::{self, RasterOptions};
+use refshade::raycast::{self, Precision, RayCastOptions, Space};
 use refshade::scene::{Interpolation, Scene, ShadingMode};
 use refshade::shading::terms;
 
@@ -20,11 +21,19 @@ struct Frame {
 
 fn all_paths(s: &Scene) -> Vec<Frame> {
     let r = render(s);
-    let mut v = vec![Frame {
-        path: "reference f64",
-        image: r.image,
-        aovs: r.aovs.unwrap(),
-    }];
+    let r32 = reference_f32(s);
+    let mut v = vec![
+        Frame {
+            path: "reference f64",
+            image: r.image,
+            aovs: r.aovs.unwrap(),
+        },
+        Frame {
+            path: "reference f32",
+            image: r32.image,
+            aovs: r32.aovs.unwrap(),
+        },
+    ];
     for (path, shading) in [
         ("flat", ShadingMode::Flat),
         ("gouraud", ShadingMode::Gouraud),
@@ -46,6 +55,18 @@ fn all_paths(s: &Scene) -> Vec<Frame> {
         });
     }
     v
+}
+
+fn reference_f32(s: &Scene) -> raycast::RenderOutput {
+    raycast::render(
+        s,
+        &RayCastOptions {
+            aovs: true,
+            space: Space::View,
+            progress: false,
+            precision: Precision::F32,
+        },
+    )
 }
 
 /// No NaN or Inf in any colour buffer, and every colour in `[0, max]`; depth is finite on
@@ -387,6 +408,62 @@ intensity = [1e30, 1e30, 1e30]
             png.iter().flatten().all(|&b| b == 0),
             "{}: black stays black",
             f.path
+        );
+    }
+}
+
+/// The reference in f32 against the reference in f64 on every scene in scenes/ (200×150):
+/// the same hits (the geometry is f64 in both), and per channel
+/// |f32 − f64| ≤ 16·ε₃₂·(1 + n)·max(1, |I|) — the bound of the rasterizer's Phong test: some
+/// 16 f32 roundings on the vectors and the terms, times the specular power's condition
+/// number n. Prints the worst ratio to the bound per scene.
+#[test]
+fn f32_reference_within_its_bound_on_every_scene() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut files = Vec::new();
+    let mut stack = vec![root];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                if !p.ends_with("shared") {
+                    stack.push(p);
+                }
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    for path in files {
+        let mut s = Scene::load(&path).unwrap();
+        (s.render.width, s.render.height, s.render.spp) = (200, 150, 1);
+        let n_max = s
+            .objects
+            .iter()
+            .flat_map(|o| o.materials.iter().map(|m| m.shininess))
+            .fold(0.0f64, f64::max);
+        let (a, b) = (render(&s), reference_f32(&s));
+        assert_eq!(
+            a.aovs.as_ref().unwrap().triangle_id,
+            b.aovs.as_ref().unwrap().triangle_id
+        );
+        let mut worst = 0.0f64;
+        let mut max_abs = 0.0f64;
+        for (p, q) in a.image.pixels.iter().zip(&b.image.pixels) {
+            for k in 0..3 {
+                let (x, y) = (p[k] as f64, q[k] as f64);
+                let tol = 16.0 * f32::EPSILON as f64 * (1.0 + n_max) * x.abs().max(1.0);
+                assert!((x - y).abs() <= tol, "{}: {x} vs {y}", path.display());
+                worst = worst.max((x - y).abs() / tol);
+                max_abs = max_abs.max((x - y).abs());
+            }
+        }
+        eprintln!(
+            "f32 vs f64 reference, {}: max |diff| {max_abs:.2e} ({worst:.3} of the bound)",
+            path.strip_prefix(env!("CARGO_MANIFEST_DIR"))
+                .unwrap()
+                .display()
         );
     }
 }

@@ -160,6 +160,7 @@ fn closed_meshes_are_watertight_from_random_viewpoints() {
                             aovs: true,
                             space,
                             progress: false,
+                            precision: refshade::raycast::Precision::F64,
                         },
                     );
                     let ids = out.aovs.unwrap().triangle_id;

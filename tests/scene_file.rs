@@ -48,6 +48,7 @@ fn every_scene_renders_without_nan_or_inf() {
                 aovs: true,
                 space: Space::View,
                 progress: false,
+                precision: refshade::raycast::Precision::F64,
             },
         );
         let a = out.aovs.unwrap();

@@ -7,4 +7,6 @@ pub mod triangle;
 
 pub use crate::image::Aovs;
 pub use accel::{Accel, Hit};
-pub use render::{Counts, RayCastOptions, Reference, RenderOutput, Sample, Space, render};
+pub use render::{
+    Counts, Precision, RayCastOptions, Reference, RenderOutput, Sample, Space, render,
+};

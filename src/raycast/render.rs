@@ -8,10 +8,10 @@ use rayon::prelude::*;
 use super::accel::{Accel, Hit, PACKET, Ray};
 use super::triangle::barycentric_f64;
 use crate::image::{Aovs, Image};
-use crate::math::{AsV3, Rgb};
+use crate::math::{AsV3, Rgb, V3};
 use crate::progress::Progress;
 use crate::scene::{Scene, Viewer};
-use crate::shading::{self, Light, LightSample, Material, Plan, SurfacePoint, Terms};
+use crate::shading::{self, Emitter, Light, LightSample, Material, Plan, SurfacePoint, Terms};
 
 /// The space the reference evaluates in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -24,6 +24,18 @@ pub enum Space {
     World,
 }
 
+/// The precision the illumination model is evaluated in (`render --precision`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Precision {
+    /// Double precision: the reference.
+    F64,
+    /// Single precision, as a GPU would: the normal's interpolation and orientation and the
+    /// whole equation in f32. The hit point itself is still refined in f64, so that the
+    /// difference from `f64` is that of the equation's arithmetic alone.
+    F32,
+}
+
 /// Options of one ray-cast render.
 #[derive(Clone, Copy, Debug)]
 pub struct RayCastOptions {
@@ -33,6 +45,8 @@ pub struct RayCastOptions {
     pub space: Space,
     /// Show a progress bar on stderr for long renders.
     pub progress: bool,
+    /// The illumination model's precision.
+    pub precision: Precision,
 }
 
 impl Default for RayCastOptions {
@@ -41,6 +55,7 @@ impl Default for RayCastOptions {
             aovs: false,
             space: Space::View,
             progress: false,
+            precision: Precision::F64,
         }
     }
 }
@@ -109,6 +124,9 @@ struct Prepared {
     object_start: Vec<u32>,
     materials: Vec<Material<f64>>,
     lights: Vec<Light<f64>>,
+    /// The same materials and lights in f32 (for `Precision::F32`).
+    materials32: Vec<Material<f32>>,
+    lights32: Vec<Light<f32>>,
     accel: Accel,
     eye: DVec3,
     /// `frame_from_view` rotation (identity for view space).
@@ -134,6 +152,8 @@ fn prepare(scene: &Scene, space: Space) -> Prepared {
             .iter()
             .map(|l| l.transformed(&frame_from_world))
             .collect(),
+        materials32: Vec::new(),
+        lights32: Vec::new(),
         accel: Accel::build(&[]).0,
         triangle_count: 0,
         eye: frame_from_world.transform_point3(scene.camera.eye),
@@ -154,6 +174,8 @@ fn prepare(scene: &Scene, space: Space) -> Prepared {
         p.materials.extend_from_slice(&o.materials);
     }
     p.object_start.push(p.triangles.len() as u32);
+    p.materials32 = p.materials.iter().map(|m| m.cast()).collect();
+    p.lights32 = p.lights.iter().map(|l| l.cast()).collect();
     let f32_tris: Vec<[Vec3; 3]> = p
         .triangles
         .iter()
@@ -274,6 +296,28 @@ impl Prepared {
         }
     }
 
+    /// The f64 version of an f32 light sample at point `p` (its light and sample index): the
+    /// direction towards it and its distance. `None` for a sample at `p` itself.
+    fn sample_f64(&self, s: &LightSample<f32>, p: DVec3) -> Option<LightSample<f64>> {
+        let light = &self.lights[s.light];
+        let towards = |q: V3<f64>| {
+            let to = q.to_dvec3() - p;
+            let d = to.length();
+            (d > 0.0).then(|| (to / d, Some(d)))
+        };
+        let (l, distance) = match &light.emitter {
+            Emitter::Directional { direction } => (-direction.to_dvec3(), None),
+            Emitter::Point { position } | Emitter::Spot { position, .. } => towards(*position)?,
+            Emitter::Area { samples } => towards(samples[s.sample])?,
+        };
+        Some(LightSample {
+            light: s.light,
+            sample: s.sample,
+            l: l.v3(),
+            distance,
+        })
+    }
+
     /// Whether light sample `s` reaches the hit (a shadow ray, offset off the surface).
     fn visible(&self, h: &SurfaceHit, s: &LightSample<f64>) -> bool {
         let l = DVec3::new(s.l.x, s.l.y, s.l.z);
@@ -321,6 +365,7 @@ pub struct Reference<'a> {
     scene: &'a Scene,
     prep: Prepared,
     plan: Plan,
+    precision: Precision,
     v_infinite: DVec3,
     grid: crate::scene::camera::PixelGrid,
     /// Seconds spent in [`Reference::new`].
@@ -328,8 +373,13 @@ pub struct Reference<'a> {
 }
 
 impl<'a> Reference<'a> {
-    /// Prepares `scene` for ray casting in `space`.
+    /// Prepares `scene` for ray casting in `space`, shading in f64.
     pub fn new(scene: &'a Scene, space: Space) -> Self {
+        Self::with_precision(scene, space, Precision::F64)
+    }
+
+    /// Prepares `scene` for ray casting in `space`, shading in `precision`.
+    pub fn with_precision(scene: &'a Scene, space: Space, precision: Precision) -> Self {
         let t0 = Instant::now();
         let prep = prepare(scene, space);
         let v_infinite = prep.frame_from_view.transform_vector3(DVec3::Z).normalize();
@@ -340,6 +390,7 @@ impl<'a> Reference<'a> {
             scene,
             prep,
             plan: scene.plan(),
+            precision,
             v_infinite,
             grid,
             build_s: t0.elapsed().as_secs_f64(),
@@ -406,24 +457,62 @@ impl<'a> Reference<'a> {
             n,
             v,
         };
-        let m = &self.prep.materials[self.prep.material_of[hit.slot as usize] as usize];
+        let mi = self.prep.material_of[hit.slot as usize] as usize;
         counts.illumination_evaluations += 1;
         let mut shadow_rays = 0u64;
-        let terms = shading::illuminate(
-            &self.plan,
-            m,
-            &point,
-            self.scene.ambient,
-            &self.prep.lights,
-            &mut |s: &LightSample<f64>| {
-                if rs.shadows {
-                    shadow_rays += 1;
-                    self.prep.visible(hit, s)
-                } else {
-                    true
-                }
-            },
-        );
+        let mut visible = |s: &LightSample<f64>| {
+            if rs.shadows {
+                shadow_rays += 1;
+                self.prep.visible(hit, s)
+            } else {
+                true
+            }
+        };
+        let (terms, n) = match self.precision {
+            Precision::F64 => (
+                shading::illuminate(
+                    &self.plan,
+                    &self.prep.materials[mi],
+                    &point,
+                    self.scene.ambient,
+                    &self.prep.lights,
+                    &mut visible,
+                ),
+                n,
+            ),
+            Precision::F32 => {
+                let v32 = |x: V3<f64>| V3::<f32>::from_f64(x.to_dvec3());
+                // the interpolated normal renormalized in f32, as a GPU would
+                let n32 = v32(hit.n.v3()).try_normalize().unwrap_or(v32(hit.ng.v3()));
+                let point32 = SurfacePoint {
+                    p: v32(point.p),
+                    n: shading::orient_normal(n32, front, rs.two_sided),
+                    v: v32(point.v),
+                };
+                let a = self.scene.ambient;
+                let t = shading::illuminate(
+                    &self.plan,
+                    &self.prep.materials32[mi],
+                    &point32,
+                    Rgb::new(a.r as f32, a.g as f32, a.b as f32),
+                    &self.prep.lights32,
+                    // shadow rays from the f64 sample: the same rays as the f64 reference, so
+                    // shadows do not change with the equation's precision
+                    &mut |s: &LightSample<f32>| match self.prep.sample_f64(s, hit.p) {
+                        Some(s64) => visible(&s64),
+                        None => true,
+                    },
+                );
+                let up = |c: Rgb<f32>| Rgb::new(c.r as f64, c.g as f64, c.b as f64);
+                let terms = Terms {
+                    emissive: up(t.emissive),
+                    ambient: up(t.ambient),
+                    diffuse: up(t.diffuse),
+                    specular: up(t.specular),
+                };
+                (terms, V3::from_f64(point32.n.to_dvec3()))
+            }
+        };
         counts.shadow_rays += shadow_rays;
         Sample {
             triangle: hit.triangle,
@@ -441,7 +530,7 @@ impl<'a> Reference<'a> {
 /// background). Every pixel is a pure function of its coordinates, so the result is
 /// bit-identical for any number of threads.
 pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
-    let reference = Reference::new(scene, opt.space);
+    let reference = Reference::with_precision(scene, opt.space, opt.precision);
     let t1 = Instant::now();
     let rs = &scene.render;
     let (w, h) = (rs.width, rs.height);

@@ -27,6 +27,7 @@ pub fn render(scene: &Scene) -> RenderOutput {
             aovs: true,
             space: Space::View,
             progress: false,
+            precision: refshade::raycast::Precision::F64,
         },
     )
 }
