@@ -467,3 +467,217 @@ fn f32_reference_within_its_bound_on_every_scene() {
         );
     }
 }
+
+fn obj_scene(obj: &str, camera: &str, extra_object: &str) -> (tempfile::TempDir, Scene) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("m.obj"), obj).unwrap();
+    let s = crate::common::scene_in(
+        &format!(
+            r#"
+[render]
+width = 64
+height = 48
+[camera]
+{camera}
+[[light]]
+kind = "point"
+position = [1.0, 2.0, 3.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+mesh = "m.obj"
+{extra_object}
+"#
+        ),
+        dir.path(),
+    );
+    (dir, s)
+}
+
+/// Zero-area, collinear and repeated-vertex triangles beside a normal one: skipped by every
+/// path (never the visible triangle, counted as degenerate), no NaN; a sliver 10⁻⁷ wide and
+/// vertex normals that cancel (two opposed faces sharing vertices) shade finitely.
+#[test]
+fn degenerate_and_sliver_triangles() {
+    // triangle 0 ordinary; 1 repeated vertex; 2 collinear; 3 one point; 4 a sliver 1e-7 high
+    // in front of it (near the origin, where f32 resolves 1e-7: a sliver below the f32
+    // resolution of its coordinates would be dropped as degenerate by the f32 BVH)
+    let obj = "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nv 0.5 0.5 0\nv 2 2 0\n\
+               v -1 0 0.5\nv 1 0 0.5\nv 0 1e-7 0.5\n\
+               f 1 2 3\nf 1 1 2\nf 1 4 5\nf 3 3 3\nf 6 7 8\n";
+    let (_d, s) = obj_scene(obj, "eye = [0.0, 0.0, 3.0]", "normals = \"smooth\"");
+    let frames = all_paths(&s);
+    check_finite("degenerates", &frames, 2.0);
+    for f in &frames {
+        for &id in &f.aovs.triangle_id {
+            assert!(
+                id == u32::MAX || id == 0 || id == 4,
+                "{}: degenerate {id} visible",
+                f.path
+            );
+        }
+    }
+    let r = render(&s);
+    assert_eq!(
+        r.counts.degenerate_triangles, 3,
+        "the zero-area, collinear and repeated ones"
+    );
+    let o = raster::render(&s, &RasterOptions::of(&s));
+    assert!(o.counts.degenerate_triangles >= 3, "{:?}", o.counts);
+    // opposed faces on the same three vertices: smooth normals cancel, fall back to the face
+    let (_d, s) = obj_scene(
+        "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\nf 1 3 2\n",
+        "eye = [0.2, 0.1, 3.0]",
+        "normals = \"smooth\"",
+    );
+    check_finite("cancelling normals", &all_paths(&s), 2.0);
+}
+
+/// An object far from the origin (10⁵ and 10⁷) and scaled by 10⁻⁶ and 10⁶, with the camera
+/// moved along: finite everywhere; at 10⁵ the image matches the one at the origin within
+/// the f32 geometry's resolution (hit pixels agree on ≥ 99%).
+#[test]
+fn far_from_the_origin_and_extreme_scales() {
+    let at = |offset: f64, scale: f64| {
+        scene(&format!(
+            r#"
+[render]
+width = 64
+height = 48
+[camera]
+eye = [{offset}, 0.0, {cz}]
+target = [{offset}, 0.0, 0.0]
+near = {near}
+far = {far}
+[[light]]
+kind = "directional"
+direction = [-1.0, -1.0, -1.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "icosphere"
+subdivisions = 3
+transform = {{ translate = [{offset}, 0.0, 0.0], scale = [{scale}, {scale}, {scale}] }}
+"#,
+            cz = 3.0 * scale,
+            near = 0.1 * scale,
+            far = 100.0 * scale
+        ))
+    };
+    let base = all_paths(&at(0.0, 1.0));
+    for (offset, scale) in [(1e5, 1.0), (1e7, 1.0), (0.0, 1e-6), (0.0, 1e6)] {
+        let frames = all_paths(&at(offset, scale));
+        check_finite(&format!("offset {offset:e}, scale {scale:e}"), &frames, 2.0);
+        if offset <= 1e5 {
+            for (a, b) in base.iter().zip(&frames) {
+                let same = a
+                    .aovs
+                    .triangle_id
+                    .iter()
+                    .zip(&b.aovs.triangle_id)
+                    .filter(|(x, y)| (**x == u32::MAX) == (**y == u32::MAX))
+                    .count();
+                let frac = same as f64 / a.aovs.triangle_id.len() as f64;
+                assert!(
+                    frac >= 0.99,
+                    "{} at {offset:e}×{scale:e}: coverage {frac}",
+                    a.path
+                );
+            }
+        }
+    }
+}
+
+/// The camera inside a closed mesh, near = 10⁻⁶ with far = 10⁹, and a plane crossing the
+/// eye plane: finite everywhere; inside the sphere every pixel sees it (from behind).
+#[test]
+fn camera_inside_a_mesh_and_extreme_clip_planes() {
+    let s = scene(
+        r#"
+[render]
+width = 48
+height = 36
+two_sided = true
+[camera]
+eye = [0.0, 0.0, 0.0]
+target = [0.0, 0.0, -1.0]
+near = 1e-6
+far = 1e9
+[[light]]
+kind = "point"
+position = [0.1, 0.2, 0.3]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "icosphere"
+subdivisions = 3
+[[object]]
+shape = "plane"
+size = 100.0
+transform = { translate = [0.0, -0.5, 0.0] }
+"#,
+    );
+    let frames = all_paths(&s);
+    check_finite("inside a sphere", &frames, 2.0);
+    for f in &frames {
+        assert!(
+            f.aovs.triangle_id.iter().all(|&id| id != u32::MAX),
+            "{}: a hole",
+            f.path
+        );
+    }
+}
+
+/// A triangle spanning about 10⁶ pixels across (clipped by the guard band), and images of
+/// 1×1 and 16384×1 pixels: finite, and the 1×1 pixel of Phong and of the f32 reference
+/// equals the f64 reference's (flat and Gouraud legitimately differ: that is their error).
+#[test]
+fn huge_triangles_and_extreme_image_shapes() {
+    let big = scene(
+        r#"
+[render]
+width = 64
+height = 48
+[camera]
+eye = [0.0, 0.0, 1.0]
+target = [0.0, 0.0, 0.0]
+fov_y_deg = 0.01
+[[light]]
+kind = "directional"
+direction = [0.0, 0.0, -1.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "plane"
+size = 100.0
+transform = { rotate_deg = [90.0, 0.0, 0.0] }
+"#,
+    );
+    let frames = all_paths(&big);
+    check_finite("a 1e6-pixel triangle", &frames, 2.0);
+    for f in &frames {
+        assert!(
+            f.aovs.triangle_id.iter().all(|&id| id != u32::MAX),
+            "{}: a hole",
+            f.path
+        );
+    }
+    for (w, h) in [(1u32, 1u32), (16384, 1)] {
+        let mut s = sphere_scene("ks = [0.5, 0.5, 0.5]\nn = 20.0", FRONT_LIGHT, "");
+        (s.render.width, s.render.height) = (w, h);
+        let frames = all_paths(&s);
+        check_finite(&format!("{w}×{h}"), &frames, 2.0);
+        if w == 1 {
+            let r = frames[0].image.pixels[0];
+            for f in frames
+                .iter()
+                .filter(|f| f.path == "phong" || f.path == "reference f32")
+            {
+                for k in 0..3 {
+                    assert!(
+                        (f.image.pixels[0][k] - r[k]).abs() < 1e-3,
+                        "{}: {:?} vs {r:?}",
+                        f.path,
+                        f.image.pixels[0]
+                    );
+                }
+            }
+        }
+    }
+}
