@@ -384,3 +384,136 @@ fn render_precision_f32_is_recorded() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!d.path().join("x.png").exists());
 }
+
+/// Malformed, truncated or binary scene, OBJ and MTL files; out-of-range faces; empty
+/// meshes: each exits 2 with one message naming the file (and the line where there is
+/// one), and leaves every existing file as it was. A missing MTL, a scene with no objects
+/// and one with no lights are warnings, not errors.
+#[test]
+fn broken_files_exit_2_and_lose_nothing() {
+    let scene_for = |mesh: &str| {
+        format!(
+            "[render]\nwidth = 8\nheight = 6\n[[light]]\nkind = \"point\"\n\
+             position = [0.0, 0.0, 3.0]\nintensity = [1.0, 1.0, 1.0]\n\
+             [[object]]\nmesh = \"{mesh}\"\nnormals = \"smooth\"\n"
+        )
+    };
+    let tri = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n";
+    let binary: Vec<u8> = (0..300u32).map(|i| (i * 151 % 256) as u8).collect();
+    // (files to write, scene file, what the message must name)
+    let cases: Vec<(Vec<(&str, Vec<u8>)>, &str, Vec<&str>)> = vec![
+        (
+            vec![("s.toml", SMALL[..SMALL.len() / 2].into())],
+            "s.toml",
+            vec!["s.toml:"],
+        ),
+        (
+            vec![("s.toml", binary.clone())],
+            "s.toml",
+            vec!["s.toml", "UTF-8"],
+        ),
+        (
+            vec![
+                ("s.toml", scene_for("m.obj").into()),
+                ("m.obj", binary.clone()),
+            ],
+            "s.toml",
+            vec!["m.obj", "UTF-8"],
+        ),
+        (
+            vec![
+                ("s.toml", scene_for("m.obj").into()),
+                ("m.obj", b"v 0 0 0\nv 1 0\n".to_vec()),
+            ],
+            "s.toml",
+            vec!["m.obj:2"],
+        ),
+        (
+            vec![
+                ("s.toml", scene_for("m.obj").into()),
+                ("m.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n".to_vec()),
+            ],
+            "s.toml",
+            vec!["m.obj:4", "out of range"],
+        ),
+        (
+            vec![
+                ("s.toml", scene_for("m.obj").into()),
+                ("m.obj", b"v 0 0 0\n".to_vec()),
+            ],
+            "s.toml",
+            vec!["m.obj", "no faces"],
+        ),
+        (
+            vec![
+                ("s.toml", scene_for("m.obj").into()),
+                ("m.obj", tri.into()),
+                ("m.mtl", b"newmtl a\nKd 0.5 0.5 0.5\nNs abc\n".to_vec()),
+            ],
+            "s.toml",
+            vec!["m.mtl:3", "Ns"],
+        ),
+        (
+            vec![
+                ("s.toml", scene_for("m.obj").into()),
+                ("m.obj", tri.into()),
+                ("m.mtl", binary.clone()),
+            ],
+            "s.toml",
+            vec!["m.mtl", "UTF-8"],
+        ),
+    ];
+    for (files, scene, needles) in cases {
+        let d = tempfile::tempdir().unwrap();
+        for (name, bytes) in &files {
+            std::fs::write(d.path().join(name), bytes).unwrap();
+        }
+        std::fs::write(d.path().join("old.png"), b"precious").unwrap();
+        let before = std::fs::read_dir(d.path()).unwrap().count();
+        for cmd in ["render", "raster"] {
+            let o = refshade(
+                d.path(),
+                &[cmd, scene, "-o", "old.png", "--json", "new.json"],
+            );
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{needles:?}: {err}");
+            for n in &needles {
+                assert!(err.contains(n), "message {err:?} lacks {n:?}");
+            }
+            assert_eq!(
+                err.lines().filter(|l| l.starts_with("error")).count(),
+                1,
+                "{err}"
+            );
+            assert_eq!(
+                std::fs::read(d.path().join("old.png")).unwrap(),
+                b"precious"
+            );
+            assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), before);
+        }
+    }
+    // warnings, not errors: a missing MTL, no objects, no lights
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("m.obj"), tri).unwrap();
+    std::fs::write(d.path().join("a.toml"), scene_for("m.obj")).unwrap();
+    std::fs::write(d.path().join("b.toml"), "[render]\nwidth = 8\nheight = 6\n").unwrap();
+    for (scene, warning) in [
+        ("a.toml", "m.mtl does not exist"),
+        ("b.toml", "no objects"),
+        ("b.toml", "no lights"),
+    ] {
+        let o = refshade(d.path(), &["render", scene, "-o", "x.png"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{scene}: {err}");
+        assert!(err.contains(warning), "{scene}: {err:?} lacks {warning:?}");
+    }
+    // an output path whose folder is a file; a width of 10⁸
+    for args in [
+        vec!["render", "a.toml", "-o", "a.toml/x.png"],
+        vec!["render", "a.toml", "--width", "100000000"],
+        vec!["raster", "a.toml", "--height", "100000000"],
+    ] {
+        let o = refshade(d.path(), &args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+    }
+}

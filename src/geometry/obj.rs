@@ -54,9 +54,17 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
         line,
         message,
     };
-    let text =
+    let bytes =
         std::fs::read(path).map_err(|e| err(None, format!("cannot read the OBJ file: {e}")))?;
-    let text = String::from_utf8_lossy(&text);
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        err(
+            None,
+            format!(
+                "not UTF-8 text (byte {}): is this an OBJ file?",
+                e.valid_up_to()
+            ),
+        )
+    })?;
     // Positions and normals keep their own indices (not tobj's single index, which would
     // split a vertex wherever its faces use different `vt`/`vn`): a vertex is an OBJ `v`,
     // so smooth normals with weld = false still average across texture seams.
@@ -83,11 +91,22 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
     let mtl = match mtl {
         Ok(m) => m,
         Err(e) => {
-            if text.lines().any(|l| l.trim_start().starts_with("mtllib")) {
-                warnings.push(format!(
-                    "{}: cannot read its MTL ({e}); material defaults apply",
-                    path.display()
-                ));
+            let lib = text.lines().find_map(|l| {
+                let mut w = l.split_whitespace();
+                (w.next() == Some("mtllib"))
+                    .then(|| w.collect::<Vec<_>>().join(" "))
+                    .filter(|n| !n.is_empty())
+            });
+            match lib.map(|n| dir.join(n)) {
+                // a missing MTL is not fatal: the materials default (the scene may set them)
+                Some(p) if !p.exists() => warnings.push(format!(
+                    "{}: its MTL {} does not exist; material defaults apply",
+                    path.display(),
+                    p.display()
+                )),
+                // one that is there but cannot be read is a broken input
+                Some(p) => return Err(mtl_error(&p, &e)),
+                None => {}
             }
             Vec::new()
         }
@@ -179,6 +198,40 @@ fn first_non_finite(text: &str, tag: &str) -> Option<usize> {
 
 /// tobj reports no line numbers: on a failed load, find the first line that is malformed
 /// (numbers that do not parse, face indices out of range) with a simple pass of our own.
+/// The error for an MTL file that exists but does not parse: its path, and the line where a
+/// coefficient is not a number where that can be found.
+fn mtl_error(p: &Path, e: &tobj::LoadError) -> ObjError {
+    let at = |line, message| ObjError {
+        path: p.to_owned(),
+        line,
+        message,
+    };
+    let bytes = match std::fs::read(p) {
+        Ok(b) => b,
+        Err(io) => return at(None, format!("cannot read the MTL file: {io}")),
+    };
+    let Ok(text) = std::str::from_utf8(&bytes) else {
+        return at(None, "not UTF-8 text: is this an MTL file?".into());
+    };
+    for (i, line) in text.lines().enumerate() {
+        let mut w = line.split_whitespace();
+        let need = match w.next() {
+            Some("Ka" | "Kd" | "Ks" | "Ke") => 3,
+            Some("Ns" | "Ni" | "d" | "Tr") => 1,
+            _ => continue,
+        };
+        let v: Vec<&str> = w.collect();
+        if v.len() < need || v.iter().take(need).any(|x| x.parse::<f64>().is_err()) {
+            let tag = line.split_whitespace().next().unwrap_or_default();
+            return at(
+                Some(i + 1),
+                format!("{tag}: expected {need} number(s): {e}"),
+            );
+        }
+    }
+    at(None, format!("material parse error: {e}"))
+}
+
 fn find_bad_line(text: &str) -> Option<(usize, String)> {
     let (mut nv, mut nvt, mut nvn) = (0i64, 0i64, 0i64);
     for (i, line) in text.lines().enumerate() {
