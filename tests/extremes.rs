@@ -681,3 +681,60 @@ transform = { rotate_deg = [90.0, 0.0, 0.0] }
         }
     }
 }
+
+/// Depth resolution: two parallel planes 10⁻³ apart at a distance of about 5, with near =
+/// 0.1 and near = 10⁻⁶ (far = 10⁹). The rasterizer's depth test compares 1/w, which is
+/// affine in screen space and keeps f32's relative precision (6·10⁻⁸) at every distance,
+/// whatever near is; NDC z = (f + n)/(f − n) + 2fn/((f − n)·z) would collapse to
+/// 1 − 2n/|z| ≈ 1 − 4·10⁻⁷ at near = 10⁻⁶, where the planes' difference (8·10⁻¹¹) is far
+/// below its ulp. The front plane must win on every pixel that the reference gives it.
+#[test]
+fn depth_test_resolves_close_planes_at_any_near_plane() {
+    for near in [0.1, 1e-6] {
+        let s = scene(&format!(
+            r#"
+[render]
+width = 64
+height = 48
+[camera]
+eye = [0.0, 5.0, 0.5]
+target = [0.0, 0.0, 0.0]
+near = {near:e}
+far = 1e9
+[[light]]
+kind = "directional"
+direction = [0.0, -1.0, 0.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "plane"
+size = 6.0
+[[object]]
+shape = "plane"
+size = 6.0
+transform = {{ translate = [0.0, 1e-3, 0.0] }}
+"#
+        ));
+        let r = render(&s).aovs.unwrap().triangle_id;
+        for (path, shading) in [("flat", ShadingMode::Flat), ("phong", ShadingMode::Phong)] {
+            let o = raster::render(
+                &s,
+                &RasterOptions {
+                    shading,
+                    interpolation: Interpolation::Perspective,
+                    aovs: true,
+                    progress: false,
+                },
+            );
+            let ids = o.aovs.unwrap().triangle_id;
+            let wrong = ids.iter().zip(&r).filter(|(a, b)| a != b).count();
+            eprintln!(
+                "near {near:e}, {path}: {wrong} of {} pixels differ",
+                ids.len()
+            );
+            assert_eq!(
+                wrong, 0,
+                "near {near:e}, {path}: the back plane shows through"
+            );
+        }
+    }
+}

@@ -49,14 +49,23 @@ pub struct ObjError {
 
 /// Reads an OBJ (and its MTL) with polygons split as fans `(0, k, k+1)`.
 pub fn load(path: &Path) -> Result<ObjData, ObjError> {
+    let bytes = std::fs::read(path).map_err(|e| ObjError {
+        path: path.to_owned(),
+        line: None,
+        message: format!("cannot read the OBJ file: {e}"),
+    })?;
+    parse(&bytes, path)
+}
+
+/// [`load`] of an OBJ already in memory, as if read from `path` (which names it in errors
+/// and locates its MTL).
+pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
     let err = |line: Option<usize>, message: String| ObjError {
         path: path.to_owned(),
         line,
         message,
     };
-    let bytes =
-        std::fs::read(path).map_err(|e| err(None, format!("cannot read the OBJ file: {e}")))?;
-    let text = std::str::from_utf8(&bytes).map_err(|e| {
+    let text = std::str::from_utf8(bytes).map_err(|e| {
         err(
             None,
             format!(

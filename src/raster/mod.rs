@@ -6,7 +6,8 @@
 //! the reference) and clip space (gluPerspective with `camera.near`/`far`); clipping and
 //! fixed-point setup ([`setup`]); triangles binned into horizontal bands of [`BAND`] rows;
 //! per band (in parallel) a visibility pass — edge functions with the top-left rule at pixel
-//! centres, a less-than depth test on NDC depth with ties to the smaller triangle id — then
+//! centres, a less-than depth test on −1/w (a "w-buffer": unlike NDC z its f32 precision does
+//! not depend on the near plane) with ties to the smaller triangle id — then
 //! a resolve pass that shades each pixel's visible triangle once (deferred shading: no
 //! evaluation is spent on hidden fragments). No back-face culling: `render.two_sided`
 //! decides how back faces are lit, as in the reference.
@@ -604,7 +605,7 @@ impl BandContext<'_> {
         let y_base = b * BAND;
         let rows = out.beauty.len() / w;
         let n = rows * w;
-        // The depth test as one integer minimum: key = (depth as ordered bits) << 32 | piece.
+        // The depth test as one integer minimum: key = (−1/w as ordered bits) << 32 | piece.
         // Pieces are numbered in triangle order, so equal depths go to the smaller
         // triangle id, whatever order the pieces are drawn in.
         keys.clear();
@@ -617,8 +618,12 @@ impl BandContext<'_> {
                 fragments += 1;
                 let l1 = e[1] as f32 * s.inv_area;
                 let l2 = e[2] as f32 * s.inv_area;
-                let z = s.z[0] + l1 * (s.z[1] - s.z[0]) + l2 * (s.z[2] - s.z[0]);
-                let key = (ordered(z) as u64) << 32 | pi as u64;
+                // 1/w is affine in screen space (exact to interpolate linearly) and keeps
+                // f32's relative precision at every distance; larger is nearer, so its
+                // negation is the depth that sorts
+                let q =
+                    s.inv_w[0] + l1 * (s.inv_w[1] - s.inv_w[0]) + l2 * (s.inv_w[2] - s.inv_w[0]);
+                let key = (ordered(-q) as u64) << 32 | pi as u64;
                 let i = (y - y_base) as usize * w + x as usize;
                 if key < keys[i] {
                     keys[i] = key;

@@ -44,10 +44,8 @@ pub struct Setup {
     pub inv_exact_area: f64,
     /// `1/area` (f32), turning edge functions into screen-space barycentrics.
     pub inv_area: f32,
-    /// NDC depth `z/w` at the vertices (the depth test interpolates it linearly in screen
-    /// space, where it is exactly affine).
-    pub z: [f32; 3],
-    /// `1/w` at the vertices (perspective-correct interpolation).
+    /// `1/w` at the vertices: perspective-correct interpolation, and the depth test (it is
+    /// affine in screen space).
     pub inv_w: [f32; 3],
     /// Barycentrics of each vertex in the original triangle (identity when not clipped).
     pub bary: [[f32; 3]; 3],
@@ -226,7 +224,6 @@ impl Screen {
                 0.0
             },
             inv_area: (1.0 / area as f64) as f32,
-            z: tri.map(|c| (c.clip.z / c.clip.w) as f32),
             inv_w: tri.map(|c| (1.0 / c.clip.w) as f32),
             bary: tri.map(|c| c.bary.to_array().map(|x| x as f32)),
             identity,
