@@ -20,8 +20,16 @@ struct Frame {
 }
 
 fn all_paths(s: &Scene) -> Vec<Frame> {
+    all_paths_with(s, 0.0)
+}
+
+/// [`all_paths`], allowing the f32 reference an extra absolute `jump` from f64 (for cases
+/// that sit on a discontinuity of the model itself, where the two precisions may fall on
+/// opposite sides).
+fn all_paths_with(s: &Scene, jump: f64) -> Vec<Frame> {
     let r = render(s);
     let r32 = reference_f32(s);
+    f32_close_to_f64(s, &r.image, &r32.image, jump);
     let mut v = vec![
         Frame {
             path: "reference f64",
@@ -55,6 +63,30 @@ fn all_paths(s: &Scene) -> Vec<Frame> {
         });
     }
     v
+}
+
+/// The f32 reference within (15 + k)·ε₃₂·(1 + n)·max(1, |I|) of the f64 one per channel,
+/// k the number of light samples summed, n the largest exponent: ~15 roundings on the
+/// vectors, one per term of the sum, times the specular power's condition number. (At
+/// n = 10³⁰ the bound says nothing; the other checks still apply.)
+fn f32_close_to_f64(s: &Scene, a: &Image, b: &Image, jump: f64) {
+    let n = s
+        .objects
+        .iter()
+        .flat_map(|o| o.materials.iter().map(|m| m.shininess))
+        .fold(0.0f64, f64::max);
+    let k = s.lights.iter().map(|l| l.sample_count()).sum::<usize>() as f64;
+    for (i, (p, q)) in a.pixels.iter().zip(&b.pixels).enumerate() {
+        for c in 0..3 {
+            let (x, y) = (p[c] as f64, q[c] as f64);
+            let tol = (15.0 + k) * f32::EPSILON as f64 * (1.0 + n) * x.abs().max(1.0) + jump;
+            assert!(
+                (x - y).abs() <= tol,
+                "{}: pixel {i}: f64 {x} vs f32 {y}",
+                s.display_name
+            );
+        }
+    }
 }
 
 fn reference_f32(s: &Scene) -> raycast::RenderOutput {
@@ -312,7 +344,11 @@ n = 10.0
 
 /// A point light on the surface (d = 0) and at d = 10⁻³⁰ above it, with attenuation
 /// (0, 0, 10⁻³⁰): f_att ≤ 1 always (min(1, ·)), no Inf; the sample at the point itself is
-/// skipped.
+/// skipped. At 10⁻³⁰ (lost against coordinates of order 1) the light lies in the tangent
+/// plane, where the model is discontinuous: Phong's specular does not vanish as N·L → 0⁺
+/// (R → −L, and (R·V)ⁿ can be large), so whether a pixel gets it depends on the sign of a
+/// rounded N·L ≈ 0, and f32 and f64 may disagree by up to ks·I_p = 0.5 there — measured,
+/// not hidden: the f32-vs-f64 check allows exactly that jump for those two cases.
 #[test]
 fn a_light_on_the_surface_and_vanishing_attenuation() {
     for (y, att) in [
@@ -344,9 +380,10 @@ n = 10.0
 "#
         ));
         // f_att ≤ 1, I_p = 1: at most kd + ks = 1.3 per channel
+        let jump = if y < 1e-3 { 0.5 } else { 0.0 };
         check_finite(
             &format!("light at y = {y:e}, attenuation {att}"),
-            &all_paths(&s),
+            &all_paths_with(&s, jump),
             1.3 + 1e-6,
         );
     }
