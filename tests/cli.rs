@@ -517,3 +517,62 @@ fn broken_files_exit_2_and_lose_nothing() {
         assert_eq!(o.status.code(), Some(2), "{args:?}");
     }
 }
+
+/// An output in a folder that cannot be written (/sys refuses even root) fails with exit 2,
+/// and the other outputs of the same run are not written either. Huge intensities give an
+/// EXR of finite values and a clamped PNG.
+#[test]
+fn unwritable_outputs_and_huge_values() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), SMALL).unwrap();
+    if Path::new("/sys").is_dir() && std::fs::write("/sys/refshade-probe", b"x").is_err() {
+        for cmd in ["render", "raster"] {
+            let o = refshade(
+                d.path(),
+                &[
+                    cmd,
+                    "s.toml",
+                    "-o",
+                    "good.png",
+                    "--exr",
+                    "/sys/refshade-test.exr",
+                ],
+            );
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{err}");
+            assert!(err.contains("/sys/refshade-test.exr"), "{err}");
+            assert!(
+                !d.path().join("good.png").exists(),
+                "{cmd}: a partial output set"
+            );
+        }
+    }
+    let huge = SMALL.replace(
+        "intensity = [1.0, 1.0, 1.0]",
+        "intensity = [1e30, 1e30, 1e30]",
+    );
+    std::fs::write(d.path().join("h.toml"), &huge).unwrap();
+    for cmd in ["render", "raster"] {
+        let o = refshade(d.path(), &[cmd, "h.toml", "-o", "h.png", "--exr", "h.exr"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let exr = refshade::image::io::read_exr(&d.path().join("h.exr"))
+            .unwrap()
+            .rgb()
+            .unwrap();
+        assert!(exr.pixels.iter().flatten().all(|v| v.is_finite()));
+        assert!(
+            exr.pixels.iter().flatten().any(|&v| v > 1e29),
+            "{cmd}: the light is there"
+        );
+        let png = image::open(d.path().join("h.png")).unwrap().to_rgb8();
+        // tone = clamp (the default): every lit pixel saturates, nothing wraps
+        let lit = exr
+            .pixels
+            .iter()
+            .zip(png.pixels())
+            .filter(|(e, _)| e[0] > 1.0);
+        for (_, p) in lit {
+            assert_eq!(p.0[0], 255);
+        }
+    }
+}
