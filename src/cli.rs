@@ -30,6 +30,10 @@ enum Command {
     /// Rasterize a scene with flat, Gouraud or Phong shading (the interpolated models the
     /// reference measures), in f32.
     Raster(RasterArgs),
+    /// Compare a test image with a reference (EXR: linear floats; PNG: 8-bit values / 255):
+    /// RMSE, MAE, max error and where, PSNR (tone-mapped, peak 1, and linear), relMSE,
+    /// pooled percentiles and a histogram. Exit 1 if a --fail-above threshold is exceeded.
+    Compare(CompareArgs),
     /// Load and validate a scene and print what would be evaluated, without rendering.
     Check {
         /// The scene file.
@@ -105,6 +109,21 @@ struct RasterArgs {
     interpolation: Option<crate::scene::Interpolation>,
 }
 
+#[derive(Args, Debug)]
+struct CompareArgs {
+    /// The image under test (EXR or PNG).
+    test: PathBuf,
+    /// The reference image (EXR or PNG), the same size.
+    reference: PathBuf,
+    /// Write every figure as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// `METRIC=VALUE`: exit 1 when the metric exceeds the value (repeatable). Metrics: rmse,
+    /// mae, max_abs, rel_mse, p95, p99.
+    #[arg(long = "fail-above", value_name = "METRIC=VALUE")]
+    fail_above: Vec<String>,
+}
+
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 enum SpaceArg {
     View,
@@ -134,6 +153,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Render(a) => render(a),
         Command::Raster(a) => raster(a),
+        Command::Compare(a) => compare(&a),
         Command::Check { scene } => check(&scene),
         Command::Mesh {
             scene,
@@ -435,6 +455,115 @@ fn run_frame(
         eprintln!("wrote {}", p.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Reads an image for comparison: EXR as linear floats (channels R, G, B), PNG (or any 8-bit
+/// format `image` reads) as `value / 255`, the inverse of the PNG encoding (no gamma).
+fn read_image(path: &Path) -> Result<crate::image::Image> {
+    let is_exr = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    if is_exr {
+        let data = io::read_exr(path)?;
+        return data
+            .rgb()
+            .ok_or_else(|| anyhow!("{}: no R, G, B float channels", path.display()));
+    }
+    let im = ::image::open(path)
+        .with_context(|| format!("{}: cannot read the image", path.display()))?
+        .to_rgb8();
+    Ok(crate::image::Image {
+        width: im.width(),
+        height: im.height(),
+        pixels: im.pixels().map(|p| p.0.map(|v| v as f32 / 255.0)).collect(),
+    })
+}
+
+fn compare(a: &CompareArgs) -> Result<ExitCode> {
+    // thresholds first: a typo is an error before any work
+    let mut limits = Vec::new();
+    for f in &a.fail_above {
+        let (name, value) = f
+            .split_once('=')
+            .ok_or_else(|| anyhow!("--fail-above {f}: expected METRIC=VALUE"))?;
+        let value: f64 = value
+            .parse()
+            .map_err(|_| anyhow!("--fail-above {f}: {value:?} is not a number"))?;
+        if !["rmse", "mae", "max_abs", "rel_mse", "p95", "p99"].contains(&name) {
+            bail!(
+                "--fail-above {f}: unknown metric {name:?} (rmse, mae, max_abs, rel_mse, p95, p99)"
+            );
+        }
+        limits.push((name.to_string(), value));
+    }
+    let mut outputs = OutputSet::new(vec![a.test.clone(), a.reference.clone()]);
+    if let Some(p) = &a.json {
+        outputs.check(p)?;
+    }
+    let (t, r) = (read_image(&a.test)?, read_image(&a.reference)?);
+    let s = crate::metrics::pixel_stats(&t, &r)
+        .with_context(|| format!("{} against {}", a.test.display(), a.reference.display()))?;
+    println!("test      {}", a.test.display());
+    println!("reference {}", a.reference.display());
+    println!(
+        "rmse      {:.6e}  (per channel {:.3e} {:.3e} {:.3e})",
+        s.rmse, s.rmse_rgb[0], s.rmse_rgb[1], s.rmse_rgb[2]
+    );
+    println!("mae       {:.6e}", s.mae);
+    println!(
+        "max |t-r| {:.6e} at ({}, {})",
+        s.max_abs, s.max_at[0], s.max_at[1]
+    );
+    println!(
+        "psnr      {:.3} dB (tone-mapped to [0, 1], peak 1)",
+        s.psnr_db
+    );
+    println!(
+        "psnr lin  {:.3} dB (linear, peak = reference max)",
+        s.psnr_linear_db
+    );
+    println!(
+        "relMSE    {:.6e}  = mean((t - r)^2 / (r + 0.01)^2)",
+        s.rel_mse
+    );
+    println!(
+        "|t-r|     mean {:.3e}  median {:.3e}  p95 {:.3e}  p99 {:.3e}  max {:.3e}",
+        s.abs_error.mean, s.abs_error.median, s.abs_error.p95, s.abs_error.p99, s.abs_error.max
+    );
+    let value_of = |name: &str| match name {
+        "rmse" => s.rmse,
+        "mae" => s.mae,
+        "max_abs" => s.max_abs,
+        "rel_mse" => s.rel_mse,
+        "p95" => s.abs_error.p95,
+        _ => s.abs_error.p99,
+    };
+    let failed: Vec<String> = limits
+        .iter()
+        .filter(|(n, v)| value_of(n) > *v)
+        .map(|(n, v)| format!("{n} = {:.6e} > {v:e}", value_of(n)))
+        .collect();
+    if let Some(p) = &a.json {
+        let j = serde_json::json!({
+            "refshade_version": env!("CARGO_PKG_VERSION"),
+            "test": a.test.display().to_string(),
+            "reference": a.reference.display().to_string(),
+            "image_size": [t.width, t.height],
+            "pixel": s,
+            "rel_mse_formula": "mean((t - r)^2 / (r + 0.01)^2)",
+            "failed": failed,
+        });
+        outputs.add(p, serde_json::to_vec_pretty(&j).expect("serializable"))?;
+        outputs.commit()?;
+    }
+    for f in &failed {
+        eprintln!("fail: {f}");
+    }
+    Ok(if failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 fn check(path: &Path) -> Result<ExitCode> {

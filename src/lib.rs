@@ -25,6 +25,7 @@ pub mod cli;
 pub mod geometry;
 pub mod image;
 pub mod math;
+pub mod metrics;
 pub mod progress;
 pub mod raster;
 pub mod raycast;

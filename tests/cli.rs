@@ -576,3 +576,99 @@ fn unwritable_outputs_and_huge_values() {
         }
     }
 }
+
+/// `compare`: the reference against itself (rmse 0, PSNR infinite → null in JSON), the
+/// rasterizer against the reference (exit 1 above a threshold, 0 below), PNG and EXR inputs,
+/// and errors (size mismatch, missing file, bad threshold) exiting 2 with no JSON written.
+#[test]
+fn compare_exit_codes_and_figures() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), SMALL).unwrap();
+    let run = |args: &[&str]| refshade(d.path(), args);
+    assert!(
+        run(&["render", "s.toml", "--exr", "ref.exr", "-o", "ref.png"])
+            .status
+            .success()
+    );
+    assert!(
+        run(&["raster", "s.toml", "--shading", "gouraud", "--exr", "g.exr"])
+            .status
+            .success()
+    );
+    let o = run(&["compare", "ref.exr", "ref.exr", "--json", "same.json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("same.json")).unwrap()).unwrap();
+    assert_eq!(j["pixel"]["rmse"], 0.0);
+    assert!(j["pixel"]["psnr_db"].is_null(), "infinite PSNR");
+    let o = run(&[
+        "compare",
+        "g.exr",
+        "ref.exr",
+        "--fail-above",
+        "rmse=1e-9",
+        "--json",
+        "g.json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("g.json")).unwrap()).unwrap();
+    let rmse = j["pixel"]["rmse"].as_f64().unwrap();
+    assert!(rmse > 0.0 && rmse < 0.2, "{rmse}");
+    let o = run(&[
+        "compare",
+        "g.exr",
+        "ref.exr",
+        "--fail-above",
+        "rmse=0.5",
+        "--fail-above",
+        "max_abs=2",
+    ]);
+    assert!(o.status.success());
+    // the PNG of the reference reads back as its 8-bit values: once both are clamped to
+    // [0, 1] (the tone-mapped PSNR), every value is within half a step, 1/510, of the EXR, so
+    // PSNR ≥ 10·log10(510²) = 54.15 dB
+    let o = run(&["compare", "ref.png", "ref.exr", "--json", "png.json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("png.json")).unwrap()).unwrap();
+    let psnr = j["pixel"]["psnr_db"].as_f64().unwrap();
+    assert!(psnr >= 54.15, "{psnr}");
+    // errors: exit 2, nothing written
+    assert!(
+        run(&["render", "s.toml", "--width", "20", "--exr", "small.exr"])
+            .status
+            .success()
+    );
+    for args in [
+        vec!["compare", "small.exr", "ref.exr", "--json", "e.json"],
+        vec!["compare", "missing.exr", "ref.exr", "--json", "e.json"],
+        vec![
+            "compare",
+            "g.exr",
+            "ref.exr",
+            "--fail-above",
+            "ssim",
+            "--json",
+            "e.json",
+        ],
+        vec![
+            "compare",
+            "g.exr",
+            "ref.exr",
+            "--fail-above",
+            "nope=1",
+            "--json",
+            "e.json",
+        ],
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(!d.path().join("e.json").exists(), "{args:?}");
+    }
+}
