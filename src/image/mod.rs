@@ -2,7 +2,7 @@
 
 pub mod io;
 
-pub use aov::Aovs;
+pub use aov::{Aovs, FrameSlices, split_frame};
 
 mod aov {
     use super::Image;
@@ -49,6 +49,76 @@ mod aov {
                 depth: vec![f32::INFINITY; n],
                 normal: Image::new(width, height),
             }
+        }
+    }
+
+    /// A run of rows of the beauty image and of every AOV buffer (the AOV slices are empty
+    /// when there are no AOVs). The runs are disjoint, so a parallel loop writes the final
+    /// buffers in place.
+    pub struct FrameSlices<'a> {
+        /// Index of the run (its first row is `index · rows per run`).
+        pub index: usize,
+        /// Beauty pixels.
+        pub beauty: &'a mut [[f32; 3]],
+        /// Emissive, ambient, diffuse, specular, background.
+        pub terms: [&'a mut [[f32; 3]]; 5],
+        /// Shading normal.
+        pub normal: &'a mut [[f32; 3]],
+        /// Triangle ids.
+        pub id: &'a mut [u32],
+        /// Object ids.
+        pub obj: &'a mut [u32],
+        /// Depth.
+        pub depth: &'a mut [f32],
+    }
+
+    /// Splits `image` and `aovs` into runs of `len` pixels (whole rows), in order.
+    pub fn split_frame<'a>(
+        image: &'a mut Image,
+        aovs: Option<&'a mut Aovs>,
+        len: usize,
+    ) -> Vec<FrameSlices<'a>> {
+        let beauty = image.pixels.chunks_mut(len).enumerate();
+        match aovs {
+            Some(a) => {
+                let mut e = a.emissive.pixels.chunks_mut(len);
+                let mut am = a.ambient.pixels.chunks_mut(len);
+                let mut d = a.diffuse.pixels.chunks_mut(len);
+                let mut sp = a.specular.pixels.chunks_mut(len);
+                let mut bg = a.background.pixels.chunks_mut(len);
+                let mut nr = a.normal.pixels.chunks_mut(len);
+                let mut id = a.triangle_id.chunks_mut(len);
+                let mut ob = a.object_id.chunks_mut(len);
+                let mut de = a.depth.chunks_mut(len);
+                beauty
+                    .map(|(index, b)| FrameSlices {
+                        index,
+                        beauty: b,
+                        terms: [
+                            e.next().unwrap(),
+                            am.next().unwrap(),
+                            d.next().unwrap(),
+                            sp.next().unwrap(),
+                            bg.next().unwrap(),
+                        ],
+                        normal: nr.next().unwrap(),
+                        id: id.next().unwrap(),
+                        obj: ob.next().unwrap(),
+                        depth: de.next().unwrap(),
+                    })
+                    .collect()
+            }
+            None => beauty
+                .map(|(index, b)| FrameSlices {
+                    index,
+                    beauty: b,
+                    terms: Default::default(),
+                    normal: &mut [],
+                    id: &mut [],
+                    obj: &mut [],
+                    depth: &mut [],
+                })
+                .collect(),
         }
     }
 }

@@ -22,7 +22,7 @@ use std::time::Instant;
 use glam::DVec4;
 use rayon::prelude::*;
 
-use crate::image::{Aovs, Image};
+use crate::image::{Aovs, FrameSlices, Image, split_frame};
 use crate::math::{Rgb, V3};
 use crate::progress::Progress;
 use crate::scene::{FlatAt, Interpolation, Scene, ShadingMode, Viewer};
@@ -299,15 +299,15 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
         background,
     };
     let band_len = (BAND * w) as usize;
-    let outs = split_bands(&mut image, aovs.as_mut(), band_len);
+    let outs = split_frame(&mut image, aovs.as_mut(), band_len);
     let band_counts: Vec<(u64, u64, u64)> = outs
         .into_par_iter()
-        .enumerate()
         // one key and one id buffer per worker, reused band after band (allocating them
         // per band cost a page fault per 4 KiB each time)
         .map_init(
             || (Vec::new(), Vec::new()),
-            |(depth, winner), (b, out)| {
+            |(depth, winner), out| {
+                let b = out.index;
                 let c = ctx.band(b as u32, &bins[b], out, depth, winner);
                 progress.inc(1);
                 c
@@ -440,63 +440,6 @@ impl Lit {
     }
 }
 
-/// One band of every output buffer (AOV slices empty without AOVs).
-struct BandOut<'a> {
-    beauty: &'a mut [[f32; 3]],
-    terms: [&'a mut [[f32; 3]]; 5],
-    normal: &'a mut [[f32; 3]],
-    id: &'a mut [u32],
-    obj: &'a mut [u32],
-    depth: &'a mut [f32],
-}
-
-fn split_bands<'a>(
-    image: &'a mut Image,
-    aovs: Option<&'a mut Aovs>,
-    len: usize,
-) -> Vec<BandOut<'a>> {
-    let beauty = image.pixels.chunks_mut(len);
-    match aovs {
-        Some(a) => {
-            let mut e = a.emissive.pixels.chunks_mut(len);
-            let mut am = a.ambient.pixels.chunks_mut(len);
-            let mut d = a.diffuse.pixels.chunks_mut(len);
-            let mut sp = a.specular.pixels.chunks_mut(len);
-            let mut bg = a.background.pixels.chunks_mut(len);
-            let mut nr = a.normal.pixels.chunks_mut(len);
-            let mut id = a.triangle_id.chunks_mut(len);
-            let mut ob = a.object_id.chunks_mut(len);
-            let mut de = a.depth.chunks_mut(len);
-            beauty
-                .map(|b| BandOut {
-                    beauty: b,
-                    terms: [
-                        e.next().unwrap(),
-                        am.next().unwrap(),
-                        d.next().unwrap(),
-                        sp.next().unwrap(),
-                        bg.next().unwrap(),
-                    ],
-                    normal: nr.next().unwrap(),
-                    id: id.next().unwrap(),
-                    obj: ob.next().unwrap(),
-                    depth: de.next().unwrap(),
-                })
-                .collect()
-        }
-        None => beauty
-            .map(|b| BandOut {
-                beauty: b,
-                terms: Default::default(),
-                normal: &mut [],
-                id: &mut [],
-                obj: &mut [],
-                depth: &mut [],
-            })
-            .collect(),
-    }
-}
-
 struct BandContext<'a> {
     prep: &'a Prepared,
     pieces: &'a [Setup],
@@ -597,7 +540,7 @@ impl BandContext<'_> {
         &self,
         b: u32,
         bin: &[u32],
-        out: BandOut,
+        out: FrameSlices,
         keys: &mut Vec<u64>,
         winner: &mut Vec<u32>,
     ) -> (u64, u64, u64) {
@@ -637,7 +580,7 @@ impl BandContext<'_> {
     }
 
     /// Shades every pixel of the band once, from its visible piece.
-    fn resolve(&self, y_base: u32, winner: &[u32], out: BandOut) -> (u64, u64) {
+    fn resolve(&self, y_base: u32, winner: &[u32], out: FrameSlices) -> (u64, u64) {
         let w = self.width as usize;
         let prep = self.prep;
         let (mut covered, mut evals) = (0u64, 0u64);

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 
 use super::accel::{Accel, Hit, PACKET, Ray};
 use super::triangle::barycentric_f64;
-use crate::image::{Aovs, Image};
+use crate::image::{Aovs, FrameSlices, Image, split_frame};
 use crate::math::{AsV3, Rgb, V3};
 use crate::progress::Progress;
 use crate::scene::{Scene, Viewer};
@@ -544,68 +544,12 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
     let mut image = Image::new(w, h);
     let mut aovs = opt.aovs.then(|| Aovs::new(w, h));
 
-    /// One row of every output buffer (the AOV slices are empty without AOVs): the rows are
-    /// disjoint, so the parallel loop writes the final buffers in place.
-    struct RowOut<'a> {
-        y: u32,
-        beauty: &'a mut [[f32; 3]],
-        terms: [&'a mut [[f32; 3]]; 5],
-        normal: &'a mut [[f32; 3]],
-        id: &'a mut [u32],
-        obj: &'a mut [u32],
-        depth: &'a mut [f32],
-    }
-    let rows: Vec<RowOut> = {
-        let wu = w as usize;
-        let mut beauty = image.pixels.chunks_mut(wu);
-        let mut next = || beauty.next().unwrap();
-        match aovs.as_mut() {
-            Some(a) => {
-                let mut e = a.emissive.pixels.chunks_mut(wu);
-                let mut am = a.ambient.pixels.chunks_mut(wu);
-                let mut d = a.diffuse.pixels.chunks_mut(wu);
-                let mut sp = a.specular.pixels.chunks_mut(wu);
-                let mut bg = a.background.pixels.chunks_mut(wu);
-                let mut nr = a.normal.pixels.chunks_mut(wu);
-                let mut id = a.triangle_id.chunks_mut(wu);
-                let mut ob = a.object_id.chunks_mut(wu);
-                let mut de = a.depth.chunks_mut(wu);
-                (0..h)
-                    .map(|y| RowOut {
-                        y,
-                        beauty: next(),
-                        terms: [
-                            e.next().unwrap(),
-                            am.next().unwrap(),
-                            d.next().unwrap(),
-                            sp.next().unwrap(),
-                            bg.next().unwrap(),
-                        ],
-                        normal: nr.next().unwrap(),
-                        id: id.next().unwrap(),
-                        obj: ob.next().unwrap(),
-                        depth: de.next().unwrap(),
-                    })
-                    .collect()
-            }
-            None => (0..h)
-                .map(|y| RowOut {
-                    y,
-                    beauty: next(),
-                    terms: Default::default(),
-                    normal: &mut [],
-                    id: &mut [],
-                    obj: &mut [],
-                    depth: &mut [],
-                })
-                .collect(),
-        }
-    };
+    let rows = split_frame(&mut image, aovs.as_mut(), w as usize);
 
     // pixels per packet group: all their samples traced together (at least one pixel)
     let group = (PACKET / (n * n) as usize).max(1) as u32;
-    let row = |out: RowOut| -> Counts {
-        let y = out.y;
+    let row = |out: FrameSlices| -> Counts {
+        let y = out.index as u32;
         let mut counts = Counts::default();
         let mut points = Vec::with_capacity((group * n * n) as usize);
         let mut samples = Vec::with_capacity(points.capacity());
