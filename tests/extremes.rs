@@ -70,11 +70,7 @@ fn all_paths_with(s: &Scene, jump: f64) -> Vec<Frame> {
 /// vectors, one per term of the sum, times the specular power's condition number. (At
 /// n = 10³⁰ the bound says nothing; the other checks still apply.)
 fn f32_close_to_f64(s: &Scene, a: &Image, b: &Image, jump: f64) {
-    let n = s
-        .objects
-        .iter()
-        .flat_map(|o| o.materials.iter().map(|m| m.shininess))
-        .fold(0.0f64, f64::max);
+    let n = crate::common::max_shininess(s);
     let k = s.lights.iter().map(|l| l.sample_count()).sum::<usize>() as f64;
     for (i, (p, q)) in a.pixels.iter().zip(&b.pixels).enumerate() {
         for c in 0..3 {
@@ -456,30 +452,10 @@ intensity = [1e30, 1e30, 1e30]
 /// number n. Prints the worst ratio to the bound per scene.
 #[test]
 fn f32_reference_within_its_bound_on_every_scene() {
-    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    let mut files = Vec::new();
-    let mut stack = vec![root];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                if !p.ends_with("shared") {
-                    stack.push(p);
-                }
-            } else if p.extension().is_some_and(|x| x == "toml") {
-                files.push(p);
-            }
-        }
-    }
-    files.sort();
-    for path in files {
+    for path in crate::common::scene_files(false) {
         let mut s = Scene::load(&path).unwrap();
         (s.render.width, s.render.height, s.render.spp) = (200, 150, 1);
-        let n_max = s
-            .objects
-            .iter()
-            .flat_map(|o| o.materials.iter().map(|m| m.shininess))
-            .fold(0.0f64, f64::max);
+        let n_max = crate::common::max_shininess(&s);
         let (a, b) = (render(&s), reference_f32(&s));
         assert_eq!(
             a.aovs.as_ref().unwrap().triangle_id,

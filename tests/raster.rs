@@ -190,22 +190,7 @@ subdivisions = 4
 }
 
 fn scene_files() -> Vec<PathBuf> {
-    let mut v = Vec::new();
-    let mut stack = vec![PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes")];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                if !p.ends_with("shared") {
-                    stack.push(p);
-                }
-            } else if p.extension().is_some_and(|x| x == "toml") {
-                v.push(p);
-            }
-        }
-    }
-    v.sort();
-    v
+    crate::common::scene_files(false)
 }
 
 fn small(path: &Path) -> Scene {
@@ -325,11 +310,7 @@ fn phong_matches_the_f64_reference_within_f32_bounds() {
         if s.render.shadows {
             continue; // the rasterizer has no shadows
         }
-        let n_max = s
-            .objects
-            .iter()
-            .flat_map(|o| o.materials.iter().map(|m| m.shininess))
-            .fold(0.0f64, f64::max);
+        let n_max = crate::common::max_shininess(&s);
         let r = render(&s);
         let p = phong(&s);
         let (rid, pid) = (

@@ -7,20 +7,7 @@ use refshade::raycast::{RayCastOptions, Space, render};
 use refshade::scene::Scene;
 
 fn scene_files() -> Vec<PathBuf> {
-    let mut v = Vec::new();
-    let mut stack = vec![PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes")];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "toml") {
-                v.push(p);
-            }
-        }
-    }
-    v.sort();
-    v
+    crate::common::scene_files(true)
 }
 
 /// Every scene renders (at a small size) with no NaN or Inf in the image or any AOV. Scenes

@@ -58,3 +58,32 @@ macro_rules! assert_rgb_near {
 pub fn px(im: &refshade::image::Image, x: u32, y: u32) -> [f64; 3] {
     im.get(x, y).map(|v| v as f64)
 }
+
+/// Every scene file under scenes/, sorted; with `shared = false`, without scenes/shared/
+/// (those need ../shared/meshes).
+pub fn scene_files(shared: bool) -> Vec<std::path::PathBuf> {
+    let mut v = Vec::new();
+    let mut stack = vec![std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                if shared || !p.ends_with("shared") {
+                    stack.push(p);
+                }
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                v.push(p);
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+/// The largest specular exponent of any material of the scene.
+pub fn max_shininess(s: &Scene) -> f64 {
+    s.objects
+        .iter()
+        .flat_map(|o| o.materials.iter().map(|m| m.shininess))
+        .fold(0.0f64, f64::max)
+}
