@@ -6,75 +6,16 @@
 //! Mesa peer's timing scenes. Each iteration is one whole frame (`raster::render`,
 //! `raycast::render`), including moving the geometry to view space.
 
-use std::path::Path;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use refshade::raster::{self, RasterOptions};
 use refshade::raycast::{self, RayCastOptions, Space};
-use refshade::scene::{Interpolation, Scene, ShadingMode};
+use refshade::scene::{Interpolation, ShadingMode};
 
-const COMMON: &str = r#"
-[render]
-width = 1920
-height = 1080
-model = "phong"
-[ambient]
-intensity = [0.2, 0.2, 0.2]
-"#;
-
-fn scenes() -> Vec<(&'static str, Scene)> {
-    let ico = format!(
-        r#"{COMMON}
-[camera]
-eye = [0.0, 0.0, 3.0]
-fov_y_deg = 22.0
-[[light]]
-kind = "point"
-position = [3.0, 4.0, 5.0]
-intensity = [1.0, 1.0, 1.0]
-[[object]]
-shape = "icosphere"
-subdivisions = 8
-[object.material]
-ka = [0.2, 0.2, 0.2]
-kd = [0.5, 0.6, 0.7]
-ks = [0.5, 0.5, 0.5]
-n = 32.0
-"#
-    );
-    let bunny = format!(
-        r#"{COMMON}
-[camera]
-eye = [-0.03, 0.10, 0.2]
-target = [-0.03, 0.10, 0.0]
-fov_y_deg = 22.0
-[[light]]
-kind = "point"
-position = [0.3, 0.5, 0.6]
-intensity = [1.0, 1.0, 1.0]
-[[object]]
-mesh = "stanford-bunny.obj"
-normals = "smooth"
-[object.material]
-ka = [0.2, 0.2, 0.2]
-kd = [0.7, 0.6, 0.5]
-ks = [0.5, 0.5, 0.5]
-n = 32.0
-"#
-    );
-    let mut v = vec![(
-        "icosphere-1.3M",
-        Scene::parse(&ico, "icosphere", Path::new(".")).unwrap(),
-    )];
-    let meshes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
-    if meshes.join("stanford-bunny.obj").is_file() {
-        v.push(("bunny-69k", Scene::parse(&bunny, "bunny", &meshes).unwrap()));
-    } else {
-        eprintln!("../shared/meshes not found: skipping the bunny");
-    }
-    v
-}
+#[path = "common/scenes.rs"]
+mod scenes;
+use scenes::scenes;
 
 fn bench(c: &mut Criterion) {
     for (name, s) in scenes() {
