@@ -8,6 +8,10 @@
 
 use std::time::Duration;
 
+// the allocator of the binary (src/main.rs), so the figures are what the CLI does
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use refshade::raster::{self, RasterOptions};
 use refshade::raycast::{self, RayCastOptions, Space};

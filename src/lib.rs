@@ -29,6 +29,7 @@ pub mod metrics;
 pub mod progress;
 pub mod raster;
 pub mod raycast;
+pub mod report;
 pub mod scene;
 pub mod shading;
 pub mod summary;

@@ -599,8 +599,11 @@ fn compare_exit_codes_and_figures() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let j: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.path().join("same.json")).unwrap()).unwrap();
-    assert_eq!(j["pixel"]["rmse"], 0.0);
-    assert!(j["pixel"]["psnr_db"].is_null(), "infinite PSNR");
+    assert_eq!(j["comparison"]["pixel"]["rmse"], 0.0);
+    assert!(
+        j["comparison"]["pixel"]["psnr_db"].is_null(),
+        "infinite PSNR"
+    );
     let o = run(&[
         "compare",
         "g.exr",
@@ -618,7 +621,7 @@ fn compare_exit_codes_and_figures() {
     );
     let j: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.path().join("g.json")).unwrap()).unwrap();
-    let rmse = j["pixel"]["rmse"].as_f64().unwrap();
+    let rmse = j["comparison"]["pixel"]["rmse"].as_f64().unwrap();
     assert!(rmse > 0.0 && rmse < 0.2, "{rmse}");
     let o = run(&[
         "compare",
@@ -637,7 +640,7 @@ fn compare_exit_codes_and_figures() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
     let j: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.path().join("png.json")).unwrap()).unwrap();
-    let psnr = j["pixel"]["psnr_db"].as_f64().unwrap();
+    let psnr = j["comparison"]["pixel"]["psnr_db"].as_f64().unwrap();
     assert!(psnr >= 54.15, "{psnr}");
     // errors: exit 2, nothing written
     assert!(
@@ -671,4 +674,113 @@ fn compare_exit_codes_and_figures() {
         assert_eq!(o.status.code(), Some(2), "{args:?}");
         assert!(!d.path().join("e.json").exists(), "{args:?}");
     }
+}
+
+/// `compare` with AOVs: the Mach and specular figures appear, the heatmap PNG holds one panel
+/// per map, the AOV metrics gate the exit code, and bad AOV inputs exit 2 leaving nothing.
+#[test]
+fn compare_with_aovs_heatmaps_and_aov_thresholds() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), SMALL).unwrap();
+    let run = |args: &[&str]| refshade(d.path(), args);
+    assert!(
+        run(&["render", "s.toml", "--exr", "ref.exr", "--aov", "ref"])
+            .status
+            .success()
+    );
+    assert!(
+        run(&[
+            "raster",
+            "s.toml",
+            "--shading",
+            "gouraud",
+            "--exr",
+            "g.exr",
+            "--aov",
+            "g"
+        ])
+        .status
+        .success()
+    );
+    let o = run(&[
+        "compare",
+        "g.exr",
+        "ref.exr",
+        "--test-aov",
+        "g",
+        "--ref-aov",
+        "ref",
+        "--json",
+        "g.json",
+        "--heatmap",
+        "g.png",
+        "--fail-above",
+        "mach_kink=1e6",
+        "--fail-above",
+        "missed=5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for key in ["ssim", "flip", "mach kink", "mach band", "specular"] {
+        assert!(out.contains(key), "{key} missing:\n{out}");
+    }
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("g.json")).unwrap()).unwrap();
+    let c = &j["comparison"];
+    assert!(c["mach"]["geometric"]["excess"]["mean"].as_f64().unwrap() > 0.0);
+    assert!(c["specular"]["energy_ratio"].as_f64().is_some());
+    assert!(c["ssim"]["mssim"].as_f64().unwrap() < 1.0);
+    assert!(j["formulas"]["rel_mse"].as_str().unwrap().contains("0.01"));
+    // five panels of at least the image's width side by side
+    let (w, _) = image::image_dimensions(d.path().join("g.png")).unwrap();
+    let iw = image::image_dimensions(d.path().join("ref.exr"))
+        .map(|x| x.0)
+        .unwrap_or(0);
+    assert!(w >= 5 * iw.max(200), "{w}");
+    // a threshold on an AOV metric that is exceeded: exit 1
+    let o = run(&[
+        "compare",
+        "g.exr",
+        "ref.exr",
+        "--test-aov",
+        "g",
+        "--fail-above",
+        "mach_kink=0",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // errors: exit 2, neither the JSON nor the heatmap written
+    std::fs::create_dir(d.path().join("empty")).unwrap();
+    for args in [
+        vec!["compare", "g.exr", "ref.exr", "--fail-above", "mach_kink=1"],
+        vec![
+            "compare",
+            "g.exr",
+            "ref.exr",
+            "--test-aov",
+            "g",
+            "--fail-above",
+            "missed=1",
+        ],
+        vec!["compare", "g.exr", "ref.exr", "--test-aov", "empty"],
+        vec!["compare", "g.exr", "ref.exr", "--test-aov", "nowhere"],
+        vec!["compare", "g.exr", "ref.exr", "--ppd", "0"],
+    ] {
+        let mut a = args.clone();
+        a.extend(["--json", "e.json", "--heatmap", "e.png"]);
+        let o = run(&a);
+        assert_eq!(o.status.code(), Some(2), "{a:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.starts_with("error: "), "{err}");
+        assert!(
+            !d.path().join("e.json").exists() && !d.path().join("e.png").exists(),
+            "{a:?}"
+        );
+    }
+    let o = run(&["compare", "g.exr", "ref.exr", "--test-aov", "empty"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("specular.exr"));
 }

@@ -6,6 +6,8 @@ mod common;
 mod cli;
 /// The closed-form scenes of the reference renderer.
 mod closed_form;
+/// The comparison measures on real renders.
+mod compare;
 /// Numerical stability at the extremes, through every path.
 mod extremes;
 /// Normals under transforms.

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use exr::prelude as x;
 use exr::prelude::{ReadChannels, ReadLayers, WritableImage};
 
-use super::Image;
+use super::{Aovs, Image};
 
 /// A file that could not be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -151,6 +151,101 @@ pub fn read_exr(path: &Path) -> Result<ExrData, FileError> {
         }
     }
     Ok(out)
+}
+
+/// The AOV files of a render, by name (what `--aov DIR` writes and `--test-aov` reads):
+/// RGB float EXRs for the terms and the normal, a `u32` channel `id` for the ids, `Z` for
+/// depth.
+pub const AOV_FILES: [&str; 9] = [
+    "emissive.exr",
+    "ambient.exr",
+    "diffuse.exr",
+    "specular.exr",
+    "background.exr",
+    "normal.exr",
+    "triangle_id.exr",
+    "object_id.exr",
+    "depth.exr",
+];
+
+/// Encodes every AOV buffer as the files of [`AOV_FILES`], in that order.
+pub fn encode_aovs(a: &Aovs) -> Vec<(&'static str, Vec<u8>)> {
+    let (w, h) = (a.specular.width, a.specular.height);
+    let rgb = |im: &Image| encode_exr(w, h, rgb_channels(im));
+    let bytes = [
+        rgb(&a.emissive),
+        rgb(&a.ambient),
+        rgb(&a.diffuse),
+        rgb(&a.specular),
+        rgb(&a.background),
+        rgb(&a.normal),
+        encode_exr(w, h, vec![Channel::U32("id", a.triangle_id.clone())]),
+        encode_exr(w, h, vec![Channel::U32("id", a.object_id.clone())]),
+        encode_exr(w, h, vec![Channel::F32("Z", a.depth.clone())]),
+    ];
+    AOV_FILES.iter().copied().zip(bytes).collect()
+}
+
+/// Reads the AOV files of [`AOV_FILES`] from `dir` (all must exist and have one size).
+pub fn read_aovs(dir: &Path) -> Result<Aovs, FileError> {
+    let read = |name: &str| read_exr(&dir.join(name));
+    let rgb = |name: &str| -> Result<Image, FileError> {
+        let d = read(name)?;
+        d.rgb()
+            .ok_or_else(|| ferr(&dir.join(name), "no R, G, B float channels"))
+    };
+    let uint = |name: &str| -> Result<(u32, u32, Vec<u32>), FileError> {
+        let d = read(name)?;
+        let v = d
+            .uint("id")
+            .ok_or_else(|| ferr(&dir.join(name), "no u32 channel \"id\""))?;
+        Ok((d.width, d.height, v.to_vec()))
+    };
+    let specular = rgb("specular.exr")?;
+    let (w, h) = (specular.width, specular.height);
+    let same = |name: &str, size: (u32, u32)| -> Result<(), FileError> {
+        if size != (w, h) {
+            return Err(ferr(
+                &dir.join(name),
+                format!("{}x{}, but specular.exr is {w}x{h}", size.0, size.1),
+            ));
+        }
+        Ok(())
+    };
+    let mut terms = Vec::new();
+    for name in [
+        "emissive.exr",
+        "ambient.exr",
+        "diffuse.exr",
+        "background.exr",
+        "normal.exr",
+    ] {
+        let im = rgb(name)?;
+        same(name, (im.width, im.height))?;
+        terms.push(im);
+    }
+    let (tw, th, triangle_id) = uint("triangle_id.exr")?;
+    same("triangle_id.exr", (tw, th))?;
+    let (ow, oh, object_id) = uint("object_id.exr")?;
+    same("object_id.exr", (ow, oh))?;
+    let d = read("depth.exr")?;
+    same("depth.exr", (d.width, d.height))?;
+    let depth = d
+        .float("Z")
+        .ok_or_else(|| ferr(&dir.join("depth.exr"), "no float channel \"Z\""))?
+        .to_vec();
+    let mut t = terms.into_iter();
+    Ok(Aovs {
+        emissive: t.next().unwrap(),
+        ambient: t.next().unwrap(),
+        diffuse: t.next().unwrap(),
+        background: t.next().unwrap(),
+        normal: t.next().unwrap(),
+        specular,
+        triangle_id,
+        object_id,
+        depth,
+    })
 }
 
 /// Outputs waiting to be written together (see the module docs).

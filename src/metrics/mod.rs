@@ -1,10 +1,16 @@
-//! Error metrics between a test image and a reference, in linear RGB.
+//! Error metrics between a test image and a reference.
 //!
-//! This first part holds the pixel-wise measures; SSIM, FLIP, the Mach band and specular
-//! measures build on it. Every statistic is computed in f64 over all channels of all pixels
-//! unless it says per channel.
+//! [`compare`] runs all of them: the pixel-wise statistics here (linear RGB, f64 over all
+//! channels of all pixels unless it says per channel), [`ssim`] and [`flip`] on the displayed
+//! images, and, when the AOVs are given, the [`mach`] band and [`specular`] measures.
 
-use crate::image::Image;
+pub mod filter;
+pub mod flip;
+pub mod mach;
+pub mod specular;
+pub mod ssim;
+
+use crate::image::{Aovs, Image};
 
 /// The pixel-wise error statistics of one comparison.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -69,6 +75,16 @@ pub enum CompareError {
         /// Reference size.
         reference: [u32; 2],
     },
+    /// AOVs of another size than the images.
+    #[error("the {which} AOVs are {aov:?}, the images {image:?}")]
+    AovSize {
+        /// "test" or "reference".
+        which: &'static str,
+        /// AOV size.
+        aov: [u32; 2],
+        /// Image size.
+        image: [u32; 2],
+    },
     /// A NaN or Inf in an input (no metric of it means anything).
     #[error("the {which} image has a non-finite value at pixel ({x}, {y})")]
     NonFinite {
@@ -81,26 +97,38 @@ pub enum CompareError {
     },
 }
 
-/// Nearest-rank percentile `q` ∈ [0, 1] of sorted values.
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
-    sorted[rank - 1]
-}
-
 impl Pooled {
-    /// The pooled statistics of `values` (any order).
+    /// The pooled statistics of `values` (any order; reordered on return). Percentiles by
+    /// selection, O(n): the nearest-rank value `sorted[ceil(q·n) − 1]`.
     pub fn of(values: &mut [f64]) -> Pooled {
-        values.sort_by(f64::total_cmp);
-        let n = values.len().max(1) as f64;
+        let n = values.len();
+        if n == 0 {
+            return Pooled {
+                mean: 0.0,
+                median: 0.0,
+                p95: 0.0,
+                p99: 0.0,
+                max: 0.0,
+            };
+        }
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let rank = |q: f64| ((q * n as f64).ceil() as usize).clamp(1, n) - 1;
+        // largest rank first, then each smaller one within the part left of it
+        let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut pick = |hi: usize, q: f64| {
+            let k = rank(q);
+            let (_, v, _) = values[..hi].select_nth_unstable_by(k, f64::total_cmp);
+            (*v, k + 1)
+        };
+        let (p99, hi) = pick(n, 0.99);
+        let (p95, hi) = pick(hi, 0.95);
+        let (median, _) = pick(hi, 0.5);
         Pooled {
-            mean: values.iter().sum::<f64>() / n,
-            median: percentile(values, 0.5),
-            p95: percentile(values, 0.95),
-            p99: percentile(values, 0.99),
-            max: values.last().copied().unwrap_or(0.0),
+            mean,
+            median,
+            p95,
+            p99,
+            max,
         }
     }
 }
@@ -188,6 +216,179 @@ pub fn pixel_stats(test: &Image, reference: &Image) -> Result<PixelStats, Compar
     })
 }
 
+/// What a comparison reads besides the two images.
+#[derive(Clone, Copy, Debug)]
+pub struct CompareInputs<'a> {
+    /// The test's AOVs (unlocks the Mach measures).
+    pub test_aovs: Option<&'a Aovs>,
+    /// The reference's AOVs (unlocks the specular measures, with the test's; its normals
+    /// decide what is a crease).
+    pub reference_aovs: Option<&'a Aovs>,
+    /// The display transform before the display-referred metrics (PSNR, SSIM, FLIP, the
+    /// perceptual Mach measure): multiply by this, then clamp to [0, 1].
+    pub display_scale: f32,
+    /// Pixels per degree of the viewing condition.
+    pub ppd: f64,
+}
+
+/// The two Mach band measures.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Mach {
+    /// Settings used.
+    pub settings: mach::MachSettings,
+    /// The kink measure.
+    pub geometric: mach::Geometric,
+    /// The band-pass measure.
+    pub perceptual: mach::Perceptual,
+}
+
+/// Every figure of one comparison.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Comparison {
+    /// Image size.
+    pub size: [u32; 2],
+    /// Display scale used.
+    pub display_scale: f32,
+    /// Pixel-wise statistics (linear).
+    pub pixel: PixelStats,
+    /// SSIM on displayed luminance.
+    pub ssim: ssim::Ssim,
+    /// FLIP on the displayed sRGB images.
+    pub flip: flip::Flip,
+    /// With the test AOVs.
+    pub mach: Option<Mach>,
+    /// With both AOVs.
+    pub specular: Option<specular::Specular>,
+    /// The signed luminance difference `Y_test − Y_ref` per pixel (for heatmaps).
+    #[serde(skip)]
+    pub signed: Vec<f32>,
+    /// `max_c |t_c − r_c|` per pixel.
+    #[serde(skip)]
+    pub absolute: Vec<f32>,
+}
+
+/// The formulas written beside the figures in every JSON output.
+pub const FORMULAS: &[(&str, &str)] = &[
+    (
+        "rmse",
+        "sqrt(mean over pixels and channels of (t - r)^2), linear",
+    ),
+    (
+        "psnr_db",
+        "10 log10(1 / MSE) of the displayed images clamped to [0,1]",
+    ),
+    ("psnr_linear_db", "10 log10(max(ref)^2 / MSE), linear"),
+    (
+        "rel_mse",
+        "mean((t - r)^2 / (r + 0.01)^2), linear (pbrt-v4 MRSE)",
+    ),
+    ("ssim", ssim::SSIM_INPUT),
+    (
+        "flip",
+        "LDR-FLIP (nv-flip) of the displayed images, sRGB-encoded to 8 bits",
+    ),
+    (
+        "mach.geometric",
+        "edge-length-weighted max(|kappa_test| - |kappa_ref|, 0), kappa = slope jump across the edge * ppd / Y, per degree",
+    ),
+    (
+        "mach.perceptual",
+        "max over DoG scales of |(G_s - G_1.6s) * (L*_test - L*_ref)| at interior edges, Delta L*",
+    ),
+    (
+        "specular",
+        "regions: components of S_ref >= 0.1 max S_ref dilated 0.05 deg; missed: energy ratio < 0.1",
+    ),
+];
+
+/// Compares `test` with `reference`: every metric the inputs allow.
+pub fn compare(
+    test: &Image,
+    reference: &Image,
+    inputs: &CompareInputs,
+) -> Result<Comparison, CompareError> {
+    let pixel = pixel_stats(test, reference)?;
+    let (w, h) = (test.width as usize, test.height as usize);
+    for (which, a) in [
+        ("test", inputs.test_aovs),
+        ("reference", inputs.reference_aovs),
+    ] {
+        if let Some(a) = a {
+            if (a.depth.len(), a.specular.width, a.specular.height)
+                != (w * h, test.width, test.height)
+            {
+                return Err(CompareError::AovSize {
+                    which,
+                    aov: [a.specular.width, a.specular.height],
+                    image: [test.width, test.height],
+                });
+            }
+        }
+    }
+    let scale = inputs.display_scale;
+    let yt = filter::Plane::luminance(test);
+    let yr = filter::Plane::luminance(reference);
+    let ((ssim, flip), (mach, specular)) = rayon::join(
+        || {
+            rayon::join(
+                || {
+                    let shown = |p: &filter::Plane| p.map(|v| (v * scale).clamp(0.0, 1.0));
+                    ssim::ssim(&shown(&yt), &shown(&yr))
+                },
+                || flip::flip(test, reference, scale, inputs.ppd),
+            )
+        },
+        || {
+            let mach = inputs.test_aovs.map(|ta| {
+                let settings = mach::MachSettings::new(inputs.ppd);
+                let edges = mach::EdgeAovs {
+                    width: w,
+                    height: h,
+                    triangle_id: &ta.triangle_id,
+                    object_id: &ta.object_id,
+                    depth: &ta.depth,
+                    normal: &inputs.reference_aovs.unwrap_or(ta).normal.pixels,
+                };
+                let crossings = mach::crossings(&edges, &settings);
+                let (geometric, perceptual) = rayon::join(
+                    || mach::geometric(&yt, &yr, &ta.triangle_id, &crossings, &settings),
+                    || mach::perceptual(&yt, &yr, scale, &crossings, &settings),
+                );
+                Mach {
+                    settings,
+                    geometric,
+                    perceptual,
+                }
+            });
+            let specular = match (inputs.test_aovs, inputs.reference_aovs) {
+                (Some(t), Some(r)) => {
+                    Some(specular::specular(&t.specular, &r.specular, inputs.ppd))
+                }
+                _ => None,
+            };
+            (mach, specular)
+        },
+    );
+    let signed = yt.data.iter().zip(&yr.data).map(|(a, b)| a - b).collect();
+    let absolute = test
+        .pixels
+        .iter()
+        .zip(&reference.pixels)
+        .map(|(t, r)| (0..3).map(|k| (t[k] - r[k]).abs()).fold(0.0, f32::max))
+        .collect();
+    Ok(Comparison {
+        size: [test.width, test.height],
+        display_scale: scale,
+        pixel,
+        ssim,
+        flip,
+        mach,
+        specular,
+        signed,
+        absolute,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -244,6 +445,21 @@ mod tests {
         assert_eq!(s.abs_error.p99, 0.0, "299 of 300 values are 0");
         assert!((s.abs_error.max - 0.1).abs() < 1e-7);
         assert_eq!(s.histogram.counts.iter().sum::<u64>(), 300);
+    }
+
+    #[test]
+    fn pooled_percentiles_are_the_nearest_ranks_of_the_sorted_values() {
+        // a shuffled 1..=1000: rank ceil(q·n) is the value itself
+        let mut v: Vec<f64> = (1..=1000).map(|i| ((i * 617) % 1000 + 1) as f64).collect();
+        let p = Pooled::of(&mut v);
+        assert_eq!(
+            (p.median, p.p95, p.p99, p.max),
+            (500.0, 950.0, 990.0, 1000.0)
+        );
+        assert_eq!(p.mean, 500.5);
+        let mut one = vec![3.0];
+        let p = Pooled::of(&mut one);
+        assert_eq!((p.median, p.p95, p.p99, p.max), (3.0, 3.0, 3.0, 3.0));
     }
 
     #[test]

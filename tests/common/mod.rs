@@ -87,3 +87,20 @@ pub fn max_shininess(s: &Scene) -> f64 {
         .flat_map(|o| o.materials.iter().map(|m| m.shininess))
         .fold(0.0f64, f64::max)
 }
+
+/// Rasterizes with AOVs.
+pub fn raster(
+    scene: &Scene,
+    shading: refshade::scene::ShadingMode,
+    interpolation: refshade::scene::Interpolation,
+) -> refshade::raster::RasterOutput {
+    refshade::raster::render(
+        scene,
+        &refshade::raster::RasterOptions {
+            shading,
+            interpolation,
+            aovs: true,
+            progress: false,
+        },
+    )
+}

@@ -1,0 +1,120 @@
+//! Every metric of one comparison on 1920×1080 images, beside one reference render of the
+//! same frame (the target: all metrics together take less than that render).
+//!
+//! Images: the default scene at 1920×1080, the reference (f64 ray cast, with AOVs) against
+//! Gouraud (with AOVs), so the Mach and specular measures have real edges and highlights.
+
+use std::time::{Duration, Instant};
+
+// the allocator of the binary (src/main.rs), so the figures are what the CLI does
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use refshade::metrics::{self, CompareInputs, filter::Plane, flip, mach, specular, ssim};
+use refshade::raster::{self, RasterOptions};
+use refshade::raycast::{self, Precision, RayCastOptions, Space};
+use refshade::scene::{Interpolation, Scene, ShadingMode};
+
+fn bench(c: &mut Criterion) {
+    let mut scene = Scene::default_scene();
+    scene.render.width = 1920;
+    scene.render.height = 1080;
+    let ropt = |aovs| RayCastOptions {
+        aovs,
+        space: Space::View,
+        progress: false,
+        precision: Precision::F64,
+    };
+    let reference = raycast::render(&scene, &ropt(true));
+    let test = raster::render(
+        &scene,
+        &RasterOptions {
+            shading: ShadingMode::Gouraud,
+            interpolation: Interpolation::Perspective,
+            aovs: true,
+            progress: false,
+        },
+    );
+    let (r, t) = (&reference.image, &test.image);
+    let (ra, ta) = (
+        reference.aovs.as_ref().unwrap(),
+        test.aovs.as_ref().unwrap(),
+    );
+    let inputs = CompareInputs {
+        test_aovs: Some(ta),
+        reference_aovs: Some(ra),
+        display_scale: 1.0,
+        ppd: flip::DEFAULT_PPD,
+    };
+    let mut g = c.benchmark_group("metrics-1080p");
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(5))
+        .warm_up_time(Duration::from_secs(1));
+    g.bench_function("reference render (no AOVs)", |b| {
+        b.iter(|| raycast::render(&scene, &ropt(false)).render_s)
+    });
+    g.bench_function("compare (all metrics)", |b| {
+        b.iter(|| metrics::compare(t, r, &inputs).unwrap().pixel.rmse)
+    });
+    g.bench_function("pixel statistics", |b| {
+        b.iter(|| metrics::pixel_stats(t, r).unwrap().rmse)
+    });
+    let (yt, yr) = (Plane::luminance(t), Plane::luminance(r));
+    let shown = |p: &Plane| p.map(|v| v.clamp(0.0, 1.0));
+    let (st, sr) = (shown(&yt), shown(&yr));
+    g.bench_function("ssim", |b| b.iter(|| ssim::ssim(&st, &sr).mssim));
+    g.bench_function("flip", |b| {
+        b.iter(|| flip::flip(t, r, 1.0, flip::DEFAULT_PPD).pooled.mean)
+    });
+    let settings = mach::MachSettings::new(flip::DEFAULT_PPD);
+    let edges = mach::EdgeAovs {
+        width: 1920,
+        height: 1080,
+        triangle_id: &ta.triangle_id,
+        object_id: &ta.object_id,
+        depth: &ta.depth,
+        normal: &ra.normal.pixels,
+    };
+    g.bench_function("mach crossings", |b| {
+        b.iter(|| mach::crossings(&edges, &settings).len())
+    });
+    let crossings = mach::crossings(&edges, &settings);
+    g.bench_function("mach geometric", |b| {
+        b.iter(|| mach::geometric(&yt, &yr, &ta.triangle_id, &crossings, &settings).crossings)
+    });
+    g.bench_function("mach perceptual", |b| {
+        b.iter(|| mach::perceptual(&yt, &yr, 1.0, &crossings, &settings).crossings)
+    });
+    g.bench_function("specular", |b| {
+        b.iter(|| specular::specular(&ta.specular, &ra.specular, flip::DEFAULT_PPD).missed)
+    });
+    g.finish();
+    // the ratio, from one timed run of each (criterion's medians are printed above)
+    let time = |f: &dyn Fn()| {
+        let mut v: Vec<f64> = (0..5)
+            .map(|_| {
+                let s = Instant::now();
+                f();
+                s.elapsed().as_secs_f64()
+            })
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v[2]
+    };
+    let render = time(&|| {
+        raycast::render(&scene, &ropt(false));
+    });
+    let all = time(&|| {
+        metrics::compare(t, r, &inputs).unwrap();
+    });
+    eprintln!(
+        "median of 5: reference render {:.1} ms, all metrics {:.1} ms, ratio {:.2}",
+        render * 1e3,
+        all * 1e3,
+        all / render
+    );
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

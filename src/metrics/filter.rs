@@ -1,0 +1,233 @@
+//! Planes of f32 samples and separable Gaussian filtering, shared by SSIM and the Mach band
+//! measures.
+
+use rayon::prelude::*;
+
+use crate::image::Image;
+
+/// A single-channel image, row-major, row 0 at the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plane {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// `width·height` samples.
+    pub data: Vec<f32>,
+}
+
+/// Rec. 709 luminance weights (the ones FLIP uses): `Y = 0.2126 R + 0.7152 G + 0.0722 B`.
+pub const LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
+
+impl Plane {
+    /// The luminance `Y = 0.2126 R + 0.7152 G + 0.0722 B` of a linear RGB image.
+    pub fn luminance(im: &Image) -> Plane {
+        Plane {
+            width: im.width as usize,
+            height: im.height as usize,
+            data: im
+                .pixels
+                .iter()
+                .map(|p| LUMINANCE[0] * p[0] + LUMINANCE[1] * p[1] + LUMINANCE[2] * p[2])
+                .collect(),
+        }
+    }
+
+    /// `f` applied to every sample.
+    pub fn map(&self, f: impl Fn(f32) -> f32 + Sync) -> Plane {
+        Plane {
+            width: self.width,
+            height: self.height,
+            data: self.data.iter().map(|&v| f(v)).collect(),
+        }
+    }
+
+    /// The sample at column `x`, row `y`.
+    #[inline]
+    pub fn at(&self, x: usize, y: usize) -> f32 {
+        self.data[y * self.width + x]
+    }
+}
+
+/// The normalized Gaussian `g(i) ∝ exp(−i²/2σ²)` for `i ∈ [−radius, radius]`, summing to 1.
+pub fn gaussian_kernel(sigma: f64, radius: usize) -> Vec<f32> {
+    gaussian_kernel_f64(sigma, radius)
+        .iter()
+        .map(|&v| v as f32)
+        .collect()
+}
+
+/// [`gaussian_kernel`] in f64.
+pub fn gaussian_kernel_f64(sigma: f64, radius: usize) -> Vec<f64> {
+    let r = radius as i64;
+    let w: Vec<f64> = (-r..=r)
+        .map(|i| (-((i * i) as f64) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let s: f64 = w.iter().sum();
+    w.iter().map(|v| v / s).collect()
+}
+
+/// The radius that truncates a Gaussian at 3σ: `ceil(3σ)` (at least 1).
+pub fn radius_3sigma(sigma: f64) -> usize {
+    ((3.0 * sigma).ceil() as usize).max(1)
+}
+
+/// `kernel ∗ src` along rows and then columns (separable), the borders replicated (each
+/// sample outside the image is the nearest edge sample). Sums in f32; rows run in parallel,
+/// each row's arithmetic in a fixed order, so the result does not depend on the thread count.
+pub fn blur(src: &Plane, kernel: &[f32]) -> Plane {
+    Plane {
+        width: src.width,
+        height: src.height,
+        data: blur_samples(&src.data, src.width, src.height, kernel),
+    }
+}
+
+/// [`blur`] on raw samples of any float type (SSIM needs f64: its variances are small
+/// differences of large moments).
+pub fn blur_samples<T>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T>
+where
+    T: Copy + Default + Send + Sync + std::ops::Mul<Output = T> + std::ops::AddAssign,
+{
+    let r = kernel.len() / 2;
+    let mut tmp = vec![T::default(); w * h];
+    // rows: pad with the edge samples, then one tap at a time over the whole row (the inner
+    // loop is a straight multiply-add the compiler vectorizes)
+    tmp.par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each_init(Vec::new, |pad, (y, out)| {
+            let row = &src[y * w..(y + 1) * w];
+            pad.clear();
+            pad.extend(std::iter::repeat_n(row[0], r));
+            pad.extend_from_slice(row);
+            pad.extend(std::iter::repeat_n(row[w - 1], r));
+            for (k, &kv) in kernel.iter().enumerate() {
+                for (o, &p) in out.iter_mut().zip(&pad[k..k + w]) {
+                    *o += kv * p;
+                }
+            }
+        });
+    let r = r as isize;
+    let mut out = vec![T::default(); w * h];
+    out.par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, orow)| {
+            for (k, &kv) in kernel.iter().enumerate() {
+                let yi = (y as isize + k as isize - r).clamp(0, h as isize - 1) as usize;
+                let trow = &tmp[yi * w..(yi + 1) * w];
+                for (o, &t) in orow.iter_mut().zip(trow) {
+                    *o += kv * t;
+                }
+            }
+        });
+    out
+}
+
+/// The box dilation of `mask` by `reach` pixels (a pixel is set when any pixel within
+/// `reach` in x and in y is), in O(1) per pixel through an integral image.
+pub fn dilate(mask: &[bool], w: usize, h: usize, reach: usize) -> Vec<bool> {
+    let mut integral = vec![0u32; (w + 1) * (h + 1)];
+    for y in 0..h {
+        let mut row = 0u32;
+        for x in 0..w {
+            row += mask[y * w + x] as u32;
+            integral[(y + 1) * (w + 1) + x + 1] = integral[y * (w + 1) + x + 1] + row;
+        }
+    }
+    (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let (x0, x1) = (x.saturating_sub(reach), (x + reach + 1).min(w));
+            let (y0, y1) = (y.saturating_sub(reach), (y + reach + 1).min(h));
+            integral[y1 * (w + 1) + x1] + integral[y0 * (w + 1) + x0]
+                > integral[y0 * (w + 1) + x1] + integral[y1 * (w + 1) + x0]
+        })
+        .collect()
+}
+
+/// 8-connected components of `mask`: a label per pixel (`u32::MAX` outside) and the count.
+/// Labels are numbered in row order of each component's first pixel.
+pub fn components(mask: &[bool], w: usize, h: usize) -> (Vec<u32>, usize) {
+    let mut label = vec![u32::MAX; w * h];
+    let mut n = 0u32;
+    let mut stack = Vec::new();
+    for start in 0..w * h {
+        if !mask[start] || label[start] != u32::MAX {
+            continue;
+        }
+        label[start] = n;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            let (x, y) = ((i % w) as isize, (i / w) as isize);
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                        continue;
+                    }
+                    let j = ny as usize * w + nx as usize;
+                    if mask[j] && label[j] == u32::MAX {
+                        label[j] = n;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        n += 1;
+    }
+    (label, n as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dilation_and_components() {
+        let (w, h) = (10, 6);
+        let mut m = vec![false; w * h];
+        m[2 * w + 2] = true;
+        m[3 * w + 3] = true; // diagonal neighbour: same component
+        m[2 * w + 8] = true;
+        let (lab, n) = components(&m, w, h);
+        assert_eq!(n, 2);
+        assert_eq!(lab[2 * w + 2], lab[3 * w + 3]);
+        let d = dilate(&m, w, h, 1);
+        // two overlapping 3×3 squares (9 + 9 − 4) and one more (9)
+        assert_eq!(d.iter().filter(|&&v| v).count(), 14 + 9);
+        assert!(d[w + 1] && d[4 * w + 4] && !d[5 * w + 5] && d[w + 9]);
+    }
+
+    #[test]
+    fn a_blur_keeps_constants_and_linear_ramps_and_matches_the_2d_sum() {
+        let k = gaussian_kernel(1.5, 5);
+        assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        let p = Plane {
+            width: 40,
+            height: 30,
+            data: (0..1200)
+                .map(|i| (i % 40) as f32 * 0.5 + (i / 40) as f32 * 0.25)
+                .collect(),
+        };
+        let b = blur(&p, &k);
+        // away from the borders a symmetric kernel reproduces a linear function (to f32 rounding)
+        for y in 5..25 {
+            for x in 5..35 {
+                assert!((b.at(x, y) - p.at(x, y)).abs() < 1e-4);
+            }
+        }
+        // the separable result equals the direct 2-D sum of the outer-product kernel
+        let q = p.map(|v| (v * 0.37).sin());
+        let bq = blur(&q, &k);
+        for (x, y) in [(7, 9), (20, 15), (32, 22)] {
+            let mut s = 0.0f64;
+            for (j, kj) in k.iter().enumerate() {
+                for (i, ki) in k.iter().enumerate() {
+                    s += (*kj as f64) * (*ki as f64) * q.at(x + i - 5, y + j - 5) as f64;
+                }
+            }
+            assert!((bq.at(x, y) as f64 - s).abs() < 1e-6, "{x},{y}");
+        }
+    }
+}

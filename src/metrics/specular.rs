@@ -1,0 +1,335 @@
+//! Highlight (specular) error: how much of each highlight a shading model keeps, where and
+//! in what shape.
+//!
+//! On the luminance `S` of the specular term (the `specular` AOV, exact by the scene
+//! equation's decomposition): the highlight regions are the 8-connected components of
+//! `S_ref ≥ τ·max S_ref` (τ = 0.1) after a dilation by `0.05°·ppd` pixels (so a slightly
+//! shifted test highlight still falls inside). Per region, and over the whole image:
+//! - energy ratio `E = ΣS_test / ΣS_ref`, peak ratio `P = max S_test / max S_ref`;
+//! - centroids `c = Σ p·S(p) / Σ S(p)`; the shift `|c_test − c_ref|` in pixels, degrees
+//!   (÷ ppd) and relative to the reference highlight's size (÷ √λ₁);
+//! - **missed**: `E < 0.1`; **spurious**: a component of `S_test ≥ τ·max S_ref` that
+//!   touches no region;
+//! - shape from the image moments of `w = max(S − τ·max_region S, 0)`:
+//!   `Σ = [[μ20, μ11], [μ11, μ02]]/μ00`, `λ1,2 = (Σ11 + Σ22)/2 ± √(((Σ11 − Σ22)/2)² + Σ12²)`,
+//!   aspect `√(λ1/λ2)`, orientation `θ = ½·atan2(2μ11, μ20 − μ02)` (degrees, x right, y
+//!   down).
+
+use super::filter::{LUMINANCE, components, dilate};
+use crate::image::Image;
+
+/// The threshold τ of a highlight, relative to the reference's largest specular luminance.
+pub const THRESHOLD: f64 = 0.1;
+/// A reference highlight is missed when the test keeps less than this share of its energy.
+pub const MISSED_BELOW: f64 = 0.1;
+/// The dilation of the highlight regions, degrees.
+pub const DILATION_DEG: f64 = 0.05;
+
+/// Shape of one highlight.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Shape {
+    /// Weighted centroid `[x, y]` in pixels (pixel centres at +0.5).
+    pub centroid: [f64; 2],
+    /// `√(λ1/λ2)` (∞, serialized null, for a highlight one pixel thin).
+    pub aspect: f64,
+    /// Orientation of the long axis, degrees in (−90, 90], x right, y down.
+    pub orientation_deg: f64,
+    /// `√λ1`, the long semi-axis scale in pixels.
+    pub size_px: f64,
+}
+
+/// One reference highlight and what the test made of it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Highlight {
+    /// Pixels in the (dilated) region.
+    pub pixels: usize,
+    /// Reference energy `ΣS_ref` over the region.
+    pub reference_energy: f64,
+    /// `ΣS_test / ΣS_ref` over the region.
+    pub energy_ratio: f64,
+    /// `max S_test / max S_ref` over the region.
+    pub peak_ratio: f64,
+    /// Reference shape.
+    pub reference: Shape,
+    /// Test shape (None when the test has no specular light in the region).
+    pub test: Option<Shape>,
+    /// `|c_test − c_ref|` in pixels.
+    pub centroid_shift_px: Option<f64>,
+    /// The shift in degrees.
+    pub centroid_shift_deg: Option<f64>,
+    /// The shift over the reference size `√λ1`.
+    pub centroid_shift_relative: Option<f64>,
+    /// Energy ratio below 0.1.
+    pub missed: bool,
+}
+
+/// The specular comparison of a test image against the reference.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Specular {
+    /// RMSE of the specular RGB images (all channels).
+    pub rmse: f64,
+    /// `ΣS_test / ΣS_ref` over the image (None when the reference has no specular light).
+    pub energy_ratio: Option<f64>,
+    /// `max S_test / max S_ref`.
+    pub peak_ratio: Option<f64>,
+    /// Reference highlights, largest energy first.
+    pub highlights: Vec<Highlight>,
+    /// How many of them the test missed.
+    pub missed: usize,
+    /// Test highlights outside every reference region.
+    pub spurious: usize,
+    /// Pixels per degree used for the degree figures.
+    pub ppd: f64,
+}
+
+fn lum(im: &Image) -> Vec<f64> {
+    im.pixels
+        .iter()
+        .map(|p| (0..3).map(|k| LUMINANCE[k] as f64 * p[k] as f64).sum())
+        .collect()
+}
+
+/// Moments of `w = max(S − floor, 0)` over the pixels `members`.
+fn shape(s: &[f64], w: usize, members: &[usize], floor: f64) -> Option<Shape> {
+    let (mut m0, mut mx, mut my) = (0.0, 0.0, 0.0);
+    for &i in members {
+        let v = (s[i] - floor).max(0.0);
+        m0 += v;
+        mx += v * ((i % w) as f64 + 0.5);
+        my += v * ((i / w) as f64 + 0.5);
+    }
+    if m0 <= 0.0 {
+        return None;
+    }
+    let (cx, cy) = (mx / m0, my / m0);
+    let (mut m20, mut m02, mut m11) = (0.0, 0.0, 0.0);
+    for &i in members {
+        let v = (s[i] - floor).max(0.0);
+        let (dx, dy) = ((i % w) as f64 + 0.5 - cx, (i / w) as f64 + 0.5 - cy);
+        m20 += v * dx * dx;
+        m02 += v * dy * dy;
+        m11 += v * dx * dy;
+    }
+    let (a, b, c) = (m20 / m0, m02 / m0, m11 / m0);
+    let root = (((a - b) / 2.0).powi(2) + c * c).sqrt();
+    let (l1, l2) = ((a + b) / 2.0 + root, (a + b) / 2.0 - root);
+    Some(Shape {
+        centroid: [cx, cy],
+        aspect: if l2 > 0.0 {
+            (l1 / l2).sqrt()
+        } else {
+            f64::INFINITY
+        },
+        orientation_deg: 0.5 * (2.0 * m11).atan2(m20 - m02).to_degrees(),
+        size_px: l1.max(0.0).sqrt(),
+    })
+}
+
+/// The energy-weighted centroid of `s` over `members`.
+fn centroid(s: &[f64], w: usize, members: &[usize]) -> Option<[f64; 2]> {
+    let (mut m0, mut mx, mut my) = (0.0, 0.0, 0.0);
+    for &i in members {
+        m0 += s[i];
+        mx += s[i] * ((i % w) as f64 + 0.5);
+        my += s[i] * ((i / w) as f64 + 0.5);
+    }
+    (m0 > 0.0).then(|| [mx / m0, my / m0])
+}
+
+/// Compares the specular AOV of a test render with the reference's (same size).
+pub fn specular(test: &Image, reference: &Image, ppd: f64) -> Specular {
+    let (w, h) = (reference.width as usize, reference.height as usize);
+    let (st, sr) = (lum(test), lum(reference));
+    let mut se = 0.0;
+    for (t, r) in test.pixels.iter().zip(&reference.pixels) {
+        for k in 0..3 {
+            se += ((t[k] - r[k]) as f64).powi(2);
+        }
+    }
+    let rmse = (se / (3 * w * h).max(1) as f64).sqrt();
+    let max_r = sr.iter().copied().fold(0.0, f64::max);
+    let max_t = st.iter().copied().fold(0.0, f64::max);
+    let (sum_r, sum_t): (f64, f64) = (sr.iter().sum(), st.iter().sum());
+    if max_r <= 0.0 {
+        // no reference highlight: every test highlight (relative to its own peak) is spurious
+        let spurious = if max_t > 0.0 {
+            let m: Vec<bool> = st.iter().map(|&v| v >= THRESHOLD * max_t).collect();
+            components(&m, w, h).1
+        } else {
+            0
+        };
+        return Specular {
+            rmse,
+            energy_ratio: None,
+            peak_ratio: None,
+            highlights: Vec::new(),
+            missed: 0,
+            spurious,
+            ppd,
+        };
+    }
+    let core: Vec<bool> = sr.iter().map(|&v| v >= THRESHOLD * max_r).collect();
+    let reach = (DILATION_DEG * ppd).ceil() as usize;
+    let region = dilate(&core, w, h, reach);
+    let (labels, n) = components(&region, w, h);
+    let mut members = vec![Vec::new(); n];
+    for (i, &l) in labels.iter().enumerate() {
+        if l != u32::MAX {
+            members[l as usize].push(i);
+        }
+    }
+    let mut highlights: Vec<Highlight> = members
+        .iter()
+        .map(|m| {
+            let er: f64 = m.iter().map(|&i| sr[i]).sum();
+            let et: f64 = m.iter().map(|&i| st[i]).sum();
+            let pr = m.iter().map(|&i| sr[i]).fold(0.0, f64::max);
+            let pt = m.iter().map(|&i| st[i]).fold(0.0, f64::max);
+            let rs = shape(&sr, w, m, THRESHOLD * pr).expect("a region holds a core pixel");
+            let ts = shape(&st, w, m, THRESHOLD * pt).filter(|_| pt > 0.0);
+            let shift = match (centroid(&st, w, m), centroid(&sr, w, m)) {
+                (Some(a), Some(b)) => Some(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()),
+                _ => None,
+            };
+            Highlight {
+                pixels: m.len(),
+                reference_energy: er,
+                energy_ratio: et / er,
+                peak_ratio: pt / pr,
+                reference: rs,
+                test: ts,
+                centroid_shift_px: shift,
+                centroid_shift_deg: shift.map(|s| s / ppd),
+                centroid_shift_relative: shift.map(|s| s / rs.size_px.max(0.5)),
+                missed: et < MISSED_BELOW * er,
+            }
+        })
+        .collect();
+    highlights.sort_by(|a, b| b.reference_energy.total_cmp(&a.reference_energy));
+    let test_core: Vec<bool> = st.iter().map(|&v| v >= THRESHOLD * max_r).collect();
+    let (tl, tn) = components(&test_core, w, h);
+    let mut touches = vec![false; tn];
+    for (i, &l) in tl.iter().enumerate() {
+        if l != u32::MAX && region[i] {
+            touches[l as usize] = true;
+        }
+    }
+    Specular {
+        rmse,
+        energy_ratio: Some(sum_t / sum_r),
+        peak_ratio: Some(max_t / max_r),
+        missed: highlights.iter().filter(|h| h.missed).count(),
+        spurious: touches.iter().filter(|&&t| !t).count(),
+        highlights,
+        ppd,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grey image with Gaussian blobs `(cx, cy, σx, σy, peak)`.
+    fn blobs(w: u32, h: u32, list: &[(f64, f64, f64, f64, f64)]) -> Image {
+        Image {
+            width: w,
+            height: h,
+            pixels: (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+                    let v: f64 = list
+                        .iter()
+                        .map(|&(cx, cy, sx, sy, p)| {
+                            p * (-0.5 * (((x - cx) / sx).powi(2) + ((y - cy) / sy).powi(2))).exp()
+                        })
+                        .sum();
+                    [v as f32; 3]
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn identical_highlights_match_exactly() {
+        let r = blobs(64, 48, &[(20.0, 20.0, 3.0, 3.0, 1.0)]);
+        let s = specular(&r, &r, 67.0);
+        assert_eq!(s.rmse, 0.0);
+        assert_eq!(s.highlights.len(), 1);
+        let h = &s.highlights[0];
+        assert!((h.energy_ratio - 1.0).abs() < 1e-12 && (h.peak_ratio - 1.0).abs() < 1e-12);
+        assert_eq!(h.centroid_shift_px, Some(0.0));
+        assert!((h.reference.aspect - 1.0).abs() < 1e-6, "{:?}", h.reference);
+        assert!((h.reference.centroid[0] - 20.0).abs() < 1e-9);
+        assert_eq!((s.missed, s.spurious), (0, 0));
+    }
+
+    #[test]
+    fn shifted_missed_spurious_and_elliptical_highlights() {
+        // reference: a round blob and an elongated one (σx = 2σy: aspect 2, orientation 0)
+        let r = blobs(
+            120,
+            80,
+            &[(30.0, 30.0, 3.0, 3.0, 1.0), (80.0, 50.0, 6.0, 3.0, 0.8)],
+        );
+        // test: the round one 2 px to the right and half as bright, the other gone, and a new
+        // one far from both
+        let t = blobs(
+            120,
+            80,
+            &[(32.0, 30.0, 3.0, 3.0, 0.5), (100.0, 15.0, 2.0, 2.0, 1.0)],
+        );
+        let s = specular(&t, &r, 67.0);
+        assert_eq!(s.highlights.len(), 2);
+        let long = s
+            .highlights
+            .iter()
+            .find(|h| h.reference.centroid[0] > 60.0)
+            .unwrap();
+        // the moments of a thresholded elliptical Gaussian keep its axis ratio
+        assert!(
+            (long.reference.aspect - 2.0).abs() < 0.02,
+            "{:?}",
+            long.reference
+        );
+        assert!(long.reference.orientation_deg.abs() < 0.5);
+        assert!(long.missed);
+        let round = s
+            .highlights
+            .iter()
+            .find(|h| h.reference.centroid[0] < 60.0)
+            .unwrap();
+        assert!(!round.missed);
+        // the region cuts the shifted blob's tail a little: the shift is 2 px within 0.2
+        let shift = round.centroid_shift_px.unwrap();
+        assert!((shift - 2.0).abs() < 0.2, "{shift}");
+        assert!((round.centroid_shift_deg.unwrap() - shift / 67.0).abs() < 1e-12);
+        assert!(
+            (round.peak_ratio - 0.5).abs() < 0.01,
+            "{}",
+            round.peak_ratio
+        );
+        assert_eq!((s.missed, s.spurious), (1, 1));
+    }
+
+    #[test]
+    fn a_rotated_ellipse_reports_its_orientation() {
+        // σ along (cos 30°, sin 30°) = 6, across = 2: built by rotating coordinates
+        let (w, h) = (80u32, 80u32);
+        let th = 30f64.to_radians();
+        let r = Image {
+            width: w,
+            height: h,
+            pixels: (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f64 + 0.5 - 40.0, (i / w) as f64 + 0.5 - 40.0);
+                    let (u, v) = (x * th.cos() + y * th.sin(), -x * th.sin() + y * th.cos());
+                    [(-0.5 * ((u / 6.0).powi(2) + (v / 2.0).powi(2))).exp() as f32; 3]
+                })
+                .collect(),
+        };
+        let s = specular(&r, &r, 67.0);
+        let sh = s.highlights[0].reference;
+        assert!((sh.orientation_deg - 30.0).abs() < 0.5, "{sh:?}");
+        assert!((sh.aspect - 3.0).abs() < 0.05, "{sh:?}");
+    }
+}

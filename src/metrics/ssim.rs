@@ -1,0 +1,132 @@
+//! SSIM (Wang, Bovik, Sheikh & Simoncelli 2004, IEEE TIP 13(4)) on luminance.
+//!
+//! `SSIM(x, y) = (2 μx μy + C1)(2 σxy + C2) / ((μx² + μy² + C1)(σx² + σy² + C2))` with local
+//! statistics under an 11×11 circular Gaussian window (σ = 1.5 px, normalized to sum 1),
+//! `C1 = (0.01 L)²`, `C2 = (0.03 L)²`, `L = 1`; MSSIM is the mean of the map over the pixels
+//! whose window lies inside the image (Wang's `ssim.m` and scikit-image with
+//! `gaussian_weights=True, use_sample_covariance=False` crop the same border).
+
+use super::filter::{Plane, blur_samples, gaussian_kernel_f64};
+
+/// Window radius: 11×11.
+const RADIUS: usize = 5;
+/// Window σ in pixels.
+const SIGMA: f64 = 1.5;
+const K1: f64 = 0.01;
+const K2: f64 = 0.03;
+
+/// The result of an SSIM comparison.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Ssim {
+    /// MSSIM: the mean of the SSIM map over the valid pixels (1 = identical).
+    pub mssim: f64,
+    /// The smallest value of the map there.
+    pub min: f64,
+    /// How many pixels were averaged: `(w − 10)(h − 10)`, or every pixel (borders replicated)
+    /// when the image is narrower or lower than the 11-pixel window.
+    pub pixels: u64,
+    /// What was compared.
+    pub input: &'static str,
+}
+
+/// The input description written beside every SSIM figure.
+pub const SSIM_INPUT: &str = "luminance 0.2126R+0.7152G+0.0722B of the images clamped to [0,1], L=1, Gaussian 11x11 sigma 1.5";
+
+/// SSIM of two planes of values in `[0, L = 1]` of the same size.
+pub fn ssim(x: &Plane, y: &Plane) -> Ssim {
+    assert_eq!((x.width, x.height), (y.width, y.height));
+    // f64 moments: σ² = E[x²] − μ² in f32 is off by ~1e-8, 4e-5 of C2 in every flat pixel
+    let (w, h) = (x.width, x.height);
+    let k = gaussian_kernel_f64(SIGMA, RADIUS);
+    let xs: Vec<f64> = x.data.iter().map(|&v| v as f64).collect();
+    let ys: Vec<f64> = y.data.iter().map(|&v| v as f64).collect();
+    let prod = |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p * q).collect() };
+    let (mx, my) = rayon::join(
+        || blur_samples(&xs, w, h, &k),
+        || blur_samples(&ys, w, h, &k),
+    );
+    let mxx = blur_samples(&prod(&xs, &xs), w, h, &k);
+    let myy = blur_samples(&prod(&ys, &ys), w, h, &k);
+    let mxy = blur_samples(&prod(&xs, &ys), w, h, &k);
+    let (c1, c2) = (K1 * K1, K2 * K2);
+    let inside = w > 2 * RADIUS && h > 2 * RADIUS;
+    let (x0, x1, y0, y1) = if inside {
+        (RADIUS, w - RADIUS, RADIUS, h - RADIUS)
+    } else {
+        (0, w, 0, h)
+    };
+    let (mut sum, mut min, mut n) = (0.0f64, f64::INFINITY, 0u64);
+    for yy in y0..y1 {
+        for xx in x0..x1 {
+            let i = yy * w + xx;
+            let (ux, uy) = (mx[i], my[i]);
+            let sxx = mxx[i] - ux * ux;
+            let syy = myy[i] - uy * uy;
+            let sxy = mxy[i] - ux * uy;
+            let s = (2.0 * ux * uy + c1) * (2.0 * sxy + c2)
+                / ((ux * ux + uy * uy + c1) * (sxx + syy + c2));
+            sum += s;
+            min = min.min(s);
+            n += 1;
+        }
+    }
+    Ssim {
+        mssim: if n == 0 { 1.0 } else { sum / n as f64 },
+        min: if n == 0 { 1.0 } else { min },
+        pixels: n,
+        input: SSIM_INPUT,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plane(w: usize, h: usize, f: impl Fn(usize, usize) -> f32) -> Plane {
+        Plane {
+            width: w,
+            height: h,
+            data: (0..w * h).map(|i| f(i % w, i / w)).collect(),
+        }
+    }
+
+    #[test]
+    fn identical_planes_give_one() {
+        let a = plane(32, 24, |x, y| ((x * 7 + y * 13) % 17) as f32 / 17.0);
+        let s = ssim(&a, &a);
+        assert!((s.mssim - 1.0).abs() < 1e-6, "{}", s.mssim);
+        assert_eq!(s.pixels, 22 * 14);
+    }
+
+    #[test]
+    fn constant_planes_follow_the_luminance_term_alone() {
+        // σ = 0 everywhere: SSIM = (2ab + C1) / (a² + b² + C1) exactly
+        let (a, b) = (0.3f32, 0.6f32);
+        let s = ssim(&plane(20, 20, |_, _| a), &plane(20, 20, |_, _| b));
+        let (a, b) = (a as f64, b as f64);
+        let want = (2.0 * a * b + 1e-4) / (a * a + b * b + 1e-4);
+        assert!((s.mssim - want).abs() < 1e-9, "{} vs {want}", s.mssim);
+    }
+
+    /// A pair computed independently with scikit-image 0.26 (`structural_similarity(x, y,
+    /// gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1)`,
+    /// float64), on the images defined by the two closures below (see
+    /// docs/tools/ssim_reference.py).
+    #[test]
+    fn matches_scikit_image() {
+        let x = plane(48, 40, |x, y| {
+            (0.5 + 0.4 * ((x as f32) * 0.31).sin() * ((y as f32) * 0.17).cos()).clamp(0.0, 1.0)
+        });
+        let y = plane(48, 40, |x, y| {
+            let v = 0.5 + 0.4 * ((x as f32) * 0.31).sin() * ((y as f32) * 0.17).cos();
+            (0.9 * v + 0.05 + 0.1 * (((x * 3 + y * 5) % 7) as f32 / 7.0 - 0.5)).clamp(0.0, 1.0)
+        });
+        let s = ssim(&x, &y);
+        let skimage = SKIMAGE_VALUE;
+        // f64 statistics as scikit-image; the inputs are the same f32 values (numpy's and
+        // Rust's f32 sin may differ by an ulp: 6e-8 of a value, far below 1e-9 in the mean)
+        assert!((s.mssim - skimage).abs() < 1e-9, "{} vs {skimage}", s.mssim);
+    }
+
+    const SKIMAGE_VALUE: f64 = 0.9369832600018714;
+}
