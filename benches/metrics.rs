@@ -46,6 +46,7 @@ fn bench(c: &mut Criterion) {
         reference_aovs: Some(ra),
         display_scale: 1.0,
         ppd: flip::DEFAULT_PPD,
+        kink_threshold: mach::DEFAULT_KINK_THRESHOLD,
     };
     let mut g = c.benchmark_group("metrics-1080p");
     g.sample_size(10)

@@ -34,6 +34,10 @@ enum Command {
     /// RMSE, MAE, max error and where, PSNR (tone-mapped, peak 1, and linear), relMSE,
     /// pooled percentiles and a histogram. Exit 1 if a --fail-above threshold is exceeded.
     Compare(CompareArgs),
+    /// Render the reference and flat, Gouraud and Phong (perspective and screen
+    /// interpolation), compare each with the reference, and write DIR/index.html (images,
+    /// heatmaps, a luminance profile, error beside cost), DIR/report.json and DIR/report.md.
+    Report(ReportArgs),
     /// Load and validate a scene and print what would be evaluated, without rendering.
     Check {
         /// The scene file.
@@ -131,6 +135,10 @@ struct CompareArgs {
     /// measure): I·exposure, clamped to [0, 1], as the scene's tone = "exposure".
     #[arg(long, default_value_t = 1.0)]
     exposure: f32,
+    /// The Mach kink excess (contrast per degree) counted as "above" in the fraction of
+    /// edge length.
+    #[arg(long, default_value_t = crate::metrics::mach::DEFAULT_KINK_THRESHOLD)]
+    kink_threshold: f64,
     /// Write every figure as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -143,6 +151,27 @@ struct CompareArgs {
     /// --test-aov mach_kink, mach_band; with both AOV folders specular_rmse, missed.
     #[arg(long = "fail-above", value_name = "METRIC=VALUE")]
     fail_above: Vec<String>,
+}
+
+#[derive(Args, Debug)]
+struct ReportArgs {
+    /// The scene file (default: the built-in scene).
+    scene: Option<PathBuf>,
+    /// The folder to write (created if missing; existing report files are replaced).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Pixels per degree of the viewing condition.
+    #[arg(long, default_value_t = crate::metrics::flip::DEFAULT_PPD)]
+    ppd: f64,
+    /// Override render.width.
+    #[arg(long)]
+    width: Option<u32>,
+    /// Override render.height.
+    #[arg(long)]
+    height: Option<u32>,
+    /// Worker threads (default: all cores). The images do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -175,6 +204,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Render(a) => render(a),
         Command::Raster(a) => raster(a),
         Command::Compare(a) => compare(&a),
+        Command::Report(a) => report(&a),
         Command::Check { scene } => check(&scene),
         Command::Mesh {
             scene,
@@ -550,6 +580,12 @@ fn compare(a: &CompareArgs) -> Result<ExitCode> {
     if !(a.ppd > 0.0 && a.ppd.is_finite()) {
         bail!("--ppd {}: must be a positive number", a.ppd);
     }
+    if !(a.kink_threshold >= 0.0 && a.kink_threshold.is_finite()) {
+        bail!(
+            "--kink-threshold {}: must be a number ≥ 0",
+            a.kink_threshold
+        );
+    }
     if !(a.exposure > 0.0 && a.exposure.is_finite()) {
         bail!("--exposure {}: must be a positive number", a.exposure);
     }
@@ -576,6 +612,7 @@ fn compare(a: &CompareArgs) -> Result<ExitCode> {
             reference_aovs: ra.as_ref(),
             display_scale: a.exposure,
             ppd: a.ppd,
+            kink_threshold: a.kink_threshold,
         },
     )
     .with_context(|| format!("{} against {}", a.test.display(), a.reference.display()))?;
@@ -687,6 +724,89 @@ fn print_comparison(a: &CompareArgs, c: &crate::metrics::Comparison) {
             sp.spurious
         );
     }
+}
+
+fn report(a: &ReportArgs) -> Result<ExitCode> {
+    if !(a.ppd > 0.0 && a.ppd.is_finite()) {
+        bail!("--ppd {}: must be a positive number", a.ppd);
+    }
+    let mut scene = load(a.scene.as_deref())?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    for (v, flag, field) in [
+        (a.width, "--width", &mut scene.render.width),
+        (a.height, "--height", &mut scene.render.height),
+    ] {
+        if let Some(v) = v {
+            if v == 0 || v > crate::scene::load::MAX_SIDE {
+                bail!("{flag} {v} is outside 1..={}", crate::scene::load::MAX_SIDE);
+            }
+            *field = v;
+        }
+    }
+    let dir = &a.output;
+    if dir.exists() && !dir.is_dir() {
+        bail!("--output {}: exists and is not a folder", dir.display());
+    }
+    let parent = dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        bail!(
+            "--output {}: the folder {} does not exist",
+            dir.display(),
+            parent.display()
+        );
+    }
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    if threads == 0 {
+        bail!("--threads 0: need at least one thread");
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the worker threads")?;
+    let opt = crate::report::ReportOptions {
+        ppd: a.ppd,
+        progress: true,
+    };
+    let (report, files) = pool.install(|| {
+        let r = crate::report::run(&scene, &opt);
+        let f = crate::report::files(&r);
+        (r, f)
+    });
+    // folders first (remembered, to remove them again if the files cannot be written)
+    let mut created = Vec::new();
+    for d in [dir.clone(), dir.join("images"), dir.join("heatmaps")] {
+        if !d.is_dir() {
+            std::fs::create_dir(&d).with_context(|| format!("cannot create {}", d.display()))?;
+            created.push(d);
+        }
+    }
+    let mut outputs = OutputSet::new(inputs_of(&scene));
+    let mut result = Ok(());
+    for (name, bytes) in files {
+        if let Err(e) = outputs.add(&dir.join(name), bytes) {
+            result = Err(e);
+            break;
+        }
+    }
+    let result = result.and_then(|_| outputs.commit());
+    if let Err(e) = result {
+        for d in created.iter().rev() {
+            let _ = std::fs::remove_dir(d);
+        }
+        return Err(e.into());
+    }
+    println!("{}", crate::report::markdown(&report));
+    eprintln!("wrote {}", dir.join("index.html").display());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn check(path: &Path) -> Result<ExitCode> {

@@ -45,6 +45,7 @@ fn cmp(t: &Image, ta: &Aovs, r: &Image, ra: &Aovs, ppd: f64) -> Comparison {
             reference_aovs: Some(ra),
             display_scale: 1.0,
             ppd,
+            kink_threshold: metrics::mach::DEFAULT_KINK_THRESHOLD,
         },
     )
     .unwrap()
@@ -156,4 +157,37 @@ fn mach_measures_do_not_depend_on_the_resolution_at_one_angular_size() {
         let m = p.mach.as_ref().unwrap();
         assert!(m.geometric.excess.mean < 1e-3 * a.geometric.excess.mean);
     }
+}
+
+#[test]
+fn every_figure_and_map_is_the_same_for_any_thread_count() {
+    let s = scene(&icosphere(200, 150));
+    let r = render(&s);
+    let g = raster(&s, ShadingMode::Gouraud, Interpolation::Perspective);
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                cmp(
+                    &g.image,
+                    g.aovs.as_ref().unwrap(),
+                    &r.image,
+                    r.aovs.as_ref().unwrap(),
+                    67.0,
+                )
+            })
+    };
+    let (a, b) = (run(1), run(3));
+    // the figures (JSON) and the maps bit for bit (the maps hold NaN, so not by ==)
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let (ma, mb) = (a.mach.unwrap(), b.mach.unwrap());
+    assert_eq!(bits(&ma.geometric.map), bits(&mb.geometric.map));
+    assert_eq!(bits(&ma.perceptual.map), bits(&mb.perceptual.map));
+    assert_eq!(bits(&a.flip.map), bits(&b.flip.map));
 }

@@ -18,5 +18,7 @@ mod properties;
 mod raster;
 /// Ray casting: BVH vs brute force, watertightness, determinism.
 mod raycast;
+/// `refshade report` and its page in a headless browser.
+mod report;
 /// Scene files: every scene in scenes/ renders; bad files fail with field and line.
 mod scene_file;

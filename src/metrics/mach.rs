@@ -53,6 +53,10 @@ pub struct EdgeAovs<'a> {
     pub normal: &'a [[f32; 3]],
 }
 
+/// The default kink threshold, contrast per degree: a slope change of one contrast unit per
+/// degree, a convention (no psychophysical data fixes a visibility threshold for it).
+pub const DEFAULT_KINK_THRESHOLD: f64 = 1.0;
+
 /// Settings of the Mach measures.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct MachSettings {
@@ -80,7 +84,7 @@ impl MachSettings {
             window_deg: 0.045,
             crease_deg: 15.0,
             depth_tolerance: 0.05,
-            kink_threshold: 1.0,
+            kink_threshold: DEFAULT_KINK_THRESHOLD,
             sigma0_deg: 0.041,
             scales: 3,
         }

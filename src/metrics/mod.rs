@@ -229,6 +229,9 @@ pub struct CompareInputs<'a> {
     pub display_scale: f32,
     /// Pixels per degree of the viewing condition.
     pub ppd: f64,
+    /// The kink excess (contrast per degree) above which an edge counts in the Mach
+    /// measure's `fraction_above` ([`mach::DEFAULT_KINK_THRESHOLD`] by default).
+    pub kink_threshold: f64,
 }
 
 /// The two Mach band measures.
@@ -340,7 +343,10 @@ pub fn compare(
         },
         || {
             let mach = inputs.test_aovs.map(|ta| {
-                let settings = mach::MachSettings::new(inputs.ppd);
+                let settings = mach::MachSettings {
+                    kink_threshold: inputs.kink_threshold,
+                    ..mach::MachSettings::new(inputs.ppd)
+                };
                 let edges = mach::EdgeAovs {
                     width: w,
                     height: h,

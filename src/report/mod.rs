@@ -1,4 +1,260 @@
 //! Reports: the heatmaps of a comparison, and `refshade report` (every shading model of a
 //! scene against its reference, as HTML, JSON and Markdown).
+//!
+//! A report renders the reference (f64 ray cast) and the rasterizer with flat, Gouraud and
+//! Phong shading, each with perspective-correct and screen-linear interpolation; compares
+//! each with the reference ([`crate::metrics::compare`], with AOVs, so the Mach and
+//! specular measures are there); and times every path again without AOVs for the cost.
+//! The reference is rendered with `spp = 1` and without shadows: the rasterizer samples the
+//! pixel centre and has no shadows, and the report measures shading, not those.
 
 pub mod heatmaps;
+mod html;
+mod profile;
+
+use serde::Serialize;
+
+use crate::image::{Aovs, Image};
+use crate::metrics::{self, CompareInputs, Comparison};
+use crate::raster::{self, RasterOptions};
+use crate::raycast::{self, Precision, RayCastOptions, Space};
+use crate::scene::{Interpolation, Scene, ShadingMode, Tone};
+use crate::summary;
+
+pub use html::markdown;
+pub use profile::Profile;
+
+/// The version of `report.json`'s layout (docs/report.md describes it).
+pub const SCHEMA: &str = "refshade-report/1";
+
+/// What a report is made with.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ReportOptions {
+    /// Pixels per degree for FLIP and the per-degree figures.
+    pub ppd: f64,
+    /// Show a progress bar (on a terminal).
+    #[serde(skip)]
+    pub progress: bool,
+}
+
+/// One rendered path of the report.
+#[derive(Clone, Debug, Serialize)]
+pub struct Entry {
+    /// `reference`, or `SHADING-INTERPOLATION` (e.g. `gouraud-perspective`).
+    pub label: String,
+    /// The renderer and its settings.
+    pub path: summary::Path,
+    /// Seconds to render without AOVs (what the path costs).
+    pub render_s: f64,
+    /// Seconds of geometry set-up (BVH or view/clip transform), without AOVs.
+    pub build_s: f64,
+    /// Illumination-model evaluations.
+    pub evaluations: u64,
+    /// The renderer's counts.
+    pub counts: summary::Counts,
+    /// Against the reference (None for the reference itself).
+    pub comparison: Option<Comparison>,
+    /// The image.
+    #[serde(skip)]
+    pub image: Image,
+    /// Its AOVs.
+    #[serde(skip)]
+    pub aovs: Aovs,
+}
+
+/// A finished report, before it is written.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// [`SCHEMA`].
+    pub schema: &'static str,
+    /// The tool's version.
+    pub refshade_version: &'static str,
+    /// The scene file.
+    pub scene: summary::SceneInfo,
+    /// Image size.
+    pub image_size: [u32; 2],
+    /// Options.
+    pub options: ReportOptions,
+    /// The scene's render settings, as used for the reference (spp 1, no shadows).
+    pub render: crate::scene::RenderSettings,
+    /// The display scale applied to every image (the scene's tone, on the reference).
+    pub display_scale: f32,
+    /// Worker threads.
+    pub threads: usize,
+    /// Objects and triangle counts.
+    pub objects: Vec<summary::ObjectInfo>,
+    /// Number of lights.
+    pub lights: usize,
+    /// The reference first, then flat, Gouraud, Phong × perspective, screen.
+    pub entries: Vec<Entry>,
+    /// The luminance profile along one scanline.
+    pub profile: Profile,
+}
+
+/// The rasterizer configurations a report shows, in order.
+pub const CONFIGS: [(ShadingMode, Interpolation); 6] = [
+    (ShadingMode::Flat, Interpolation::Perspective),
+    (ShadingMode::Flat, Interpolation::Screen),
+    (ShadingMode::Gouraud, Interpolation::Perspective),
+    (ShadingMode::Gouraud, Interpolation::Screen),
+    (ShadingMode::Phong, Interpolation::Perspective),
+    (ShadingMode::Phong, Interpolation::Screen),
+];
+
+fn name<T: Serialize>(v: T) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
+
+/// The display scale of `tone` for images shown beside `reference`: clamp 1, exposure
+/// `e`, normalize `1 / max(reference)` (the same for every image, so they compare).
+pub fn display_scale(tone: Tone, reference: &Image) -> f32 {
+    match tone {
+        Tone::Clamp => 1.0,
+        Tone::Exposure { exposure } => exposure as f32,
+        Tone::Normalize => {
+            let m = reference.max_channel();
+            if m > 0.0 && m.is_finite() {
+                1.0 / m
+            } else {
+                1.0
+            }
+        }
+    }
+}
+
+/// Renders and compares everything (see the module documentation).
+pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
+    let mut scene = scene.clone();
+    scene.render.spp = 1;
+    scene.render.shadows = false;
+    let steps = 2 * (1 + CONFIGS.len() as u64) + CONFIGS.len() as u64;
+    let bar = crate::progress::Progress::new(steps, "report", opt.progress);
+    let ray = |aovs| RayCastOptions {
+        aovs,
+        space: Space::View,
+        progress: false,
+        precision: Precision::F64,
+    };
+    let reference = raycast::render(&scene, &ray(true));
+    bar.inc(1);
+    let timed = raycast::render(&scene, &ray(false));
+    bar.inc(1);
+    let scale = display_scale(scene.render.tone, &reference.image);
+    let ref_aovs = reference.aovs.expect("asked for AOVs");
+    let mut entries = vec![Entry {
+        label: "reference".into(),
+        path: summary::Path::RayCast { space: Space::View },
+        render_s: timed.render_s,
+        build_s: timed.build_s,
+        evaluations: timed.counts.illumination_evaluations,
+        counts: summary::Counts::RayCast(timed.counts),
+        comparison: None,
+        image: reference.image,
+        aovs: ref_aovs,
+    }];
+    for (shading, interpolation) in CONFIGS {
+        let ropt = |aovs| RasterOptions {
+            shading,
+            interpolation,
+            aovs,
+            progress: false,
+        };
+        let out = raster::render(&scene, &ropt(true));
+        bar.inc(1);
+        let timed = raster::render(&scene, &ropt(false));
+        bar.inc(1);
+        let aovs = out.aovs.expect("asked for AOVs");
+        let r = &entries[0];
+        let comparison = metrics::compare(
+            &out.image,
+            &r.image,
+            &CompareInputs {
+                test_aovs: Some(&aovs),
+                reference_aovs: Some(&r.aovs),
+                display_scale: scale,
+                ppd: opt.ppd,
+                kink_threshold: metrics::mach::DEFAULT_KINK_THRESHOLD,
+            },
+        )
+        .expect("renders of one scene have one size and finite values");
+        bar.inc(1);
+        entries.push(Entry {
+            label: format!("{}-{}", name(shading), name(interpolation)),
+            path: summary::Path::Raster {
+                shading,
+                interpolation,
+            },
+            render_s: timed.render_s,
+            build_s: timed.build_s,
+            evaluations: timed.counts.illumination_evaluations,
+            counts: summary::Counts::Raster(timed.counts),
+            comparison: Some(comparison),
+            image: out.image,
+            aovs,
+        });
+    }
+    bar.finish();
+    let profile = Profile::choose(&entries, scale, opt.ppd);
+    Report {
+        schema: SCHEMA,
+        refshade_version: env!("CARGO_PKG_VERSION"),
+        scene: summary::SceneInfo {
+            path: scene.display_name.clone(),
+            sha256: scene.content_hash.clone(),
+        },
+        image_size: [scene.render.width, scene.render.height],
+        options: *opt,
+        render: scene.render,
+        display_scale: scale,
+        threads: rayon::current_num_threads(),
+        objects: summary::objects(&scene),
+        lights: scene.lights.len(),
+        entries,
+        profile,
+    }
+}
+
+/// Every file of a report, by path relative to its folder: `index.html`, `report.json`,
+/// `report.md`, `profile.svg`, `images/LABEL.png`, `heatmaps/LABEL-MAP.png`.
+pub fn files(r: &Report) -> Vec<(String, Vec<u8>)> {
+    let [w, h] = r.image_size;
+    let mut out = Vec::new();
+    let tone = Tone::Exposure {
+        exposure: r.display_scale as f64,
+    };
+    let mut maps = Vec::new();
+    for e in &r.entries {
+        out.push((
+            format!("images/{}.png", e.label),
+            crate::image::io::encode_png(w, h, &e.image.to_8bit(tone)),
+        ));
+        if let Some(c) = &e.comparison {
+            let list = heatmaps::heatmaps(c);
+            for m in &list {
+                out.push((
+                    format!("heatmaps/{}-{}.png", e.label, m.name),
+                    crate::image::io::encode_png(
+                        m.picture.width,
+                        m.picture.height,
+                        &m.picture.pixels,
+                    ),
+                ));
+            }
+            maps.push((
+                e.label.clone(),
+                list.iter().map(|m| (m.name, m.caption)).collect::<Vec<_>>(),
+            ));
+        }
+    }
+    out.push(("profile.svg".into(), r.profile.svg(&r.entries).into_bytes()));
+    out.push((
+        "report.json".into(),
+        serde_json::to_vec_pretty(r).expect("serializable"),
+    ));
+    out.push(("report.md".into(), html::markdown(r).into_bytes()));
+    out.push(("index.html".into(), html::page(r, &maps).into_bytes()));
+    out
+}
