@@ -65,8 +65,11 @@ fn bench(c: &mut Criterion) {
     let shown = |p: &Plane| p.map(|v| v.clamp(0.0, 1.0));
     let (st, sr) = (shown(&yt), shown(&yr));
     g.bench_function("ssim", |b| b.iter(|| ssim::ssim(&st, &sr).mssim));
-    g.bench_function("flip", |b| {
+    g.bench_function("flip (refshade)", |b| {
         b.iter(|| flip::flip(t, r, 1.0, flip::DEFAULT_PPD).pooled.mean)
+    });
+    g.bench_function("flip (nv-flip, parallel strips)", |b| {
+        b.iter(|| flip::flip_nvidia(t, r, 1.0, flip::DEFAULT_PPD).pooled.mean)
     });
     let settings = mach::MachSettings::new(flip::DEFAULT_PPD);
     let edges = mach::EdgeAovs {

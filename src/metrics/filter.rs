@@ -85,15 +85,25 @@ pub fn blur(src: &Plane, kernel: &[f32]) -> Plane {
 
 /// [`blur`] on raw samples of any float type (SSIM needs f64: its variances are small
 /// differences of large moments).
-pub fn blur_samples<T>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T>
-where
-    T: Copy + Default + Send + Sync + std::ops::Mul<Output = T> + std::ops::AddAssign,
+pub fn blur_samples<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T> {
+    filter_cols(&filter_rows(src, w, h, kernel), w, h, kernel)
+}
+
+/// A float type the filters run on.
+pub trait Sample:
+    Copy + Default + Send + Sync + std::ops::Mul<Output = Self> + std::ops::AddAssign
 {
+}
+impl Sample for f32 {}
+impl Sample for f64 {}
+
+/// `kernel ∗ src` along each row (the kernel centred, borders replicated). Each row is
+/// padded with its edge samples, then one tap at a time runs over the whole row: a straight
+/// multiply-add the compiler vectorizes. Rows in parallel, each in a fixed order.
+pub fn filter_rows<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T> {
     let r = kernel.len() / 2;
-    let mut tmp = vec![T::default(); w * h];
-    // rows: pad with the edge samples, then one tap at a time over the whole row (the inner
-    // loop is a straight multiply-add the compiler vectorizes)
-    tmp.par_chunks_mut(w.max(1))
+    let mut out = vec![T::default(); w * h];
+    out.par_chunks_mut(w.max(1))
         .enumerate()
         .for_each_init(Vec::new, |pad, (y, out)| {
             let row = &src[y * w..(y + 1) * w];
@@ -107,14 +117,19 @@ where
                 }
             }
         });
-    let r = r as isize;
+    out
+}
+
+/// `kernel ∗ src` along each column (the kernel centred, borders replicated).
+pub fn filter_cols<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T> {
+    let r = (kernel.len() / 2) as isize;
     let mut out = vec![T::default(); w * h];
     out.par_chunks_mut(w.max(1))
         .enumerate()
         .for_each(|(y, orow)| {
             for (k, &kv) in kernel.iter().enumerate() {
                 let yi = (y as isize + k as isize - r).clamp(0, h as isize - 1) as usize;
-                let trow = &tmp[yi * w..(yi + 1) * w];
+                let trow = &src[yi * w..(yi + 1) * w];
                 for (o, &t) in orow.iter_mut().zip(trow) {
                     *o += kv * t;
                 }

@@ -35,41 +35,97 @@ pub fn srgb_encode(v: f32) -> f32 {
 }
 
 /// The 8-bit sRGB image FLIP reads: `round(255 · OETF(clamp(scale · I, 0, 1)))`, RGB packed.
+///
+/// The byte of a value is found among 255 thresholds (the smallest f32 at which the formula
+/// gives the next byte, found once by bisection of the formula itself), so every byte is the
+/// formula's own, without a power per channel (a test sweeps the f32 values).
 pub fn to_srgb8(im: &Image, scale: f32) -> Vec<u8> {
-    im.pixels
-        .iter()
-        .flat_map(|p| {
-            p.map(|v| {
-                let c = if v * scale > 0.0 {
-                    (v * scale).min(1.0)
-                } else {
-                    0.0
-                };
-                (srgb_encode(c) * 255.0).round() as u8
-            })
-        })
-        .collect()
+    use rayon::prelude::*;
+    let t = thresholds();
+    // a coarse table gives the byte at the start of each 1/4096 of [0, 1]; the few
+    // thresholds inside a bucket (at most 2: the curve's steepest step is 3e-4 wide) are
+    // stepped over
+    const BUCKETS: usize = 4096;
+    static START: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    let start = START.get_or_init(|| {
+        (0..=BUCKETS)
+            .map(|j| t.partition_point(|&x| x <= j as f32 / BUCKETS as f32) as u8)
+            .collect()
+    });
+    let mut out = vec![0u8; im.pixels.len() * 3];
+    out.par_chunks_mut(3 * 4096)
+        .zip(im.pixels.par_chunks(4096))
+        .for_each(|(o, px)| {
+            for (o, p) in o.chunks_mut(3).zip(px) {
+                for k in 0..3 {
+                    let v = p[k] * scale;
+                    let c = if v > 0.0 { v.min(1.0) } else { 0.0 };
+                    let mut b = start[(c * BUCKETS as f32) as usize] as usize;
+                    while b < 255 && t[b] <= c {
+                        b += 1;
+                    }
+                    o[k] = b as u8;
+                }
+            }
+        });
+    out
 }
 
-/// How far (pixels) one FLIP output pixel reaches into its inputs at `ppd`: the larger of
-/// the colour pipeline's CSF radius `ceil(3·√(0.04/(2π²))·ppd)` and the feature filters'
-/// `ceil(3·0.5·0.082·ppd)`, plus a safety pixel. FLIP has no global step, so strips with
-/// this much overlap give exactly the whole image's values.
-pub fn reach(ppd: f64) -> usize {
-    let csf = (3.0 * (0.04 / (2.0 * std::f64::consts::PI.powi(2))).sqrt() * ppd).ceil();
-    let feature = (3.0 * 0.5 * 0.082 * ppd).ceil();
-    csf.max(feature) as usize + 1
+/// `round(255 · OETF(c))` for `c ∈ [0, 1]`, directly.
+fn encode_byte(c: f32) -> u8 {
+    (srgb_encode(c) * 255.0).round() as u8
+}
+
+/// `thresholds()[k]`: the smallest f32 `c` in [0, 1] with `encode_byte(c) > k`.
+fn thresholds() -> &'static [f32; 255] {
+    static T: std::sync::OnceLock<[f32; 255]> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        let mut t = [0.0f32; 255];
+        for (k, slot) in t.iter_mut().enumerate() {
+            // bisection over the bit patterns of non-negative floats (ordered like the values)
+            let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if encode_byte(f32::from_bits(mid)) as usize > k {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            *slot = f32::from_bits(lo);
+        }
+        t
+    })
 }
 
 /// LDR-FLIP of `test` against `reference` (same size) after the display transform, at
-/// `ppd` pixels per degree. nv-flip runs on one thread, so the image is cut into horizontal
-/// strips (one per worker, overlapping by [`reach`]) that run in parallel; each keeps its
-/// own rows. The values are those of one whole-image run, bit for bit (a test checks it).
+/// `ppd` pixels per degree: refshade's implementation ([`ldr_flip`]), equal to NVIDIA's
+/// through `nv-flip` ([`flip_nvidia`]) to within 1e-6 per pixel (a test; 3e-8 measured),
+/// and faster (benches/metrics.rs runs both).
 pub fn flip(test: &Image, reference: &Image, scale: f32, ppd: f64) -> Flip {
+    let (w, h) = (reference.width as usize, reference.height as usize);
+    let map = ldr_flip(
+        &to_srgb8(test, scale),
+        &to_srgb8(reference, scale),
+        w,
+        h,
+        ppd as f32,
+    );
+    pooled(map, ppd)
+}
+
+/// [`flip`] through NVIDIA's C++ (the `nv-flip` crate), for checking [`ldr_flip`] and for the
+/// side-by-side benchmark. nv-flip runs on one thread, so the image is cut into horizontal
+/// strips (one per worker, overlapping by [`reach`]) run in parallel; FLIP has no global
+/// step, so the values are those of one whole-image run, bit for bit (a test checks it).
+pub fn flip_nvidia(test: &Image, reference: &Image, scale: f32, ppd: f64) -> Flip {
     let (w, h) = (reference.width as usize, reference.height as usize);
     let (r8, t8) = (to_srgb8(reference, scale), to_srgb8(test, scale));
     let strips = rayon::current_num_threads().clamp(1, (h / 64).max(1));
-    let map = flip_strips(&t8, &r8, w, h, ppd, strips);
+    pooled(flip_strips(&t8, &r8, w, h, ppd, strips), ppd)
+}
+
+fn pooled(map: Vec<f32>, ppd: f64) -> Flip {
     let mut values: Vec<f64> = map.iter().map(|&v| v as f64).collect();
     Flip {
         ppd,
@@ -78,7 +134,16 @@ pub fn flip(test: &Image, reference: &Image, scale: f32, ppd: f64) -> Flip {
     }
 }
 
-/// FLIP of packed sRGB8 images in `strips` overlapping horizontal strips.
+/// How far (pixels) one FLIP output pixel reaches into its inputs at `ppd`: the larger of
+/// the colour pipeline's CSF radius `ceil(3·√(0.04/(2π²))·ppd)` and the feature filters'
+/// `ceil(3·0.5·0.082·ppd)`, plus a safety pixel.
+pub fn reach(ppd: f64) -> usize {
+    let csf = (3.0 * (0.04 / (2.0 * std::f64::consts::PI.powi(2))).sqrt() * ppd).ceil();
+    let feature = (3.0 * 0.5 * 0.082 * ppd).ceil();
+    csf.max(feature) as usize + 1
+}
+
+/// nv-flip on packed sRGB8 images, in `strips` overlapping horizontal strips.
 fn flip_strips(t8: &[u8], r8: &[u8], w: usize, h: usize, ppd: f64, strips: usize) -> Vec<f32> {
     use rayon::prelude::*;
     let margin = reach(ppd);
@@ -103,6 +168,395 @@ fn flip_strips(t8: &[u8], r8: &[u8], w: usize, h: usize, ppd: f64, strips: usize
         })
         .collect();
     parts.concat()
+}
+
+// FLIP's constants (Andersson et al. 2020), written with the digits of NVIDIA's reference
+// code so that every f32 rounds the same.
+const QC: f32 = 0.7;
+const PC: f32 = 0.4;
+const PT: f32 = 0.95;
+const GW: f32 = 0.082;
+const QF: f32 = 0.5;
+const PI: f32 = 3.14159265358979;
+/// CSF Gaussians `a·√(π/b)·exp(−π²x²/b)`: (a1, b1) for Y, Cx, Cz and (a2, b2) for Cz.
+const A1: [f32; 3] = [1.0, 1.0, 34.1];
+const B1: [f32; 3] = [0.0047, 0.0053, 0.04];
+const A2: f32 = 13.5;
+const B2: f32 = 0.025;
+/// The D65 white, and its inverse.
+const WHITE: [f32; 3] = [0.950428545, 1.0, 1.088900371];
+const INV_WHITE: [f32; 3] = [1.052156925, 1.0, 0.918357670];
+
+fn linear_to_xyz(c: [f32; 3]) -> [f32; 3] {
+    let m = [
+        [
+            10135552.0 / 24577794.0,
+            8788810.0 / 24577794.0,
+            4435075.0 / 24577794.0,
+        ],
+        [
+            2613072.0 / 12288897.0,
+            8788810.0 / 12288897.0,
+            887015.0 / 12288897.0,
+        ],
+        [
+            1425312.0 / 73733382.0,
+            8788810.0 / 73733382.0,
+            70074185.0 / 73733382.0f32,
+        ],
+    ];
+    m.map(|r| r[0] * c[0] + r[1] * c[1] + r[2] * c[2])
+}
+
+fn xyz_to_linear(c: [f32; 3]) -> [f32; 3] {
+    let m = [
+        [3.241003275, -1.537398934, -0.498615861],
+        [-0.969224334, 1.875930071, 0.041554224],
+        [0.055639423, -0.204011202, 1.057148933f32],
+    ];
+    m.map(|r| r[0] * c[0] + r[1] * c[1] + r[2] * c[2])
+}
+
+fn xyz_to_lab(c: [f32; 3]) -> [f32; 3] {
+    let d = 6.0f32 / 29.0;
+    let (d3, factor, term) = (d * d * d, 1.0 / (3.0 * d * d), 4.0f32 / 29.0);
+    let f = |v: f32| {
+        if v > d3 {
+            v.powf(1.0 / 3.0)
+        } else {
+            factor * v + term
+        }
+    };
+    let (x, y, z) = (
+        f(c[0] * INV_WHITE[0]),
+        f(c[1] * INV_WHITE[1]),
+        f(c[2] * INV_WHITE[2]),
+    );
+    [116.0 * y - 16.0, 500.0 * (x - y), 200.0 * (y - z)]
+}
+
+fn xyz_to_ycxcz(c: [f32; 3]) -> [f32; 3] {
+    let (x, y, z) = (
+        c[0] * INV_WHITE[0],
+        c[1] * INV_WHITE[1],
+        c[2] * INV_WHITE[2],
+    );
+    [116.0 * y - 16.0, 500.0 * (x - y), 200.0 * (y - z)]
+}
+
+fn ycxcz_to_xyz(c: [f32; 3]) -> [f32; 3] {
+    let y = (c[0] + 16.0) / 116.0;
+    let (cx, cz) = (c[1] / 500.0, c[2] / 200.0);
+    [(y + cx) * WHITE[0], y * WHITE[1], (y - cz) * WHITE[2]]
+}
+
+/// HyAB distance of Hunt-adjusted L*a*b* colours: `|ΔL| + √(Δa² + Δb²)`.
+fn hyab(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (a[0] - b[0]).abs() + ((a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2])).sqrt()
+}
+
+/// L*a*b* with the Hunt adjustment `a ← 0.01·L·a`, `b ← 0.01·L·b`.
+fn hunt(lab: [f32; 3]) -> [f32; 3] {
+    [lab[0], 0.01 * lab[0] * lab[1], 0.01 * lab[0] * lab[2]]
+}
+
+/// LDR-FLIP per pixel of packed 8-bit sRGB images (`value/255` as sRGB), the steps of
+/// Andersson et al. 2020: (1) sRGB → linear → XYZ → YCxCz; (2) the contrast sensitivity
+/// filters per channel (separable Gaussians over `±ceil(3·√(b_max/2π²)·ppd)` pixels, the
+/// two-Gaussian Cz filter split in two separable parts; borders replicated); (3) back to
+/// linear RGB clamped to [0, 1], to L*a*b* with the Hunt adjustment, HyAB distance raised to
+/// `q_c = 0.7` and remapped to [0, 1] (`p_c = 0.4`, `p_t = 0.95`); (4) the feature pipeline
+/// on `(Y + 16)/116`: first- and second-derivative-of-Gaussian filters (σ = 0.5·0.082·ppd,
+/// radius `ceil(3σ)`, positive and negative weights normalized to ±1), edge and point
+/// magnitudes, `ΔE_f = (max(|Δedge|, |Δpoint|)/√2)^0.5`; (5) `FLIP = ΔE_c^(1 − ΔE_f)`.
+/// Every sum runs in the order of NVIDIA's code, in f32.
+pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -> Vec<f32> {
+    use rayon::prelude::*;
+    let k = Kernels::new(ppd);
+    // (1) sRGB8 → linear through a 256-entry table of the decoded values
+    let lut: Vec<f32> = (0..256)
+        .map(|i| {
+            let v = i as f32 / 255.0;
+            if v <= 0.04045 {
+                v / 12.92
+            } else {
+                ((v + 0.055) / 1.055).powf(2.4)
+            }
+        })
+        .collect();
+    let cmax = hyab(
+        hunt(xyz_to_lab(linear_to_xyz([0.0, 1.0, 0.0]))),
+        hunt(xyz_to_lab(linear_to_xyz([0.0, 0.0, 1.0]))),
+    )
+    .powf(QC);
+    let reach = k.colour_radius.max(k.feature_radius);
+    let mut map = vec![0.0f32; w * h];
+    // Bands of rows in parallel: each filters the rows it needs (its own plus `reach` above
+    // and below) into scratch buffers it reuses, so no full-size intermediate image exists.
+    const BAND: usize = 64;
+    map.par_chunks_mut(BAND * w.max(1))
+        .enumerate()
+        .for_each_init(Scratch::default, |sc, (band, out)| {
+            let y0 = band * BAND;
+            let y1 = (y0 + BAND).min(h);
+            let (a, b) = (y0.saturating_sub(reach), (y1 + reach).min(h));
+            sc.reset((b - a) * w);
+            for y in a..b {
+                let o = (y - a) * w;
+                for (img, im8) in [(0, reference8), (1, test8)] {
+                    sc.ycc.clear();
+                    for p in im8[y * w * 3..(y + 1) * w * 3].chunks(3) {
+                        let c = xyz_to_ycxcz(linear_to_xyz([
+                            lut[p[0] as usize],
+                            lut[p[1] as usize],
+                            lut[p[2] as usize],
+                        ]));
+                        sc.ycc.push(c);
+                    }
+                    let base = img * 7;
+                    let ch = |c: usize| sc.ycc.iter().map(move |v| v[c]);
+                    let yn: Vec<f32> = ch(0).map(|v| v * (1.0 / 116.0) + 16.0 / 116.0).collect();
+                    let (y_, cx, cz): (Vec<f32>, Vec<f32>, Vec<f32>) =
+                        (ch(0).collect(), ch(1).collect(), ch(2).collect());
+                    let rows = &mut sc.rows;
+                    row(&mut sc.pad, &y_, &k.gy, &mut rows[base][o..o + w]);
+                    row(&mut sc.pad, &cx, &k.gcx, &mut rows[base + 1][o..o + w]);
+                    row(&mut sc.pad, &cz, &k.gz1, &mut rows[base + 2][o..o + w]);
+                    row(&mut sc.pad, &cz, &k.gz2, &mut rows[base + 3][o..o + w]);
+                    row(&mut sc.pad, &yn, &k.fdg, &mut rows[base + 4][o..o + w]);
+                    row(&mut sc.pad, &yn, &k.fddg, &mut rows[base + 5][o..o + w]);
+                    row(&mut sc.pad, &yn, &k.fg, &mut rows[base + 6][o..o + w]);
+                }
+            }
+            for y in y0..y1 {
+                // the vertical passes of this row: colour (4 per image) and features (4)
+                for img in 0..2 {
+                    let base = img * 7;
+                    let cols = &mut sc.cols;
+                    for c in 0..4 {
+                        col(
+                            &sc.rows[base + c],
+                            w,
+                            a,
+                            h,
+                            y,
+                            &k.colour()[c],
+                            &mut cols[img * 8 + c],
+                        );
+                    }
+                    col(
+                        &sc.rows[base + 4],
+                        w,
+                        a,
+                        h,
+                        y,
+                        &k.fg,
+                        &mut cols[img * 8 + 4],
+                    ); // dx
+                    col(
+                        &sc.rows[base + 6],
+                        w,
+                        a,
+                        h,
+                        y,
+                        &k.fdg,
+                        &mut cols[img * 8 + 5],
+                    ); // dy
+                    col(
+                        &sc.rows[base + 5],
+                        w,
+                        a,
+                        h,
+                        y,
+                        &k.fg,
+                        &mut cols[img * 8 + 6],
+                    ); // ddx
+                    col(
+                        &sc.rows[base + 6],
+                        w,
+                        a,
+                        h,
+                        y,
+                        &k.fddg,
+                        &mut cols[img * 8 + 7],
+                    ); // ddy
+                }
+                let c = &sc.cols;
+                let orow = &mut out[(y - y0) * w..(y - y0 + 1) * w];
+                for (x, o) in orow.iter_mut().enumerate() {
+                    let lab = |i: usize| {
+                        let rgb = xyz_to_linear(ycxcz_to_xyz([
+                            c[i][x],
+                            c[i + 1][x],
+                            c[i + 2][x] + c[i + 3][x],
+                        ]))
+                        .map(|v| v.clamp(0.0, 1.0));
+                        hunt(xyz_to_lab(linear_to_xyz(rgb)))
+                    };
+                    *o = final_error(
+                        hyab(lab(0), lab(8)),
+                        [c[4][x], c[5][x], c[6][x], c[7][x]],
+                        [c[12][x], c[13][x], c[14][x], c[15][x]],
+                        cmax,
+                    );
+                }
+            }
+        });
+    map
+}
+
+/// Steps (3, end) and (5): the remapped colour error and the final FLIP value of one pixel,
+/// from the HyAB distance and the reference's and test's feature responses
+/// `[dx, dy, ddx, ddy]`.
+fn final_error(hyab: f32, fr: [f32; 4], ft: [f32; 4], cmax: f32) -> f32 {
+    let pccmax = PC * cmax;
+    let mut dc = hyab.powf(QC);
+    dc = if dc < pccmax {
+        dc * (PT / pccmax)
+    } else {
+        PT + ((dc - pccmax) / (cmax - pccmax)) * (1.0 - PT)
+    };
+    let mag = |a: f32, b: f32| (a * a + b * b).sqrt();
+    let edge = (mag(fr[0], fr[1]) - mag(ft[0], ft[1])).abs();
+    let point = (mag(fr[2], fr[3]) - mag(ft[2], ft[3])).abs();
+    let df = ((1.0 / 2.0f32.sqrt()) * edge.max(point)).powf(QF);
+    dc.powf(1.0 - df)
+}
+
+/// The filter kernels of one viewing condition.
+struct Kernels {
+    gy: Vec<f32>,
+    gcx: Vec<f32>,
+    gz1: Vec<f32>,
+    gz2: Vec<f32>,
+    fg: Vec<f32>,
+    fdg: Vec<f32>,
+    fddg: Vec<f32>,
+    colour_radius: usize,
+    feature_radius: usize,
+}
+
+impl Kernels {
+    fn new(ppd: f32) -> Kernels {
+        let b_max = B1.iter().fold(B2.max(1e-5), |m, &b| m.max(b));
+        let radius = (3.0 * (b_max / (2.0 * PI * PI)).sqrt() * ppd).ceil() as i32;
+        let dx = 1.0 / ppd;
+        let (mut gy, mut gcx, mut gz1, mut gz2) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for i in -radius..=radius {
+            let x2 = (i as f32 * dx) * (i as f32 * dx);
+            let g = |a: f32, b: f32| a * (PI / b).sqrt() * (-PI * PI * x2 / b).exp();
+            let gs = |a: f32, b: f32| (a * (PI / b).sqrt()).sqrt() * (-PI * PI * x2 / b).exp();
+            gy.push(g(A1[0], B1[0]));
+            gcx.push(g(A1[1], B1[1]));
+            gz1.push(gs(A1[2], B1[2]));
+            gz2.push(gs(A2, B2));
+        }
+        let scale = |v: &mut Vec<f32>, s: f32| v.iter_mut().for_each(|x| *x *= s);
+        let (sy, scx) = (gy.iter().sum::<f32>(), gcx.iter().sum::<f32>());
+        scale(&mut gy, 1.0 / sy);
+        scale(&mut gcx, 1.0 / scx);
+        let (s1, s2) = (gz1.iter().sum::<f32>(), gz2.iter().sum::<f32>());
+        let sz = 1.0 / (s1 * s1 + s2 * s2).sqrt();
+        scale(&mut gz1, sz);
+        scale(&mut gz2, sz);
+        let sd = 0.5 * GW * ppd;
+        let fr = (3.0 * sd).ceil() as i32;
+        let (mut fg, mut fdg, mut fddg) = (Vec::new(), Vec::new(), Vec::new());
+        for i in -fr..=fr {
+            let x = i as f32;
+            let g = (-(x * x) / (2.0 * sd * sd)).exp();
+            fg.push(g);
+            fdg.push(-x * g);
+            fddg.push((x * x / (sd * sd) - 1.0) * g);
+        }
+        let gsum: f32 = fg.iter().sum();
+        let sums = |v: &[f32]| {
+            v.iter().fold((0.0f32, 0.0f32), |(p, m), &x| {
+                if x > 0.0 { (p + x, m) } else { (p, m - x) }
+            })
+        };
+        let (dp, dm) = sums(&fdg);
+        let (ddp, ddm) = sums(&fddg);
+        fg.iter_mut().for_each(|x| *x /= gsum);
+        fdg.iter_mut()
+            .for_each(|x| *x /= if *x > 0.0 { dp } else { dm });
+        fddg.iter_mut()
+            .for_each(|x| *x /= if *x > 0.0 { ddp } else { ddm });
+        Kernels {
+            gy,
+            gcx,
+            gz1,
+            gz2,
+            fg,
+            fdg,
+            fddg,
+            colour_radius: radius as usize,
+            feature_radius: fr as usize,
+        }
+    }
+
+    fn colour(&self) -> [&[f32]; 4] {
+        [&self.gy, &self.gcx, &self.gz1, &self.gz2]
+    }
+}
+
+/// Scratch buffers of one band, reused from band to band.
+#[derive(Default)]
+struct Scratch {
+    /// 14 horizontally filtered planes of the band's rows: per image Y, Cx, Cz·g1, Cz·g2
+    /// (colour) and dg, ddg, g of (Y + 16)/116 (features).
+    rows: Vec<Vec<f32>>,
+    /// 16 rows of vertical results: per image the 4 colour channels, then dx, dy, ddx, ddy.
+    cols: Vec<Vec<f32>>,
+    pad: Vec<f32>,
+    ycc: Vec<[f32; 3]>,
+}
+
+impl Scratch {
+    fn reset(&mut self, len: usize) {
+        self.rows.resize(14, Vec::new());
+        for r in &mut self.rows {
+            r.clear();
+            r.resize(len, 0.0);
+        }
+        self.cols.resize(16, Vec::new());
+    }
+}
+
+/// `kernel ∗ src` along a row (borders replicated), added into `out` (zeroed).
+fn row(pad: &mut Vec<f32>, src: &[f32], kernel: &[f32], out: &mut [f32]) {
+    let (w, r) = (src.len(), kernel.len() / 2);
+    pad.clear();
+    pad.extend(std::iter::repeat_n(src[0], r));
+    pad.extend_from_slice(src);
+    pad.extend(std::iter::repeat_n(src[w - 1], r));
+    for (k, &kv) in kernel.iter().enumerate() {
+        for (o, &p) in out.iter_mut().zip(&pad[k..k + w]) {
+            *o += kv * p;
+        }
+    }
+}
+
+/// Row `y` of `kernel ∗ src` down the columns, `src` holding image rows from `first` on
+/// (every row the kernel reaches, borders replicated at the image's top and bottom `h`).
+fn col(
+    src: &[f32],
+    w: usize,
+    first: usize,
+    h: usize,
+    y: usize,
+    kernel: &[f32],
+    out: &mut Vec<f32>,
+) {
+    let r = (kernel.len() / 2) as isize;
+    out.clear();
+    out.resize(w, 0.0);
+    for (k, &kv) in kernel.iter().enumerate() {
+        let yi = (y as isize + k as isize - r).clamp(0, h as isize - 1) as usize - first;
+        for (o, &t) in out.iter_mut().zip(&src[yi * w..(yi + 1) * w]) {
+            *o += kv * t;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -144,6 +598,32 @@ mod tests {
     }
 
     #[test]
+    fn the_threshold_encoding_equals_the_formula() {
+        // every 97th f32 in [0, 1], and the thresholds and their neighbours
+        let mut vals: Vec<f32> = (0..1.0f32.to_bits())
+            .step_by(97)
+            .map(f32::from_bits)
+            .collect();
+        for &t in thresholds() {
+            vals.extend([
+                f32::from_bits(t.to_bits() - 1),
+                t,
+                f32::from_bits(t.to_bits() + 1),
+            ]);
+        }
+        vals.push(1.0);
+        let im = Image {
+            width: vals.len() as u32,
+            height: 1,
+            pixels: vals.iter().map(|&v| [v; 3]).collect(),
+        };
+        let got = to_srgb8(&im, 1.0);
+        for (i, &v) in vals.iter().enumerate() {
+            assert_eq!(got[3 * i], encode_byte(v), "{v:e}");
+        }
+    }
+
+    #[test]
     fn the_srgb_curve_is_continuous_and_hits_its_end_points() {
         assert_eq!(srgb_encode(0.0), 0.0);
         assert!((srgb_encode(1.0) - 1.0).abs() < 1e-6);
@@ -151,6 +631,38 @@ mod tests {
         assert!((12.92 * a - (1.055 * a.powf(1.0 / 2.4) - 0.055)).abs() < 1e-6);
         // mid grey 0.18 encodes to 0.4614 (the usual sRGB value)
         assert!((srgb_encode(0.18) - 0.4614).abs() < 1e-4);
+    }
+
+    #[test]
+    fn refshade_flip_equals_nvidia_flip() {
+        // a gradient, a pattern and an edge-rich test image against a perturbed copy
+        let a = im(150, 110, |x, y| {
+            let v = ((x * 7 + y * 3) % 23) as f32 / 23.0;
+            [v, (x as f32 / 150.0).powi(2), (y as f32 / 110.0)]
+        });
+        let b = im(150, 110, |x, y| {
+            let v = a.get(x, y);
+            if (x / 9 + y / 11) % 3 == 0 {
+                [v[0] * 0.8, v[1] + 0.05, v[2] * 1.1]
+            } else {
+                v
+            }
+        });
+        for ppd in [DEFAULT_PPD, 20.0, 120.0] {
+            let ours = flip(&b, &a, 1.0, ppd);
+            let theirs = flip_nvidia(&b, &a, 1.0, ppd);
+            let worst = ours
+                .map
+                .iter()
+                .zip(&theirs.map)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
+            // the same f32 operations in the same order: measured worst 3e-8 (an ulp where
+            // the two compilers' evaluation of a constant or a libm call rounds apart);
+            // 1e-6 allows 30 ulp and is still 1/4000 of one 8-bit step
+            assert!(worst < 1e-6, "ppd {ppd}: worst difference {worst}");
+            assert!((ours.pooled.mean - theirs.pooled.mean).abs() < 1e-6);
+        }
     }
 
     #[test]

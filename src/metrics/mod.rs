@@ -23,8 +23,8 @@ pub struct PixelStats {
     pub max_abs: f64,
     /// Where `max_abs` is.
     pub max_at: [u32; 2],
-    /// `10·log10(1 / MSE)` of the tone-mapped images clamped to [0, 1] (peak 1); `+∞` for
-    /// identical images (serialized as `null`).
+    /// `10·log10(1 / MSE)` of the displayed images `clamp(scale·I, 0, 1)` (peak 1); `+∞`
+    /// for identical images (serialized as `null`).
     pub psnr_db: f64,
     /// `10·log10(peak² / MSE)` of the linear images with `peak` = the reference's largest
     /// channel value (labelled "linear").
@@ -157,33 +157,96 @@ fn check(test: &Image, reference: &Image) -> Result<(), CompareError> {
     Ok(())
 }
 
-/// The pixel-wise statistics of `test` against `reference` (same size, finite).
+/// The pixel-wise statistics of `test` against `reference` (same size, finite), the
+/// tone-mapped PSNR on `clamp(I, 0, 1)`.
 pub fn pixel_stats(test: &Image, reference: &Image) -> Result<PixelStats, CompareError> {
+    pixel_stats_displayed(test, reference, 1.0)
+}
+
+/// Partial sums of one band of pixels.
+#[derive(Default)]
+struct Sums {
+    se: f64,
+    se_tone: f64,
+    rel: f64,
+    abs: f64,
+    se_rgb: [f64; 3],
+    max_abs: f64,
+    max_i: usize,
+    peak: f64,
+    counts: [u64; HISTOGRAM_BINS],
+}
+
+/// Log-spaced bins: [0, 1e-7), [1e-7, 1e-6), …, [0.1, 1), [1, ∞).
+const HISTOGRAM_BINS: usize = 9;
+
+/// [`pixel_stats`] with the tone-mapped PSNR on `clamp(scale·I, 0, 1)` (the display).
+/// Bands of 4096 pixels are summed in parallel and combined in order: the same sums for
+/// any thread count.
+pub fn pixel_stats_displayed(
+    test: &Image,
+    reference: &Image,
+    scale: f32,
+) -> Result<PixelStats, CompareError> {
+    use rayon::prelude::*;
     check(test, reference)?;
     let n = test.pixels.len();
-    let mut abs = Vec::with_capacity(n * 3);
-    let (mut se, mut se_tone, mut rel) = (0.0f64, 0.0f64, 0.0f64);
-    let mut se_rgb = [0.0f64; 3];
-    let (mut max_abs, mut max_i) = (0.0f64, 0usize);
-    let mut peak = 0.0f64;
-    for (i, (t, r)) in test.pixels.iter().zip(&reference.pixels).enumerate() {
-        for k in 0..3 {
-            let (t, r) = (t[k] as f64, r[k] as f64);
-            let d = t - r;
-            se += d * d;
-            se_rgb[k] += d * d;
-            let dt = t.clamp(0.0, 1.0) - r.clamp(0.0, 1.0);
-            se_tone += dt * dt;
-            rel += d * d / ((r + 0.01) * (r + 0.01));
-            peak = peak.max(r);
-            if d.abs() > max_abs {
-                (max_abs, max_i) = (d.abs(), i);
+    const BAND: usize = 4096;
+    let scale = scale as f64;
+    let edges: Vec<f64> = std::iter::once(0.0)
+        .chain((-7..=0).map(|e| 10f64.powi(e)))
+        .chain(std::iter::once(f64::INFINITY))
+        .collect();
+    let mut abs = vec![0.0f64; n * 3];
+    let parts: Vec<Sums> = abs
+        .par_chunks_mut(BAND * 3)
+        .enumerate()
+        .map(|(band, out)| {
+            let mut s = Sums::default();
+            let start = band * BAND;
+            let pixels = test.pixels[start..].iter().zip(&reference.pixels[start..]);
+            for (j, (t, r)) in pixels.take(out.len() / 3).enumerate() {
+                for k in 0..3 {
+                    let (t, r) = (t[k] as f64, r[k] as f64);
+                    let d = t - r;
+                    s.se += d * d;
+                    s.se_rgb[k] += d * d;
+                    let dt = (scale * t).clamp(0.0, 1.0) - (scale * r).clamp(0.0, 1.0);
+                    s.se_tone += dt * dt;
+                    s.rel += d * d / ((r + 0.01) * (r + 0.01));
+                    s.peak = s.peak.max(r);
+                    let a = d.abs();
+                    if a > s.max_abs {
+                        (s.max_abs, s.max_i) = (a, start + j);
+                    }
+                    s.abs += a;
+                    let bin = edges.partition_point(|&e| e <= a) - 1;
+                    s.counts[bin.min(HISTOGRAM_BINS - 1)] += 1;
+                    out[3 * j + k] = a;
+                }
             }
-            abs.push(d.abs());
+            s
+        })
+        .collect();
+    let mut t = Sums::default();
+    for p in &parts {
+        t.se += p.se;
+        t.se_tone += p.se_tone;
+        t.rel += p.rel;
+        t.abs += p.abs;
+        for k in 0..3 {
+            t.se_rgb[k] += p.se_rgb[k];
+        }
+        if p.max_abs > t.max_abs {
+            (t.max_abs, t.max_i) = (p.max_abs, p.max_i);
+        }
+        t.peak = t.peak.max(p.peak);
+        for (c, q) in t.counts.iter_mut().zip(&p.counts) {
+            *c += q;
         }
     }
     let count = (n * 3).max(1) as f64;
-    let mse = se / count;
+    let mse = t.se / count;
     let psnr = |peak2: f64, mse: f64| {
         if mse == 0.0 {
             f64::INFINITY
@@ -191,28 +254,21 @@ pub fn pixel_stats(test: &Image, reference: &Image) -> Result<PixelStats, Compar
             10.0 * (peak2 / mse).log10()
         }
     };
-    let edges: Vec<f64> = std::iter::once(0.0)
-        .chain((-7..=0).map(|e| 10f64.powi(e)))
-        .chain(std::iter::once(f64::INFINITY))
-        .collect();
-    let bins = edges.len() - 1;
-    let mut counts = vec![0u64; bins];
-    for &a in &abs {
-        let bin = edges.partition_point(|&e| e <= a) - 1;
-        counts[bin.min(bins - 1)] += 1;
-    }
     let w = test.width as usize;
     Ok(PixelStats {
         rmse: mse.sqrt(),
-        mae: abs.iter().sum::<f64>() / count,
-        max_abs,
-        max_at: [(max_i % w.max(1)) as u32, (max_i / w.max(1)) as u32],
-        psnr_db: psnr(1.0, se_tone / count),
-        psnr_linear_db: psnr(peak * peak, mse),
-        rel_mse: rel / count,
-        rmse_rgb: se_rgb.map(|s| (s / n.max(1) as f64).sqrt()),
+        mae: t.abs / count,
+        max_abs: t.max_abs,
+        max_at: [(t.max_i % w.max(1)) as u32, (t.max_i / w.max(1)) as u32],
+        psnr_db: psnr(1.0, t.se_tone / count),
+        psnr_linear_db: psnr(t.peak * t.peak, mse),
+        rel_mse: t.rel / count,
+        rmse_rgb: t.se_rgb.map(|s| (s / n.max(1) as f64).sqrt()),
         abs_error: Pooled::of(&mut abs),
-        histogram: Histogram { edges, counts },
+        histogram: Histogram {
+            edges,
+            counts: t.counts.to_vec(),
+        },
     })
 }
 
@@ -310,7 +366,7 @@ pub fn compare(
     reference: &Image,
     inputs: &CompareInputs,
 ) -> Result<Comparison, CompareError> {
-    let pixel = pixel_stats(test, reference)?;
+    check(test, reference)?;
     let (w, h) = (test.width as usize, test.height as usize);
     for (which, a) in [
         ("test", inputs.test_aovs),
@@ -331,48 +387,53 @@ pub fn compare(
     let scale = inputs.display_scale;
     let yt = filter::Plane::luminance(test);
     let yr = filter::Plane::luminance(reference);
-    let ((ssim, flip), (mach, specular)) = rayon::join(
+    let (pixel, ((ssim, flip), (mach, specular))) = rayon::join(
+        || pixel_stats_displayed(test, reference, scale).expect("checked above"),
         || {
             rayon::join(
                 || {
-                    let shown = |p: &filter::Plane| p.map(|v| (v * scale).clamp(0.0, 1.0));
-                    ssim::ssim(&shown(&yt), &shown(&yr))
+                    rayon::join(
+                        || {
+                            let shown = |p: &filter::Plane| p.map(|v| (v * scale).clamp(0.0, 1.0));
+                            ssim::ssim(&shown(&yt), &shown(&yr))
+                        },
+                        || flip::flip(test, reference, scale, inputs.ppd),
+                    )
                 },
-                || flip::flip(test, reference, scale, inputs.ppd),
+                || {
+                    let mach = inputs.test_aovs.map(|ta| {
+                        let settings = mach::MachSettings {
+                            kink_threshold: inputs.kink_threshold,
+                            ..mach::MachSettings::new(inputs.ppd)
+                        };
+                        let edges = mach::EdgeAovs {
+                            width: w,
+                            height: h,
+                            triangle_id: &ta.triangle_id,
+                            object_id: &ta.object_id,
+                            depth: &ta.depth,
+                            normal: &inputs.reference_aovs.unwrap_or(ta).normal.pixels,
+                        };
+                        let crossings = mach::crossings(&edges, &settings);
+                        let (geometric, perceptual) = rayon::join(
+                            || mach::geometric(&yt, &yr, &ta.triangle_id, &crossings, &settings),
+                            || mach::perceptual(&yt, &yr, scale, &crossings, &settings),
+                        );
+                        Mach {
+                            settings,
+                            geometric,
+                            perceptual,
+                        }
+                    });
+                    let specular = match (inputs.test_aovs, inputs.reference_aovs) {
+                        (Some(t), Some(r)) => {
+                            Some(specular::specular(&t.specular, &r.specular, inputs.ppd))
+                        }
+                        _ => None,
+                    };
+                    (mach, specular)
+                },
             )
-        },
-        || {
-            let mach = inputs.test_aovs.map(|ta| {
-                let settings = mach::MachSettings {
-                    kink_threshold: inputs.kink_threshold,
-                    ..mach::MachSettings::new(inputs.ppd)
-                };
-                let edges = mach::EdgeAovs {
-                    width: w,
-                    height: h,
-                    triangle_id: &ta.triangle_id,
-                    object_id: &ta.object_id,
-                    depth: &ta.depth,
-                    normal: &inputs.reference_aovs.unwrap_or(ta).normal.pixels,
-                };
-                let crossings = mach::crossings(&edges, &settings);
-                let (geometric, perceptual) = rayon::join(
-                    || mach::geometric(&yt, &yr, &ta.triangle_id, &crossings, &settings),
-                    || mach::perceptual(&yt, &yr, scale, &crossings, &settings),
-                );
-                Mach {
-                    settings,
-                    geometric,
-                    perceptual,
-                }
-            });
-            let specular = match (inputs.test_aovs, inputs.reference_aovs) {
-                (Some(t), Some(r)) => {
-                    Some(specular::specular(&t.specular, &r.specular, inputs.ppd))
-                }
-                _ => None,
-            };
-            (mach, specular)
         },
     );
     let signed = yt.data.iter().zip(&yr.data).map(|(a, b)| a - b).collect();
