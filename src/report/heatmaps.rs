@@ -3,11 +3,26 @@
 use crate::image::heatmap::{Picture, Scale, heatmap};
 use crate::metrics::Comparison;
 
-/// The largest finite value of a map (0 when there is none).
-fn finite_max(v: &[f32]) -> f32 {
-    v.iter()
-        .filter(|x| x.is_finite())
-        .fold(0.0f32, |m, &x| m.max(x.abs()))
+/// The top of a map's scale: the 99th percentile of its finite non-zero magnitudes (one
+/// silhouette pixel would otherwise wash out the rest), or their maximum when that is 0.
+/// Values above it are drawn at the end of the bar.
+fn scale_top(v: &[f32]) -> f32 {
+    let mut m: Vec<f32> = v
+        .iter()
+        .filter(|x| x.is_finite() && **x != 0.0)
+        .map(|x| x.abs())
+        .collect();
+    if m.is_empty() {
+        return 0.0;
+    }
+    let k = ((0.99 * m.len() as f64).ceil() as usize).clamp(1, m.len()) - 1;
+    let (_, p99, _) = m.select_nth_unstable_by(k, f32::total_cmp);
+    let p99 = *p99;
+    if p99 > 0.0 {
+        p99
+    } else {
+        m.iter().copied().fold(0.0, f32::max)
+    }
 }
 
 /// One heatmap and what it shows.
@@ -21,32 +36,33 @@ pub struct Map {
 }
 
 /// The heatmaps of `c`: signed luminance difference (red = test too bright, blue = too
-/// dark, scale ±max), absolute error (max over channels), FLIP (0..1), and with AOVs the Mach
-/// kink excess and band response (black = not near an interior edge).
+/// dark), absolute error (max over channels), FLIP (0..1), and with AOVs the Mach kink excess
+/// and band response (black = not near an interior edge). Scales run to the 99th percentile
+/// of each map's non-zero magnitudes (FLIP: to 1).
 pub fn heatmaps(c: &Comparison) -> Vec<Map> {
     let [w, h] = c.size;
     let mut out = vec![
         Map {
             name: "signed",
-            caption: "Y_test - Y_ref (linear luminance); red: too bright, blue: too dark",
+            caption: "Y_test - Y_ref (linear luminance); red: too bright, blue: too dark; scale to the p99 of |values|",
             picture: heatmap(
                 &c.signed,
                 w,
                 h,
                 Scale::Signed {
-                    range: finite_max(&c.signed),
+                    range: scale_top(&c.signed),
                 },
             ),
         },
         Map {
             name: "absolute",
-            caption: "max over R, G, B of |t - r| (linear)",
+            caption: "max over R, G, B of |t - r| (linear); scale to p99",
             picture: heatmap(
                 &c.absolute,
                 w,
                 h,
                 Scale::Magnitude {
-                    max: finite_max(&c.absolute),
+                    max: scale_top(&c.absolute),
                 },
             ),
         },
@@ -64,7 +80,7 @@ pub fn heatmaps(c: &Comparison) -> Vec<Map> {
                 &m.geometric.map,
                 w,
                 h,
-                Scale::Magnitude { max: finite_max(&m.geometric.map) },
+                Scale::Magnitude { max: scale_top(&m.geometric.map) },
             ),
         });
         out.push(Map {
@@ -74,7 +90,7 @@ pub fn heatmaps(c: &Comparison) -> Vec<Map> {
                 &m.perceptual.map,
                 w,
                 h,
-                Scale::Magnitude { max: finite_max(&m.perceptual.map) },
+                Scale::Magnitude { max: scale_top(&m.perceptual.map) },
             ),
         });
     }
