@@ -83,8 +83,9 @@ pub struct Specular {
 }
 
 fn lum(im: &Image) -> Vec<f64> {
+    use rayon::prelude::*;
     im.pixels
-        .iter()
+        .par_iter()
         .map(|p| (0..3).map(|k| LUMINANCE[k] as f64 * p[k] as f64).sum())
         .collect()
 }
@@ -139,13 +140,24 @@ fn centroid(s: &[f64], w: usize, members: &[usize]) -> Option<[f64; 2]> {
 /// Compares the specular AOV of a test render with the reference's (same size).
 pub fn specular(test: &Image, reference: &Image, ppd: f64) -> Specular {
     let (w, h) = (reference.width as usize, reference.height as usize);
-    let (st, sr) = (lum(test), lum(reference));
-    let mut se = 0.0;
-    for (t, r) in test.pixels.iter().zip(&reference.pixels) {
-        for k in 0..3 {
-            se += ((t[k] - r[k]) as f64).powi(2);
-        }
-    }
+    use rayon::prelude::*;
+    let (st, sr) = rayon::join(|| lum(test), || lum(reference));
+    // squared error in fixed chunks, summed in chunk order: the same for any thread count
+    let partial: Vec<f64> = test
+        .pixels
+        .par_chunks(4096)
+        .zip(reference.pixels.par_chunks(4096))
+        .map(|(t, r)| {
+            let mut se = 0.0;
+            for (t, r) in t.iter().zip(r) {
+                for k in 0..3 {
+                    se += ((t[k] - r[k]) as f64).powi(2);
+                }
+            }
+            se
+        })
+        .collect();
+    let se: f64 = partial.iter().sum();
     let rmse = (se / (3 * w * h).max(1) as f64).sqrt();
     let max_r = sr.iter().copied().fold(0.0, f64::max);
     let max_t = st.iter().copied().fold(0.0, f64::max);

@@ -1,6 +1,7 @@
 //! The report's `index.html` and `report.md`. The page is self-contained (inline CSS, no
 //! network), with the images beside it; a small script marks the page `data-status="ok"`
-//! once every image has loaded, or lists what failed, so a headless browser can check it.
+//! once every image has loaded at its own aspect ratio, or lists what failed, so a headless
+//! browser can check it.
 
 use std::fmt::Write;
 
@@ -99,7 +100,7 @@ pub fn page(r: &Report, maps: &[(String, Vec<(&str, &str)>)]) -> String {
 body {{ font: 14px/1.45 system-ui, sans-serif; margin: 24px; color: #222; max-width: 1800px; }}
 h1 {{ font-size: 22px; margin-bottom: 4px; }} h2 {{ font-size: 17px; margin-top: 28px; }}
 .grid {{ display: grid; grid-template-columns: repeat(auto-fill, minmax({cell}px, 1fr)); gap: 12px; }}
-figure {{ margin: 0; }} figure img {{ width: 100%; image-rendering: pixelated; border: 1px solid #ddd; }}
+figure {{ margin: 0; }} figure img {{ width: 100%; height: auto; image-rendering: pixelated; border: 1px solid #ddd; }}
 figcaption {{ font-size: 12px; color: #555; }}
 table {{ border-collapse: collapse; font-variant-numeric: tabular-nums; }}
 td, th {{ border: 1px solid #ccc; padding: 3px 8px; text-align: right; }} td:first-child, th:first-child {{ text-align: left; }}
@@ -181,9 +182,14 @@ Viewing condition {ppd} pixels per degree; display scale {scale} (the scene's to
     var imgs = Array.prototype.slice.call(document.images);
     var pending = imgs.filter(function (i) { return !i.complete; });
     if (pending.length) { setTimeout(check, 50); return; }
-    var broken = imgs.filter(function (i) { return !(i.naturalWidth > 0); }).map(function (i) { return i.getAttribute('src'); });
+    var broken = imgs.filter(function (i) { return !(i.naturalWidth > 0); }).map(function (i) { return 'not loaded: ' + i.getAttribute('src'); });
+    // every picture shown at its own aspect ratio (a stretched image misleads)
+    var distorted = imgs.filter(function (i) {
+      return i.naturalWidth > 0 && i.height > 0 && Math.abs((i.width / i.height) / (i.naturalWidth / i.naturalHeight) - 1) > 0.02;
+    }).map(function (i) { return 'distorted: ' + i.getAttribute('src'); });
+    var problems = broken.concat(distorted, errors);
     document.body.setAttribute('data-images', String(imgs.length));
-    document.body.setAttribute('data-status', broken.length || errors.length ? 'error: ' + broken.concat(errors).join(', ') : 'ok');
+    document.body.setAttribute('data-status', problems.length ? 'error: ' + problems.join(', ') : 'ok');
   }
   window.addEventListener('load', check);
 })();
