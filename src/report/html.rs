@@ -76,7 +76,7 @@ pub fn markdown(r: &Report) -> String {
     let [w, h] = r.image_size;
     let _ = writeln!(
         s,
-        "Scene `{}`, {w}×{h}, {} ppd, display scale {}, {} threads; reference: f64 ray cast, spp 1, no shadows; render ms without AOVs.\n",
+        "Scene `{}`, {w}×{h}, {} ppd, display scale {}, {} threads; reference: f64 ray cast, spp 1, no shadows; render ms: the median of 3 runs without AOVs.\n",
         r.scene.path, r.options.ppd, r.display_scale, r.threads
     );
     let _ = writeln!(s, "| {} |", HEADER.join(" | "));

@@ -4,7 +4,8 @@
 //! A report renders the reference (f64 ray cast) and the rasterizer with flat, Gouraud and
 //! Phong shading, each with perspective-correct and screen-linear interpolation; compares
 //! each with the reference ([`crate::metrics::compare`], with AOVs, so the Mach and
-//! specular measures are there); and times every path again without AOVs for the cost.
+//! specular measures are there); and times every path again without AOVs for the cost
+//! (the median of three runs).
 //! The reference is rendered with `spp = 1` and without shadows: the rasterizer samples the
 //! pixel centre and has no shadows, and the report measures shading, not those.
 
@@ -44,7 +45,7 @@ pub struct Entry {
     pub label: String,
     /// The renderer and its settings.
     pub path: summary::Path,
-    /// Seconds to render without AOVs (what the path costs).
+    /// Seconds to render without AOVs (what the path costs): the median of [`TIMED_RUNS`].
     pub render_s: f64,
     /// Seconds of geometry set-up (BVH or view/clip transform), without AOVs.
     pub build_s: f64,
@@ -125,12 +126,22 @@ pub fn display_scale(tone: Tone, reference: &Image) -> f32 {
     }
 }
 
+/// How many times each path is timed without AOVs (the median run is reported).
+pub const TIMED_RUNS: usize = 3;
+
+/// The run with the median time of [`TIMED_RUNS`] runs of `f` (which returns its seconds).
+fn median_run<T>(mut f: impl FnMut() -> (f64, T)) -> T {
+    let mut runs: Vec<(f64, T)> = (0..TIMED_RUNS).map(|_| f()).collect();
+    runs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    runs.swap_remove(TIMED_RUNS / 2).1
+}
+
 /// Renders and compares everything (see the module documentation).
 pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
     let mut scene = scene.clone();
     scene.render.spp = 1;
     scene.render.shadows = false;
-    let steps = 2 * (1 + CONFIGS.len() as u64) + CONFIGS.len() as u64;
+    let steps = (1 + TIMED_RUNS as u64) * (1 + CONFIGS.len() as u64) + CONFIGS.len() as u64;
     let bar = crate::progress::Progress::new(steps, "report", opt.progress);
     let ray = |aovs| RayCastOptions {
         aovs,
@@ -140,8 +151,11 @@ pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
     };
     let reference = raycast::render(&scene, &ray(true));
     bar.inc(1);
-    let timed = raycast::render(&scene, &ray(false));
-    bar.inc(1);
+    let timed = median_run(|| {
+        let o = raycast::render(&scene, &ray(false));
+        bar.inc(1);
+        (o.render_s, o)
+    });
     let scale = display_scale(scene.render.tone, &reference.image);
     let ref_aovs = reference.aovs.expect("asked for AOVs");
     let mut entries = vec![Entry {
@@ -164,8 +178,11 @@ pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
         };
         let out = raster::render(&scene, &ropt(true));
         bar.inc(1);
-        let timed = raster::render(&scene, &ropt(false));
-        bar.inc(1);
+        let timed = median_run(|| {
+            let o = raster::render(&scene, &ropt(false));
+            bar.inc(1);
+            (o.render_s, o)
+        });
         let aovs = out.aovs.expect("asked for AOVs");
         let r = &entries[0];
         let comparison = metrics::compare(
