@@ -393,8 +393,12 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                         .map(|v| v.clamp(0.0, 1.0));
                         hunt(xyz_to_lab(linear_to_xyz(rgb)))
                     };
+                    // filtered colours bit-equal: HyAB is exactly 0, so the colour
+                    // conversions (six powers) need not run; the result is the same
+                    let same = (0..4).all(|i| c[i][x].to_bits() == c[i + 8][x].to_bits());
+                    let d = if same { 0.0 } else { hyab(lab(0), lab(8)) };
                     *o = final_error(
-                        hyab(lab(0), lab(8)),
+                        d,
                         [c[4][x], c[5][x], c[6][x], c[7][x]],
                         [c[12][x], c[13][x], c[14][x], c[15][x]],
                         cmax,
@@ -409,6 +413,17 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
 /// from the HyAB distance and the reference's and test's feature responses
 /// `[dx, dy, ddx, ddy]`.
 fn final_error(hyab: f32, fr: [f32; 4], ft: [f32; 4], cmax: f32) -> f32 {
+    if hyab == 0.0 {
+        // ΔE_c = 0^0.7 = 0, and 0^(1 − ΔE_f) = 0 while ΔE_f < 1 (as powf gives; the powers
+        // are skipped)
+        let mag = |a: f32, b: f32| (a * a + b * b).sqrt();
+        let edge = (mag(fr[0], fr[1]) - mag(ft[0], ft[1])).abs();
+        let point = (mag(fr[2], fr[3]) - mag(ft[2], ft[3])).abs();
+        let x = (1.0 / 2.0f32.sqrt()) * edge.max(point);
+        if x < 1.0 {
+            return 0.0;
+        }
+    }
     let pccmax = PC * cmax;
     let mut dc = hyab.powf(QC);
     dc = if dc < pccmax {
@@ -621,6 +636,19 @@ mod tests {
         for (i, &v) in vals.iter().enumerate() {
             assert_eq!(got[3 * i], encode_byte(v), "{v:e}");
         }
+    }
+
+    #[test]
+    fn the_zero_colour_shortcut_is_what_the_powers_give() {
+        // 0^0.7 = 0 and 0^(1 − d) = 0 for d < 1 in powf, as the shortcut returns
+        assert_eq!(0.0f32.powf(QC), 0.0);
+        for d in [0.0f32, 0.3, 0.999_999] {
+            assert_eq!(0.0f32.powf(1.0 - d), 0.0);
+        }
+        assert_eq!(
+            final_error(0.0, [0.1, 0.2, 0.0, 0.0], [0.1, 0.2, 0.0, 0.0], 40.0),
+            0.0
+        );
     }
 
     #[test]

@@ -55,21 +55,30 @@ pub fn ssim(x: &Plane, y: &Plane) -> Ssim {
     } else {
         (0, w, 0, h)
     };
-    let (mut sum, mut min, mut n) = (0.0f64, f64::INFINITY, 0u64);
-    for yy in y0..y1 {
-        for xx in x0..x1 {
-            let i = yy * w + xx;
-            let (ux, uy) = (mx[i], my[i]);
-            let sxx = mxx[i] - ux * ux;
-            let syy = myy[i] - uy * uy;
-            let sxy = mxy[i] - ux * uy;
-            let s = (2.0 * ux * uy + c1) * (2.0 * sxy + c2)
-                / ((ux * ux + uy * uy + c1) * (sxx + syy + c2));
-            sum += s;
-            min = min.min(s);
-            n += 1;
-        }
-    }
+    // rows in parallel, each row's sum in order, the rows' sums added in order: the same
+    // for any thread count
+    use rayon::prelude::*;
+    let rows: Vec<(f64, f64)> = (y0..y1)
+        .into_par_iter()
+        .map(|yy| {
+            let (mut sum, mut min) = (0.0f64, f64::INFINITY);
+            for xx in x0..x1 {
+                let i = yy * w + xx;
+                let (ux, uy) = (mx[i], my[i]);
+                let sxx = mxx[i] - ux * ux;
+                let syy = myy[i] - uy * uy;
+                let sxy = mxy[i] - ux * uy;
+                let s = (2.0 * ux * uy + c1) * (2.0 * sxy + c2)
+                    / ((ux * ux + uy * uy + c1) * (sxx + syy + c2));
+                sum += s;
+                min = min.min(s);
+            }
+            (sum, min)
+        })
+        .collect();
+    let sum: f64 = rows.iter().map(|r| r.0).sum();
+    let min = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+    let n = ((y1 - y0) * (x1 - x0)) as u64;
     Ssim {
         mssim: if n == 0 { 1.0 } else { sum / n as f64 },
         min: if n == 0 { 1.0 } else { min },
