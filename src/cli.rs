@@ -99,6 +99,11 @@ struct RenderArgs {
     /// point is refined in f64 either way).
     #[arg(long, value_enum, default_value = "f64")]
     precision: Precision,
+    /// The surface to shade: the triangles ("mesh") or, for procedural shapes, the true
+    /// sphere, torus, plane, cube or cylinder with its exact normal ("analytic": tells
+    /// tessellation error from shading error; an error for a mesh file).
+    #[arg(long, value_enum, default_value = "mesh")]
+    truth: crate::raycast::Truth,
 }
 
 #[derive(Args, Debug)]
@@ -251,6 +256,7 @@ struct Frame {
 fn render(a: RenderArgs) -> Result<ExitCode> {
     let spp = a.spp;
     let precision = a.precision;
+    let truth = a.truth;
     let space = match a.space {
         SpaceArg::View => Space::View,
         SpaceArg::World => Space::World,
@@ -264,6 +270,14 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
                 }
                 scene.render.spp = s;
             }
+            if truth == crate::raycast::Truth::Analytic {
+                // the same check render_truth makes, before any work
+                crate::raycast::analytic::AnalyticScene::new(
+                    scene,
+                    &glam::DMat4::IDENTITY,
+                    &vec![0; scene.objects.len()],
+                )?;
+            }
             Ok(())
         },
         |scene, aovs| {
@@ -273,7 +287,8 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
                 progress: true,
                 precision,
             };
-            let out = raycast::render(scene, &opt);
+            let out = raycast::render_truth(scene, &opt, truth)
+                .expect("checked when the scene was adjusted");
             Frame {
                 image: out.image,
                 aovs: out.aovs,
@@ -287,7 +302,7 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
                 render_s: out.render_s,
             }
         },
-        |_| summary::Path::RayCast { space },
+        |_| summary::Path::RayCast { space, truth },
     )
 }
 

@@ -15,6 +15,8 @@ pub enum Path {
     RayCast {
         /// The space it evaluated in.
         space: Space,
+        /// The triangles or the true surfaces.
+        truth: crate::raycast::Truth,
     },
     /// The rasterizer.
     Raster {

@@ -784,3 +784,42 @@ fn compare_with_aovs_heatmaps_and_aov_thresholds() {
     let o = run(&["compare", "g.exr", "ref.exr", "--test-aov", "empty"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("specular.exr"));
 }
+
+/// `render --truth analytic`: procedural shapes render (and say so in the JSON); a mesh file
+/// is an error naming the object, exit 2, nothing written.
+#[test]
+fn render_truth_analytic_needs_procedural_shapes() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), SMALL).unwrap();
+    let o = refshade(
+        d.path(),
+        &[
+            "render", "s.toml", "--truth", "analytic", "--json", "a.json", "-o", "a.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("a.json")).unwrap()).unwrap();
+    assert_eq!(j["truth"], "analytic");
+    std::fs::write(
+        d.path().join("tri.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    )
+    .unwrap();
+    std::fs::write(
+        d.path().join("m.toml"),
+        "[[light]]\nkind = \"directional\"\ndirection = [0.0, 0.0, -1.0]\nintensity = [1.0, 1.0, 1.0]\n[[object]]\nname = \"tri\"\nmesh = \"tri.obj\"\nnormals = \"faceted\"\n",
+    )
+    .unwrap();
+    let o = refshade(
+        d.path(),
+        &["render", "m.toml", "--truth", "analytic", "-o", "m.png"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("object 0 (tri)") && err.contains("no analytic surface"),
+        "{err}"
+    );
+    assert!(!d.path().join("m.png").exists());
+}

@@ -22,3 +22,5 @@ mod raycast;
 mod report;
 /// Scene files: every scene in scenes/ renders; bad files fail with field and line.
 mod scene_file;
+/// `--truth analytic`: the true surfaces.
+mod truth;

@@ -177,7 +177,8 @@ const PC: f32 = 0.4;
 const PT: f32 = 0.95;
 const GW: f32 = 0.082;
 const QF: f32 = 0.5;
-const PI: f32 = 3.14159265358979;
+// NVIDIA writes 3.14159265358979f, whose nearest f32 is this one
+const PI: f32 = std::f32::consts::PI;
 /// CSF Gaussians `a·√(π/b)·exp(−π²x²/b)`: (a1, b1) for Y, Cx, Cz and (a2, b2) for Cz.
 const A1: [f32; 3] = [1.0, 1.0, 34.1];
 const B1: [f32; 3] = [0.0047, 0.0053, 0.04];

@@ -2,11 +2,13 @@
 //! to the visible surface, take its normal there, evaluate the illumination model in `f64`.
 
 pub mod accel;
+pub mod analytic;
 pub mod render;
 pub mod triangle;
 
 pub use crate::image::Aovs;
 pub use accel::{Accel, Hit};
 pub use render::{
-    Counts, Precision, RayCastOptions, Reference, RenderOutput, Sample, Space, render,
+    ANALYTIC_TRIANGLE, Counts, Precision, RayCastOptions, Reference, RenderOutput, Sample, Space,
+    Truth, render, render_truth,
 };

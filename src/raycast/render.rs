@@ -36,6 +36,21 @@ pub enum Precision {
     F32,
 }
 
+/// Which surface the reference shades (`render --truth`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Truth {
+    /// The triangles, with their interpolated normals (the reference of the mesh).
+    #[default]
+    Mesh,
+    /// The procedural shapes' true surfaces with their exact normals (no tessellation).
+    Analytic,
+}
+
+/// The triangle id written for a hit on a true surface (no triangle; `u32::MAX` is reserved
+/// for "nothing hit").
+pub const ANALYTIC_TRIANGLE: u32 = u32::MAX - 1;
+
 /// Options of one ray-cast render.
 #[derive(Clone, Copy, Debug)]
 pub struct RayCastOptions {
@@ -128,13 +143,19 @@ struct Prepared {
     materials32: Vec<Material<f32>>,
     lights32: Vec<Light<f32>>,
     accel: Accel,
+    /// The true surfaces, with `--truth analytic` (then `accel` is not used).
+    analytic: Option<super::analytic::AnalyticScene>,
     eye: DVec3,
     /// `frame_from_view` rotation (identity for view space).
     frame_from_view: DMat4,
     degenerate: u64,
 }
 
-fn prepare(scene: &Scene, space: Space) -> Prepared {
+fn prepare(
+    scene: &Scene,
+    space: Space,
+    truth: Truth,
+) -> Result<Prepared, super::analytic::NoAnalyticSurface> {
     let view_from_world = scene.camera.view_from_world();
     let frame_from_world = match space {
         Space::View => view_from_world,
@@ -155,15 +176,18 @@ fn prepare(scene: &Scene, space: Space) -> Prepared {
         materials32: Vec::new(),
         lights32: Vec::new(),
         accel: Accel::build(&[]).0,
+        analytic: None,
         triangle_count: 0,
         eye: frame_from_world.transform_point3(scene.camera.eye),
         frame_from_view: frame_from_world * view_from_world.inverse(),
         degenerate: 0,
     };
+    let mut material_base = Vec::new();
     for o in &scene.objects {
         let m = o.mesh_in(&frame_from_world);
         let base = p.positions.len() as u32;
         let mat_base = p.materials.len() as u32;
+        material_base.push(mat_base);
         p.object_start.push(p.triangles.len() as u32);
         p.positions.extend_from_slice(&m.positions);
         p.normals.extend_from_slice(&m.normals);
@@ -204,14 +228,22 @@ fn prepare(scene: &Scene, space: Space) -> Prepared {
     }
     (p.positions, p.normals, p.triangles, p.material_of) =
         (positions, normals, triangles, material_of);
-    p
+    if truth == Truth::Analytic {
+        p.analytic = Some(super::analytic::AnalyticScene::new(
+            scene,
+            &frame_from_world,
+            &material_base,
+        )?);
+    }
+    Ok(p)
 }
 
 /// Geometry at a refined hit.
 struct SurfaceHit {
+    /// Scene-global triangle id ([`ANALYTIC_TRIANGLE`] on a true surface).
     triangle: u32,
-    /// BVH slot (index into the leaf-ordered arrays).
-    slot: u32,
+    object: u32,
+    material: u32,
     t: f64,
     p: DVec3,
     /// Unit geometric normal (from the winding).
@@ -230,6 +262,21 @@ impl Prepared {
     /// The closest surface along `eye + t·dir` (unit `dir`), refined to f64.
     #[inline]
     fn trace(&self, dir: DVec3) -> Option<SurfaceHit> {
+        if let Some(a) = &self.analytic {
+            let h = a.intersect(self.eye, dir, 0.0, f64::INFINITY)?;
+            let p = self.eye + dir * h.t;
+            return Some(SurfaceHit {
+                triangle: ANALYTIC_TRIANGLE,
+                object: h.object,
+                material: h.material,
+                t: h.t,
+                p,
+                ng: h.n,
+                n: h.n,
+                // f64 closed forms and a bisected torus: a few ulp of the coordinates
+                p_err: p.abs() * (64.0 * f64::EPSILON) + DVec3::splat(f64::MIN_POSITIVE),
+            });
+        }
         let ray = Ray {
             origin: self.eye.as_vec3(),
             dir: dir.as_vec3(),
@@ -287,7 +334,8 @@ impl Prepared {
         let p_err = a.abs().max(b.abs()).max(c.abs()) * (16.0 * f32::EPSILON as f64);
         SurfaceHit {
             triangle: hit.triangle,
-            slot: hit.slot,
+            object: self.object_of(hit.triangle),
+            material: self.material_of[hit.slot as usize],
             t,
             p,
             ng,
@@ -333,6 +381,9 @@ impl Prepared {
         };
         if !(t_max > 0.0) {
             return true;
+        }
+        if let Some(a) = &self.analytic {
+            return a.intersect(origin, l, 0.0, t_max as f64).is_none();
         }
         let ray = Ray {
             origin: origin.as_vec3(),
@@ -380,13 +431,24 @@ impl<'a> Reference<'a> {
 
     /// Prepares `scene` for ray casting in `space`, shading in `precision`.
     pub fn with_precision(scene: &'a Scene, space: Space, precision: Precision) -> Self {
+        Self::with_truth(scene, space, precision, Truth::Mesh).expect("a mesh always exists")
+    }
+
+    /// [`Reference::with_precision`] on the surface `truth` (an error when a true surface
+    /// is asked for a mesh file).
+    pub fn with_truth(
+        scene: &'a Scene,
+        space: Space,
+        precision: Precision,
+        truth: Truth,
+    ) -> Result<Self, super::analytic::NoAnalyticSurface> {
         let t0 = Instant::now();
-        let prep = prepare(scene, space);
+        let prep = prepare(scene, space, truth)?;
         let v_infinite = prep.frame_from_view.transform_vector3(DVec3::Z).normalize();
         let grid = scene
             .camera
             .pixel_grid(scene.render.width, scene.render.height);
-        Reference {
+        Ok(Reference {
             scene,
             prep,
             plan: scene.plan(),
@@ -394,7 +456,7 @@ impl<'a> Reference<'a> {
             v_infinite,
             grid,
             build_s: t0.elapsed().as_secs_f64(),
-        }
+        })
     }
 
     /// The shading plan in use.
@@ -428,6 +490,11 @@ impl<'a> Reference<'a> {
         out: &mut Vec<Option<Sample>>,
     ) {
         out.clear();
+        if self.prep.analytic.is_some() {
+            // true surfaces are intersected one ray at a time
+            out.extend(points.iter().map(|&(x, y)| self.sample(x, y, counts)));
+            return;
+        }
         let origin = self.prep.eye.as_vec3();
         for chunk in points.chunks(PACKET) {
             let dirs: Vec<DVec3> = chunk.iter().map(|&(x, y)| self.ray_dir(x, y)).collect();
@@ -457,7 +524,7 @@ impl<'a> Reference<'a> {
             n,
             v,
         };
-        let mi = self.prep.material_of[hit.slot as usize] as usize;
+        let mi = hit.material as usize;
         counts.illumination_evaluations += 1;
         let mut shadow_rays = 0u64;
         let mut visible = |s: &LightSample<f64>| {
@@ -516,7 +583,7 @@ impl<'a> Reference<'a> {
         counts.shadow_rays += shadow_rays;
         Sample {
             triangle: hit.triangle,
-            object: self.prep.object_of(hit.triangle),
+            object: hit.object,
             t: hit.t,
             p: hit.p,
             n: DVec3::new(n.x, n.y, n.z),
@@ -530,7 +597,18 @@ impl<'a> Reference<'a> {
 /// background). Every pixel is a pure function of its coordinates, so the result is
 /// bit-identical for any number of threads.
 pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
-    let reference = Reference::with_precision(scene, opt.space, opt.precision);
+    render_truth(scene, opt, Truth::Mesh).expect("a mesh always exists")
+}
+
+/// [`render`] on the surface `truth`: with [`Truth::Analytic`] every object must be a
+/// procedural shape (the error names the first that is not). Triangle ids are
+/// [`ANALYTIC_TRIANGLE`] on true surfaces.
+pub fn render_truth(
+    scene: &Scene,
+    opt: &RayCastOptions,
+    truth: Truth,
+) -> Result<RenderOutput, super::analytic::NoAnalyticSurface> {
+    let reference = Reference::with_truth(scene, opt.space, opt.precision, truth)?;
     let t1 = Instant::now();
     let rs = &scene.render;
     let (w, h) = (rs.width, rs.height);
@@ -632,12 +710,12 @@ pub fn render(scene: &Scene, opt: &RayCastOptions) -> RenderOutput {
     let prep = &reference.prep;
     counts.triangles = prep.triangle_count as u64;
     counts.degenerate_triangles = prep.degenerate;
-    RenderOutput {
+    Ok(RenderOutput {
         image,
         aovs,
         counts,
         plan: reference.plan.clone(),
         build_s: reference.build_s,
         render_s: t1.elapsed().as_secs_f64(),
-    }
+    })
 }

@@ -160,7 +160,10 @@ pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
     let ref_aovs = reference.aovs.expect("asked for AOVs");
     let mut entries = vec![Entry {
         label: "reference".into(),
-        path: summary::Path::RayCast { space: Space::View },
+        path: summary::Path::RayCast {
+            space: Space::View,
+            truth: crate::raycast::Truth::Mesh,
+        },
         render_s: timed.render_s,
         build_s: timed.build_s,
         evaluations: timed.counts.illumination_evaluations,
