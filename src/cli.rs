@@ -354,6 +354,66 @@ fn raster(a: RasterArgs) -> Result<ExitCode> {
     )
 }
 
+/// `--width` / `--height` over the scene's, each in `1..=MAX_SIDE`.
+fn override_size(scene: &mut Scene, width: Option<u32>, height: Option<u32>) -> Result<()> {
+    for (v, flag, field) in [
+        (width, "--width", &mut scene.render.width),
+        (height, "--height", &mut scene.render.height),
+    ] {
+        if let Some(v) = v {
+            if v == 0 || v > crate::scene::load::MAX_SIDE {
+                bail!("{flag} {v} is outside 1..={}", crate::scene::load::MAX_SIDE);
+            }
+            *field = v;
+        }
+    }
+    Ok(())
+}
+
+/// An output folder that may be created: not an existing file, and its parent exists.
+fn check_folder(flag: &str, dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("{flag} {}: exists and is not a folder", dir.display());
+    }
+    let parent = dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        bail!(
+            "{flag} {}: the folder {} does not exist",
+            dir.display(),
+            parent.display()
+        );
+    }
+    Ok(())
+}
+
+/// A finite number > 0.
+fn positive(flag: &str, v: f64) -> Result<()> {
+    if !(v > 0.0 && v.is_finite()) {
+        bail!("{flag} {v}: must be a positive number");
+    }
+    Ok(())
+}
+
+/// The worker threads: `--threads` (at least 1) or all cores.
+fn worker_pool(threads: Option<usize>) -> Result<(rayon::ThreadPool, usize)> {
+    let threads = threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    if threads == 0 {
+        bail!("--threads 0: need at least one thread");
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the worker threads")?;
+    Ok((pool, threads))
+}
+
 /// Loads the scene, applies the overrides, checks every output path, computes the frame on
 /// the requested threads, then writes all files atomically (and the JSON last).
 fn run_frame(
@@ -365,18 +425,7 @@ fn run_frame(
     let t_load = Instant::now();
     let mut scene = load(a.scene.as_deref())?;
     let load_s = t_load.elapsed().as_secs_f64();
-    let side = |v: u32, flag: &str| -> Result<u32> {
-        if v == 0 || v > crate::scene::load::MAX_SIDE {
-            bail!("{flag} {v} is outside 1..={}", crate::scene::load::MAX_SIDE);
-        }
-        Ok(v)
-    };
-    if let Some(w) = a.width {
-        scene.render.width = side(w, "--width")?;
-    }
-    if let Some(h) = a.height {
-        scene.render.height = side(h, "--height")?;
-    }
+    override_size(&mut scene, a.width, a.height)?;
     let warned = scene.warnings.len();
     adjust(&mut scene)?;
     for w in &scene.warnings[warned..] {
@@ -401,32 +450,9 @@ fn run_frame(
         outputs.check(p)?;
     }
     if let Some(dir) = &a.aov {
-        if !dir.is_dir() {
-            let parent = dir
-                .parent()
-                .filter(|p| !p.as_os_str().is_empty())
-                .unwrap_or(Path::new("."));
-            if !parent.is_dir() {
-                bail!(
-                    "--aov {}: the folder {} does not exist",
-                    dir.display(),
-                    parent.display()
-                );
-            }
-        }
+        check_folder("--aov", dir)?;
     }
-    let threads = a.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    if threads == 0 {
-        bail!("--threads 0: need at least one thread");
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start the worker threads")?;
+    let (pool, threads) = worker_pool(a.threads)?;
     let out = pool.install(|| compute(&scene, a.aov.is_some()));
 
     let t_write = Instant::now();
@@ -592,9 +618,7 @@ fn compare(a: &CompareArgs) -> Result<ExitCode> {
         }
         limits.push((name.to_string(), value));
     }
-    if !(a.ppd > 0.0 && a.ppd.is_finite()) {
-        bail!("--ppd {}: must be a positive number", a.ppd);
-    }
+    positive("--ppd", a.ppd)?;
     if !(a.kink_threshold >= 0.0 && a.kink_threshold.is_finite()) {
         bail!(
             "--kink-threshold {}: must be a number ≥ 0",
@@ -742,51 +766,15 @@ fn print_comparison(a: &CompareArgs, c: &crate::metrics::Comparison) {
 }
 
 fn report(a: &ReportArgs) -> Result<ExitCode> {
-    if !(a.ppd > 0.0 && a.ppd.is_finite()) {
-        bail!("--ppd {}: must be a positive number", a.ppd);
-    }
+    positive("--ppd", a.ppd)?;
     let mut scene = load(a.scene.as_deref())?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    for (v, flag, field) in [
-        (a.width, "--width", &mut scene.render.width),
-        (a.height, "--height", &mut scene.render.height),
-    ] {
-        if let Some(v) = v {
-            if v == 0 || v > crate::scene::load::MAX_SIDE {
-                bail!("{flag} {v} is outside 1..={}", crate::scene::load::MAX_SIDE);
-            }
-            *field = v;
-        }
-    }
+    override_size(&mut scene, a.width, a.height)?;
     let dir = &a.output;
-    if dir.exists() && !dir.is_dir() {
-        bail!("--output {}: exists and is not a folder", dir.display());
-    }
-    let parent = dir
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !parent.is_dir() {
-        bail!(
-            "--output {}: the folder {} does not exist",
-            dir.display(),
-            parent.display()
-        );
-    }
-    let threads = a.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    if threads == 0 {
-        bail!("--threads 0: need at least one thread");
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start the worker threads")?;
+    check_folder("--output", dir)?;
+    let (pool, _) = worker_pool(a.threads)?;
     let opt = crate::report::ReportOptions {
         ppd: a.ppd,
         progress: true,

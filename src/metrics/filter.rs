@@ -97,45 +97,63 @@ pub trait Sample:
 impl Sample for f32 {}
 impl Sample for f64 {}
 
-/// `kernel ∗ src` along each row (the kernel centred, borders replicated). Each row is
-/// padded with its edge samples, then one tap at a time runs over the whole row: a straight
-/// multiply-add the compiler vectorizes. Rows in parallel, each in a fixed order.
+/// `kernel ∗ src` along each row (the kernel centred, borders replicated), rows in
+/// parallel, each by [`convolve_row`].
 pub fn filter_rows<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T> {
-    let r = kernel.len() / 2;
     let mut out = vec![T::default(); w * h];
     out.par_chunks_mut(w.max(1))
         .enumerate()
         .for_each_init(Vec::new, |pad, (y, out)| {
-            let row = &src[y * w..(y + 1) * w];
-            pad.clear();
-            pad.extend(std::iter::repeat_n(row[0], r));
-            pad.extend_from_slice(row);
-            pad.extend(std::iter::repeat_n(row[w - 1], r));
-            for (k, &kv) in kernel.iter().enumerate() {
-                for (o, &p) in out.iter_mut().zip(&pad[k..k + w]) {
-                    *o += kv * p;
-                }
-            }
+            convolve_row(pad, &src[y * w..(y + 1) * w], kernel, out)
         });
     out
 }
 
-/// `kernel ∗ src` along each column (the kernel centred, borders replicated).
+/// `kernel ∗ src` along each column (the kernel centred, borders replicated), rows in
+/// parallel, each by [`convolve_column`].
 pub fn filter_cols<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T> {
-    let r = (kernel.len() / 2) as isize;
     let mut out = vec![T::default(); w * h];
     out.par_chunks_mut(w.max(1))
         .enumerate()
-        .for_each(|(y, orow)| {
-            for (k, &kv) in kernel.iter().enumerate() {
-                let yi = (y as isize + k as isize - r).clamp(0, h as isize - 1) as usize;
-                let trow = &src[yi * w..(yi + 1) * w];
-                for (o, &t) in orow.iter_mut().zip(trow) {
-                    *o += kv * t;
-                }
-            }
-        });
+        .for_each(|(y, orow)| convolve_column(src, w, 0, h, y, kernel, orow));
     out
+}
+
+/// Adds `kernel ∗ row` (borders replicated) into `out`. The row is padded with its edge
+/// samples (in `pad`, reused), then one tap at a time runs over the whole row: a straight
+/// multiply-add the compiler vectorizes, the taps summed in order.
+pub fn convolve_row<T: Sample>(pad: &mut Vec<T>, row: &[T], kernel: &[T], out: &mut [T]) {
+    let (w, r) = (row.len(), kernel.len() / 2);
+    pad.clear();
+    pad.extend(std::iter::repeat_n(row[0], r));
+    pad.extend_from_slice(row);
+    pad.extend(std::iter::repeat_n(row[w - 1], r));
+    for (k, &kv) in kernel.iter().enumerate() {
+        for (o, &p) in out.iter_mut().zip(&pad[k..k + w]) {
+            *o += kv * p;
+        }
+    }
+}
+
+/// Adds row `y` of `kernel ∗ src` down the columns into `out`, where `src` holds the image
+/// rows from `first` on (every row the kernel reaches; borders replicated at the image's
+/// rows 0 and `h − 1`), the taps summed in order.
+pub fn convolve_column<T: Sample>(
+    src: &[T],
+    w: usize,
+    first: usize,
+    h: usize,
+    y: usize,
+    kernel: &[T],
+    out: &mut [T],
+) {
+    let r = (kernel.len() / 2) as isize;
+    for (k, &kv) in kernel.iter().enumerate() {
+        let yi = (y as isize + k as isize - r).clamp(0, h as isize - 1) as usize - first;
+        for (o, &t) in out.iter_mut().zip(&src[yi * w..(yi + 1) * w]) {
+            *o += kv * t;
+        }
+    }
 }
 
 /// The box dilation of `mask` by `reach` pixels (a pixel is set when any pixel within

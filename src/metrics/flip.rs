@@ -6,6 +6,7 @@
 //! rounding sets a floor: one 8-bit step of difference scores about 0.01 at 67 ppd.
 
 use super::Pooled;
+use super::filter::convolve_column;
 use crate::image::Image;
 
 /// FLIP's default viewing condition: a 0.7 m wide 4K monitor seen from 0.7 m
@@ -272,6 +273,7 @@ fn hunt(lab: [f32; 3]) -> [f32; 3] {
 /// magnitudes, `ΔE_f = (max(|Δedge|, |Δpoint|)/√2)^0.5`; (5) `FLIP = ΔE_c^(1 − ΔE_f)`.
 /// Every sum runs in the order of NVIDIA's code, in f32.
 pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -> Vec<f32> {
+    use super::filter::convolve_row;
     use rayon::prelude::*;
     let k = Kernels::new(ppd);
     // (1) sRGB8 → linear through a 256-entry table of the decoded values
@@ -320,13 +322,13 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                     let (y_, cx, cz): (Vec<f32>, Vec<f32>, Vec<f32>) =
                         (ch(0).collect(), ch(1).collect(), ch(2).collect());
                     let rows = &mut sc.rows;
-                    row(&mut sc.pad, &y_, &k.gy, &mut rows[base][o..o + w]);
-                    row(&mut sc.pad, &cx, &k.gcx, &mut rows[base + 1][o..o + w]);
-                    row(&mut sc.pad, &cz, &k.gz1, &mut rows[base + 2][o..o + w]);
-                    row(&mut sc.pad, &cz, &k.gz2, &mut rows[base + 3][o..o + w]);
-                    row(&mut sc.pad, &yn, &k.fdg, &mut rows[base + 4][o..o + w]);
-                    row(&mut sc.pad, &yn, &k.fddg, &mut rows[base + 5][o..o + w]);
-                    row(&mut sc.pad, &yn, &k.fg, &mut rows[base + 6][o..o + w]);
+                    convolve_row(&mut sc.pad, &y_, &k.gy, &mut rows[base][o..o + w]);
+                    convolve_row(&mut sc.pad, &cx, &k.gcx, &mut rows[base + 1][o..o + w]);
+                    convolve_row(&mut sc.pad, &cz, &k.gz1, &mut rows[base + 2][o..o + w]);
+                    convolve_row(&mut sc.pad, &cz, &k.gz2, &mut rows[base + 3][o..o + w]);
+                    convolve_row(&mut sc.pad, &yn, &k.fdg, &mut rows[base + 4][o..o + w]);
+                    convolve_row(&mut sc.pad, &yn, &k.fddg, &mut rows[base + 5][o..o + w]);
+                    convolve_row(&mut sc.pad, &yn, &k.fg, &mut rows[base + 6][o..o + w]);
                 }
             }
             for y in y0..y1 {
@@ -539,22 +541,7 @@ impl Scratch {
     }
 }
 
-/// `kernel ∗ src` along a row (borders replicated), added into `out` (zeroed).
-fn row(pad: &mut Vec<f32>, src: &[f32], kernel: &[f32], out: &mut [f32]) {
-    let (w, r) = (src.len(), kernel.len() / 2);
-    pad.clear();
-    pad.extend(std::iter::repeat_n(src[0], r));
-    pad.extend_from_slice(src);
-    pad.extend(std::iter::repeat_n(src[w - 1], r));
-    for (k, &kv) in kernel.iter().enumerate() {
-        for (o, &p) in out.iter_mut().zip(&pad[k..k + w]) {
-            *o += kv * p;
-        }
-    }
-}
-
-/// Row `y` of `kernel ∗ src` down the columns, `src` holding image rows from `first` on
-/// (every row the kernel reaches, borders replicated at the image's top and bottom `h`).
+/// Row `y` of `kernel ∗ src` down the columns into `out` (cleared first).
 fn col(
     src: &[f32],
     w: usize,
@@ -564,15 +551,9 @@ fn col(
     kernel: &[f32],
     out: &mut Vec<f32>,
 ) {
-    let r = (kernel.len() / 2) as isize;
     out.clear();
     out.resize(w, 0.0);
-    for (k, &kv) in kernel.iter().enumerate() {
-        let yi = (y as isize + k as isize - r).clamp(0, h as isize - 1) as usize - first;
-        for (o, &t) in out.iter_mut().zip(&src[yi * w..(yi + 1) * w]) {
-            *o += kv * t;
-        }
-    }
+    convolve_column(src, w, first, h, y, kernel, out);
 }
 
 #[cfg(test)]
