@@ -217,7 +217,7 @@ pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
         });
     }
     bar.finish();
-    let profile = Profile::choose(&entries, scale, opt.ppd);
+    let profile = Profile::choose(&entries, scale);
     Report {
         schema: SCHEMA,
         refshade_version: env!("CARGO_PKG_VERSION"),
@@ -269,7 +269,7 @@ pub fn files(r: &Report) -> Vec<(String, Vec<u8>)> {
             ));
         }
     }
-    out.push(("profile.svg".into(), r.profile.svg(&r.entries).into_bytes()));
+    out.push(("profile.svg".into(), r.profile.svg().into_bytes()));
     out.push((
         "report.json".into(),
         serde_json::to_vec_pretty(r).expect("serializable"),

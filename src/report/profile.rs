@@ -29,7 +29,7 @@ pub struct Profile {
 impl Profile {
     /// Picks the row with the largest summed Mach kink excess of `gouraud-perspective`
     /// (the row through the strongest bands), else the row covering most surface.
-    pub fn choose(entries: &[Entry], scale: f32, _ppd: f64) -> Profile {
+    pub fn choose(entries: &[Entry], scale: f32) -> Profile {
         let r = &entries[0];
         let (w, h) = (r.image.width as usize, r.image.height as usize);
         let gouraud = entries.iter().find(|e| e.label == "gouraud-perspective");
@@ -103,7 +103,7 @@ impl Profile {
     /// The plot as SVG: displayed luminance against the column, the reference in black and
     /// the perspective-correct flat, Gouraud and Phong in colour (screen-linear in lighter
     /// shades), mesh edges as grey ticks.
-    pub fn svg(&self, _entries: &[Entry]) -> String {
+    pub fn svg(&self) -> String {
         let mut text = String::new();
         {
             let root = SVGBackend::with_string(&mut text, (1100, 420)).into_drawing_area();
