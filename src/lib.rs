@@ -33,3 +33,4 @@ pub mod report;
 pub mod scene;
 pub mod shading;
 pub mod summary;
+pub mod sweep;

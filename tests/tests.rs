@@ -22,5 +22,7 @@ mod raycast;
 mod report;
 /// Scene files: every scene in scenes/ renders; bad files fail with field and line.
 mod scene_file;
+/// `refshade sweep`: the CSV, interruption, the trade's shape, the counts.
+mod sweep;
 /// `--truth analytic`: the true surfaces.
 mod truth;

@@ -89,6 +89,50 @@ impl Shape {
         }
     }
 
+    /// The same surface tessellated at level `s` (what `refshade sweep --subdivisions` sets):
+    /// icosphere, plane and cube get `subdivisions = s` (`×4` triangles per level); the torus
+    /// `segments = 6·2^s`, `rings = 3·2^s`, the uv-sphere `segments = 6·2^s`,
+    /// `rings = 3·2^s + 1` (both `×4`: `2·6·3·4^s` triangles); the cylinder
+    /// `segments = 6·2^s` (its caps and side are flat along y, so `×2`). Sizes and radii stay.
+    pub fn at_level(&self, s: u32) -> Shape {
+        let seg = 6u32.saturating_mul(1u32.checked_shl(s).unwrap_or(u32::MAX));
+        let rings = seg / 2;
+        match *self {
+            Shape::Icosphere { radius, .. } => Shape::Icosphere {
+                radius,
+                subdivisions: s,
+            },
+            Shape::UvSphere { radius, .. } => Shape::UvSphere {
+                radius,
+                segments: seg,
+                rings: rings + 1,
+            },
+            Shape::Torus {
+                major_radius,
+                minor_radius,
+                ..
+            } => Shape::Torus {
+                major_radius,
+                minor_radius,
+                segments: seg,
+                rings,
+            },
+            Shape::Plane { size, .. } => Shape::Plane {
+                size,
+                subdivisions: s,
+            },
+            Shape::Cube { size, .. } => Shape::Cube {
+                size,
+                subdivisions: s,
+            },
+            Shape::Cylinder { radius, height, .. } => Shape::Cylinder {
+                radius,
+                height,
+                segments: seg,
+            },
+        }
+    }
+
     /// The number of triangles [`Shape::mesh`] will produce (computed without building it,
     /// so the loader can refuse absurd sizes up front).
     pub fn triangle_count(&self) -> u64 {
@@ -407,6 +451,29 @@ fn cylinder(radius: f64, height: f64, segments: u32) -> (Vec<DVec3>, Vec<[u32; 3
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_level_multiplies_the_triangles_as_documented() {
+        for shape in all_shapes() {
+            for s in 0..4 {
+                let (a, b) = (shape.at_level(s), shape.at_level(s + 1));
+                assert_eq!(a.mesh().triangles.len() as u64, a.triangle_count());
+                let factor = if matches!(shape, Shape::Cylinder { .. }) {
+                    2
+                } else {
+                    4
+                };
+                assert_eq!(
+                    b.triangle_count(),
+                    factor * a.triangle_count(),
+                    "{shape:?} {s}"
+                );
+                // the surface itself is untouched: same exact normal everywhere
+                let p = DVec3::new(0.3, 0.4, 0.5);
+                assert_eq!(a.exact_normal(p), shape.exact_normal(p));
+            }
+        }
+    }
 
     fn all_shapes() -> Vec<Shape> {
         vec![

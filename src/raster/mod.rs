@@ -71,6 +71,12 @@ pub struct RasterCounts {
     pub degenerate_triangles: u64,
     /// Screen pieces rasterized (one per drawn triangle, more for clipped ones).
     pub pieces: u64,
+    /// Triangles drawn: those with at least one piece on the pixel grid (what flat shading
+    /// evaluates).
+    pub drawn_triangles: u64,
+    /// Distinct vertices of the drawn triangles (what Gouraud shading evaluates, once per
+    /// side needed).
+    pub drawn_vertices: u64,
     /// Pixel centres inside a piece (before the depth test).
     pub fragments: u64,
     /// Pixels with a visible surface (each shaded once).
@@ -269,6 +275,16 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     for s in &pieces {
         drawn[s.triangle as usize] = true;
     }
+    let mut used = vec![false; prep.pos.len()];
+    for (t, tri) in prep.triangles.iter().enumerate() {
+        if drawn[t] {
+            counts.drawn_triangles += 1;
+            for &v in tri {
+                used[v as usize] = true;
+            }
+        }
+    }
+    counts.drawn_vertices = used.iter().filter(|&&u| u).count() as u64;
     let lit = Lit::compute(opt.shading, rs.flat_at, &prep, &shader, &drawn);
     counts.illumination_evaluations += lit.evaluations;
 

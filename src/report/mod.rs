@@ -9,6 +9,7 @@
 //! The reference is rendered with `spp = 1` and without shadows: the rasterizer samples the
 //! pixel centre and has no shadows, and the report measures shading, not those.
 
+pub mod canvas;
 pub mod heatmaps;
 mod html;
 mod profile;

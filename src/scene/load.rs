@@ -106,12 +106,34 @@ impl Scene {
 
     /// Parses and validates scene text; `name` is used in messages, `dir` resolves mesh paths.
     pub fn parse(text: &str, name: &str, dir: &Path) -> R<Scene> {
+        Scene::parse_with(text, name, dir, None)
+    }
+
+    /// [`Scene::load`], with the scene's one object from a file reading `mesh` instead of
+    /// its own OBJ (everything else — materials, normals, transform — as the file says; the
+    /// MTL is the one beside `mesh`). What `refshade sweep --meshes` renders; an error when
+    /// the scene has no object from a file or more than one.
+    pub fn load_with_mesh(path: &Path, mesh: &Path) -> R<Scene> {
+        let display = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+            file: display.clone(),
+            line: None,
+            field: None,
+            message: format!("cannot read the scene file: {e}"),
+        })?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let mut scene = Scene::parse_with(&text, &display, &dir, Some(mesh))?;
+        scene.path = Some(path.to_path_buf());
+        Ok(scene)
+    }
+
+    fn parse_with(text: &str, name: &str, dir: &Path, mesh: Option<&Path>) -> R<Scene> {
         let cx = Ctx {
             file: name.to_string(),
             text,
             dir: dir.to_path_buf(),
         };
-        let f: file::SceneFile = toml::from_str(text).map_err(|e| {
+        let mut f: file::SceneFile = toml::from_str(text).map_err(|e| {
             let span = e.span();
             let field = span
                 .clone()
@@ -119,6 +141,26 @@ impl Scene {
                 .unwrap_or_default();
             cx.err(span, &field, e.message().trim().to_string())
         })?;
+        if let Some(mesh) = mesh {
+            let from_files: Vec<usize> = (0..f.object.len())
+                .filter(|&i| f.object[i].get_ref().mesh.is_some())
+                .collect();
+            let [i] = from_files[..] else {
+                return Err(cx.err(
+                    None,
+                    "object",
+                    format!(
+                        "a list of meshes needs exactly one object from a file; the scene has {}",
+                        from_files.len()
+                    ),
+                ));
+            };
+            let o = f.object[i].get_mut();
+            let span = o.mesh.as_ref().expect("filtered").span();
+            // absolute, so it does not resolve against the scene's folder
+            let abs = std::path::absolute(mesh).unwrap_or_else(|_| mesh.to_path_buf());
+            o.mesh = Some(toml::Spanned::new(span, abs.display().to_string()));
+        }
         let mut warnings = Vec::new();
         let render = render(&cx, f.render.as_ref())?;
         let camera = camera(&cx, f.camera.as_ref())?;

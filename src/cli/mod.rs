@@ -1,6 +1,8 @@
 //! The command line: argument parsing and the glue between library calls and files.
 //! No rendering logic lives here.
 
+mod sweep;
+
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -38,6 +40,11 @@ enum Command {
     /// interpolation), compare each with the reference, and write DIR/index.html (images,
     /// heatmaps, a luminance profile, error beside cost), DIR/report.json and DIR/report.md.
     Report(ReportArgs),
+    /// Measure the speed/accuracy trade: render every combination of tessellation level,
+    /// shading method, interpolation and size; time, count and compare each with the truth;
+    /// write DIR/sweep.csv (row by row), DIR/sweep.json and error-vs-time (Pareto frontier),
+    /// vs-triangles and Mach-vs-level plots as SVG and PNG.
+    Sweep(sweep::SweepArgs),
     /// Load and validate a scene and print what would be evaluated, without rendering.
     Check {
         /// The scene file.
@@ -210,6 +217,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Raster(a) => raster(a),
         Command::Compare(a) => compare(&a),
         Command::Report(a) => report(&a),
+        Command::Sweep(a) => sweep::sweep(&a),
         Command::Check { scene } => check(&scene),
         Command::Mesh {
             scene,
