@@ -22,6 +22,7 @@
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod experiments;
 pub mod geometry;
 pub mod image;
 pub mod math;

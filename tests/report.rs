@@ -158,3 +158,25 @@ fn a_report_into_a_bad_place_fails_and_writes_nothing() {
     }
     assert_eq!(std::fs::read_to_string(d.path().join("file")).unwrap(), "x");
 }
+
+#[test]
+fn the_experiments_page_loads_in_a_headless_browser() {
+    let d = tempfile::tempdir().unwrap();
+    let o = refshade(d.path(), &["experiments", "-o", "ex", "--width", "48"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let page = d.path().join("ex/index.html");
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(!html.contains("http://") && !html.contains("https://"));
+    let images = html.matches("<img ").count();
+    assert!(images >= 12, "{images} images");
+    let dom = headless(d.path(), &["--dump-dom".into()], &page);
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    assert!(
+        dom.contains("data-status=\"ok\""),
+        "page status: {}",
+        dom.lines()
+            .find(|l| l.contains("<body"))
+            .unwrap_or("no body")
+    );
+    assert!(dom.contains(&format!("data-images=\"{images}\"")));
+}

@@ -8,6 +8,8 @@ mod cli;
 mod closed_form;
 /// The comparison measures on real renders.
 mod compare;
+/// `refshade experiments`: every claim's machinery on tiny images, the page and JSON.
+mod experiments;
 /// Numerical stability at the extremes, through every path.
 mod extremes;
 /// Normals under transforms.

@@ -1,6 +1,7 @@
 //! The command line: argument parsing and the glue between library calls and files.
 //! No rendering logic lives here.
 
+mod experiments;
 mod sweep;
 
 use std::path::{Path, PathBuf};
@@ -45,6 +46,10 @@ enum Command {
     /// write DIR/sweep.csv (row by row), DIR/sweep.json and error-vs-time (Pareto frontier),
     /// vs-triangles and Mach-vs-level plots as SVG and PNG.
     Sweep(sweep::SweepArgs),
+    /// Measure the seed's claims (Blinn-Phong's 4n, Mach bands, Gouraud's highlights, flat
+    /// shading's conditions, normal transforms, attenuation, …), each with a computed
+    /// verdict: DIR/index.html and DIR/experiments.json.
+    Experiments(experiments::ExperimentsArgs),
     /// Load and validate a scene and print what would be evaluated, without rendering.
     Check {
         /// The scene file.
@@ -218,6 +223,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Compare(a) => compare(&a),
         Command::Report(a) => report(&a),
         Command::Sweep(a) => sweep::sweep(&a),
+        Command::Experiments(a) => experiments::experiments(&a),
         Command::Check { scene } => check(&scene),
         Command::Mesh {
             scene,

@@ -8,7 +8,33 @@ use std::fmt::Write;
 use super::{Entry, Report};
 use crate::metrics::FORMULAS;
 
-fn esc(s: &str) -> String {
+/// The page's self-check: once every image has loaded, `body[data-status]` is `ok`, or
+/// lists the images not loaded, the ones shown at a wrong aspect ratio, and script errors
+/// (read by the headless-browser tests).
+pub(crate) const SELF_CHECK: &str = r#"<script>
+(function () {
+  var errors = [];
+  window.addEventListener('error', function (e) { errors.push(String(e.message || e.target && e.target.src)); }, true);
+  function check() {
+    var imgs = Array.prototype.slice.call(document.images);
+    var pending = imgs.filter(function (i) { return !i.complete; });
+    if (pending.length) { setTimeout(check, 50); return; }
+    var broken = imgs.filter(function (i) { return !(i.naturalWidth > 0); }).map(function (i) { return 'not loaded: ' + i.getAttribute('src'); });
+    // every picture shown at its own aspect ratio (a stretched image misleads)
+    var distorted = imgs.filter(function (i) {
+      return i.naturalWidth > 0 && i.height > 0 && Math.abs((i.width / i.height) / (i.naturalWidth / i.naturalHeight) - 1) > 0.02;
+    }).map(function (i) { return 'distorted: ' + i.getAttribute('src'); });
+    var problems = broken.concat(distorted, errors);
+    document.body.setAttribute('data-images', String(imgs.length));
+    document.body.setAttribute('data-status', problems.length ? 'error: ' + problems.join(', ') : 'ok');
+  }
+  window.addEventListener('load', check);
+})();
+</script>
+"#;
+
+/// `s` with the HTML special characters escaped.
+pub(crate) fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
@@ -174,27 +200,11 @@ Viewing condition {ppd} pixels per degree; display scale {scale} (the scene's to
     }
     s.push_str(
         r#"<p class="note">Every figure is in <a href="report.json">report.json</a> (schema refshade-report/1); the table is in <a href="report.md">report.md</a>.</p>
-<script>
-(function () {
-  var errors = [];
-  window.addEventListener('error', function (e) { errors.push(String(e.message || e.target && e.target.src)); }, true);
-  function check() {
-    var imgs = Array.prototype.slice.call(document.images);
-    var pending = imgs.filter(function (i) { return !i.complete; });
-    if (pending.length) { setTimeout(check, 50); return; }
-    var broken = imgs.filter(function (i) { return !(i.naturalWidth > 0); }).map(function (i) { return 'not loaded: ' + i.getAttribute('src'); });
-    // every picture shown at its own aspect ratio (a stretched image misleads)
-    var distorted = imgs.filter(function (i) {
-      return i.naturalWidth > 0 && i.height > 0 && Math.abs((i.width / i.height) / (i.naturalWidth / i.naturalHeight) - 1) > 0.02;
-    }).map(function (i) { return 'distorted: ' + i.getAttribute('src'); });
-    var problems = broken.concat(distorted, errors);
-    document.body.setAttribute('data-images', String(imgs.length));
-    document.body.setAttribute('data-status', problems.length ? 'error: ' + problems.join(', ') : 'ok');
-  }
-  window.addEventListener('load', check);
-})();
-</script>
-</body></html>
+"#,
+    );
+    s.push_str(SELF_CHECK);
+    s.push_str(
+        r#"</body></html>
 "#,
     );
     s

@@ -11,7 +11,7 @@
 
 pub mod canvas;
 pub mod heatmaps;
-mod html;
+pub(crate) mod html;
 mod profile;
 
 use serde::Serialize;

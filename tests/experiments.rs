@@ -1,0 +1,119 @@
+//! `refshade experiments`: every experiment runs on a tiny image and produces its figures;
+//! the page and the JSON have one entry per experiment; bad names are refused.
+
+use std::path::Path;
+use std::process::Command;
+
+use refshade::experiments::{self, Ctx, Verdict};
+
+#[test]
+fn every_experiment_runs_on_a_tiny_image_and_produces_its_figures() {
+    let ctx = Ctx::tiny();
+    for e in experiments::all() {
+        let o = experiments::run(&e, &ctx);
+        assert!(!o.claim.is_empty() && !o.seed.is_empty(), "{}", o.name);
+        assert!(!o.checks.is_empty(), "{}: no checks", o.name);
+        assert!(!o.table.rows.is_empty(), "{}: empty table", o.name);
+        for r in &o.table.rows {
+            assert_eq!(r.len(), o.table.columns.len(), "{}: ragged table", o.name);
+        }
+        let n = match &o.figures {
+            serde_json::Value::Array(a) => a.len(),
+            serde_json::Value::Object(m) => m.len(),
+            _ => 0,
+        };
+        assert!(n > 0, "{}: no figures", o.name);
+        // the verdict is the checks' (verdict::verdict is unit-tested on synthetic checks)
+        assert_eq!(
+            o.verdict,
+            experiments::verdict::verdict(&o.checks),
+            "{}",
+            o.name
+        );
+        for p in &o.pictures {
+            assert_eq!(
+                p.picture.pixels.len(),
+                (p.picture.width * p.picture.height) as usize
+            );
+        }
+        if let Some(svg) = &o.plot {
+            assert!(
+                svg.starts_with("<svg") && svg.contains("</svg>"),
+                "{}",
+                o.name
+            );
+        }
+    }
+}
+
+#[test]
+fn front_lit_blinn_phong_fits_phong_at_four_times_the_exponent_even_when_tiny() {
+    // the one claim that holds at any size: a known answer for the experiment machinery
+    let e = experiments::all()
+        .into_iter()
+        .find(|e| e.name == "blinn-4n")
+        .unwrap();
+    let o = experiments::run(&e, &Ctx::tiny());
+    assert_eq!(o.verdict, Verdict::Supported, "{:#?}", o.checks);
+}
+
+fn refshade(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_refshade"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn the_command_writes_the_page_and_one_json_entry_per_experiment() {
+    let d = tempfile::tempdir().unwrap();
+    let o = refshade(
+        d.path(),
+        &[
+            "experiments",
+            "-o",
+            "ex",
+            "--width",
+            "48",
+            "--only",
+            "blinn-ellipse,attenuation-range,flat-infinity",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ex = d.path().join("ex");
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(ex.join("experiments.json")).unwrap()).unwrap();
+    assert_eq!(j["schema"], "refshade-experiments/1");
+    let list = j["experiments"].as_array().unwrap();
+    let names: Vec<&str> = list.iter().map(|e| e["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["blinn-ellipse", "flat-infinity", "attenuation-range"]
+    );
+    let page = std::fs::read_to_string(ex.join("index.html")).unwrap();
+    for e in list {
+        let v = e["verdict"].as_str().unwrap();
+        assert!(["supported", "not supported", "inconclusive"].contains(&v));
+        assert!(!e["claim"].as_str().unwrap().is_empty());
+        assert!(!e["checks"].as_array().unwrap().is_empty());
+        for p in e["pictures"].as_array().unwrap() {
+            let p = p.as_str().unwrap();
+            assert!(ex.join(p).is_file(), "{p}");
+            assert!(page.contains(p), "{p} not on the page");
+        }
+        if let Some(p) = e["plot"].as_str() {
+            assert!(ex.join(p).is_file());
+        }
+        assert!(page.contains(&format!("id=\"{}\"", e["name"].as_str().unwrap())));
+    }
+    // stdout: one verdict per line
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(out.lines().count(), 3, "{out}");
+
+    // an unknown name: exit 2, the list of names, nothing written
+    let o = refshade(d.path(), &["experiments", "-o", "bad", "--only", "nope"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("blinn-4n"));
+    assert!(!d.path().join("bad").exists());
+}
