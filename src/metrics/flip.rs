@@ -127,10 +127,9 @@ pub fn flip_nvidia(test: &Image, reference: &Image, scale: f32, ppd: f64) -> Fli
 }
 
 fn pooled(map: Vec<f32>, ppd: f64) -> Flip {
-    let mut values: Vec<f64> = map.iter().map(|&v| v as f64).collect();
     Flip {
         ppd,
-        pooled: Pooled::of(&mut values),
+        pooled: Pooled::from_fn(map.len(), |i| map[i] as f64),
         map,
     }
 }
@@ -296,17 +295,43 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
     let mut map = vec![0.0f32; w * h];
     // Bands of rows in parallel: each filters the rows it needs (its own plus `reach` above
     // and below) into scratch buffers it reuses, so no full-size intermediate image exists.
-    const BAND: usize = 64;
+    // 96 rows: the overlap costs (96 + 2·reach)/96 of the row work, and 1080 rows still
+    // split evenly over 2 or 4 workers (measured fastest of 64, 96, 128 at 1080p).
+    const BAND: usize = 96;
+    // Where the two images are the same bytes in every row a pixel's filters reach, every
+    // filtered value is the same for both, so HyAB and the feature difference are 0 and
+    // FLIP is exactly 0 (final_error's shortcut): such rows are not computed at all. A row
+    // that is the same in both is filtered once and copied.
+    let same_row: Vec<bool> = (0..h)
+        .into_par_iter()
+        .map(|y| test8[y * w * 3..(y + 1) * w * 3] == reference8[y * w * 3..(y + 1) * w * 3])
+        .collect();
+    // zero_row[y]: every row within `reach` of y is the same
+    let zero_row: Vec<bool> = (0..h)
+        .map(|y| {
+            same_row[y.saturating_sub(reach)..(y + reach + 1).min(h)]
+                .iter()
+                .all(|&s| s)
+        })
+        .collect();
     map.par_chunks_mut(BAND * w.max(1))
         .enumerate()
         .for_each_init(Scratch::default, |sc, (band, out)| {
             let y0 = band * BAND;
             let y1 = (y0 + BAND).min(h);
+            if zero_row[y0..y1].iter().all(|&z| z) {
+                return; // the map is 0 already
+            }
             let (a, b) = (y0.saturating_sub(reach), (y1 + reach).min(h));
             sc.reset((b - a) * w);
             for y in a..b {
                 let o = (y - a) * w;
-                for (img, im8) in [(0, reference8), (1, test8)] {
+                let images: &[(usize, &[u8])] = if same_row[y] {
+                    &[(0, reference8)]
+                } else {
+                    &[(0, reference8), (1, test8)]
+                };
+                for &(img, im8) in images {
                     sc.ycc.clear();
                     for p in im8[y * w * 3..(y + 1) * w * 3].chunks(3) {
                         let c = xyz_to_ycxcz(linear_to_xyz([
@@ -330,8 +355,17 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                     convolve_row(&mut sc.pad, &yn, &k.fddg, &mut rows[base + 5][o..o + w]);
                     convolve_row(&mut sc.pad, &yn, &k.fg, &mut rows[base + 6][o..o + w]);
                 }
+                if same_row[y] {
+                    for c in 0..7 {
+                        let (r, t) = sc.rows.split_at_mut(7);
+                        t[c][o..o + w].copy_from_slice(&r[c][o..o + w]);
+                    }
+                }
             }
             for y in y0..y1 {
+                if zero_row[y] {
+                    continue; // the map is 0 already
+                }
                 // the vertical passes of this row: colour (4 per image) and features (4)
                 for img in 0..2 {
                     let base = img * 7;
@@ -658,9 +692,25 @@ mod tests {
                 v
             }
         });
-        for ppd in [DEFAULT_PPD, 20.0, 120.0] {
-            let ours = flip(&b, &a, 1.0, ppd);
-            let theirs = flip_nvidia(&b, &a, 1.0, ppd);
+        // and a copy that differs only in rows 50..60: the rows out of the filters' reach of
+        // those are skipped (FLIP 0 without computing) and the equal rows filtered once
+        let c = im(150, 110, |x, y| {
+            let v = a.get(x, y);
+            if (50..60).contains(&y) && x > 30 {
+                [v[0] * 0.5, v[1], v[2] + 0.1]
+            } else {
+                v
+            }
+        });
+        for (ppd, t) in [
+            (DEFAULT_PPD, &b),
+            (20.0, &b),
+            (120.0, &b),
+            (DEFAULT_PPD, &c),
+            (20.0, &c),
+        ] {
+            let ours = flip(t, &a, 1.0, ppd);
+            let theirs = flip_nvidia(t, &a, 1.0, ppd);
             let worst = ours
                 .map
                 .iter()
@@ -672,7 +722,11 @@ mod tests {
             // 1e-6 allows 30 ulp and is still 1/4000 of one 8-bit step
             assert!(worst < 1e-6, "ppd {ppd}: worst difference {worst}");
             assert!((ours.pooled.mean - theirs.pooled.mean).abs() < 1e-6);
+            assert!(theirs.map.iter().any(|&v| v == 0.0) == ours.map.iter().any(|&v| v == 0.0));
         }
+        // the skipped rows are exactly 0 in NVIDIA's too
+        let theirs = flip_nvidia(&c, &a, 1.0, DEFAULT_PPD);
+        assert!(theirs.map[..20 * 150].iter().all(|&v| v == 0.0));
     }
 
     #[test]

@@ -465,32 +465,67 @@ pub fn perceptual(
     s: &MachSettings,
 ) -> Perceptual {
     let (w, h) = (yt.width, yt.height);
-    let d = Plane {
-        width: w,
-        height: h,
-        data: yt
-            .data
-            .par_iter()
-            .zip(&yr.data)
-            .map(|(&t, &r)| lightness(t * display_scale) - lightness(r * display_scale))
-            .collect(),
-    };
     let sigmas: Vec<f64> = (0..s.scales)
         .map(|j| s.sigma0_deg * 2f64.powi(j as i32))
         .collect();
-    let responses: Vec<Plane> = sigmas
-        .par_iter()
-        .map(|&sd| {
-            let sp = sd * s.ppd;
-            let c = blur(&d, &gaussian_kernel(sp, radius_3sigma(sp)));
-            let su = blur(&d, &gaussian_kernel(1.6 * sp, radius_3sigma(1.6 * sp)));
-            Plane {
-                width: w,
-                height: h,
-                data: c.data.iter().zip(&su.data).map(|(a, b)| a - b).collect(),
-            }
-        })
-        .collect();
+    let sigma_max = sigmas.last().copied().unwrap_or(0.0) * s.ppd;
+    // the map: the region within 2·1.6·σ_max of a crossing
+    let reach = (2.0 * 1.6 * sigma_max).ceil() as usize;
+    // Only the box around the crossings (plus the map's reach) needs responses, and only
+    // that box plus the widest kernel's radius needs input: the filters run on that
+    // window alone. Inside the box every output sums the same taps in the same order as
+    // on the whole image (the window's cut edges are a kernel radius away, its other
+    // edges are the image's), so the values are the whole-image ones, bit for bit.
+    let kr = radius_3sigma(1.6 * sigma_max);
+    let (mut bx0, mut by0, mut bx1, mut by1) = (usize::MAX, usize::MAX, 0, 0);
+    for c in crossings {
+        let (x, y) = (c.x as usize, c.y as usize);
+        let (x2, y2) = if c.axis == 0 { (x + 1, y) } else { (x, y + 1) };
+        (bx0, by0, bx1, by1) = (bx0.min(x), by0.min(y), bx1.max(x2), by1.max(y2));
+    }
+    let window = (!crossings.is_empty()).then(|| {
+        let grow = reach + kr;
+        (
+            bx0.saturating_sub(grow),
+            by0.saturating_sub(grow),
+            (bx1 + grow + 1).min(w),
+            (by1 + grow + 1).min(h),
+        )
+    });
+    let (wx0, wy0, wx1, wy1) = window.unwrap_or((0, 0, 0, 0));
+    let ww = wx1 - wx0;
+    let d = Plane {
+        width: ww,
+        height: wy1 - wy0,
+        data: (wy0..wy1)
+            .into_par_iter()
+            .flat_map_iter(|y| {
+                (wx0..wx1).map(move |x| {
+                    let i = y * w + x;
+                    lightness(yt.data[i] * display_scale) - lightness(yr.data[i] * display_scale)
+                })
+            })
+            .collect(),
+    };
+    let responses: Vec<Plane> = if d.data.is_empty() {
+        Vec::new()
+    } else {
+        sigmas
+            .par_iter()
+            .map(|&sd| {
+                let sp = sd * s.ppd;
+                let c = blur(&d, &gaussian_kernel(sp, radius_3sigma(sp)));
+                let su = blur(&d, &gaussian_kernel(1.6 * sp, radius_3sigma(1.6 * sp)));
+                Plane {
+                    width: d.width,
+                    height: d.height,
+                    data: c.data.iter().zip(&su.data).map(|(a, b)| a - b).collect(),
+                }
+            })
+            .collect()
+    };
+    // image pixel i → window sample
+    let at = |i: usize| (i / w - wy0) * ww + (i % w - wx0);
     let mut values = Vec::with_capacity(crossings.len());
     let mut near = vec![false; w * h];
     for c in crossings {
@@ -498,14 +533,12 @@ pub fn perceptual(
         let j = if c.axis == 0 { i + 1 } else { i + w };
         let v = responses
             .iter()
-            .map(|r| (0.5 * (r.data[i] + r.data[j])).abs() as f64)
+            .map(|r| (0.5 * (r.data[at(i)] + r.data[at(j)])).abs() as f64)
             .fold(0.0, f64::max);
         values.push((v, c.length_deg as f64));
         near[i] = true;
         near[j] = true;
     }
-    // the map: the region within 2·1.6·σ_max of a crossing
-    let reach = (2.0 * 1.6 * sigmas.last().copied().unwrap_or(0.0) * s.ppd).ceil() as usize;
     let region = dilate(&near, w, h, reach);
     let map: Vec<f32> = (0..w * h)
         .into_par_iter()
@@ -513,7 +546,7 @@ pub fn perceptual(
             if region[i] {
                 responses
                     .iter()
-                    .map(|r| r.data[i].abs())
+                    .map(|r| r.data[at(i)].abs())
                     .fold(0.0, f32::max)
             } else {
                 f32::NAN
@@ -638,6 +671,48 @@ mod tests {
         assert_eq!(ps.crossings, h);
         // the map is defined near the edge and NaN far from it
         assert!(pk.map[8 * w + 40].is_finite());
+    }
+
+    #[test]
+    fn the_band_filters_on_a_window_give_the_whole_image_values() {
+        // a textured difference over a large image; one crossing near the middle, then the
+        // same crossing with two more in opposite corners, which widen the window to the
+        // whole image: the first crossing's map must not change by a bit
+        let (w, h) = (400, 300);
+        let s = MachSettings::new(67.0);
+        let t = Plane {
+            width: w,
+            height: h,
+            data: (0..w * h)
+                .map(|i| {
+                    0.3 + 0.2 * (((i % w) as f32 * 0.07).sin() * ((i / w) as f32 * 0.05).cos())
+                })
+                .collect(),
+        };
+        let r = plane(w, h, |_| 0.3);
+        let c = |x, y| Crossing {
+            x,
+            y,
+            axis: 0,
+            normal_component: 1.0,
+            length_deg: 0.01,
+        };
+        let one = perceptual(&t, &r, 1.0, &[c(200, 150)], &s);
+        // crossings in two opposite corners: the window is the whole image
+        let two = perceptual(&t, &r, 1.0, &[c(200, 150), c(2, 297), c(397, 1)], &s);
+        let mut compared = 0;
+        for i in 0..w * h {
+            if one.map[i].is_finite() {
+                assert_eq!(one.map[i].to_bits(), two.map[i].to_bits(), "pixel {i}");
+                compared += 1;
+            }
+        }
+        assert!(compared > 1000, "{compared}");
+        assert!(two.band.max >= one.band.max);
+        // no crossing: nothing is filtered, every map value NaN
+        let none = perceptual(&t, &r, 1.0, &[], &s);
+        assert!(none.map.iter().all(|v| v.is_nan()));
+        assert_eq!(none.crossings, 0);
     }
 
     #[test]

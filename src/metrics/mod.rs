@@ -97,11 +97,30 @@ pub enum CompareError {
     },
 }
 
+/// The order key of an f64: unsigned integers that sort as `f64::total_cmp` does.
+fn order_key(v: f64) -> u64 {
+    let b = v.to_bits();
+    if b >> 63 == 1 { !b } else { b | 1 << 63 }
+}
+
+/// Histogram buckets of [`Pooled::of`]: the top 16 bits of the order key (sign, exponent
+/// and 4 mantissa bits: 16 buckets per octave).
+const BUCKET_SHIFT: u32 = 48;
+
 impl Pooled {
-    /// The pooled statistics of `values` (any order; reordered on return). Percentiles by
-    /// selection, O(n): the nearest-rank value `sorted[ceil(q·n) − 1]`.
-    pub fn of(values: &mut [f64]) -> Pooled {
-        let n = values.len();
+    /// The pooled statistics of `values` (any order). Percentiles are the nearest-rank
+    /// values `sorted[ceil(q·n) − 1]`, found exactly by a radix selection: one parallel
+    /// pass counts the values per bucket of their top 16 bits, a second gathers the few
+    /// buckets holding the wanted ranks, and a selection within each finishes. The mean
+    /// sums fixed chunks in order, so every figure is the same for any thread count.
+    pub fn of(values: &[f64]) -> Pooled {
+        Pooled::from_fn(values.len(), |i| values[i])
+    }
+
+    /// [`Pooled::of`] the `n` values `value(0)`, …, `value(n − 1)`, without storing them
+    /// (each is computed two or three times; `value` must be cheap and pure).
+    pub fn from_fn(n: usize, value: impl Fn(usize) -> f64 + Sync) -> Pooled {
+        use rayon::prelude::*;
         if n == 0 {
             return Pooled {
                 mean: 0.0,
@@ -111,18 +130,79 @@ impl Pooled {
                 max: 0.0,
             };
         }
-        let mean = values.iter().sum::<f64>() / n as f64;
+        const CHUNK: usize = 1 << 15;
+        let buckets = 1usize << (64 - BUCKET_SHIFT);
+        let chunks = n.div_ceil(CHUNK);
+        // one pass: each chunk's sum and max (combined in chunk order), and the bucket
+        // counts (integers: any order gives the same)
+        let (sums, counts) = (0..chunks)
+            .into_par_iter()
+            .fold(
+                || (Vec::new(), vec![0u32; buckets]),
+                |(mut sums, mut h): (Vec<(usize, f64, f64)>, Vec<u32>), c| {
+                    let (mut s, mut m) = (0.0, f64::NEG_INFINITY);
+                    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                        let v = value(i);
+                        s += v;
+                        m = m.max(v);
+                        h[(order_key(v) >> BUCKET_SHIFT) as usize] += 1;
+                    }
+                    sums.push((c, s, m));
+                    (sums, h)
+                },
+            )
+            .reduce(
+                || (Vec::new(), vec![0u32; buckets]),
+                |(mut sa, mut ha), (sb, hb)| {
+                    sa.extend(sb);
+                    for (x, y) in ha.iter_mut().zip(&hb) {
+                        *x += y;
+                    }
+                    (sa, ha)
+                },
+            );
+        let mut sums = sums;
+        sums.sort_by_key(|s| s.0);
+        let mean = sums.iter().map(|s| s.1).sum::<f64>() / n as f64;
+        let max = sums.iter().map(|s| s.2).fold(f64::NEG_INFINITY, f64::max);
         let rank = |q: f64| ((q * n as f64).ceil() as usize).clamp(1, n) - 1;
-        // largest rank first, then each smaller one within the part left of it
-        let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let mut pick = |hi: usize, q: f64| {
-            let k = rank(q);
-            let (_, v, _) = values[..hi].select_nth_unstable_by(k, f64::total_cmp);
-            (*v, k + 1)
+        // the bucket holding rank k, and k's rank inside it
+        let locate = |k: usize| {
+            let mut below = 0usize;
+            for (b, &c) in counts.iter().enumerate() {
+                if below + c as usize > k {
+                    return (b as u64, k - below);
+                }
+                below += c as usize;
+            }
+            unreachable!("k < n")
         };
-        let (p99, hi) = pick(n, 0.99);
-        let (p95, hi) = pick(hi, 0.95);
-        let (median, _) = pick(hi, 0.5);
+        let wanted = [rank(0.5), rank(0.95), rank(0.99)].map(locate);
+        // one more pass gathers the values of the (at most three) buckets wanted
+        let targets = wanted.map(|w| w.0);
+        let gathered: Vec<[Vec<f64>; 3]> = (0..chunks)
+            .into_par_iter()
+            .map(|c| {
+                let mut g: [Vec<f64>; 3] = Default::default();
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let v = value(i);
+                    let b = order_key(v) >> BUCKET_SHIFT;
+                    for (t, out) in targets.iter().zip(&mut g) {
+                        if *t == b {
+                            out.push(v);
+                        }
+                    }
+                }
+                g
+            })
+            .collect();
+        let mut gathered: Vec<Vec<f64>> = (0..3)
+            .map(|k| gathered.iter().flat_map(|g| g[k].iter().copied()).collect())
+            .collect();
+        let [median, p95, p99] = [0, 1, 2].map(|i| {
+            let (_, k) = wanted[i];
+            *gathered[i].select_nth_unstable_by(k, f64::total_cmp).1
+        });
         Pooled {
             mean,
             median,
@@ -197,15 +277,15 @@ pub fn pixel_stats_displayed(
         .chain((-7..=0).map(|e| 10f64.powi(e)))
         .chain(std::iter::once(f64::INFINITY))
         .collect();
-    let mut abs = vec![0.0f64; n * 3];
-    let parts: Vec<Sums> = abs
-        .par_chunks_mut(BAND * 3)
+    let parts: Vec<Sums> = test
+        .pixels
+        .par_chunks(BAND)
         .enumerate()
-        .map(|(band, out)| {
+        .map(|(band, tp)| {
             let mut s = Sums::default();
             let start = band * BAND;
-            let pixels = test.pixels[start..].iter().zip(&reference.pixels[start..]);
-            for (j, (t, r)) in pixels.take(out.len() / 3).enumerate() {
+            let pixels = tp.iter().zip(&reference.pixels[start..]);
+            for (j, (t, r)) in pixels.enumerate() {
                 for k in 0..3 {
                     let (t, r) = (t[k] as f64, r[k] as f64);
                     let d = t - r;
@@ -222,7 +302,6 @@ pub fn pixel_stats_displayed(
                     s.abs += a;
                     let bin = edges.partition_point(|&e| e <= a) - 1;
                     s.counts[bin.min(HISTOGRAM_BINS - 1)] += 1;
-                    out[3 * j + k] = a;
                 }
             }
             s
@@ -264,7 +343,11 @@ pub fn pixel_stats_displayed(
         psnr_linear_db: psnr(t.peak * t.peak, mse),
         rel_mse: t.rel / count,
         rmse_rgb: t.se_rgb.map(|s| (s / n.max(1) as f64).sqrt()),
-        abs_error: Pooled::of(&mut abs),
+        // |t − r| recomputed where needed rather than stored (n·3 f64s: 50 MB at 1080p)
+        abs_error: Pooled::from_fn(n * 3, |i| {
+            let (p, k) = (i / 3, i % 3);
+            (test.pixels[p][k] as f64 - reference.pixels[p][k] as f64).abs()
+        }),
         histogram: Histogram {
             edges,
             counts: t.counts.to_vec(),
@@ -517,16 +600,46 @@ mod tests {
     #[test]
     fn pooled_percentiles_are_the_nearest_ranks_of_the_sorted_values() {
         // a shuffled 1..=1000: rank ceil(q·n) is the value itself
-        let mut v: Vec<f64> = (1..=1000).map(|i| ((i * 617) % 1000 + 1) as f64).collect();
-        let p = Pooled::of(&mut v);
+        let v: Vec<f64> = (1..=1000).map(|i| ((i * 617) % 1000 + 1) as f64).collect();
+        let p = Pooled::of(&v);
         assert_eq!(
             (p.median, p.p95, p.p99, p.max),
             (500.0, 950.0, 990.0, 1000.0)
         );
         assert_eq!(p.mean, 500.5);
-        let mut one = vec![3.0];
-        let p = Pooled::of(&mut one);
+        let p = Pooled::of(&[3.0]);
         assert_eq!((p.median, p.p95, p.p99, p.max), (3.0, 3.0, 3.0, 3.0));
+    }
+
+    #[test]
+    fn radix_selection_equals_sorting() {
+        // spread over many octaves, with ties, zeros, negatives and a crowded bucket
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for n in [1usize, 2, 3, 7, 100, 4097, 100_000] {
+            let v: Vec<f64> = (0..n)
+                .map(|i| match next() % 5 {
+                    0 => 0.0,
+                    1 => 0.25,
+                    2 => -((next() % 1000) as f64) * 1e-3,
+                    3 => 0.25 + (next() % 64) as f64 * 1e-17,
+                    _ => f64::from_bits(next() >> 2) * 1e-300 + (i as f64) * 1e-9,
+                })
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            let at = |q: f64| sorted[((q * n as f64).ceil() as usize).clamp(1, n) - 1];
+            let p = Pooled::of(&v);
+            assert_eq!(p.median.to_bits(), at(0.5).to_bits(), "n = {n}");
+            assert_eq!(p.p95.to_bits(), at(0.95).to_bits(), "n = {n}");
+            assert_eq!(p.p99.to_bits(), at(0.99).to_bits(), "n = {n}");
+            assert_eq!(p.max, sorted[n - 1]);
+        }
     }
 
     #[test]
