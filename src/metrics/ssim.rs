@@ -6,7 +6,7 @@
 //! whose window lies inside the image (Wang's `ssim.m` and scikit-image with
 //! `gaussian_weights=True, use_sample_covariance=False` crop the same border).
 
-use super::filter::{Plane, blur_samples, gaussian_kernel_f64};
+use super::filter::{Plane, gaussian_kernel_f64};
 
 /// Window radius: 11×11.
 const RADIUS: usize = 5;
@@ -33,21 +33,19 @@ pub struct Ssim {
 pub const SSIM_INPUT: &str = "luminance 0.2126R+0.7152G+0.0722B of the images clamped to [0,1], L=1, Gaussian 11x11 sigma 1.5";
 
 /// SSIM of two planes of values in `[0, L = 1]` of the same size.
+///
+/// Computed in bands of rows, each filtering only the rows its windows reach into scratch
+/// buffers it reuses (no full-size moment image: five f64 planes and their intermediates
+/// were 160 MB at 1080p, most of the time spent faulting pages in). Every value is the
+/// same sequence of operations as filtering the whole planes, and the rows' sums are added
+/// in row order: the same figures for any thread count.
 pub fn ssim(x: &Plane, y: &Plane) -> Ssim {
+    use super::filter::{convolve_column, convolve_row};
+    use rayon::prelude::*;
     assert_eq!((x.width, x.height), (y.width, y.height));
     // f64 moments: σ² = E[x²] − μ² in f32 is off by ~1e-8, 4e-5 of C2 in every flat pixel
     let (w, h) = (x.width, x.height);
     let k = gaussian_kernel_f64(SIGMA, RADIUS);
-    let xs: Vec<f64> = x.data.iter().map(|&v| v as f64).collect();
-    let ys: Vec<f64> = y.data.iter().map(|&v| v as f64).collect();
-    let prod = |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p * q).collect() };
-    let (mx, my) = rayon::join(
-        || blur_samples(&xs, w, h, &k),
-        || blur_samples(&ys, w, h, &k),
-    );
-    let mxx = blur_samples(&prod(&xs, &xs), w, h, &k);
-    let myy = blur_samples(&prod(&ys, &ys), w, h, &k);
-    let mxy = blur_samples(&prod(&xs, &ys), w, h, &k);
     let (c1, c2) = (K1 * K1, K2 * K2);
     let inside = w > 2 * RADIUS && h > 2 * RADIUS;
     let (x0, x1, y0, y1) = if inside {
@@ -55,27 +53,69 @@ pub fn ssim(x: &Plane, y: &Plane) -> Ssim {
     } else {
         (0, w, 0, h)
     };
-    // rows in parallel, each row's sum in order, the rows' sums added in order: the same
-    // for any thread count
-    use rayon::prelude::*;
-    let rows: Vec<(f64, f64)> = (y0..y1)
+    const BAND: usize = 32;
+    let bands = (y1 - y0).div_ceil(BAND);
+    #[derive(Default)]
+    struct Scratch {
+        /// Row-filtered x, y, x², y², xy of the band's rows.
+        planes: [Vec<f64>; 5],
+        /// One row of each signal.
+        signal: [Vec<f64>; 5],
+        /// Column results of one output row.
+        col: [Vec<f64>; 5],
+        pad: Vec<f64>,
+    }
+    let rows: Vec<Vec<(f64, f64)>> = (0..bands)
         .into_par_iter()
-        .map(|yy| {
-            let (mut sum, mut min) = (0.0f64, f64::INFINITY);
-            for xx in x0..x1 {
-                let i = yy * w + xx;
-                let (ux, uy) = (mx[i], my[i]);
-                let sxx = mxx[i] - ux * ux;
-                let syy = myy[i] - uy * uy;
-                let sxy = mxy[i] - ux * uy;
-                let s = (2.0 * ux * uy + c1) * (2.0 * sxy + c2)
-                    / ((ux * ux + uy * uy + c1) * (sxx + syy + c2));
-                sum += s;
-                min = min.min(s);
+        .map_init(Scratch::default, |sc, b| {
+            let (ya, yb) = (y0 + b * BAND, (y0 + (b + 1) * BAND).min(y1));
+            // the rows the band's windows reach (borders replicated at rows 0 and h − 1)
+            let (a, e) = (ya.saturating_sub(RADIUS), (yb + RADIUS).min(h));
+            for p in &mut sc.planes {
+                p.clear();
+                p.resize((e - a) * w, 0.0);
             }
-            (sum, min)
+            for yy in a..e {
+                let (xr, yr) = (&x.data[yy * w..(yy + 1) * w], &y.data[yy * w..(yy + 1) * w]);
+                for s in &mut sc.signal {
+                    s.clear();
+                }
+                for (&p, &q) in xr.iter().zip(yr) {
+                    let (p, q) = (p as f64, q as f64);
+                    for (s, v) in sc.signal.iter_mut().zip([p, q, p * p, q * q, p * q]) {
+                        s.push(v);
+                    }
+                }
+                let o = (yy - a) * w;
+                for (plane, signal) in sc.planes.iter_mut().zip(&sc.signal) {
+                    convolve_row(&mut sc.pad, signal, &k, &mut plane[o..o + w]);
+                }
+            }
+            let mut out = Vec::with_capacity(yb - ya);
+            for yy in ya..yb {
+                for (c, plane) in sc.col.iter_mut().zip(&sc.planes) {
+                    c.clear();
+                    c.resize(w, 0.0);
+                    convolve_column(plane, w, a, h, yy, &k, c);
+                }
+                let [mx, my, mxx, myy, mxy] = &sc.col;
+                let (mut sum, mut min) = (0.0f64, f64::INFINITY);
+                for i in x0..x1 {
+                    let (ux, uy) = (mx[i], my[i]);
+                    let sxx = mxx[i] - ux * ux;
+                    let syy = myy[i] - uy * uy;
+                    let sxy = mxy[i] - ux * uy;
+                    let s = (2.0 * ux * uy + c1) * (2.0 * sxy + c2)
+                        / ((ux * ux + uy * uy + c1) * (sxx + syy + c2));
+                    sum += s;
+                    min = min.min(s);
+                }
+                out.push((sum, min));
+            }
+            out
         })
         .collect();
+    let rows: Vec<(f64, f64)> = rows.into_iter().flatten().collect();
     let sum: f64 = rows.iter().map(|r| r.0).sum();
     let min = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
     let n = ((y1 - y0) * (x1 - x0)) as u64;
@@ -138,4 +178,74 @@ mod tests {
     }
 
     const SKIMAGE_VALUE: f64 = 0.9369832600018714;
+
+    #[test]
+    fn bands_give_the_whole_plane_figures_bit_for_bit() {
+        for (w, h) in [(97, 75), (40, 33), (8, 6), (200, 11)] {
+            let a = plane(w, h, |x, y| ((x * 7 + y * 13) % 17) as f32 / 17.0);
+            let b = plane(w, h, |x, y| {
+                (((x * 5 + y * 3) % 11) as f32 / 11.0) * 0.8 + 0.1
+            });
+            let (s, t) = (ssim(&a, &b), ssim_whole(&a, &b));
+            assert_eq!(s.mssim.to_bits(), t.mssim.to_bits(), "{w}×{h}");
+            assert_eq!(s.min.to_bits(), t.min.to_bits(), "{w}×{h}");
+            assert_eq!(s.pixels, t.pixels);
+        }
+    }
+    /// The whole-plane computation the banded [`ssim`] must equal bit for bit.
+    fn ssim_whole(x: &Plane, y: &Plane) -> Ssim {
+        use crate::metrics::filter::blur_samples;
+        assert_eq!((x.width, x.height), (y.width, y.height));
+        // f64 moments: σ² = E[x²] − μ² in f32 is off by ~1e-8, 4e-5 of C2 in every flat pixel
+        let (w, h) = (x.width, x.height);
+        let k = gaussian_kernel_f64(SIGMA, RADIUS);
+        let xs: Vec<f64> = x.data.iter().map(|&v| v as f64).collect();
+        let ys: Vec<f64> = y.data.iter().map(|&v| v as f64).collect();
+        let prod =
+            |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p * q).collect() };
+        let (mx, my) = rayon::join(
+            || blur_samples(&xs, w, h, &k),
+            || blur_samples(&ys, w, h, &k),
+        );
+        let mxx = blur_samples(&prod(&xs, &xs), w, h, &k);
+        let myy = blur_samples(&prod(&ys, &ys), w, h, &k);
+        let mxy = blur_samples(&prod(&xs, &ys), w, h, &k);
+        let (c1, c2) = (K1 * K1, K2 * K2);
+        let inside = w > 2 * RADIUS && h > 2 * RADIUS;
+        let (x0, x1, y0, y1) = if inside {
+            (RADIUS, w - RADIUS, RADIUS, h - RADIUS)
+        } else {
+            (0, w, 0, h)
+        };
+        // rows in parallel, each row's sum in order, the rows' sums added in order: the same
+        // for any thread count
+        use rayon::prelude::*;
+        let rows: Vec<(f64, f64)> = (y0..y1)
+            .into_par_iter()
+            .map(|yy| {
+                let (mut sum, mut min) = (0.0f64, f64::INFINITY);
+                for xx in x0..x1 {
+                    let i = yy * w + xx;
+                    let (ux, uy) = (mx[i], my[i]);
+                    let sxx = mxx[i] - ux * ux;
+                    let syy = myy[i] - uy * uy;
+                    let sxy = mxy[i] - ux * uy;
+                    let s = (2.0 * ux * uy + c1) * (2.0 * sxy + c2)
+                        / ((ux * ux + uy * uy + c1) * (sxx + syy + c2));
+                    sum += s;
+                    min = min.min(s);
+                }
+                (sum, min)
+            })
+            .collect();
+        let sum: f64 = rows.iter().map(|r| r.0).sum();
+        let min = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+        let n = ((y1 - y0) * (x1 - x0)) as u64;
+        Ssim {
+            mssim: if n == 0 { 1.0 } else { sum / n as f64 },
+            min: if n == 0 { 1.0 } else { min },
+            pixels: n,
+            input: SSIM_INPUT,
+        }
+    }
 }
