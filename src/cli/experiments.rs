@@ -15,9 +15,8 @@ pub(super) struct ExperimentsArgs {
     /// missing; earlier files there are replaced).
     #[arg(short, long)]
     output: PathBuf,
-    /// Run only these experiments (comma-separated names; see the list in --help's
-    /// output of a bad name).
-    #[arg(long, value_delimiter = ',')]
+    /// Run only these experiments (comma-separated).
+    #[arg(long, value_delimiter = ',', value_parser = clap::builder::PossibleValuesParser::new(experiments::NAMES))]
     only: Vec<String>,
     /// Width of the main images in pixels (default 240; smaller is faster and coarser).
     #[arg(long)]
@@ -29,12 +28,6 @@ pub(super) struct ExperimentsArgs {
 
 pub(super) fn experiments(a: &ExperimentsArgs) -> Result<ExitCode> {
     let all = experiments::all();
-    let names: Vec<&str> = all.iter().map(|e| e.name).collect();
-    for n in &a.only {
-        if !names.contains(&n.as_str()) {
-            bail!("--only {n}: no such experiment ({})", names.join(", "));
-        }
-    }
     let mut ctx = Ctx::full();
     if let Some(w) = a.width {
         if !(16..=4096).contains(&w) {

@@ -138,6 +138,22 @@ pub struct Experiment {
     run: fn(&Ctx) -> Measured,
 }
 
+/// The experiments' names, in the order of the page (what `--only` accepts).
+pub const NAMES: [&str; 12] = [
+    "blinn-4n",
+    "blinn-ellipse",
+    "mach-refinement",
+    "gouraud-misses",
+    "flat-pixel-sized",
+    "flat-infinity",
+    "screen-vs-perspective",
+    "per-pixel-cost",
+    "normal-transform",
+    "vertex-normal-mean",
+    "attenuation-separates",
+    "attenuation-range",
+];
+
 /// Every experiment, in the order of the page.
 pub fn all() -> Vec<Experiment> {
     let mut v = Vec::new();
@@ -545,6 +561,7 @@ mod tests {
     fn names_are_unique_and_every_scene_loads() {
         let all = all();
         let mut names: Vec<&str> = all.iter().map(|e| e.name).collect();
+        assert_eq!(names, NAMES, "NAMES lists every experiment in order");
         names.sort();
         names.dedup();
         assert_eq!(names.len(), all.len());
