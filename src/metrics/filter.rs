@@ -156,6 +156,34 @@ pub fn convolve_column<T: Sample>(
     }
 }
 
+/// Scratch buffers shared by the bands of one parallel loop: a band takes one (or makes a
+/// new one) and gives it back, so at most one per worker is ever allocated. (rayon's
+/// `for_each_init` makes one per split job: a dozen frame-band buffers per 1080p image,
+/// each faulted in afresh.)
+pub struct ScratchPool<T>(std::sync::Mutex<Vec<T>>);
+
+impl<T: Default> ScratchPool<T> {
+    /// An empty pool.
+    pub fn new() -> Self {
+        ScratchPool(std::sync::Mutex::new(Vec::new()))
+    }
+
+    /// Runs `f` with a scratch value from the pool, and puts it back.
+    pub fn with<R>(&self, f: impl FnOnce(&mut T) -> R) -> R {
+        let taken = self.0.lock().expect("no panics while held").pop();
+        let mut scratch = taken.unwrap_or_default();
+        let r = f(&mut scratch);
+        self.0.lock().expect("no panics while held").push(scratch);
+        r
+    }
+}
+
+impl<T: Default> Default for ScratchPool<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// The box dilation of `mask` by `reach` pixels (a pixel is set when any pixel within
 /// `reach` in x and in y is), in O(1) per pixel through an integral image.
 pub fn dilate(mask: &[bool], w: usize, h: usize, reach: usize) -> Vec<bool> {

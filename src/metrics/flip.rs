@@ -314,134 +314,138 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                 .all(|&s| s)
         })
         .collect();
+    let pool = super::filter::ScratchPool::<Scratch>::new();
     map.par_chunks_mut(BAND * w.max(1))
         .enumerate()
-        .for_each_init(Scratch::default, |sc, (band, out)| {
-            let y0 = band * BAND;
-            let y1 = (y0 + BAND).min(h);
-            if zero_row[y0..y1].iter().all(|&z| z) {
-                return; // the map is 0 already
-            }
-            let (a, b) = (y0.saturating_sub(reach), (y1 + reach).min(h));
-            sc.reset((b - a) * w);
-            for y in a..b {
-                let o = (y - a) * w;
-                let images: &[(usize, &[u8])] = if same_row[y] {
-                    &[(0, reference8)]
-                } else {
-                    &[(0, reference8), (1, test8)]
-                };
-                for &(img, im8) in images {
-                    sc.ycc.clear();
-                    for p in im8[y * w * 3..(y + 1) * w * 3].chunks(3) {
-                        let c = xyz_to_ycxcz(linear_to_xyz([
-                            lut[p[0] as usize],
-                            lut[p[1] as usize],
-                            lut[p[2] as usize],
-                        ]));
-                        sc.ycc.push(c);
+        .for_each(|(band, out)| {
+            pool.with(|sc| {
+                let y0 = band * BAND;
+                let y1 = (y0 + BAND).min(h);
+                if zero_row[y0..y1].iter().all(|&z| z) {
+                    return; // the map is 0 already
+                }
+                let (a, b) = (y0.saturating_sub(reach), (y1 + reach).min(h));
+                sc.reset((b - a) * w);
+                for y in a..b {
+                    let o = (y - a) * w;
+                    let images: &[(usize, &[u8])] = if same_row[y] {
+                        &[(0, reference8)]
+                    } else {
+                        &[(0, reference8), (1, test8)]
+                    };
+                    for &(img, im8) in images {
+                        sc.ycc.clear();
+                        for p in im8[y * w * 3..(y + 1) * w * 3].chunks(3) {
+                            let c = xyz_to_ycxcz(linear_to_xyz([
+                                lut[p[0] as usize],
+                                lut[p[1] as usize],
+                                lut[p[2] as usize],
+                            ]));
+                            sc.ycc.push(c);
+                        }
+                        let base = img * 7;
+                        let ch = |c: usize| sc.ycc.iter().map(move |v| v[c]);
+                        let yn: Vec<f32> =
+                            ch(0).map(|v| v * (1.0 / 116.0) + 16.0 / 116.0).collect();
+                        let (y_, cx, cz): (Vec<f32>, Vec<f32>, Vec<f32>) =
+                            (ch(0).collect(), ch(1).collect(), ch(2).collect());
+                        let rows = &mut sc.rows;
+                        convolve_row(&mut sc.pad, &y_, &k.gy, &mut rows[base][o..o + w]);
+                        convolve_row(&mut sc.pad, &cx, &k.gcx, &mut rows[base + 1][o..o + w]);
+                        convolve_row(&mut sc.pad, &cz, &k.gz1, &mut rows[base + 2][o..o + w]);
+                        convolve_row(&mut sc.pad, &cz, &k.gz2, &mut rows[base + 3][o..o + w]);
+                        convolve_row(&mut sc.pad, &yn, &k.fdg, &mut rows[base + 4][o..o + w]);
+                        convolve_row(&mut sc.pad, &yn, &k.fddg, &mut rows[base + 5][o..o + w]);
+                        convolve_row(&mut sc.pad, &yn, &k.fg, &mut rows[base + 6][o..o + w]);
                     }
-                    let base = img * 7;
-                    let ch = |c: usize| sc.ycc.iter().map(move |v| v[c]);
-                    let yn: Vec<f32> = ch(0).map(|v| v * (1.0 / 116.0) + 16.0 / 116.0).collect();
-                    let (y_, cx, cz): (Vec<f32>, Vec<f32>, Vec<f32>) =
-                        (ch(0).collect(), ch(1).collect(), ch(2).collect());
-                    let rows = &mut sc.rows;
-                    convolve_row(&mut sc.pad, &y_, &k.gy, &mut rows[base][o..o + w]);
-                    convolve_row(&mut sc.pad, &cx, &k.gcx, &mut rows[base + 1][o..o + w]);
-                    convolve_row(&mut sc.pad, &cz, &k.gz1, &mut rows[base + 2][o..o + w]);
-                    convolve_row(&mut sc.pad, &cz, &k.gz2, &mut rows[base + 3][o..o + w]);
-                    convolve_row(&mut sc.pad, &yn, &k.fdg, &mut rows[base + 4][o..o + w]);
-                    convolve_row(&mut sc.pad, &yn, &k.fddg, &mut rows[base + 5][o..o + w]);
-                    convolve_row(&mut sc.pad, &yn, &k.fg, &mut rows[base + 6][o..o + w]);
-                }
-                if same_row[y] {
-                    for c in 0..7 {
-                        let (r, t) = sc.rows.split_at_mut(7);
-                        t[c][o..o + w].copy_from_slice(&r[c][o..o + w]);
+                    if same_row[y] {
+                        for c in 0..7 {
+                            let (r, t) = sc.rows.split_at_mut(7);
+                            t[c][o..o + w].copy_from_slice(&r[c][o..o + w]);
+                        }
                     }
                 }
-            }
-            for y in y0..y1 {
-                if zero_row[y] {
-                    continue; // the map is 0 already
-                }
-                // the vertical passes of this row: colour (4 per image) and features (4)
-                for img in 0..2 {
-                    let base = img * 7;
-                    let cols = &mut sc.cols;
-                    for c in 0..4 {
+                for y in y0..y1 {
+                    if zero_row[y] {
+                        continue; // the map is 0 already
+                    }
+                    // the vertical passes of this row: colour (4 per image) and features (4)
+                    for img in 0..2 {
+                        let base = img * 7;
+                        let cols = &mut sc.cols;
+                        for c in 0..4 {
+                            col(
+                                &sc.rows[base + c],
+                                w,
+                                a,
+                                h,
+                                y,
+                                &k.colour()[c],
+                                &mut cols[img * 8 + c],
+                            );
+                        }
                         col(
-                            &sc.rows[base + c],
+                            &sc.rows[base + 4],
                             w,
                             a,
                             h,
                             y,
-                            &k.colour()[c],
-                            &mut cols[img * 8 + c],
+                            &k.fg,
+                            &mut cols[img * 8 + 4],
+                        ); // dx
+                        col(
+                            &sc.rows[base + 6],
+                            w,
+                            a,
+                            h,
+                            y,
+                            &k.fdg,
+                            &mut cols[img * 8 + 5],
+                        ); // dy
+                        col(
+                            &sc.rows[base + 5],
+                            w,
+                            a,
+                            h,
+                            y,
+                            &k.fg,
+                            &mut cols[img * 8 + 6],
+                        ); // ddx
+                        col(
+                            &sc.rows[base + 6],
+                            w,
+                            a,
+                            h,
+                            y,
+                            &k.fddg,
+                            &mut cols[img * 8 + 7],
+                        ); // ddy
+                    }
+                    let c = &sc.cols;
+                    let orow = &mut out[(y - y0) * w..(y - y0 + 1) * w];
+                    for (x, o) in orow.iter_mut().enumerate() {
+                        let lab = |i: usize| {
+                            let rgb = xyz_to_linear(ycxcz_to_xyz([
+                                c[i][x],
+                                c[i + 1][x],
+                                c[i + 2][x] + c[i + 3][x],
+                            ]))
+                            .map(|v| v.clamp(0.0, 1.0));
+                            hunt(xyz_to_lab(linear_to_xyz(rgb)))
+                        };
+                        // filtered colours bit-equal: HyAB is exactly 0, so the colour
+                        // conversions (six powers) need not run; the result is the same
+                        let same = (0..4).all(|i| c[i][x].to_bits() == c[i + 8][x].to_bits());
+                        let d = if same { 0.0 } else { hyab(lab(0), lab(8)) };
+                        *o = final_error(
+                            d,
+                            [c[4][x], c[5][x], c[6][x], c[7][x]],
+                            [c[12][x], c[13][x], c[14][x], c[15][x]],
+                            cmax,
                         );
                     }
-                    col(
-                        &sc.rows[base + 4],
-                        w,
-                        a,
-                        h,
-                        y,
-                        &k.fg,
-                        &mut cols[img * 8 + 4],
-                    ); // dx
-                    col(
-                        &sc.rows[base + 6],
-                        w,
-                        a,
-                        h,
-                        y,
-                        &k.fdg,
-                        &mut cols[img * 8 + 5],
-                    ); // dy
-                    col(
-                        &sc.rows[base + 5],
-                        w,
-                        a,
-                        h,
-                        y,
-                        &k.fg,
-                        &mut cols[img * 8 + 6],
-                    ); // ddx
-                    col(
-                        &sc.rows[base + 6],
-                        w,
-                        a,
-                        h,
-                        y,
-                        &k.fddg,
-                        &mut cols[img * 8 + 7],
-                    ); // ddy
                 }
-                let c = &sc.cols;
-                let orow = &mut out[(y - y0) * w..(y - y0 + 1) * w];
-                for (x, o) in orow.iter_mut().enumerate() {
-                    let lab = |i: usize| {
-                        let rgb = xyz_to_linear(ycxcz_to_xyz([
-                            c[i][x],
-                            c[i + 1][x],
-                            c[i + 2][x] + c[i + 3][x],
-                        ]))
-                        .map(|v| v.clamp(0.0, 1.0));
-                        hunt(xyz_to_lab(linear_to_xyz(rgb)))
-                    };
-                    // filtered colours bit-equal: HyAB is exactly 0, so the colour
-                    // conversions (six powers) need not run; the result is the same
-                    let same = (0..4).all(|i| c[i][x].to_bits() == c[i + 8][x].to_bits());
-                    let d = if same { 0.0 } else { hyab(lab(0), lab(8)) };
-                    *o = final_error(
-                        d,
-                        [c[4][x], c[5][x], c[6][x], c[7][x]],
-                        [c[12][x], c[13][x], c[14][x], c[15][x]],
-                        cmax,
-                    );
-                }
-            }
+            })
         });
     map
 }

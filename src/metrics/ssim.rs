@@ -65,54 +65,57 @@ pub fn ssim(x: &Plane, y: &Plane) -> Ssim {
         col: [Vec<f64>; 5],
         pad: Vec<f64>,
     }
+    let pool = super::filter::ScratchPool::<Scratch>::new();
     let rows: Vec<Vec<(f64, f64)>> = (0..bands)
         .into_par_iter()
-        .map_init(Scratch::default, |sc, b| {
-            let (ya, yb) = (y0 + b * BAND, (y0 + (b + 1) * BAND).min(y1));
-            // the rows the band's windows reach (borders replicated at rows 0 and h − 1)
-            let (a, e) = (ya.saturating_sub(RADIUS), (yb + RADIUS).min(h));
-            for p in &mut sc.planes {
-                p.clear();
-                p.resize((e - a) * w, 0.0);
-            }
-            for yy in a..e {
-                let (xr, yr) = (&x.data[yy * w..(yy + 1) * w], &y.data[yy * w..(yy + 1) * w]);
-                for s in &mut sc.signal {
-                    s.clear();
+        .map(|b| {
+            pool.with(|sc| {
+                let (ya, yb) = (y0 + b * BAND, (y0 + (b + 1) * BAND).min(y1));
+                // the rows the band's windows reach (borders replicated at rows 0 and h − 1)
+                let (a, e) = (ya.saturating_sub(RADIUS), (yb + RADIUS).min(h));
+                for p in &mut sc.planes {
+                    p.clear();
+                    p.resize((e - a) * w, 0.0);
                 }
-                for (&p, &q) in xr.iter().zip(yr) {
-                    let (p, q) = (p as f64, q as f64);
-                    for (s, v) in sc.signal.iter_mut().zip([p, q, p * p, q * q, p * q]) {
-                        s.push(v);
+                for yy in a..e {
+                    let (xr, yr) = (&x.data[yy * w..(yy + 1) * w], &y.data[yy * w..(yy + 1) * w]);
+                    for s in &mut sc.signal {
+                        s.clear();
+                    }
+                    for (&p, &q) in xr.iter().zip(yr) {
+                        let (p, q) = (p as f64, q as f64);
+                        for (s, v) in sc.signal.iter_mut().zip([p, q, p * p, q * q, p * q]) {
+                            s.push(v);
+                        }
+                    }
+                    let o = (yy - a) * w;
+                    for (plane, signal) in sc.planes.iter_mut().zip(&sc.signal) {
+                        convolve_row(&mut sc.pad, signal, &k, &mut plane[o..o + w]);
                     }
                 }
-                let o = (yy - a) * w;
-                for (plane, signal) in sc.planes.iter_mut().zip(&sc.signal) {
-                    convolve_row(&mut sc.pad, signal, &k, &mut plane[o..o + w]);
+                let mut out = Vec::with_capacity(yb - ya);
+                for yy in ya..yb {
+                    for (c, plane) in sc.col.iter_mut().zip(&sc.planes) {
+                        c.clear();
+                        c.resize(w, 0.0);
+                        convolve_column(plane, w, a, h, yy, &k, c);
+                    }
+                    let [mx, my, mxx, myy, mxy] = &sc.col;
+                    let (mut sum, mut min) = (0.0f64, f64::INFINITY);
+                    for i in x0..x1 {
+                        let (ux, uy) = (mx[i], my[i]);
+                        let sxx = mxx[i] - ux * ux;
+                        let syy = myy[i] - uy * uy;
+                        let sxy = mxy[i] - ux * uy;
+                        let s = (2.0 * ux * uy + c1) * (2.0 * sxy + c2)
+                            / ((ux * ux + uy * uy + c1) * (sxx + syy + c2));
+                        sum += s;
+                        min = min.min(s);
+                    }
+                    out.push((sum, min));
                 }
-            }
-            let mut out = Vec::with_capacity(yb - ya);
-            for yy in ya..yb {
-                for (c, plane) in sc.col.iter_mut().zip(&sc.planes) {
-                    c.clear();
-                    c.resize(w, 0.0);
-                    convolve_column(plane, w, a, h, yy, &k, c);
-                }
-                let [mx, my, mxx, myy, mxy] = &sc.col;
-                let (mut sum, mut min) = (0.0f64, f64::INFINITY);
-                for i in x0..x1 {
-                    let (ux, uy) = (mx[i], my[i]);
-                    let sxx = mxx[i] - ux * ux;
-                    let syy = myy[i] - uy * uy;
-                    let sxy = mxy[i] - ux * uy;
-                    let s = (2.0 * ux * uy + c1) * (2.0 * sxy + c2)
-                        / ((ux * ux + uy * uy + c1) * (sxx + syy + c2));
-                    sum += s;
-                    min = min.min(s);
-                }
-                out.push((sum, min));
-            }
-            out
+                out
+            })
         })
         .collect();
     let rows: Vec<(f64, f64)> = rows.into_iter().flatten().collect();
