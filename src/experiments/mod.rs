@@ -242,6 +242,15 @@ fn scene(name: &str, text: &str) -> Scene {
     .unwrap_or_else(|e| panic!("the experiment scene {name} is valid (tested): {e}"))
 }
 
+/// Every material's specular exponent `n` set to `n`.
+fn set_shininess(scene: &mut Scene, n: f64) {
+    for o in &mut scene.objects {
+        for m in &mut o.materials {
+            m.shininess = n;
+        }
+    }
+}
+
 /// `scene` at `width` (the height keeps the aspect ratio), one sample, no shadows.
 fn sized(scene: &Scene, width: u32) -> Scene {
     let mut s = scene.clone();

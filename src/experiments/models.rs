@@ -4,7 +4,7 @@ use glam::DVec3;
 
 use super::{
     Check, Ctx, Experiment, Measured, Table, figure, g, line_plot, luminance, picture, reference,
-    scene, sized,
+    scene, set_shininess, sized,
 };
 use crate::math::V3;
 use crate::raycast::Truth;
@@ -34,11 +34,7 @@ pub(super) fn experiments() -> Vec<Experiment> {
 
 fn set_model(s: &mut Scene, model: Model, n: f64) {
     s.render.model = model;
-    for o in &mut s.objects {
-        for m in &mut o.materials {
-            m.shininess = n;
-        }
-    }
+    set_shininess(s, n);
 }
 
 /// The specular term's luminance of the true surface.

@@ -3,7 +3,8 @@
 
 use super::{
     Check, Ctx, Experiment, Frame, Measured, Table, compare, figure, g, line_plot,
-    object_max_error, object_rmse, picture, raster, reference, scene, sized, view_depths,
+    object_max_error, object_rmse, picture, raster, reference, scene, set_shininess, sized,
+    view_depths,
 };
 use crate::math::V3;
 use crate::raycast::Truth;
@@ -59,14 +60,6 @@ pub(super) fn experiments() -> Vec<Experiment> {
 fn icosphere(ctx: &Ctx, level: u32) -> Scene {
     let s = sized(&scene("specular-icosphere", ICOSPHERE), ctx.width);
     subdivided(&s, level).expect("the icosphere subdivides")
-}
-
-fn set_n(s: &mut Scene, n: f64) {
-    for o in &mut s.objects {
-        for m in &mut o.materials {
-            m.shininess = n;
-        }
-    }
 }
 
 /// The least-squares slope of `log y` against `log x`.
@@ -215,7 +208,7 @@ fn gouraud_misses(ctx: &Ctx) -> Measured {
         let mut pts = Vec::new();
         for &l in &levels {
             let mut s = icosphere(ctx, l);
-            set_n(&mut s, n);
+            set_shininess(&mut s, n);
             let truth = reference(&s, Truth::Analytic);
             let gt = raster(&s, ShadingMode::Gouraud, Interpolation::Perspective);
             let pt = raster(&s, ShadingMode::Phong, Interpolation::Perspective);
