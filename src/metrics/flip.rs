@@ -475,7 +475,11 @@ fn final_error(hyab: f32, fr: [f32; 4], ft: [f32; 4], cmax: f32) -> f32 {
     let mag = |a: f32, b: f32| (a * a + b * b).sqrt();
     let edge = (mag(fr[0], fr[1]) - mag(ft[0], ft[1])).abs();
     let point = (mag(fr[2], fr[3]) - mag(ft[2], ft[3])).abs();
-    let df = ((1.0 / 2.0f32.sqrt()) * edge.max(point)).powf(QF);
+    // ΔE_f = x^q_f with q_f = 1/2: sqrt is libm's powf(x, 0.5) bit for bit over all of
+    // [0, 2] (a test tries every f32 there; x ≤ 0.87, as the normalized feature filters
+    // bound each response by 1 − 16/116), and a fifth of powf's cost
+    let x = (1.0 / 2.0f32.sqrt()) * edge.max(point);
+    let df = if QF == 0.5 { x.sqrt() } else { x.powf(QF) };
     dc.powf(1.0 - df)
 }
 
@@ -630,6 +634,20 @@ mod tests {
             );
         }
         assert!(whole.iter().any(|&v| v > 0.05));
+    }
+
+    #[test]
+    fn sqrt_is_the_feature_power_for_every_f32_it_can_take() {
+        use rayon::prelude::*;
+        assert_eq!(QF, 0.5);
+        let differ = (0..=2.0f32.to_bits())
+            .into_par_iter()
+            .filter(|&b| {
+                let x = f32::from_bits(b);
+                x.powf(QF).to_bits() != x.sqrt().to_bits()
+            })
+            .count();
+        assert_eq!(differ, 0);
     }
 
     #[test]
