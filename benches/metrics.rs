@@ -17,6 +17,8 @@ use refshade::raycast::{self, Precision, RayCastOptions, Space};
 use refshade::scene::{Interpolation, Scene, ShadingMode};
 
 fn bench(c: &mut Criterion) {
+    // and its settings
+    refshade::alloc::keep_freed_memory();
     let mut scene = Scene::default_scene();
     scene.render.width = 1920;
     scene.render.height = 1080;
@@ -94,26 +96,35 @@ fn bench(c: &mut Criterion) {
         b.iter(|| specular::specular(&ta.specular, &ra.specular, flip::DEFAULT_PPD).missed)
     });
     g.finish();
-    // the ratio, from one timed run of each (criterion's medians are printed above)
+    // The ratio: renders and comparisons alternate (so a slow spell of this shared host
+    // falls on both), the medians of each, and the median of the pairs' ratios.
+    let pairs: usize = std::env::var("REFSHADE_RATIO_PAIRS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(9);
     let time = |f: &dyn Fn()| {
-        let mut v: Vec<f64> = (0..5)
-            .map(|_| {
-                let s = Instant::now();
-                f();
-                s.elapsed().as_secs_f64()
-            })
-            .collect();
-        v.sort_by(f64::total_cmp);
-        v[2]
+        let s = Instant::now();
+        f();
+        s.elapsed().as_secs_f64()
     };
-    let render = time(&|| {
-        raycast::render(&scene, &ropt(false));
-    });
-    let all = time(&|| {
-        metrics::compare(t, r, &inputs).unwrap();
-    });
+    let (mut render, mut all, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..pairs.max(1) {
+        render.push(time(&|| {
+            raycast::render(&scene, &ropt(false));
+        }));
+        all.push(time(&|| {
+            metrics::compare(t, r, &inputs).unwrap();
+        }));
+        ratio.push(all.last().unwrap() / render.last().unwrap());
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (render, all, ratio) = (median(&mut render), median(&mut all), median(&mut ratio));
     eprintln!(
-        "median of 5: reference render {:.1} ms, all metrics {:.1} ms, ratio {:.2}",
+        "{pairs} alternating pairs: reference render {:.1} ms, all metrics {:.1} ms (medians), \
+         ratio of medians {:.2}, median ratio {ratio:.2}",
         render * 1e3,
         all * 1e3,
         all / render

@@ -21,6 +21,7 @@
 
 #![warn(missing_docs)]
 
+pub mod alloc;
 pub mod cli;
 pub mod experiments;
 pub mod geometry;
