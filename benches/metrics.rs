@@ -121,13 +121,19 @@ fn bench(c: &mut Criterion) {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
+    // the minima too: contention on this shared host only ever adds time
+    let least = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+    let (render_min, all_min) = (least(&render), least(&all));
     let (render, all, ratio) = (median(&mut render), median(&mut all), median(&mut ratio));
     eprintln!(
         "{pairs} alternating pairs: reference render {:.1} ms, all metrics {:.1} ms (medians), \
-         ratio of medians {:.2}, median ratio {ratio:.2}",
+         ratio of medians {:.2}, median ratio {ratio:.2}; minima {:.1} and {:.1} ms, ratio {:.2}",
         render * 1e3,
         all * 1e3,
-        all / render
+        all / render,
+        render_min * 1e3,
+        all_min * 1e3,
+        all_min / render_min
     );
 }
 
