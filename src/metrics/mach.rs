@@ -434,11 +434,27 @@ pub fn lightness(y: f32) -> f32 {
     let t = y.clamp(0.0, 1.0);
     let d = 6.0f32 / 29.0;
     let f = if t > d * d * d {
-        t.cbrt()
+        cube_root(t)
     } else {
         t / (3.0 * d * d) + 4.0 / 29.0
     };
     116.0 * f - 16.0
+}
+
+/// `t^(1/3)` for `t` in [(6/29)³, 1], rounded to f32 from f64: three Halley steps
+/// `y ← y·(y³ + 2t)/(2y³ + t)` from a first guess that divides the exponent by 3 (within 7%;
+/// the error cubes at each step). Plain arithmetic, which the compiler vectorizes where
+/// libm's `cbrtf` is a call per sample; equal to the f64 cube root rounded to f32 on every
+/// f32 of the range (a test tries them all), so at most half an ulp from the true root.
+fn cube_root(t: f32) -> f32 {
+    let x = t as f64;
+    // bits/3 + (1023 − 341)·2^52: the exponent divided by 3, the mantissa roughly so
+    let mut y = f64::from_bits(x.to_bits() / 3 + (682u64 << 52));
+    for _ in 0..3 {
+        let y3 = y * y * y;
+        y = y * (y3 + 2.0 * x) / (2.0 * y3 + x);
+    }
+    y as f32
 }
 
 /// The perceptual (band-pass) Mach measure.
@@ -497,15 +513,19 @@ pub fn perceptual(
     let d = Plane {
         width: ww,
         height: wy1 - wy0,
-        data: (wy0..wy1)
-            .into_par_iter()
-            .flat_map_iter(|y| {
-                (wx0..wx1).map(move |x| {
-                    let i = y * w + x;
-                    lightness(yt.data[i] * display_scale) - lightness(yr.data[i] * display_scale)
-                })
-            })
-            .collect(),
+        data: {
+            let mut data = vec![0.0f32; ww * (wy1 - wy0)];
+            data.par_chunks_mut(ww.max(1))
+                .enumerate()
+                .for_each(|(row, out)| {
+                    let i = (wy0 + row) * w + wx0;
+                    let (t, r) = (&yt.data[i..i + ww], &yr.data[i..i + ww]);
+                    for ((o, &t), &r) in out.iter_mut().zip(t).zip(r) {
+                        *o = lightness(t * display_scale) - lightness(r * display_scale);
+                    }
+                });
+            data
+        },
     };
     let responses: Vec<Plane> = if d.data.is_empty() {
         Vec::new()
@@ -564,6 +584,23 @@ pub fn perceptual(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_cube_root_is_the_f64_root_rounded_on_every_f32_of_its_range() {
+        use rayon::prelude::*;
+        let d = 6.0f32 / 29.0;
+        let (lo, hi) = ((d * d * d).to_bits(), 1.0f32.to_bits());
+        let differ = (lo..=hi)
+            .into_par_iter()
+            .filter(|&b| {
+                let t = f32::from_bits(b);
+                cube_root(t).to_bits() != ((t as f64).cbrt() as f32).to_bits()
+            })
+            .count();
+        assert_eq!(differ, 0, "of {} values", hi - lo + 1);
+        assert_eq!(cube_root(1.0), 1.0);
+        assert_eq!(cube_root(0.125), 0.5);
+    }
 
     /// A w×h image split at column `edge` into triangle 0 (left) and 1 (right), one object,
     /// depth 1, normals +z.
