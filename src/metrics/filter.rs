@@ -27,7 +27,7 @@ impl Plane {
             height: im.height as usize,
             data: im
                 .pixels
-                .iter()
+                .par_iter()
                 .map(|p| LUMINANCE[0] * p[0] + LUMINANCE[1] * p[1] + LUMINANCE[2] * p[2])
                 .collect(),
         }
@@ -38,7 +38,7 @@ impl Plane {
         Plane {
             width: self.width,
             height: self.height,
-            data: self.data.iter().map(|&v| f(v)).collect(),
+            data: self.data.par_iter().map(|&v| f(v)).collect(),
         }
     }
 

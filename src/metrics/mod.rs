@@ -220,11 +220,13 @@ fn check(test: &Image, reference: &Image) -> Result<(), CompareError> {
             reference: [reference.width, reference.height],
         });
     }
+    use rayon::prelude::*;
     for (which, im) in [("test", test), ("reference", reference)] {
+        // the first such pixel in row order, found in parallel
         if let Some(i) = im
             .pixels
-            .iter()
-            .position(|p| !p.iter().all(|v| v.is_finite()))
+            .par_iter()
+            .position_first(|p| !p.iter().all(|v| v.is_finite()))
         {
             let w = im.width as usize;
             return Err(CompareError::NonFinite {
@@ -268,8 +270,13 @@ pub fn pixel_stats_displayed(
     reference: &Image,
     scale: f32,
 ) -> Result<PixelStats, CompareError> {
-    use rayon::prelude::*;
     check(test, reference)?;
+    Ok(pixel_stats_checked(test, reference, scale))
+}
+
+/// [`pixel_stats_displayed`] of images [`check`]ed already.
+fn pixel_stats_checked(test: &Image, reference: &Image, scale: f32) -> PixelStats {
+    use rayon::prelude::*;
     let n = test.pixels.len();
     const BAND: usize = 4096;
     let scale = scale as f64;
@@ -334,7 +341,7 @@ pub fn pixel_stats_displayed(
         }
     };
     let w = test.width as usize;
-    Ok(PixelStats {
+    PixelStats {
         rmse: mse.sqrt(),
         mae: t.abs / count,
         max_abs: t.max_abs,
@@ -352,7 +359,7 @@ pub fn pixel_stats_displayed(
             edges,
             counts: t.counts.to_vec(),
         },
-    })
+    }
 }
 
 /// What a comparison reads besides the two images.
@@ -468,10 +475,12 @@ pub fn compare(
         }
     }
     let scale = inputs.display_scale;
-    let yt = filter::Plane::luminance(test);
-    let yr = filter::Plane::luminance(reference);
+    let (yt, yr) = rayon::join(
+        || filter::Plane::luminance(test),
+        || filter::Plane::luminance(reference),
+    );
     let (pixel, ((ssim, flip), (mach, specular))) = rayon::join(
-        || pixel_stats_displayed(test, reference, scale).expect("checked above"),
+        || pixel_stats_checked(test, reference, scale),
         || {
             rayon::join(
                 || {
@@ -519,10 +528,17 @@ pub fn compare(
             )
         },
     );
-    let signed = yt.data.iter().zip(&yr.data).map(|(a, b)| a - b).collect();
+    // (in parallel: after the join, a serial pass would leave a core idle)
+    use rayon::prelude::*;
+    let signed = yt
+        .data
+        .par_iter()
+        .zip(&yr.data)
+        .map(|(a, b)| a - b)
+        .collect();
     let absolute = test
         .pixels
-        .iter()
+        .par_iter()
         .zip(&reference.pixels)
         .map(|(t, r)| (0..3).map(|k| (t[k] - r[k]).abs()).fold(0.0, f32::max))
         .collect();
