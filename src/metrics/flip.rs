@@ -219,21 +219,93 @@ fn xyz_to_linear(c: [f32; 3]) -> [f32; 3] {
 }
 
 fn xyz_to_lab(c: [f32; 3]) -> [f32; 3] {
+    lab_from_f([0, 1, 2].map(|k| lab_f(c[k] * INV_WHITE[k])))
+}
+
+/// CIELAB's `f` of a white-relative tristimulus value: `v^(1/3)` above (6/29)³, linear below.
+#[inline]
+fn lab_f(v: f32) -> f32 {
     let d = 6.0f32 / 29.0;
     let (d3, factor, term) = (d * d * d, 1.0 / (3.0 * d * d), 4.0f32 / 29.0);
-    let f = |v: f32| {
-        if v > d3 {
-            v.powf(1.0 / 3.0)
-        } else {
-            factor * v + term
-        }
-    };
-    let (x, y, z) = (
-        f(c[0] * INV_WHITE[0]),
-        f(c[1] * INV_WHITE[1]),
-        f(c[2] * INV_WHITE[2]),
-    );
+    if v > d3 {
+        v.powf(1.0 / 3.0)
+    } else {
+        factor * v + term
+    }
+}
+
+/// L*a*b* from `f` of X/Xn, Y/Yn, Z/Zn.
+#[inline]
+fn lab_from_f([x, y, z]: [f32; 3]) -> [f32; 3] {
     [116.0 * y - 16.0, 500.0 * (x - y), 200.0 * (y - z)]
+}
+
+/// The white-relative XYZ (`X/Xn, Y/Yn, Z/Zn`) of filtered YCxCz, the display's gamut clamp
+/// on the way (YCxCz → XYZ → linear RGB clamped to [0, 1] → XYZ).
+#[inline]
+fn relative_xyz(ycc: [f32; 3]) -> [f32; 3] {
+    let rgb = xyz_to_linear(ycxcz_to_xyz(ycc)).map(|v| v.clamp(0.0, 1.0));
+    let xyz = linear_to_xyz(rgb);
+    [0, 1, 2].map(|k| xyz[k] * INV_WHITE[k])
+}
+
+/// Steps (3) and (5) for one row from its 16 vertical results `c` (per image the 4 colour
+/// channels, then dx, dy, ddx, ddy; reference first): the same operations per pixel as
+/// `hyab(hunt(lab(reference)), hunt(lab(test)))` then [`final_error`], run in passes over
+/// the row so that the conversions between the powers are vector arithmetic.
+fn final_row(c: &[Vec<f32>], cmax: f32, s: &mut RowScratch, out: &mut [f32]) {
+    let n = out.len();
+    for v in &mut s.v {
+        v.clear();
+        v.resize(n, 0.0);
+    }
+    s.same.clear();
+    s.same.resize(n, false);
+    // the white-relative XYZ of both images; filtered colours bit-equal give HyAB exactly
+    // 0, so their powers need not run (the result is the same)
+    for img in 0..2 {
+        let (b, v) = (img * 8, &mut s.v[img * 3..img * 3 + 3]);
+        for x in 0..n {
+            let r = relative_xyz([c[b][x], c[b + 1][x], c[b + 2][x] + c[b + 3][x]]);
+            for k in 0..3 {
+                v[k][x] = r[k];
+            }
+        }
+    }
+    for (x, same) in s.same.iter_mut().enumerate() {
+        *same = (0..4).all(|i| c[i][x].to_bits() == c[i + 8][x].to_bits());
+    }
+    // the cube roots, one call each (libm's powf, as NVIDIA's)
+    for v in &mut s.v {
+        for (v, &same) in v.iter_mut().zip(&s.same) {
+            if !same {
+                *v = lab_f(*v);
+            }
+        }
+    }
+    let v = &s.v;
+    for (x, o) in out.iter_mut().enumerate() {
+        let d = if s.same[x] {
+            0.0
+        } else {
+            let lab = |i: usize| hunt(lab_from_f([v[i][x], v[i + 1][x], v[i + 2][x]]));
+            hyab(lab(0), lab(3))
+        };
+        *o = final_error(
+            d,
+            [c[4][x], c[5][x], c[6][x], c[7][x]],
+            [c[12][x], c[13][x], c[14][x], c[15][x]],
+            cmax,
+        );
+    }
+}
+
+/// Per-row buffers of [`final_row`].
+#[derive(Default)]
+struct RowScratch {
+    /// X/Xn, Y/Yn, Z/Zn of the reference, then of the test (then `f` of them).
+    v: [Vec<f32>; 6],
+    same: Vec<bool>,
 }
 
 fn xyz_to_ycxcz(c: [f32; 3]) -> [f32; 3] {
@@ -421,29 +493,8 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                             &mut cols[img * 8 + 7],
                         ); // ddy
                     }
-                    let c = &sc.cols;
                     let orow = &mut out[(y - y0) * w..(y - y0 + 1) * w];
-                    for (x, o) in orow.iter_mut().enumerate() {
-                        let lab = |i: usize| {
-                            let rgb = xyz_to_linear(ycxcz_to_xyz([
-                                c[i][x],
-                                c[i + 1][x],
-                                c[i + 2][x] + c[i + 3][x],
-                            ]))
-                            .map(|v| v.clamp(0.0, 1.0));
-                            hunt(xyz_to_lab(linear_to_xyz(rgb)))
-                        };
-                        // filtered colours bit-equal: HyAB is exactly 0, so the colour
-                        // conversions (six powers) need not run; the result is the same
-                        let same = (0..4).all(|i| c[i][x].to_bits() == c[i + 8][x].to_bits());
-                        let d = if same { 0.0 } else { hyab(lab(0), lab(8)) };
-                        *o = final_error(
-                            d,
-                            [c[4][x], c[5][x], c[6][x], c[7][x]],
-                            [c[12][x], c[13][x], c[14][x], c[15][x]],
-                            cmax,
-                        );
-                    }
+                    final_row(&sc.cols, cmax, &mut sc.row, orow);
                 }
             })
         });
@@ -570,6 +621,7 @@ struct Scratch {
     cols: Vec<Vec<f32>>,
     pad: Vec<f32>,
     ycc: Vec<[f32; 3]>,
+    row: RowScratch,
 }
 
 impl Scratch {
