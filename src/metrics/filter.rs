@@ -185,26 +185,37 @@ impl<T: Default> Default for ScratchPool<T> {
 }
 
 /// The box dilation of `mask` by `reach` pixels (a pixel is set when any pixel within
-/// `reach` in x and in y is), in O(1) per pixel through an integral image.
+/// `reach` in x and in y is), separably: along each row a running count of the set pixels in
+/// the window, then down the columns the OR of `2·reach + 1` rows (bytes, vector code). Rows
+/// run in parallel both times.
 pub fn dilate(mask: &[bool], w: usize, h: usize, reach: usize) -> Vec<bool> {
-    let mut integral = vec![0u32; (w + 1) * (h + 1)];
-    for y in 0..h {
-        let mut row = 0u32;
-        for x in 0..w {
-            row += mask[y * w + x] as u32;
-            integral[(y + 1) * (w + 1) + x + 1] = integral[y * (w + 1) + x + 1] + row;
+    let mut across = vec![false; w * h];
+    across
+        .par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, out)| {
+            let row = &mask[y * w..(y + 1) * w];
+            // set pixels in [x − reach, x + reach] ∩ [0, w), for x = 0 first
+            let mut count: usize = row[..(reach + 1).min(w)].iter().map(|&m| m as usize).sum();
+            for x in 0..w {
+                out[x] = count > 0;
+                if x + reach + 1 < w {
+                    count += row[x + reach + 1] as usize;
+                }
+                if x >= reach {
+                    count -= row[x - reach] as usize;
+                }
+            }
+        });
+    let mut out = vec![false; w * h];
+    out.par_chunks_mut(w.max(1)).enumerate().for_each(|(y, o)| {
+        for yy in y.saturating_sub(reach)..(y + reach + 1).min(h) {
+            for (o, &m) in o.iter_mut().zip(&across[yy * w..(yy + 1) * w]) {
+                *o |= m;
+            }
         }
-    }
-    (0..w * h)
-        .into_par_iter()
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            let (x0, x1) = (x.saturating_sub(reach), (x + reach + 1).min(w));
-            let (y0, y1) = (y.saturating_sub(reach), (y + reach + 1).min(h));
-            integral[y1 * (w + 1) + x1] + integral[y0 * (w + 1) + x0]
-                > integral[y0 * (w + 1) + x1] + integral[y1 * (w + 1) + x0]
-        })
-        .collect()
+    });
+    out
 }
 
 /// 8-connected components of `mask`: a label per pixel (`u32::MAX` outside) and the count.
@@ -258,6 +269,24 @@ mod tests {
         // two overlapping 3×3 squares (9 + 9 − 4) and one more (9)
         assert_eq!(d.iter().filter(|&&v| v).count(), 14 + 9);
         assert!(d[w + 1] && d[4 * w + 4] && !d[5 * w + 5] && d[w + 9]);
+    }
+
+    #[test]
+    fn dilation_equals_the_brute_force_box_test() {
+        // scattered pixels, several reaches, including ones wider than the image
+        let (w, h) = (37, 23);
+        let m: Vec<bool> = (0..w * h).map(|i| (i * 7919 + i / 5) % 61 == 0).collect();
+        for reach in [0, 1, 2, 5, 22, 40] {
+            let d = dilate(&m, w, h, reach);
+            for y in 0..h {
+                for x in 0..w {
+                    let near = (y.saturating_sub(reach)..(y + reach + 1).min(h)).any(|yy| {
+                        (x.saturating_sub(reach)..(x + reach + 1).min(w)).any(|xx| m[yy * w + xx])
+                    });
+                    assert_eq!(d[y * w + x], near, "reach {reach} at ({x}, {y})");
+                }
+            }
+        }
     }
 
     #[test]

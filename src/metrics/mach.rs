@@ -560,19 +560,24 @@ pub fn perceptual(
         near[j] = true;
     }
     let region = dilate(&near, w, h, reach);
-    let map: Vec<f32> = (0..w * h)
-        .into_par_iter()
-        .map(|i| {
-            if region[i] {
-                responses
-                    .iter()
-                    .map(|r| r.data[at(i)].abs())
-                    .fold(0.0, f32::max)
-            } else {
-                f32::NAN
+    // row by row (the region lies inside the window: it is the crossings' box grown by
+    // `reach`, the window that box grown by `reach + kr`)
+    let mut map = vec![f32::NAN; w * h];
+    map.par_chunks_mut(w.max(1))
+        .enumerate()
+        .filter(|(y, _)| (wy0..wy1).contains(y))
+        .for_each(|(y, row)| {
+            let (inside, base) = (&region[y * w..(y + 1) * w], (y - wy0) * ww);
+            for (x, o) in row.iter_mut().enumerate() {
+                if inside[x] {
+                    let j = base + x - wx0;
+                    *o = responses
+                        .iter()
+                        .map(|r| r.data[j].abs())
+                        .fold(0.0, f32::max);
+                }
             }
-        })
-        .collect();
+        });
     Perceptual {
         band: weighted(&values),
         sigmas_deg: sigmas,
