@@ -441,57 +441,24 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                     if zero_row[y] {
                         continue; // the map is 0 already
                     }
-                    // the vertical passes of this row: colour (4 per image) and features (4)
+                    // the vertical passes of this row, per image: colour (4), then dx, dy,
+                    // ddx, ddy of the features — (output slot, row-filtered plane, kernel)
+                    let colour = k.colour();
+                    let passes: [(usize, usize, &[f32]); 8] = [
+                        (0, 0, colour[0]),
+                        (1, 1, colour[1]),
+                        (2, 2, colour[2]),
+                        (3, 3, colour[3]),
+                        (4, 4, &k.fg),
+                        (5, 6, &k.fdg),
+                        (6, 5, &k.fg),
+                        (7, 6, &k.fddg),
+                    ];
                     for img in 0..2 {
-                        let base = img * 7;
-                        let cols = &mut sc.cols;
-                        for c in 0..4 {
-                            col(
-                                &sc.rows[base + c],
-                                w,
-                                a,
-                                h,
-                                y,
-                                &k.colour()[c],
-                                &mut cols[img * 8 + c],
-                            );
+                        for &(slot, plane, kernel) in &passes {
+                            let out = &mut sc.cols[img * 8 + slot];
+                            col(&sc.rows[img * 7 + plane], w, a, h, y, kernel, out);
                         }
-                        col(
-                            &sc.rows[base + 4],
-                            w,
-                            a,
-                            h,
-                            y,
-                            &k.fg,
-                            &mut cols[img * 8 + 4],
-                        ); // dx
-                        col(
-                            &sc.rows[base + 6],
-                            w,
-                            a,
-                            h,
-                            y,
-                            &k.fdg,
-                            &mut cols[img * 8 + 5],
-                        ); // dy
-                        col(
-                            &sc.rows[base + 5],
-                            w,
-                            a,
-                            h,
-                            y,
-                            &k.fg,
-                            &mut cols[img * 8 + 6],
-                        ); // ddx
-                        col(
-                            &sc.rows[base + 6],
-                            w,
-                            a,
-                            h,
-                            y,
-                            &k.fddg,
-                            &mut cols[img * 8 + 7],
-                        ); // ddy
                     }
                     let orow = &mut out[(y - y0) * w..(y - y0 + 1) * w];
                     final_row(&sc.cols, cmax, &mut sc.row, orow);
