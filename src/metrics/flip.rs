@@ -386,6 +386,19 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                 .all(|&s| s)
         })
         .collect();
+    // the vertical passes of each row, per image: colour (4), then dx, dy, ddx, ddy of the
+    // features — (output slot, row-filtered plane, kernel)
+    let colour = k.colour();
+    let passes: [(usize, usize, &[f32]); 8] = [
+        (0, 0, colour[0]),
+        (1, 1, colour[1]),
+        (2, 2, colour[2]),
+        (3, 3, colour[3]),
+        (4, 4, &k.fg),
+        (5, 6, &k.fdg),
+        (6, 5, &k.fg),
+        (7, 6, &k.fddg),
+    ];
     let pool = super::filter::ScratchPool::<Scratch>::new();
     map.par_chunks_mut(BAND * w.max(1))
         .enumerate()
@@ -441,19 +454,6 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                     if zero_row[y] {
                         continue; // the map is 0 already
                     }
-                    // the vertical passes of this row, per image: colour (4), then dx, dy,
-                    // ddx, ddy of the features — (output slot, row-filtered plane, kernel)
-                    let colour = k.colour();
-                    let passes: [(usize, usize, &[f32]); 8] = [
-                        (0, 0, colour[0]),
-                        (1, 1, colour[1]),
-                        (2, 2, colour[2]),
-                        (3, 3, colour[3]),
-                        (4, 4, &k.fg),
-                        (5, 6, &k.fdg),
-                        (6, 5, &k.fg),
-                        (7, 6, &k.fddg),
-                    ];
                     for img in 0..2 {
                         for &(slot, plane, kernel) in &passes {
                             let out = &mut sc.cols[img * 8 + slot];
