@@ -222,11 +222,20 @@ fn check(test: &Image, reference: &Image) -> Result<(), CompareError> {
     }
     use rayon::prelude::*;
     for (which, im) in [("test", test), ("reference", reference)] {
-        // the first such pixel in row order, found in parallel
+        // the first such pixel in row order: the first chunk holding one, found in
+        // parallel by a branch-free test of every exponent (vector code), then the pixel
+        // inside it
+        const CHUNK: usize = 4096;
+        let bad = |v: &f32| v.to_bits() & 0x7fff_ffff >= 0x7f80_0000;
         if let Some(i) = im
             .pixels
-            .par_iter()
-            .position_first(|p| !p.iter().all(|v| v.is_finite()))
+            .par_chunks(CHUNK)
+            .position_first(|c| c.as_flattened().iter().fold(false, |any, v| any | bad(v)))
+            .and_then(|c| {
+                let chunk = &im.pixels[c * CHUNK..];
+                let within = chunk.iter().position(|p| p.iter().any(bad))?;
+                Some(c * CHUNK + within)
+            })
         {
             let w = im.width as usize;
             return Err(CompareError::NonFinite {
@@ -284,6 +293,7 @@ fn pixel_stats_checked(test: &Image, reference: &Image, scale: f32) -> PixelStat
         .chain((-7..=0).map(|e| 10f64.powi(e)))
         .chain(std::iter::once(f64::INFINITY))
         .collect();
+    let inner: [f64; HISTOGRAM_BINS - 1] = std::array::from_fn(|i| edges[i + 1]);
     let parts: Vec<Sums> = test
         .pixels
         .par_chunks(BAND)
@@ -307,8 +317,10 @@ fn pixel_stats_checked(test: &Image, reference: &Image, scale: f32) -> PixelStat
                         (s.max_abs, s.max_i) = (a, start + j);
                     }
                     s.abs += a;
-                    let bin = edges.partition_point(|&e| e <= a) - 1;
-                    s.counts[bin.min(HISTOGRAM_BINS - 1)] += 1;
+                    // the number of inner edges at or below `a` (a branch-free count: a
+                    // binary search mispredicts on every sample of a noisy error)
+                    let bin = inner.iter().map(|&e| (e <= a) as usize).sum::<usize>();
+                    s.counts[bin] += 1;
                 }
             }
             s
@@ -614,6 +626,30 @@ mod tests {
     }
 
     #[test]
+    fn the_histogram_counts_each_error_in_its_decade() {
+        // errors just below, at and just above every decade edge, and 0 and 5: the bin of
+        // |d| counted independently as the number of decades 10^e (e = −7..0) at or below it
+        let mut errs = vec![0.0f32, 5.0];
+        for e in -7..=0 {
+            let v = 10f32.powi(e);
+            errs.extend([v * 0.999, v, v * 1.001]);
+        }
+        let r = im(errs.len() as u32, 1, |_| [0.0; 3]);
+        let t = im(errs.len() as u32, 1, |i| [errs[i], -errs[i], 0.0]);
+        let s = pixel_stats(&t, &r).unwrap();
+        let mut want = vec![0u64; HISTOGRAM_BINS];
+        for (p, q) in t.pixels.iter().zip(&r.pixels) {
+            for k in 0..3 {
+                let a = (p[k] as f64 - q[k] as f64).abs();
+                let decades = (-7..=0).filter(|&e| 10f64.powi(e) <= a).count();
+                want[decades] += 1;
+            }
+        }
+        assert_eq!(s.histogram.counts, want);
+        assert!(want.iter().all(|&c| c >= 2), "every bin is tried: {want:?}");
+    }
+
+    #[test]
     fn pooled_percentiles_are_the_nearest_ranks_of_the_sorted_values() {
         // a shuffled 1..=1000: rank ceil(q·n) is the value itself
         let v: Vec<f64> = (1..=1000).map(|i| ((i * 617) % 1000 + 1) as f64).collect();
@@ -681,5 +717,38 @@ mod tests {
                 y: 1
             })
         );
+        // across the parallel search's chunks (4096 pixels): the first bad pixel in row
+        // order, whichever chunk a worker reaches first, and every kind of non-finite value
+        let (w, h) = (100u32, 130u32);
+        for (bad, first) in [
+            (vec![(9000, f32::INFINITY), (5000, f32::NAN)], 5000),
+            (vec![(12999, f32::NEG_INFINITY)], 12999),
+            (vec![(4095, -f32::NAN), (4096, f32::INFINITY)], 4095),
+        ] {
+            let t = im(w, h, |i| match bad.iter().find(|b| b.0 == i) {
+                Some(&(_, v)) => [0.5, 0.5, v],
+                None => [0.5; 3],
+            });
+            let r = im(w, h, |_| [0.5; 3]);
+            assert_eq!(
+                pixel_stats(&t, &r),
+                Err(CompareError::NonFinite {
+                    which: "test",
+                    x: first % w,
+                    y: first / w
+                })
+            );
+            assert_eq!(
+                pixel_stats(&r, &t).unwrap_err(),
+                CompareError::NonFinite {
+                    which: "reference",
+                    x: first % w,
+                    y: first / w
+                }
+            );
+        }
+        // the largest finite values pass
+        let big = im(w, h, |_| [f32::MAX, -f32::MAX, 0.0]);
+        assert!(pixel_stats(&big, &big).is_ok());
     }
 }
