@@ -128,12 +128,33 @@ pub fn convolve_row<T: Sample>(pad: &mut Vec<T>, row: &[T], kernel: &[T], out: &
     pad.extend(std::iter::repeat_n(row[0], r));
     pad.extend_from_slice(row);
     pad.extend(std::iter::repeat_n(row[w - 1], r));
+    // a strip of outputs at a time in registers, every tap added into it in order: each
+    // multiply-add then loads one input, where a pass per tap over the whole row also
+    // loads and stores the output (the same operations in the same order, so the same bits)
+    let mut strips = out.chunks_exact_mut(STRIP);
+    for (s, o) in (&mut strips).enumerate() {
+        let mut acc: [T; STRIP] = o.try_into().expect("a full strip");
+        let x = s * STRIP;
+        for (k, &kv) in kernel.iter().enumerate() {
+            let p: &[T; STRIP] = pad[x + k..x + k + STRIP].try_into().expect("in the pad");
+            for j in 0..STRIP {
+                acc[j] += kv * p[j];
+            }
+        }
+        o.copy_from_slice(&acc);
+    }
+    let x = w - w % STRIP;
+    let o = strips.into_remainder();
     for (k, &kv) in kernel.iter().enumerate() {
-        for (o, &p) in out.iter_mut().zip(&pad[k..k + w]) {
+        for (o, &p) in o.iter_mut().zip(&pad[x + k..]) {
             *o += kv * p;
         }
     }
 }
+
+/// Outputs the convolutions keep in registers at a time (64 f32: 8 AVX2 or 4 AVX-512
+/// registers).
+const STRIP: usize = 64;
 
 /// Adds row `y` of `kernel ∗ src` down the columns into `out`, where `src` holds the image
 /// rows from `first` on (every row the kernel reaches; borders replicated at the image's
@@ -148,9 +169,27 @@ pub fn convolve_column<T: Sample>(
     out: &mut [T],
 ) {
     let r = (kernel.len() / 2) as isize;
-    for (k, &kv) in kernel.iter().enumerate() {
+    let row = |k: usize| {
         let yi = (y as isize + k as isize - r).clamp(0, h as isize - 1) as usize - first;
-        for (o, &t) in out.iter_mut().zip(&src[yi * w..(yi + 1) * w]) {
+        &src[yi * w..(yi + 1) * w]
+    };
+    // a strip of outputs at a time in registers, as in `convolve_row`
+    let mut strips = out.chunks_exact_mut(STRIP);
+    for (s, o) in (&mut strips).enumerate() {
+        let mut acc: [T; STRIP] = o.try_into().expect("a full strip");
+        let x = s * STRIP;
+        for (k, &kv) in kernel.iter().enumerate() {
+            let t: &[T; STRIP] = row(k)[x..x + STRIP].try_into().expect("in the row");
+            for j in 0..STRIP {
+                acc[j] += kv * t[j];
+            }
+        }
+        o.copy_from_slice(&acc);
+    }
+    let x = w - w % STRIP;
+    let o = strips.into_remainder();
+    for (k, &kv) in kernel.iter().enumerate() {
+        for (o, &t) in o.iter_mut().zip(&row(k)[x..]) {
             *o += kv * t;
         }
     }
