@@ -119,9 +119,9 @@ pub fn filter_cols<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Ve
     out
 }
 
-/// Adds `kernel ∗ row` (borders replicated) into `out`. The row is padded with its edge
-/// samples (in `pad`, reused), then one tap at a time runs over the whole row: a straight
-/// multiply-add the compiler vectorizes, the taps summed in order.
+/// Writes `kernel ∗ row` (borders replicated) to `out`. The row is padded with its edge
+/// samples (in `pad`, reused), then every output is `Σ_k kernel[k]·pad[x + k]` summed from
+/// 0 in tap order (vector code).
 pub fn convolve_row<T: Sample>(pad: &mut Vec<T>, row: &[T], kernel: &[T], out: &mut [T]) {
     let (w, r) = (row.len(), kernel.len() / 2);
     pad.clear();
@@ -130,10 +130,11 @@ pub fn convolve_row<T: Sample>(pad: &mut Vec<T>, row: &[T], kernel: &[T], out: &
     pad.extend(std::iter::repeat_n(row[w - 1], r));
     // a strip of outputs at a time in registers, every tap added into it in order: each
     // multiply-add then loads one input, where a pass per tap over the whole row also
-    // loads and stores the output (the same operations in the same order, so the same bits)
+    // loads and stores the output (the same operations in the same order, so the same bits;
+    // the sums start from +0, as they did from a zeroed output)
     let mut strips = out.chunks_exact_mut(STRIP);
     for (s, o) in (&mut strips).enumerate() {
-        let mut acc: [T; STRIP] = o.try_into().expect("a full strip");
+        let mut acc = [T::default(); STRIP];
         let x = s * STRIP;
         for (k, &kv) in kernel.iter().enumerate() {
             let p: &[T; STRIP] = pad[x + k..x + k + STRIP].try_into().expect("in the pad");
@@ -145,6 +146,7 @@ pub fn convolve_row<T: Sample>(pad: &mut Vec<T>, row: &[T], kernel: &[T], out: &
     }
     let x = w - w % STRIP;
     let o = strips.into_remainder();
+    o.fill(T::default());
     for (k, &kv) in kernel.iter().enumerate() {
         for (o, &p) in o.iter_mut().zip(&pad[x + k..]) {
             *o += kv * p;
@@ -156,7 +158,7 @@ pub fn convolve_row<T: Sample>(pad: &mut Vec<T>, row: &[T], kernel: &[T], out: &
 /// registers).
 const STRIP: usize = 64;
 
-/// Adds row `y` of `kernel ∗ src` down the columns into `out`, where `src` holds the image
+/// Writes row `y` of `kernel ∗ src` down the columns to `out`, where `src` holds the image
 /// rows from `first` on (every row the kernel reaches; borders replicated at the image's
 /// rows 0 and `h − 1`), the taps summed in order.
 pub fn convolve_column<T: Sample>(
@@ -176,7 +178,7 @@ pub fn convolve_column<T: Sample>(
     // a strip of outputs at a time in registers, as in `convolve_row`
     let mut strips = out.chunks_exact_mut(STRIP);
     for (s, o) in (&mut strips).enumerate() {
-        let mut acc: [T; STRIP] = o.try_into().expect("a full strip");
+        let mut acc = [T::default(); STRIP];
         let x = s * STRIP;
         for (k, &kv) in kernel.iter().enumerate() {
             let t: &[T; STRIP] = row(k)[x..x + STRIP].try_into().expect("in the row");
@@ -188,6 +190,7 @@ pub fn convolve_column<T: Sample>(
     }
     let x = w - w % STRIP;
     let o = strips.into_remainder();
+    o.fill(T::default());
     for (k, &kv) in kernel.iter().enumerate() {
         for (o, &t) in o.iter_mut().zip(&row(k)[x..]) {
             *o += kv * t;

@@ -255,11 +255,10 @@ fn relative_xyz(ycc: [f32; 3]) -> [f32; 3] {
 /// the row so that the conversions between the powers are vector arithmetic.
 fn final_row(c: &[Vec<f32>], cmax: f32, s: &mut RowScratch, out: &mut [f32]) {
     let n = out.len();
+    // (each written in full below)
     for v in &mut s.v {
-        v.clear();
         v.resize(n, 0.0);
     }
-    s.same.clear();
     s.same.resize(n, false);
     // the white-relative XYZ of both images; filtered colours bit-equal give HyAB exactly
     // 0, so their powers need not run (the result is the same)
@@ -593,16 +592,16 @@ struct Scratch {
 
 impl Scratch {
     fn reset(&mut self, len: usize) {
+        // every row is written before it is read (no zeroing needed)
         self.rows.resize(14, Vec::new());
         for r in &mut self.rows {
-            r.clear();
             r.resize(len, 0.0);
         }
         self.cols.resize(16, Vec::new());
     }
 }
 
-/// Row `y` of `kernel ∗ src` down the columns into `out` (cleared first).
+/// Row `y` of `kernel ∗ src` down the columns into `out` (sized to `w`).
 fn col(
     src: &[f32],
     w: usize,
@@ -612,7 +611,6 @@ fn col(
     kernel: &[f32],
     out: &mut Vec<f32>,
 ) {
-    out.clear();
     out.resize(w, 0.0);
     convolve_column(src, w, first, h, y, kernel, out);
 }

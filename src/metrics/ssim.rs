@@ -73,8 +73,8 @@ pub fn ssim(x: &Plane, y: &Plane) -> Ssim {
                 let (ya, yb) = (y0 + b * BAND, (y0 + (b + 1) * BAND).min(y1));
                 // the rows the band's windows reach (borders replicated at rows 0 and h − 1)
                 let (a, e) = (ya.saturating_sub(RADIUS), (yb + RADIUS).min(h));
+                // every row is written before it is read (no zeroing needed)
                 for p in &mut sc.planes {
-                    p.clear();
                     p.resize((e - a) * w, 0.0);
                 }
                 for yy in a..e {
@@ -96,7 +96,6 @@ pub fn ssim(x: &Plane, y: &Plane) -> Ssim {
                 let mut out = Vec::with_capacity(yb - ya);
                 for yy in ya..yb {
                     for (c, plane) in sc.col.iter_mut().zip(&sc.planes) {
-                        c.clear();
                         c.resize(w, 0.0);
                         convolve_column(plane, w, a, h, yy, &k, c);
                     }
