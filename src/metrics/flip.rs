@@ -234,6 +234,104 @@ fn lab_f(v: f32) -> f32 {
     }
 }
 
+/// [`lab_f`] of every value of `v`, in place, with libm's `powf` values bit for bit (a test
+/// tries every f32 from 2⁻¹⁰ to 4, and a sample below) at a fraction of its cost: blocks of
+/// 32 in vector code ([`pow_third_block`]), the few values whose root lies too near a
+/// rounding midpoint to be sure of libm's rounding (0.8%) redone by [`lab_f`].
+fn lab_f_in_place(v: &mut [f32]) {
+    const N: usize = 32;
+    let d = 6.0f32 / 29.0;
+    let (d3, factor, term) = (d * d * d, 1.0 / (3.0 * d * d), 4.0f32 / 29.0);
+    let mut blocks = v.chunks_exact_mut(N);
+    for b in &mut blocks {
+        let input: [f32; N] = (&*b).try_into().expect("a full block");
+        let (mut root, mut sure) = ([0.0f32; N], [false; N]);
+        pow_third_block(&input, &mut root, &mut sure);
+        for j in 0..N {
+            // as lab_f: the root above (6/29)³, the line below (and for NaN)
+            let above = input[j] > d3;
+            b[j] = if above {
+                root[j]
+            } else {
+                factor * input[j] + term
+            };
+            sure[j] |= !above;
+        }
+        if !sure.iter().all(|&s| s) {
+            for j in (0..N).filter(|&j| !sure[j]) {
+                b[j] = lab_f(input[j]);
+            }
+        }
+    }
+    for x in blocks.into_remainder() {
+        *x = lab_f(*x);
+    }
+}
+
+/// `powf(v, p)` for the f32 `p = 1/3` (0.333333343…, the exponent libm is called with), as
+/// the f32 libm returns, for `v` in [(6/29)³, 2]; `sure[j]` is false where that cannot be
+/// told from this computation (and outside the range), and the caller asks libm.
+///
+/// The root `c = v^(1/3)` comes from `z ≈ v^(−1/3)`: a first guess from the bits
+/// (`0x54a00000 − bits/3`: the exponent divided by −3, the mantissa roughly so), three Newton
+/// steps `z ← z·(4 − v·z³)/3` in f32 and one in f64, then `c = v·z²` (relative error below
+/// 2·10⁻¹³ over the range: a test), all multiplies, no divisions. The exponent's excess
+/// `ε = p − 1/3 ≈ 9.9·10⁻⁹` multiplies `c` by `v^ε = 1 + ε·ln v + O(10⁻¹⁵)`, `ln v` taken in
+/// f32 to 10⁻³ (`ε·ln v` only needs 10⁻¹¹). `r` then holds `v^p` to about 3·10⁻¹³; it rounds
+/// to `f`, and `f` is taken as libm's when `r` lies more than 1/256 ulp inside `f`'s
+/// rounding interval (libm's own error, measured over the range, reaches 1/610 ulp: it
+/// misrounds 0.064% of these inputs, every one within 1/610 ulp of a midpoint).
+fn pow_third_block<const N: usize>(v: &[f32; N], out: &mut [f32; N], sure: &mut [bool; N]) {
+    let mut c = [0.0f64; N];
+    cube_root_block(v, &mut c);
+    // ln v = e·ln 2 + ln(1 + u) with 1 + u = m in [√½, √2): five terms of the series
+    // (|u| ≤ 0.415, so the rest is below 10⁻³)
+    let mut ln = [0.0f32; N];
+    for j in 0..N {
+        let b = v[j].to_bits();
+        let m = f32::from_bits((b & 0x007f_ffff) | 0x3f80_0000);
+        let big = m > std::f32::consts::SQRT_2;
+        let m = if big { 0.5 * m } else { m };
+        let e = ((b >> 23) as i32 - 127) as f32 + if big { 1.0 } else { 0.0 };
+        let u = m - 1.0;
+        let p = [0.2f32, -0.25, 1.0 / 3.0, -0.5, 1.0]
+            .iter()
+            .fold(0.0f32, |p, &k| p * u + k);
+        ln[j] = e * std::f32::consts::LN_2 + u * p;
+    }
+    const EPS: f64 = (1.0f32 / 3.0) as f64 - 1.0 / 3.0;
+    const GUARD: f64 = 1.0 / 256.0;
+    for j in 0..N {
+        let r = c[j] + c[j] * (EPS * ln[j] as f64);
+        let f = r as f32;
+        // the spacing below f (the smaller one at a power of 2: the safe side)
+        let below = (f - f32::from_bits(f.to_bits().wrapping_sub(1))) as f64;
+        let inside = (r - f as f64).abs() <= (0.5 - GUARD) * below;
+        sure[j] = inside && v[j] >= 0.008 && v[j] <= 2.0;
+        out[j] = f;
+    }
+}
+
+/// `c = v^(1/3)` in f64 for `v` in [(6/29)³, 2], as [`pow_third_block`] says.
+fn cube_root_block<const N: usize>(v: &[f32; N], c: &mut [f64; N]) {
+    // stage by stage over the whole block, so that the vectors of a stage are independent
+    // (one value's steps are a chain of dependent operations)
+    let mut z = [0.0f32; N];
+    for j in 0..N {
+        z[j] = f32::from_bits(0x54a0_0000_u32.wrapping_sub(v[j].to_bits() / 3));
+    }
+    for _ in 0..3 {
+        for j in 0..N {
+            z[j] = z[j] * (4.0 - v[j] * (z[j] * z[j] * z[j])) * (1.0 / 3.0);
+        }
+    }
+    for j in 0..N {
+        let (x, y) = (v[j] as f64, z[j] as f64);
+        let y = y * (4.0 - x * (y * y * y)) * (1.0 / 3.0);
+        c[j] = x * (y * y);
+    }
+}
+
 /// L*a*b* from `f` of X/Xn, Y/Yn, Z/Zn.
 #[inline]
 fn lab_from_f([x, y, z]: [f32; 3]) -> [f32; 3] {
@@ -259,9 +357,7 @@ fn final_row(c: &[Vec<f32>], cmax: f32, s: &mut RowScratch, out: &mut [f32]) {
     for v in &mut s.v {
         v.resize(n, 0.0);
     }
-    s.same.resize(n, false);
-    // the white-relative XYZ of both images; filtered colours bit-equal give HyAB exactly
-    // 0, so their powers need not run (the result is the same)
+    // the white-relative XYZ of both images
     for img in 0..2 {
         let (b, v) = (img * 8, &mut s.v[img * 3..img * 3 + 3]);
         for x in 0..n {
@@ -271,27 +367,15 @@ fn final_row(c: &[Vec<f32>], cmax: f32, s: &mut RowScratch, out: &mut [f32]) {
             }
         }
     }
-    for (x, same) in s.same.iter_mut().enumerate() {
-        *same = (0..4).all(|i| c[i][x].to_bits() == c[i + 8][x].to_bits());
-    }
-    // the cube roots, one call each (libm's powf, as NVIDIA's)
+    // the cube roots (libm's powf values, as NVIDIA's)
     for v in &mut s.v {
-        for (v, &same) in v.iter_mut().zip(&s.same) {
-            if !same {
-                *v = lab_f(*v);
-            }
-        }
+        lab_f_in_place(v);
     }
     let v = &s.v;
     for (x, o) in out.iter_mut().enumerate() {
-        let d = if s.same[x] {
-            0.0
-        } else {
-            let lab = |i: usize| hunt(lab_from_f([v[i][x], v[i + 1][x], v[i + 2][x]]));
-            hyab(lab(0), lab(3))
-        };
+        let lab = |i: usize| hunt(lab_from_f([v[i][x], v[i + 1][x], v[i + 2][x]]));
         *o = final_error(
-            d,
+            hyab(lab(0), lab(3)),
             [c[4][x], c[5][x], c[6][x], c[7][x]],
             [c[12][x], c[13][x], c[14][x], c[15][x]],
             cmax,
@@ -304,7 +388,6 @@ fn final_row(c: &[Vec<f32>], cmax: f32, s: &mut RowScratch, out: &mut [f32]) {
 struct RowScratch {
     /// X/Xn, Y/Yn, Z/Zn of the reference, then of the test (then `f` of them).
     v: [Vec<f32>; 6],
-    same: Vec<bool>,
 }
 
 fn xyz_to_ycxcz(c: [f32; 3]) -> [f32; 3] {
@@ -665,6 +748,76 @@ mod tests {
             })
             .count();
         assert_eq!(differ, 0);
+    }
+
+    #[test]
+    fn the_vector_cube_roots_are_libms_on_every_f32_from_2e_10_to_4() {
+        use rayon::prelude::*;
+        // every f32 in [2⁻¹⁰, 4] (the root's range (6/29)³ to 2, the line below it and the
+        // fallback above), a sample of every 61st bit pattern below, 0, −0, negatives and
+        // the non-finite values; blocks of 4096 (full 32-blocks plus a remainder of 0)
+        let (lo, hi) = ((2.0f32).powi(-10).to_bits(), 4.0f32.to_bits());
+        let mut specials = vec![0.0f32, -0.0, -1.0, -1e-30, f32::INFINITY, f32::NAN];
+        specials.extend((0..lo).step_by(61).map(f32::from_bits));
+        let (wrong, redone) = (lo / 4096..=hi / 4096)
+            .into_par_iter()
+            .map(|blk| {
+                let bits = (blk * 4096).max(lo)..=(blk * 4096 + 4095).min(hi);
+                let input: Vec<f32> = bits.map(f32::from_bits).collect();
+                let mut v = input.clone();
+                lab_f_in_place(&mut v);
+                let wrong = v
+                    .iter()
+                    .zip(&input)
+                    .filter(|&(&f, &x)| f.to_bits() != lab_f(x).to_bits())
+                    .count();
+                let redone = input
+                    .chunks_exact(32)
+                    .map(|c| {
+                        let (mut r, mut s) = ([0.0; 32], [false; 32]);
+                        pow_third_block(c.try_into().unwrap(), &mut r, &mut s);
+                        let d = 6.0f32 / 29.0;
+                        (0..32)
+                            .filter(|&j| !s[j] && c[j] > d * d * d && c[j] <= 2.0)
+                            .count()
+                    })
+                    .sum::<usize>();
+                (wrong, redone)
+            })
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        assert_eq!(wrong, 0, "values unlike libm's");
+        let mut v = specials.clone();
+        lab_f_in_place(&mut v);
+        for (f, x) in v.iter().zip(&specials) {
+            assert_eq!(f.to_bits(), lab_f(*x).to_bits(), "at {x:e}");
+        }
+        // the redone share: 1/128 of the roots by the guard's width (0.78% measured)
+        let d = 6.0f32 / 29.0;
+        let roots = (2.0f32.to_bits() - (d * d * d).to_bits()) as f64;
+        assert!(redone as f64 / roots < 0.01, "{redone} of {roots}");
+    }
+
+    #[test]
+    fn the_first_cube_root_is_within_2e_13_of_the_true_one() {
+        use rayon::prelude::*;
+        // c = v·z² against f64's cbrt, every f32 of the range; libm's cbrt is within 1 ulp
+        // (1.1·10⁻¹⁶), far below the bound
+        let d = 6.0f32 / 29.0;
+        let (lo, hi) = ((d * d * d).to_bits(), 2.0f32.to_bits());
+        let worst = (lo / 4096..=hi / 4096)
+            .into_par_iter()
+            .map(|blk| {
+                let mut m = 0.0f64;
+                for b in (blk * 4096).max(lo)..=(blk * 4096 + 4095).min(hi) {
+                    let v = f32::from_bits(b);
+                    let mut c = [0.0; 1];
+                    cube_root_block(&[v], &mut c);
+                    m = m.max((c[0] / (v as f64).cbrt() - 1.0).abs());
+                }
+                m
+            })
+            .reduce(|| 0.0, f64::max);
+        assert!(worst < 2e-13, "{worst:e}");
     }
 
     #[test]
