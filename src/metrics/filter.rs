@@ -76,17 +76,67 @@ pub fn radius_3sigma(sigma: f64) -> usize {
 /// sample outside the image is the nearest edge sample). Sums in f32; rows run in parallel,
 /// each row's arithmetic in a fixed order, so the result does not depend on the thread count.
 pub fn blur(src: &Plane, kernel: &[f32]) -> Plane {
+    blur_within(src, kernel, &vec![(0, src.width); src.height])
+}
+
+/// [`blur`] where only some samples are wanted: `spans[y] = (x0, x1)`, columns `x0..x1` of
+/// row `y` (empty when `x0 ≥ x1`). Those are [`blur`]'s values bit for bit (the same taps
+/// in the same order: a test), the rest are 0; the row pass runs only on the columns and
+/// rows the wanted samples reach, the column pass only on the spans.
+pub fn blur_within(src: &Plane, kernel: &[f32], spans: &[(usize, usize)]) -> Plane {
     Plane {
         width: src.width,
         height: src.height,
-        data: blur_samples(&src.data, src.width, src.height, kernel),
+        data: blur_samples_within(&src.data, src.width, src.height, kernel, spans),
     }
 }
 
 /// [`blur`] on raw samples of any float type (SSIM needs f64: its variances are small
 /// differences of large moments).
 pub fn blur_samples<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T> {
-    filter_cols(&filter_rows(src, w, h, kernel), w, h, kernel)
+    blur_samples_within(src, w, h, kernel, &vec![(0, w); h])
+}
+
+/// [`blur_within`] on raw samples.
+pub fn blur_samples_within<T: Sample>(
+    src: &[T],
+    w: usize,
+    h: usize,
+    kernel: &[T],
+    spans: &[(usize, usize)],
+) -> Vec<T> {
+    assert_eq!(spans.len(), h, "one span per row");
+    let r = kernel.len() / 2;
+    // the columns of row y the row pass must give: the union of the spans of the rows
+    // whose column sums reach row y (those within r of it)
+    let reached: Vec<(usize, usize)> = (0..h)
+        .map(|y| {
+            spans[y.saturating_sub(r)..(y + r + 1).min(h)]
+                .iter()
+                .filter(|s| s.0 < s.1)
+                .fold((usize::MAX, 0), |(a, b), s| (a.min(s.0), b.max(s.1.min(w))))
+        })
+        .collect();
+    let mut across = vec![T::default(); w * h];
+    across
+        .par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each_init(Vec::new, |pad, (y, out)| {
+            let (x0, x1) = reached[y];
+            if x0 < x1 {
+                convolve_row_span(pad, &src[y * w..(y + 1) * w], kernel, x0, &mut out[x0..x1]);
+            }
+        });
+    let mut out = vec![T::default(); w * h];
+    out.par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, orow)| {
+            let (x0, x1) = (spans[y].0, spans[y].1.min(w));
+            if x0 < x1 {
+                convolve_column_span(&across, w, 0, h, y, x0, kernel, &mut orow[x0..x1]);
+            }
+        });
+    out
 }
 
 /// A float type the filters run on.
@@ -97,66 +147,28 @@ pub trait Sample:
 impl Sample for f32 {}
 impl Sample for f64 {}
 
-/// `kernel ∗ src` along each row (the kernel centred, borders replicated), rows in
-/// parallel, each by [`convolve_row`].
-pub fn filter_rows<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T> {
-    let mut out = vec![T::default(); w * h];
-    out.par_chunks_mut(w.max(1))
-        .enumerate()
-        .for_each_init(Vec::new, |pad, (y, out)| {
-            convolve_row(pad, &src[y * w..(y + 1) * w], kernel, out)
-        });
-    out
-}
-
-/// `kernel ∗ src` along each column (the kernel centred, borders replicated), rows in
-/// parallel, each by [`convolve_column`].
-pub fn filter_cols<T: Sample>(src: &[T], w: usize, h: usize, kernel: &[T]) -> Vec<T> {
-    let mut out = vec![T::default(); w * h];
-    out.par_chunks_mut(w.max(1))
-        .enumerate()
-        .for_each(|(y, orow)| convolve_column(src, w, 0, h, y, kernel, orow));
-    out
-}
-
 /// Writes `kernel ∗ row` (borders replicated) to `out`. The row is padded with its edge
 /// samples (in `pad`, reused), then every output is `Σ_k kernel[k]·pad[x + k]` summed from
 /// 0 in tap order (vector code).
 pub fn convolve_row<T: Sample>(pad: &mut Vec<T>, row: &[T], kernel: &[T], out: &mut [T]) {
+    convolve_row_span(pad, row, kernel, 0, out)
+}
+
+/// [`convolve_row`]'s outputs at columns `x0..x0 + out.len()` only.
+pub fn convolve_row_span<T: Sample>(
+    pad: &mut Vec<T>,
+    row: &[T],
+    kernel: &[T],
+    x0: usize,
+    out: &mut [T],
+) {
     let (w, r) = (row.len(), kernel.len() / 2);
     pad.clear();
     pad.extend(std::iter::repeat_n(row[0], r));
     pad.extend_from_slice(row);
     pad.extend(std::iter::repeat_n(row[w - 1], r));
-    // a strip of outputs at a time in registers, every tap added into it in order: each
-    // multiply-add then loads one input, where a pass per tap over the whole row also
-    // loads and stores the output (the same operations in the same order, so the same bits;
-    // the sums start from +0, as they did from a zeroed output)
-    let mut strips = out.chunks_exact_mut(STRIP);
-    for (s, o) in (&mut strips).enumerate() {
-        let mut acc = [T::default(); STRIP];
-        let x = s * STRIP;
-        for (k, &kv) in kernel.iter().enumerate() {
-            let p: &[T; STRIP] = pad[x + k..x + k + STRIP].try_into().expect("in the pad");
-            for j in 0..STRIP {
-                acc[j] += kv * p[j];
-            }
-        }
-        o.copy_from_slice(&acc);
-    }
-    let x = w - w % STRIP;
-    let o = strips.into_remainder();
-    o.fill(T::default());
-    for (k, &kv) in kernel.iter().enumerate() {
-        for (o, &p) in o.iter_mut().zip(&pad[x + k..]) {
-            *o += kv * p;
-        }
-    }
+    taps(out, kernel, |k| &pad[x0 + k..]);
 }
-
-/// Outputs the convolutions keep in registers at a time (64 f32: 8 AVX2 or 4 AVX-512
-/// registers).
-const STRIP: usize = 64;
 
 /// Writes row `y` of `kernel ∗ src` down the columns to `out`, where `src` holds the image
 /// rows from `first` on (every row the kernel reaches; borders replicated at the image's
@@ -170,33 +182,58 @@ pub fn convolve_column<T: Sample>(
     kernel: &[T],
     out: &mut [T],
 ) {
+    convolve_column_span(src, w, first, h, y, 0, kernel, out)
+}
+
+/// [`convolve_column`]'s outputs at columns `x0..x0 + out.len()` only.
+#[allow(clippy::too_many_arguments)]
+pub fn convolve_column_span<T: Sample>(
+    src: &[T],
+    w: usize,
+    first: usize,
+    h: usize,
+    y: usize,
+    x0: usize,
+    kernel: &[T],
+    out: &mut [T],
+) {
     let r = (kernel.len() / 2) as isize;
-    let row = |k: usize| {
+    taps(out, kernel, |k| {
         let yi = (y as isize + k as isize - r).clamp(0, h as isize - 1) as usize - first;
-        &src[yi * w..(yi + 1) * w]
-    };
-    // a strip of outputs at a time in registers, as in `convolve_row`
+        &src[yi * w + x0..(yi + 1) * w]
+    });
+}
+
+/// `out[j] = Σ_k kernel[k]·input(k)[j]`, summed from +0 in tap order. A strip of outputs
+/// at a time stays in registers while every tap is added into it, so each multiply-add
+/// loads one input (a pass per tap over the whole output would also load and store the
+/// output every time); the operations and their order are those of the plain loop.
+fn taps<'a, T: Sample + 'a>(out: &mut [T], kernel: &[T], input: impl Fn(usize) -> &'a [T]) {
+    let x = out.len() - out.len() % STRIP;
     let mut strips = out.chunks_exact_mut(STRIP);
     for (s, o) in (&mut strips).enumerate() {
         let mut acc = [T::default(); STRIP];
         let x = s * STRIP;
         for (k, &kv) in kernel.iter().enumerate() {
-            let t: &[T; STRIP] = row(k)[x..x + STRIP].try_into().expect("in the row");
+            let p: &[T; STRIP] = input(k)[x..x + STRIP].try_into().expect("in the input");
             for j in 0..STRIP {
-                acc[j] += kv * t[j];
+                acc[j] += kv * p[j];
             }
         }
         o.copy_from_slice(&acc);
     }
-    let x = w - w % STRIP;
     let o = strips.into_remainder();
     o.fill(T::default());
     for (k, &kv) in kernel.iter().enumerate() {
-        for (o, &t) in o.iter_mut().zip(&row(k)[x..]) {
-            *o += kv * t;
+        for (o, &p) in o.iter_mut().zip(&input(k)[x..]) {
+            *o += kv * p;
         }
     }
 }
+
+/// Outputs the convolutions keep in registers at a time (64 f32: 8 AVX2 or 4 AVX-512
+/// registers).
+const STRIP: usize = 64;
 
 /// Scratch buffers shared by the bands of one parallel loop: a band takes one (or makes a
 /// new one) and gives it back, so at most one per worker is ever allocated. (rayon's
@@ -311,6 +348,85 @@ mod tests {
         // two overlapping 3×3 squares (9 + 9 − 4) and one more (9)
         assert_eq!(d.iter().filter(|&&v| v).count(), 14 + 9);
         assert!(d[w + 1] && d[4 * w + 4] && !d[5 * w + 5] && d[w + 9]);
+    }
+
+    #[test]
+    fn blurring_within_spans_gives_the_whole_blur_there_bit_for_bit() {
+        // spans of every kind (empty, one pixel, full rows, at either border, widths not a
+        // multiple of the register strip), kernels narrower and wider than the image
+        let (w, h) = (157, 41);
+        let src = Plane {
+            width: w,
+            height: h,
+            data: (0..w * h)
+                .map(|i| ((i * 7919) % 1013) as f32 / 1013.0 - 0.3)
+                .collect(),
+        };
+        let spans: Vec<(usize, usize)> = (0..h)
+            .map(|y| match y % 7 {
+                0 => (0, 0),
+                1 => (0, w),
+                2 => (y, y + 1),
+                3 => (w - 70, w),
+                4 => (3, 3 + 64 + 5),
+                5 => (20, 10),
+                _ => (y * 2, w - y),
+            })
+            .collect();
+        for radius in [1, 4, 13, 60] {
+            let k = gaussian_kernel(radius as f64 / 3.0, radius);
+            let whole = blur(&src, &k);
+            let part = blur_within(&src, &k, &spans);
+            for y in 0..h {
+                let (x0, x1) = spans[y];
+                for x in 0..w {
+                    let (a, b) = (whole.at(x, y), part.at(x, y));
+                    if (x0..x1).contains(&x) {
+                        assert_eq!(a.to_bits(), b.to_bits(), "r {radius} at ({x}, {y})");
+                    } else {
+                        assert_eq!(b, 0.0, "r {radius}: outside the spans at ({x}, {y})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_blur_is_the_rows_then_columns_sum_bit_for_bit_across_strips_and_borders() {
+        // against Σ_i Σ_j k_i k_j src(clamp(x + j − r), clamp(y + i − r)) summed rows first,
+        // in the same order: the same bits
+        let (w, h) = (70, 9);
+        let src = Plane {
+            width: w,
+            height: h,
+            data: (0..w * h).map(|i| ((i * 31) % 17) as f32 * 0.25).collect(),
+        };
+        let k = gaussian_kernel(1.7, 5);
+        let b = blur(&src, &k);
+        let r = 5isize;
+        let at = |x: isize, y: isize| {
+            src.at(
+                x.clamp(0, w as isize - 1) as usize,
+                y.clamp(0, h as isize - 1) as usize,
+            )
+        };
+        for y in 0..h as isize {
+            for x in 0..w as isize {
+                let mut col = 0.0f32;
+                for (i, &ki) in k.iter().enumerate() {
+                    let mut row = 0.0f32;
+                    for (j, &kj) in k.iter().enumerate() {
+                        row += kj * at(x + j as isize - r, y + i as isize - r);
+                    }
+                    col += ki * row;
+                }
+                assert_eq!(
+                    col.to_bits(),
+                    b.at(x as usize, y as usize).to_bits(),
+                    "({x}, {y})"
+                );
+            }
+        }
     }
 
     #[test]

@@ -33,7 +33,7 @@
 use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 
-use super::filter::{Plane, blur, dilate, gaussian_kernel, radius_3sigma};
+use super::filter::{Plane, blur_within, dilate, gaussian_kernel, radius_3sigma};
 
 /// The AOVs the measures need: the test's ids and depth, and a normal for the crease test
 /// (the reference's when available: flat shading's own normals jump at every edge).
@@ -527,6 +527,31 @@ pub fn perceptual(
             data
         },
     };
+    // the pixels whose responses are read: the crossings' two sides, and the map's region
+    let sides = |c: &Crossing| {
+        let i = c.y as usize * w + c.x as usize;
+        (i, if c.axis == 0 { i + 1 } else { i + w })
+    };
+    let mut near = vec![false; w * h];
+    for c in crossings {
+        let (i, j) = sides(c);
+        near[i] = true;
+        near[j] = true;
+    }
+    let region = dilate(&near, w, h, reach);
+    // per window row, the span of columns holding region pixels (the region holds the
+    // sides): the only responses computed (28% of the frame on the default scene, where the
+    // window is most of it); each is the whole-window value bit for bit
+    let spans: Vec<(usize, usize)> = (wy0..wy1)
+        .into_par_iter()
+        .map(|y| {
+            let row = &region[y * w + wx0..y * w + wx1];
+            match (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) {
+                (Some(a), Some(b)) => (a, b + 1),
+                _ => (0, 0),
+            }
+        })
+        .collect();
     let responses: Vec<Plane> = if d.data.is_empty() {
         Vec::new()
     } else {
@@ -534,8 +559,9 @@ pub fn perceptual(
             .par_iter()
             .map(|&sd| {
                 let sp = sd * s.ppd;
-                let c = blur(&d, &gaussian_kernel(sp, radius_3sigma(sp)));
-                let su = blur(&d, &gaussian_kernel(1.6 * sp, radius_3sigma(1.6 * sp)));
+                let c = blur_within(&d, &gaussian_kernel(sp, radius_3sigma(sp)), &spans);
+                let k = gaussian_kernel(1.6 * sp, radius_3sigma(1.6 * sp));
+                let su = blur_within(&d, &k, &spans);
                 Plane {
                     width: d.width,
                     height: d.height,
@@ -547,19 +573,14 @@ pub fn perceptual(
     // image pixel i → window sample
     let at = |i: usize| (i / w - wy0) * ww + (i % w - wx0);
     let mut values = Vec::with_capacity(crossings.len());
-    let mut near = vec![false; w * h];
     for c in crossings {
-        let i = c.y as usize * w + c.x as usize;
-        let j = if c.axis == 0 { i + 1 } else { i + w };
+        let (i, j) = sides(c);
         let v = responses
             .iter()
             .map(|r| (0.5 * (r.data[at(i)] + r.data[at(j)])).abs() as f64)
             .fold(0.0, f64::max);
         values.push((v, c.length_deg as f64));
-        near[i] = true;
-        near[j] = true;
     }
-    let region = dilate(&near, w, h, reach);
     // row by row (the region lies inside the window: it is the crossings' box grown by
     // `reach`, the window that box grown by `reach + kr`)
     let mut map = vec![f32::NAN; w * h];
