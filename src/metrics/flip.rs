@@ -6,7 +6,7 @@
 //! rounding sets a floor: one 8-bit step of difference scores about 0.01 at 67 ppd.
 
 use super::Pooled;
-use super::filter::convolve_column;
+use super::filter::{convolve_column_span, convolve_row_span};
 use crate::image::Image;
 
 /// FLIP's default viewing condition: a 0.7 m wide 4K monitor seen from 0.7 m
@@ -426,7 +426,6 @@ fn hunt(lab: [f32; 3]) -> [f32; 3] {
 /// magnitudes, `ΔE_f = (max(|Δedge|, |Δpoint|)/√2)^0.5`; (5) `FLIP = ΔE_c^(1 − ΔE_f)`.
 /// Every sum runs in the order of NVIDIA's code, in f32.
 pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -> Vec<f32> {
-    use super::filter::convolve_row;
     use rayon::prelude::*;
     let k = Kernels::new(ppd);
     // (1) sRGB8 → linear through a 256-entry table of the decoded values
@@ -452,22 +451,48 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
     // 96 rows: the overlap costs (96 + 2·reach)/96 of the row work, and 1080 rows still
     // split evenly over 2 or 4 workers (measured fastest of 64, 96, 128 at 1080p).
     const BAND: usize = 96;
-    // Where the two images are the same bytes in every row a pixel's filters reach, every
-    // filtered value is the same for both, so HyAB and the feature difference are 0 and
-    // FLIP is exactly 0 (final_error's shortcut): such rows are not computed at all. A row
-    // that is the same in both is filtered once and copied.
-    let same_row: Vec<bool> = (0..h)
+    // Where the two images are the same bytes in every pixel a pixel's filters reach (a box
+    // of ±reach), every filtered value is the same for both, so HyAB and the feature
+    // difference are 0 and FLIP is exactly 0 (final_error's shortcut): only the columns of
+    // each row within reach of a differing pixel are computed, `out_span[y]` (68% of the
+    // frame on the default scene; a row that is the same in both is filtered once and
+    // copied). Every value computed is the whole image's, bit for bit (the same taps).
+    let differ: Vec<(usize, usize)> = (0..h)
         .into_par_iter()
-        .map(|y| test8[y * w * 3..(y + 1) * w * 3] == reference8[y * w * 3..(y + 1) * w * 3])
-        .collect();
-    // zero_row[y]: every row within `reach` of y is the same
-    let zero_row: Vec<bool> = (0..h)
         .map(|y| {
-            same_row[y.saturating_sub(reach)..(y + reach + 1).min(h)]
-                .iter()
-                .all(|&s| s)
+            let (t, r) = (
+                &test8[y * w * 3..(y + 1) * w * 3],
+                &reference8[y * w * 3..(y + 1) * w * 3],
+            );
+            let first = t.chunks(3).zip(r.chunks(3)).position(|(a, b)| a != b);
+            let last = t.chunks(3).zip(r.chunks(3)).rposition(|(a, b)| a != b);
+            match (first, last) {
+                (Some(a), Some(b)) => (a, b + 1),
+                _ => (0, 0),
+            }
         })
         .collect();
+    let same_row: Vec<bool> = differ.iter().map(|d| d.0 >= d.1).collect();
+    // the hull of the spans of the rows within `grow` of each row, widened by `widen`
+    let hull = |spans: &[(usize, usize)], grow: usize, widen: usize| -> Vec<(usize, usize)> {
+        (0..h)
+            .map(|y| {
+                let (a, b) = spans[y.saturating_sub(grow)..(y + grow + 1).min(h)]
+                    .iter()
+                    .filter(|s| s.0 < s.1)
+                    .fold((usize::MAX, 0), |(a, b), s| (a.min(s.0), b.max(s.1)));
+                if a < b {
+                    (a.saturating_sub(widen), (b + widen).min(w))
+                } else {
+                    (0, 0)
+                }
+            })
+            .collect()
+    };
+    let out_span = hull(&differ, reach, reach);
+    // the columns of each row the row pass must give: those the column passes of the rows
+    // within reach read
+    let row_span = hull(&out_span, reach, 0);
     // the vertical passes of each row, per image: colour (4), then dx, dy, ddx, ddy of the
     // features — (output slot, row-filtered plane, kernel)
     let colour = k.colour();
@@ -488,12 +513,16 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
             pool.with(|sc| {
                 let y0 = band * BAND;
                 let y1 = (y0 + BAND).min(h);
-                if zero_row[y0..y1].iter().all(|&z| z) {
+                if out_span[y0..y1].iter().all(|s| s.0 >= s.1) {
                     return; // the map is 0 already
                 }
                 let (a, b) = (y0.saturating_sub(reach), (y1 + reach).min(h));
                 sc.reset((b - a) * w);
                 for y in a..b {
+                    let (x0, x1) = row_span[y];
+                    if x0 >= x1 {
+                        continue; // no column pass reads this row
+                    }
                     let o = (y - a) * w;
                     let images: &[(usize, &[u8])] = if same_row[y] {
                         &[(0, reference8)]
@@ -516,33 +545,41 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
                             ch(0).map(|v| v * (1.0 / 116.0) + 16.0 / 116.0).collect();
                         let (y_, cx, cz): (Vec<f32>, Vec<f32>, Vec<f32>) =
                             (ch(0).collect(), ch(1).collect(), ch(2).collect());
-                        let rows = &mut sc.rows;
-                        convolve_row(&mut sc.pad, &y_, &k.gy, &mut rows[base][o..o + w]);
-                        convolve_row(&mut sc.pad, &cx, &k.gcx, &mut rows[base + 1][o..o + w]);
-                        convolve_row(&mut sc.pad, &cz, &k.gz1, &mut rows[base + 2][o..o + w]);
-                        convolve_row(&mut sc.pad, &cz, &k.gz2, &mut rows[base + 3][o..o + w]);
-                        convolve_row(&mut sc.pad, &yn, &k.fdg, &mut rows[base + 4][o..o + w]);
-                        convolve_row(&mut sc.pad, &yn, &k.fddg, &mut rows[base + 5][o..o + w]);
-                        convolve_row(&mut sc.pad, &yn, &k.fg, &mut rows[base + 6][o..o + w]);
+                        let filters: [(&[f32], &[f32]); 7] = [
+                            (&y_, &k.gy),
+                            (&cx, &k.gcx),
+                            (&cz, &k.gz1),
+                            (&cz, &k.gz2),
+                            (&yn, &k.fdg),
+                            (&yn, &k.fddg),
+                            (&yn, &k.fg),
+                        ];
+                        for (i, (signal, kernel)) in filters.into_iter().enumerate() {
+                            let out = &mut sc.rows[base + i][o + x0..o + x1];
+                            convolve_row_span(&mut sc.pad, signal, kernel, x0, out);
+                        }
                     }
                     if same_row[y] {
+                        let (r, t) = sc.rows.split_at_mut(7);
                         for c in 0..7 {
-                            let (r, t) = sc.rows.split_at_mut(7);
-                            t[c][o..o + w].copy_from_slice(&r[c][o..o + w]);
+                            t[c][o + x0..o + x1].copy_from_slice(&r[c][o + x0..o + x1]);
                         }
                     }
                 }
                 for y in y0..y1 {
-                    if zero_row[y] {
+                    let (x0, x1) = out_span[y];
+                    if x0 >= x1 {
                         continue; // the map is 0 already
                     }
                     for img in 0..2 {
                         for &(slot, plane, kernel) in &passes {
                             let out = &mut sc.cols[img * 8 + slot];
-                            col(&sc.rows[img * 7 + plane], w, a, h, y, kernel, out);
+                            out.resize(x1 - x0, 0.0);
+                            let src = &sc.rows[img * 7 + plane];
+                            convolve_column_span(src, w, a, h, y, x0, kernel, out);
                         }
                     }
-                    let orow = &mut out[(y - y0) * w..(y - y0 + 1) * w];
+                    let orow = &mut out[(y - y0) * w + x0..(y - y0) * w + x1];
                     final_row(&sc.cols, cmax, &mut sc.row, orow);
                 }
             })
@@ -682,20 +719,6 @@ impl Scratch {
         }
         self.cols.resize(16, Vec::new());
     }
-}
-
-/// Row `y` of `kernel ∗ src` down the columns into `out` (sized to `w`).
-fn col(
-    src: &[f32],
-    w: usize,
-    first: usize,
-    h: usize,
-    y: usize,
-    kernel: &[f32],
-    out: &mut Vec<f32>,
-) {
-    out.resize(w, 0.0);
-    convolve_column(src, w, first, h, y, kernel, out);
 }
 
 #[cfg(test)]
@@ -885,11 +908,22 @@ mod tests {
             }
         });
         // and a copy that differs only in rows 50..60: the rows out of the filters' reach of
-        // those are skipped (FLIP 0 without computing) and the equal rows filtered once
+        // those are skipped (FLIP 0 without computing) and the equal rows filtered once, as
+        // are the columns out of reach of x > 30
         let c = im(150, 110, |x, y| {
             let v = a.get(x, y);
             if (50..60).contains(&y) && x > 30 {
                 [v[0] * 0.5, v[1], v[2] + 0.1]
+            } else {
+                v
+            }
+        });
+        // and one that differs in two patches, one at the right border: only the columns
+        // within reach of them are computed in each row
+        let d = im(150, 110, |x, y| {
+            let v = a.get(x, y);
+            if ((40..50).contains(&y) && (60..80).contains(&x)) || (y > 90 && x > 140) {
+                [v[0] + 0.2, v[1] * 0.7, v[2]]
             } else {
                 v
             }
@@ -900,6 +934,8 @@ mod tests {
             (120.0, &b),
             (DEFAULT_PPD, &c),
             (20.0, &c),
+            (DEFAULT_PPD, &d),
+            (20.0, &d),
         ] {
             let ours = flip(t, &a, 1.0, ppd);
             let theirs = flip_nvidia(t, &a, 1.0, ppd);
@@ -919,6 +955,23 @@ mod tests {
         // the skipped rows are exactly 0 in NVIDIA's too
         let theirs = flip_nvidia(&c, &a, 1.0, DEFAULT_PPD);
         assert!(theirs.map[..20 * 150].iter().all(|&v| v == 0.0));
+        // as is every pixel with no differing pixel within reach (the skipped columns)
+        let theirs = flip_nvidia(&d, &a, 1.0, DEFAULT_PPD);
+        let r = reach(DEFAULT_PPD) as u32 - 1;
+        let differs = |x: u32, y: u32| d.get(x, y) != a.get(x, y);
+        let mut skipped = 0;
+        for y in 0..110u32 {
+            for x in 0..150u32 {
+                let near = (y.saturating_sub(r)..(y + r + 1).min(110)).any(|yy| {
+                    (x.saturating_sub(r)..(x + r + 1).min(150)).any(|xx| differs(xx, yy))
+                });
+                if !near {
+                    assert_eq!(theirs.map[(y * 150 + x) as usize], 0.0, "({x}, {y})");
+                    skipped += 1;
+                }
+            }
+        }
+        assert!(skipped > 150 * 110 / 2, "{skipped}");
     }
 
     #[test]
