@@ -371,15 +371,20 @@ fn final_row(c: &[Vec<f32>], cmax: f32, s: &mut RowScratch, out: &mut [f32]) {
     for v in &mut s.v {
         lab_f_in_place(v);
     }
+    // HyAB and the feature difference (vector code), then the two powers (libm calls)
     let v = &s.v;
-    for (x, o) in out.iter_mut().enumerate() {
+    s.colour.resize(n, 0.0);
+    s.feature.resize(n, 0.0);
+    for x in 0..n {
         let lab = |i: usize| hunt(lab_from_f([v[i][x], v[i + 1][x], v[i + 2][x]]));
-        *o = final_error(
-            hyab(lab(0), lab(3)),
+        s.colour[x] = hyab(lab(0), lab(3));
+        s.feature[x] = feature_difference(
             [c[4][x], c[5][x], c[6][x], c[7][x]],
             [c[12][x], c[13][x], c[14][x], c[15][x]],
-            cmax,
         );
+    }
+    for ((o, &d), &f) in out.iter_mut().zip(&s.colour).zip(&s.feature) {
+        *o = final_error(d, f, cmax);
     }
 }
 
@@ -388,6 +393,10 @@ fn final_row(c: &[Vec<f32>], cmax: f32, s: &mut RowScratch, out: &mut [f32]) {
 struct RowScratch {
     /// X/Xn, Y/Yn, Z/Zn of the reference, then of the test (then `f` of them).
     v: [Vec<f32>; 6],
+    /// HyAB distances.
+    colour: Vec<f32>,
+    /// Feature differences.
+    feature: Vec<f32>,
 }
 
 fn xyz_to_ycxcz(c: [f32; 3]) -> [f32; 3] {
@@ -587,20 +596,22 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
     map
 }
 
+/// Step (4, end) before its power: `(1/√2)·max(|Δedge|, |Δpoint|)` from the reference's and
+/// test's feature responses `[dx, dy, ddx, ddy]`, edge and point magnitudes `√(d² + d²)`.
+fn feature_difference(fr: [f32; 4], ft: [f32; 4]) -> f32 {
+    let mag = |a: f32, b: f32| (a * a + b * b).sqrt();
+    let edge = (mag(fr[0], fr[1]) - mag(ft[0], ft[1])).abs();
+    let point = (mag(fr[2], fr[3]) - mag(ft[2], ft[3])).abs();
+    (1.0 / 2.0f32.sqrt()) * edge.max(point)
+}
+
 /// Steps (3, end) and (5): the remapped colour error and the final FLIP value of one pixel,
-/// from the HyAB distance and the reference's and test's feature responses
-/// `[dx, dy, ddx, ddy]`.
-fn final_error(hyab: f32, fr: [f32; 4], ft: [f32; 4], cmax: f32) -> f32 {
-    if hyab == 0.0 {
+/// from the HyAB distance and the [`feature_difference`] `x`.
+fn final_error(hyab: f32, x: f32, cmax: f32) -> f32 {
+    if hyab == 0.0 && x < 1.0 {
         // ΔE_c = 0^0.7 = 0, and 0^(1 − ΔE_f) = 0 while ΔE_f < 1 (as powf gives; the powers
         // are skipped)
-        let mag = |a: f32, b: f32| (a * a + b * b).sqrt();
-        let edge = (mag(fr[0], fr[1]) - mag(ft[0], ft[1])).abs();
-        let point = (mag(fr[2], fr[3]) - mag(ft[2], ft[3])).abs();
-        let x = (1.0 / 2.0f32.sqrt()) * edge.max(point);
-        if x < 1.0 {
-            return 0.0;
-        }
+        return 0.0;
     }
     let pccmax = PC * cmax;
     let mut dc = hyab.powf(QC);
@@ -609,13 +620,9 @@ fn final_error(hyab: f32, fr: [f32; 4], ft: [f32; 4], cmax: f32) -> f32 {
     } else {
         PT + ((dc - pccmax) / (cmax - pccmax)) * (1.0 - PT)
     };
-    let mag = |a: f32, b: f32| (a * a + b * b).sqrt();
-    let edge = (mag(fr[0], fr[1]) - mag(ft[0], ft[1])).abs();
-    let point = (mag(fr[2], fr[3]) - mag(ft[2], ft[3])).abs();
     // ΔE_f = x^q_f with q_f = 1/2: sqrt is libm's powf(x, 0.5) bit for bit over all of
     // [0, 2] (a test tries every f32 there; x ≤ 0.87, as the normalized feature filters
     // bound each response by 1 − 16/116), and a fifth of powf's cost
-    let x = (1.0 / 2.0f32.sqrt()) * edge.max(point);
     let df = if QF == 0.5 { x.sqrt() } else { x.powf(QF) };
     dc.powf(1.0 - df)
 }
@@ -876,10 +883,9 @@ mod tests {
         for d in [0.0f32, 0.3, 0.999_999] {
             assert_eq!(0.0f32.powf(1.0 - d), 0.0);
         }
-        assert_eq!(
-            final_error(0.0, [0.1, 0.2, 0.0, 0.0], [0.1, 0.2, 0.0, 0.0], 40.0),
-            0.0
-        );
+        let x = feature_difference([0.1, 0.2, 0.0, 0.0], [0.1, 0.2, 0.0, 0.0]);
+        assert_eq!(x, 0.0);
+        assert_eq!(final_error(0.0, x, 40.0), 0.0);
     }
 
     #[test]
