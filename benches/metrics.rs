@@ -11,33 +11,19 @@ use std::time::{Duration, Instant};
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use refshade::image::Image;
 use refshade::metrics::{self, CompareInputs, filter::Plane, flip, mach, specular, ssim};
 use refshade::raster::{self, RasterOptions};
 use refshade::raycast::{self, Precision, RayCastOptions, Space};
 use refshade::scene::{Interpolation, Scene, ShadingMode};
 
 fn bench(c: &mut Criterion) {
-    // and its settings
+    // freed memory kept for reuse, as the CLI does (src/main.rs)
     refshade::alloc::keep_freed_memory();
     let mut scene = Scene::default_scene();
     scene.render.width = 1920;
     scene.render.height = 1080;
-    let ropt = |aovs| RayCastOptions {
-        aovs,
-        space: Space::View,
-        progress: false,
-        precision: Precision::F64,
-    };
-    let reference = raycast::render(&scene, &ropt(true));
-    let test = raster::render(
-        &scene,
-        &RasterOptions {
-            shading: ShadingMode::Gouraud,
-            interpolation: Interpolation::Perspective,
-            aovs: true,
-            progress: false,
-        },
-    );
+    let (reference, test) = frames(&scene);
     let (r, t) = (&reference.image, &test.image);
     let (ra, ta) = (
         reference.aovs.as_ref().unwrap(),
@@ -97,11 +83,60 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
     // The ratio: renders and comparisons alternate (so a slow spell of this shared host
-    // falls on both), the medians of each, and the median of the pairs' ratios.
+    // falls on both), the medians of each, and the median of the pairs' ratios; at 1080p,
+    // then at each size of REFSHADE_RATIO_SIZES (e.g. "640x480,3840x2160").
     let pairs: usize = std::env::var("REFSHADE_RATIO_PAIRS")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(9);
+    ratio_check(&scene, &inputs, r, t, pairs);
+    let sizes = std::env::var("REFSHADE_RATIO_SIZES").unwrap_or_default();
+    for size in sizes.split(',').filter(|s| !s.is_empty()) {
+        let Some((w, h)) = size
+            .split_once('x')
+            .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+        else {
+            eprintln!("REFSHADE_RATIO_SIZES: {size:?} is not WxH");
+            continue;
+        };
+        let mut scene = scene.clone();
+        (scene.render.width, scene.render.height) = (w, h);
+        let (reference, test) = frames(&scene);
+        let inputs = CompareInputs {
+            test_aovs: test.aovs.as_ref(),
+            reference_aovs: reference.aovs.as_ref(),
+            ..inputs
+        };
+        ratio_check(&scene, &inputs, &reference.image, &test.image, pairs);
+    }
+}
+
+/// The reference (f64 ray cast) and Gouraud frames of `scene`, both with AOVs.
+fn frames(scene: &Scene) -> (raycast::RenderOutput, raster::RasterOutput) {
+    let reference = raycast::render(scene, &ropt(true));
+    let test = raster::render(
+        scene,
+        &RasterOptions {
+            shading: ShadingMode::Gouraud,
+            interpolation: Interpolation::Perspective,
+            aovs: true,
+            progress: false,
+        },
+    );
+    (reference, test)
+}
+
+fn ropt(aovs: bool) -> RayCastOptions {
+    RayCastOptions {
+        aovs,
+        space: Space::View,
+        progress: false,
+        precision: Precision::F64,
+    }
+}
+
+/// `pairs` alternating reference renders (no AOVs) and comparisons of `t` against `r`.
+fn ratio_check(scene: &Scene, inputs: &CompareInputs, r: &Image, t: &Image, pairs: usize) {
     let time = |f: &dyn Fn()| {
         let s = Instant::now();
         f();
@@ -110,10 +145,10 @@ fn bench(c: &mut Criterion) {
     let (mut render, mut all, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..pairs.max(1) {
         render.push(time(&|| {
-            raycast::render(&scene, &ropt(false));
+            raycast::render(scene, &ropt(false));
         }));
         all.push(time(&|| {
-            metrics::compare(t, r, &inputs).unwrap();
+            metrics::compare(t, r, inputs).unwrap();
         }));
         ratio.push(all.last().unwrap() / render.last().unwrap());
     }
@@ -126,8 +161,11 @@ fn bench(c: &mut Criterion) {
     let (render_min, all_min) = (least(&render), least(&all));
     let (render, all, ratio) = (median(&mut render), median(&mut all), median(&mut ratio));
     eprintln!(
-        "{pairs} alternating pairs: reference render {:.1} ms, all metrics {:.1} ms (medians), \
-         ratio of medians {:.2}, median ratio {ratio:.2}; minima {:.1} and {:.1} ms, ratio {:.2}",
+        "{}x{}, {pairs} alternating pairs: reference render {:.1} ms, all metrics {:.1} ms \
+         (medians), ratio of medians {:.2}, median ratio {ratio:.2}; minima {:.1} and {:.1} ms, \
+         ratio {:.2}",
+        r.width,
+        r.height,
         render * 1e3,
         all * 1e3,
         all / render,
