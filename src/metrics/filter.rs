@@ -106,17 +106,9 @@ pub fn blur_samples_within<T: Sample>(
     spans: &[(usize, usize)],
 ) -> Vec<T> {
     assert_eq!(spans.len(), h, "one span per row");
-    let r = kernel.len() / 2;
-    // the columns of row y the row pass must give: the union of the spans of the rows
-    // whose column sums reach row y (those within r of it)
-    let reached: Vec<(usize, usize)> = (0..h)
-        .map(|y| {
-            spans[y.saturating_sub(r)..(y + r + 1).min(h)]
-                .iter()
-                .filter(|s| s.0 < s.1)
-                .fold((usize::MAX, 0), |(a, b), s| (a.min(s.0), b.max(s.1.min(w))))
-        })
-        .collect();
+    // the columns of row y the row pass must give: those of the rows whose column sums
+    // reach row y (within the kernel's radius of it)
+    let reached = span_hull(spans, kernel.len() / 2, 0, w);
     let mut across = vec![T::default(); w * h];
     across
         .par_chunks_mut(w.max(1))
@@ -137,6 +129,30 @@ pub fn blur_samples_within<T: Sample>(
             }
         });
     out
+}
+
+/// Per row `y`, the hull of the non-empty spans `(x0, x1)` of the rows within `grow` of `y`,
+/// widened by `widen` on either side and clamped to `[0, w)`; `(0, 0)` where there are none.
+pub fn span_hull(
+    spans: &[(usize, usize)],
+    grow: usize,
+    widen: usize,
+    w: usize,
+) -> Vec<(usize, usize)> {
+    let h = spans.len();
+    (0..h)
+        .map(|y| {
+            let (a, b) = spans[y.saturating_sub(grow)..(y + grow + 1).min(h)]
+                .iter()
+                .filter(|s| s.0 < s.1)
+                .fold((usize::MAX, 0), |(a, b), s| (a.min(s.0), b.max(s.1)));
+            if a < b {
+                (a.saturating_sub(widen), (b + widen).min(w))
+            } else {
+                (0, 0)
+            }
+        })
+        .collect()
 }
 
 /// A float type the filters run on.
@@ -350,18 +366,53 @@ mod tests {
         assert!(d[w + 1] && d[4 * w + 4] && !d[5 * w + 5] && d[w + 9]);
     }
 
+    /// A `w`×`h` plane with sample `i` (row-major) `f(i)`.
+    fn plane(w: usize, h: usize, f: impl Fn(usize) -> f32) -> Plane {
+        Plane {
+            width: w,
+            height: h,
+            data: (0..w * h).map(f).collect(),
+        }
+    }
+
+    #[test]
+    fn the_span_hull_is_the_brute_force_one() {
+        let w = 50;
+        let spans: Vec<(usize, usize)> = (0..23)
+            .map(|y| match y % 5 {
+                0 | 3 => (0, 0),
+                1 => (y, y + 3),
+                2 => (40, 50),
+                _ => (7, 9),
+            })
+            .collect();
+        for (grow, widen) in [(0, 0), (1, 0), (2, 4), (30, 1), (3, 60)] {
+            let hull = span_hull(&spans, grow, widen, w);
+            for y in 0..spans.len() {
+                // every column within `widen` of a span of a row within `grow`
+                let cols: Vec<usize> = (0..w)
+                    .filter(|&x| {
+                        (0..spans.len()).any(|yy| {
+                            let (a, b) = spans[yy];
+                            yy.abs_diff(y) <= grow && a < b && x + widen >= a && x < b + widen
+                        })
+                    })
+                    .collect();
+                let want = match (cols.first(), cols.last()) {
+                    (Some(&a), Some(&b)) => (a, b + 1),
+                    _ => (0, 0),
+                };
+                assert_eq!(hull[y], want, "grow {grow}, widen {widen}, row {y}");
+            }
+        }
+    }
+
     #[test]
     fn blurring_within_spans_gives_the_whole_blur_there_bit_for_bit() {
         // spans of every kind (empty, one pixel, full rows, at either border, widths not a
         // multiple of the register strip), kernels narrower and wider than the image
         let (w, h) = (157, 41);
-        let src = Plane {
-            width: w,
-            height: h,
-            data: (0..w * h)
-                .map(|i| ((i * 7919) % 1013) as f32 / 1013.0 - 0.3)
-                .collect(),
-        };
+        let src = plane(w, h, |i| ((i * 7919) % 1013) as f32 / 1013.0 - 0.3);
         let spans: Vec<(usize, usize)> = (0..h)
             .map(|y| match y % 7 {
                 0 => (0, 0),
@@ -396,11 +447,7 @@ mod tests {
         // against Σ_i Σ_j k_i k_j src(clamp(x + j − r), clamp(y + i − r)) summed rows first,
         // in the same order: the same bits
         let (w, h) = (70, 9);
-        let src = Plane {
-            width: w,
-            height: h,
-            data: (0..w * h).map(|i| ((i * 31) % 17) as f32 * 0.25).collect(),
-        };
+        let src = plane(w, h, |i| ((i * 31) % 17) as f32 * 0.25);
         let k = gaussian_kernel(1.7, 5);
         let b = blur(&src, &k);
         let r = 5isize;

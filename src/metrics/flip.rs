@@ -6,7 +6,7 @@
 //! rounding sets a floor: one 8-bit step of difference scores about 0.01 at 67 ppd.
 
 use super::Pooled;
-use super::filter::{convolve_column_span, convolve_row_span};
+use super::filter::{convolve_column_span, convolve_row_span, span_hull};
 use crate::image::Image;
 
 /// FLIP's default viewing condition: a 0.7 m wide 4K monitor seen from 0.7 m
@@ -482,26 +482,10 @@ pub fn ldr_flip(test8: &[u8], reference8: &[u8], w: usize, h: usize, ppd: f32) -
         })
         .collect();
     let same_row: Vec<bool> = differ.iter().map(|d| d.0 >= d.1).collect();
-    // the hull of the spans of the rows within `grow` of each row, widened by `widen`
-    let hull = |spans: &[(usize, usize)], grow: usize, widen: usize| -> Vec<(usize, usize)> {
-        (0..h)
-            .map(|y| {
-                let (a, b) = spans[y.saturating_sub(grow)..(y + grow + 1).min(h)]
-                    .iter()
-                    .filter(|s| s.0 < s.1)
-                    .fold((usize::MAX, 0), |(a, b), s| (a.min(s.0), b.max(s.1)));
-                if a < b {
-                    (a.saturating_sub(widen), (b + widen).min(w))
-                } else {
-                    (0, 0)
-                }
-            })
-            .collect()
-    };
-    let out_span = hull(&differ, reach, reach);
+    let out_span = span_hull(&differ, reach, reach, w);
     // the columns of each row the row pass must give: those the column passes of the rows
     // within reach read
-    let row_span = hull(&out_span, reach, 0);
+    let row_span = span_hull(&out_span, reach, 0, w);
     // the vertical passes of each row, per image: colour (4), then dx, dy, ddx, ddy of the
     // features — (output slot, row-filtered plane, kernel)
     let colour = k.colour();
