@@ -16,7 +16,8 @@
 //!
 //! Module map: [`scene`] (file → validated scene), [`geometry`] (meshes, shapes, normals),
 //! [`shading`] (the equation), [`raycast`] (the reference), [`raster`] (the interpolated
-//! models), [`image`] (buffers and files),
+//! models), [`gpu`] (the same models through a real GPU pipeline, wgpu), [`image`] (buffers
+//! and files),
 //! [`summary`] (the JSON record of a run), [`cli`] (the command line).
 
 #![warn(missing_docs)]
@@ -25,6 +26,7 @@ pub mod alloc;
 pub mod cli;
 pub mod experiments;
 pub mod geometry;
+pub mod gpu;
 pub mod image;
 pub mod math;
 pub mod metrics;

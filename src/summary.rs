@@ -25,6 +25,13 @@ pub enum Path {
         /// Perspective-correct or screen-linear.
         interpolation: crate::scene::Interpolation,
     },
+    /// The GPU's pipeline (wgpu).
+    Gpu {
+        /// Flat, Gouraud or Phong.
+        shading: crate::scene::ShadingMode,
+        /// Perspective-correct or screen-linear.
+        interpolation: crate::scene::Interpolation,
+    },
 }
 
 /// What the renderer counted (rays for the reference, triangles and fragments for the
@@ -36,10 +43,12 @@ pub enum Counts {
     RayCast(crate::raycast::Counts),
     /// The rasterizer's counts.
     Raster(RasterCounts),
+    /// The GPU's counts.
+    Gpu(crate::gpu::GpuCounts),
 }
 
 /// Timings in seconds.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct Timings {
     /// Reading the scene and its meshes, building normals.
     pub load_s: f64,
@@ -51,6 +60,10 @@ pub struct Timings {
     pub render_s: f64,
     /// Encoding and writing the image files (not this JSON).
     pub write_s: f64,
+    /// The GPU path: how it was timed (`clock`), upload, compile, draw and read-back, and
+    /// the extra frames' median (`frame_median_s`).
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub gpu: Option<crate::gpu::GpuTimings>,
 }
 
 /// The scene file a run used.
@@ -93,8 +106,11 @@ pub struct RenderSummary {
     pub render: RenderSettings,
     /// Effective camera.
     pub camera: Camera,
-    /// `"f64"` for the reference, `"f32"` for the rasterizer.
+    /// `"f64"` for the reference, `"f32"` for the rasterizer and the GPU.
     pub precision: &'static str,
+    /// The GPU path: the adapter that drew the image.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adapter: Option<crate::gpu::AdapterSummary>,
     /// Threads used.
     pub threads: usize,
     /// `[width, height]`.

@@ -2,6 +2,7 @@
 //! No rendering logic lives here.
 
 mod experiments;
+mod gpu;
 mod sweep;
 
 use std::path::{Path, PathBuf};
@@ -33,6 +34,9 @@ enum Command {
     /// Rasterize a scene with flat, Gouraud or Phong shading (the interpolated models the
     /// reference measures), in f32.
     Raster(RasterArgs),
+    /// Draw a scene with flat, Gouraud or Phong shading through the GPU's own pipeline
+    /// (wgpu: Vulkan, Metal, DX12 or GL; headless), with the same outputs as `raster`.
+    Gpu(gpu::GpuArgs),
     /// Compare a test image with a reference (EXR: linear floats; PNG: 8-bit values / 255):
     /// RMSE, MAE, max error and where, PSNR (tone-mapped, peak 1, and linear), relMSE,
     /// pooled percentiles and a histogram. Exit 1 if a --fail-above threshold is exceeded.
@@ -220,6 +224,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Render(a) => render(a),
         Command::Raster(a) => raster(a),
+        Command::Gpu(a) => gpu::gpu(a),
         Command::Compare(a) => compare(&a),
         Command::Report(a) => report(&a),
         Command::Sweep(a) => sweep::sweep(&a),
@@ -265,6 +270,9 @@ struct Frame {
     precision: &'static str,
     build_s: f64,
     render_s: f64,
+    /// The GPU path: its adapter and its own timings.
+    adapter: Option<crate::gpu::AdapterSummary>,
+    gpu_timings: Option<crate::gpu::GpuTimings>,
 }
 
 fn render(a: RenderArgs) -> Result<ExitCode> {
@@ -303,7 +311,7 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
             };
             let out = raycast::render_truth(scene, &opt, truth)
                 .expect("checked when the scene was adjusted");
-            Frame {
+            Ok(Frame {
                 image: out.image,
                 aovs: out.aovs,
                 plan: out.plan,
@@ -314,7 +322,9 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
                 },
                 build_s: out.build_s,
                 render_s: out.render_s,
-            }
+                adapter: None,
+                gpu_timings: None,
+            })
         },
         |_| summary::Path::RayCast { space, truth },
     )
@@ -351,7 +361,7 @@ fn raster(a: RasterArgs) -> Result<ExitCode> {
                 ..RasterOptions::of(scene)
             };
             let out = raster::render(scene, &opt);
-            Frame {
+            Ok(Frame {
                 image: out.image,
                 aovs: out.aovs,
                 plan: out.plan,
@@ -359,7 +369,9 @@ fn raster(a: RasterArgs) -> Result<ExitCode> {
                 precision: "f32",
                 build_s: out.build_s,
                 render_s: out.render_s,
-            }
+                adapter: None,
+                gpu_timings: None,
+            })
         },
         |scene| summary::Path::Raster {
             shading: scene.render.shading,
@@ -433,7 +445,7 @@ fn worker_pool(threads: Option<usize>) -> Result<(rayon::ThreadPool, usize)> {
 fn run_frame(
     a: &FrameArgs,
     adjust: impl FnOnce(&mut Scene) -> Result<()>,
-    compute: impl FnOnce(&Scene, bool) -> Frame + Send,
+    compute: impl FnOnce(&Scene, bool) -> Result<Frame> + Send,
     path: impl FnOnce(&Scene) -> summary::Path,
 ) -> Result<ExitCode> {
     let t_load = Instant::now();
@@ -467,7 +479,7 @@ fn run_frame(
         check_folder("--aov", dir)?;
     }
     let (pool, threads) = worker_pool(a.threads)?;
-    let out = pool.install(|| compute(&scene, a.aov.is_some()));
+    let out = pool.install(|| compute(&scene, a.aov.is_some()))?;
 
     let t_write = Instant::now();
     let (w, h) = (scene.render.width, scene.render.height);
@@ -513,6 +525,7 @@ fn run_frame(
             render: scene.render,
             camera: scene.camera,
             precision: out.precision,
+            adapter: out.adapter.clone(),
             threads,
             image_size: [w, h],
             objects: summary::objects(&scene),
@@ -525,6 +538,7 @@ fn run_frame(
                 build_s: out.build_s,
                 render_s: out.render_s,
                 write_s,
+                gpu: out.gpu_timings.clone(),
             },
             image_sha256: out.image.checksum(),
             outputs: written.clone(),

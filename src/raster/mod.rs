@@ -104,28 +104,28 @@ pub struct RasterOutput {
 }
 
 /// The scene in view space, f32 for shading, f64 clip coordinates for setup.
-struct Prepared {
+pub(crate) struct Prepared {
     /// View-space vertex positions.
-    pos: Vec<V3<f32>>,
+    pub(crate) pos: Vec<V3<f32>>,
     /// View-space unit vertex normals.
-    nrm: Vec<V3<f32>>,
+    pub(crate) nrm: Vec<V3<f32>>,
     /// Clip-space vertex positions.
-    clip: Vec<DVec4>,
-    triangles: Vec<[u32; 3]>,
+    pub(crate) clip: Vec<DVec4>,
+    pub(crate) triangles: Vec<[u32; 3]>,
     /// Per triangle: index into `materials`.
-    material_of: Vec<u32>,
+    pub(crate) material_of: Vec<u32>,
     /// Per triangle: the unit geometric normal (view space, from the winding).
-    face: Vec<V3<f32>>,
+    pub(crate) face: Vec<V3<f32>>,
     /// Per triangle: seen from its front (winding counter-clockwise towards the eye).
-    front: Vec<bool>,
+    pub(crate) front: Vec<bool>,
     /// Per triangle: non-zero area in 3D.
-    valid: Vec<bool>,
-    object_start: Vec<u32>,
-    materials: Vec<Material<f32>>,
-    lights: Vec<Light<f32>>,
+    pub(crate) valid: Vec<bool>,
+    pub(crate) object_start: Vec<u32>,
+    pub(crate) materials: Vec<Material<f32>>,
+    pub(crate) lights: Vec<Light<f32>>,
 }
 
-fn prepare(scene: &Scene) -> Prepared {
+pub(crate) fn prepare(scene: &Scene) -> Prepared {
     let view = scene.camera.view_from_world();
     let aspect = scene.render.width as f64 / scene.render.height as f64;
     let proj = scene.camera.clip_from_view(aspect);
@@ -175,7 +175,7 @@ fn prepare(scene: &Scene) -> Prepared {
 }
 
 impl Prepared {
-    fn object_of(&self, triangle: u32) -> u32 {
+    pub(crate) fn object_of(&self, triangle: u32) -> u32 {
         (self.object_start.partition_point(|&s| s <= triangle) - 1) as u32
     }
 }

@@ -1,0 +1,298 @@
+//! Finding an adapter and opening a device on it, headless (no window, no surface).
+
+use std::sync::{Arc, Mutex};
+
+use serde::Serialize;
+
+/// A graphics API wgpu can drive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// Vulkan (Linux, Windows, Android; lavapipe on a machine without a GPU).
+    Vulkan,
+    /// OpenGL / OpenGL ES (through EGL).
+    Gl,
+    /// Metal (macOS, iOS).
+    Metal,
+    /// Direct3D 12 (Windows).
+    Dx12,
+}
+
+impl BackendChoice {
+    fn backends(self) -> wgpu::Backends {
+        match self {
+            BackendChoice::Vulkan => wgpu::Backends::VULKAN,
+            BackendChoice::Gl => wgpu::Backends::GL,
+            BackendChoice::Metal => wgpu::Backends::METAL,
+            BackendChoice::Dx12 => wgpu::Backends::DX12,
+        }
+    }
+}
+
+/// What an adapter says about itself (`refshade gpu --list-adapters`, and the JSON).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct AdapterSummary {
+    /// The adapter's name (e.g. `llvmpipe (LLVM 15.0.6, 256 bits)`).
+    pub name: String,
+    /// `vulkan`, `gl`, `metal` or `dx12`.
+    pub backend: String,
+    /// `discrete-gpu`, `integrated-gpu`, `virtual-gpu`, `cpu` or `other`.
+    pub device_type: String,
+    /// The driver's name.
+    pub driver: String,
+    /// The driver's version string.
+    pub driver_info: String,
+    /// The adapter supports timestamp queries (GPU time of a pass).
+    pub timestamp_query: bool,
+    /// The adapter supports pipeline-statistics queries (shader invocation counts).
+    pub pipeline_statistics: bool,
+}
+
+impl AdapterSummary {
+    fn of(adapter: &wgpu::Adapter) -> Self {
+        let i = adapter.get_info();
+        let f = adapter.features();
+        AdapterSummary {
+            name: i.name,
+            backend: i.backend.to_str().to_string(),
+            device_type: match i.device_type {
+                wgpu::DeviceType::DiscreteGpu => "discrete-gpu",
+                wgpu::DeviceType::IntegratedGpu => "integrated-gpu",
+                wgpu::DeviceType::VirtualGpu => "virtual-gpu",
+                wgpu::DeviceType::Cpu => "cpu",
+                wgpu::DeviceType::Other => "other",
+            }
+            .into(),
+            driver: i.driver,
+            driver_info: i.driver_info,
+            timestamp_query: f.contains(wgpu::Features::TIMESTAMP_QUERY),
+            pipeline_statistics: f.contains(wgpu::Features::PIPELINE_STATISTICS_QUERY),
+        }
+    }
+
+    /// One line: name, backend, type, driver and its version.
+    pub fn line(&self) -> String {
+        format!(
+            "{} [{}, {}] driver {} {}",
+            self.name, self.backend, self.device_type, self.driver, self.driver_info
+        )
+    }
+}
+
+/// Why no device could be opened, or a device failed.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter at all, or none that matches the filters.
+    #[error("no GPU adapter{}: {}", filter_text(.wanted), found_text(.found))]
+    NoAdapter {
+        /// The `--adapter` / `--backend` filters given.
+        wanted: Vec<String>,
+        /// Every adapter found (one line each).
+        found: Vec<String>,
+    },
+    /// The scene or the frame needs more than the adapter allows.
+    #[error("{what} needs {needed} but the adapter's limit {limit} is {allowed}")]
+    Limit {
+        /// What was being drawn.
+        what: String,
+        /// The limit's wgpu name.
+        limit: &'static str,
+        /// What it would take.
+        needed: u64,
+        /// What the adapter allows.
+        allowed: u64,
+    },
+    /// The driver refused to open a device, or reported an error.
+    #[error("the GPU driver reported: {0}")]
+    Driver(String),
+    /// The device was lost (reset, removed, or a timeout).
+    #[error("the GPU device was lost: {0}")]
+    Lost(String),
+}
+
+fn filter_text(wanted: &[String]) -> String {
+    if wanted.is_empty() {
+        String::new()
+    } else {
+        format!(" matching {}", wanted.join(" and "))
+    }
+}
+
+fn found_text(found: &[String]) -> String {
+    if found.is_empty() {
+        "wgpu found none (on Linux without a GPU, install Mesa's lavapipe: apt-get install \
+         mesa-vulkan-drivers)"
+            .into()
+    } else {
+        format!("found {}", found.join("; "))
+    }
+}
+
+/// Which adapter to take.
+#[derive(Clone, Debug, Default)]
+pub struct AdapterFilter {
+    /// A case-insensitive substring of the adapter's name.
+    pub name: Option<String>,
+    /// Only this API.
+    pub backend: Option<BackendChoice>,
+}
+
+fn instance(backends: wgpu::Backends) -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = backends;
+    // validation layers are for development; they need the Vulkan SDK and slow every call
+    desc.flags = wgpu::InstanceFlags::empty();
+    wgpu::Instance::new(desc)
+}
+
+/// Every adapter wgpu finds, on every API compiled in (or the one named).
+pub fn list_adapters(backend: Option<BackendChoice>) -> Vec<AdapterSummary> {
+    let backends = backend.map_or(wgpu::Backends::all(), |b| b.backends());
+    let inst = instance(backends);
+    pollster::block_on(inst.enumerate_adapters(backends))
+        .iter()
+        .map(AdapterSummary::of)
+        .collect()
+}
+
+/// An open device: the adapter, its device and queue, and what it can do.
+pub struct Gpu {
+    /// What the adapter says about itself.
+    pub adapter: AdapterSummary,
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// The limits the device was opened with (the adapter's own: the scene decides what it
+    /// needs, and a frame is split or refused against these).
+    pub limits: wgpu::Limits,
+    /// Timestamp queries are enabled.
+    pub timestamps: bool,
+    /// Pipeline-statistics queries are enabled.
+    pub statistics: bool,
+    /// The first device-lost or uncaptured error the driver reported.
+    fault: Arc<Mutex<Option<GpuError>>>,
+}
+
+impl Gpu {
+    /// Opens the first adapter that passes `filter`, preferring real GPUs (discrete, then
+    /// integrated, virtual, other) over CPU adapters and Vulkan/Metal/DX12 over GL.
+    pub fn open(filter: &AdapterFilter) -> Result<Gpu, GpuError> {
+        let backends = filter
+            .backend
+            .map_or(wgpu::Backends::all(), |b| b.backends());
+        let inst = instance(backends);
+        let adapters = pollster::block_on(inst.enumerate_adapters(backends));
+        let found: Vec<String> = adapters
+            .iter()
+            .map(|a| AdapterSummary::of(a).line())
+            .collect();
+        let needle = filter.name.as_ref().map(|s| s.to_lowercase());
+        let rank = |a: &wgpu::Adapter| {
+            let i = a.get_info();
+            let ty = match i.device_type {
+                wgpu::DeviceType::DiscreteGpu => 0,
+                wgpu::DeviceType::IntegratedGpu => 1,
+                wgpu::DeviceType::VirtualGpu => 2,
+                wgpu::DeviceType::Other => 3,
+                wgpu::DeviceType::Cpu => 4,
+            };
+            (ty, (i.backend == wgpu::Backend::Gl) as u8)
+        };
+        let chosen = adapters
+            .into_iter()
+            .filter(|a| {
+                needle
+                    .as_ref()
+                    .is_none_or(|n| a.get_info().name.to_lowercase().contains(n))
+            })
+            .min_by_key(rank);
+        let Some(adapter) = chosen else {
+            let mut wanted = Vec::new();
+            if let Some(n) = &filter.name {
+                wanted.push(format!("--adapter {n:?}"));
+            }
+            if let Some(b) = filter.backend {
+                wanted.push(format!("--backend {:?}", b).to_lowercase());
+            }
+            return Err(GpuError::NoAdapter { wanted, found });
+        };
+        Self::open_adapter(adapter)
+    }
+
+    fn open_adapter(adapter: wgpu::Adapter) -> Result<Gpu, GpuError> {
+        let summary = AdapterSummary::of(&adapter);
+        let optional = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::PIPELINE_STATISTICS_QUERY;
+        let features = adapter.features() & optional;
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("refshade"),
+            required_features: features,
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::Driver(format!("{} ({}): {e}", summary.name, summary.backend)))?;
+        let fault = Arc::new(Mutex::new(None));
+        let f = fault.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            // the device is dropped at exit too; only an unexpected loss is a fault
+            if reason != wgpu::DeviceLostReason::Destroyed {
+                let mut g = f.lock().unwrap();
+                g.get_or_insert(GpuError::Lost(format!("{reason:?}: {message}")));
+            }
+        });
+        let f = fault.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let mut g = f.lock().unwrap();
+            g.get_or_insert(GpuError::Driver(e.to_string()));
+        }));
+        Ok(Gpu {
+            adapter: summary,
+            device,
+            queue,
+            limits,
+            timestamps: features.contains(wgpu::Features::TIMESTAMP_QUERY),
+            statistics: features.contains(wgpu::Features::PIPELINE_STATISTICS_QUERY),
+            fault,
+        })
+    }
+
+    /// The first fault reported since the device was opened, if any (then nothing computed
+    /// on the device since can be trusted).
+    pub fn check(&self) -> Result<(), GpuError> {
+        match self.fault.lock().unwrap().take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Blocks until all submitted work is done; a lost device or timeout is an error.
+    pub fn wait(&self) -> Result<(), GpuError> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Lost(e.to_string()))?;
+        self.check()
+    }
+
+    /// Reads `size` bytes of a `MAP_READ` buffer back to the CPU (blocking).
+    pub fn read_buffer(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
+        let slice = buffer.slice(0..size);
+        let status = Arc::new(Mutex::new(None));
+        let s = status.clone();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            *s.lock().unwrap() = Some(r);
+        });
+        self.wait()?;
+        match status.lock().unwrap().take() {
+            Some(Ok(())) => {}
+            Some(Err(e)) => return Err(GpuError::Driver(format!("mapping a buffer: {e}"))),
+            None => return Err(GpuError::Driver("a buffer was never mapped".into())),
+        }
+        let bytes = slice
+            .get_mapped_range()
+            .map_err(|e| GpuError::Driver(format!("mapping a buffer: {e}")))?
+            .to_vec();
+        buffer.unmap();
+        Ok(bytes)
+    }
+}

@@ -1,0 +1,212 @@
+//! The GPU's shaders and pipelines: the WGSL sources, the plan as override constants, and
+//! the render targets split into passes that fit the adapter's attachment limits.
+
+use crate::scene::{FlatAt, Interpolation, ShadingMode, Viewer};
+use crate::shading::{Plan, Specular};
+
+/// The illumination model in WGSL (the one copy the GPU runs).
+pub const ILLUMINATE_WGSL: &str = include_str!("illuminate.wgsl");
+/// The vertex and fragment stages.
+pub const RASTER_WGSL: &str = include_str!("raster.wgsl");
+
+/// One render target of a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    /// `I` (rgb) and coverage (a = 1 where a triangle is drawn).
+    Beauty,
+    /// The scene triangle id (R32Uint).
+    TriangleId,
+    /// Emissive term (rgb) and the distance from the eye (a).
+    EmissiveDepth,
+    /// Ambient term (rgb) and the normal's x (a).
+    AmbientNx,
+    /// Diffuse term (rgb) and the normal's y (a).
+    DiffuseNy,
+    /// Specular term (rgb) and the normal's z (a).
+    SpecularNz,
+}
+
+impl Target {
+    /// The texture format.
+    pub fn format(self) -> wgpu::TextureFormat {
+        match self {
+            Target::TriangleId => wgpu::TextureFormat::R32Uint,
+            _ => wgpu::TextureFormat::Rgba32Float,
+        }
+    }
+    /// Bytes per texel.
+    pub fn bytes(self) -> u32 {
+        match self {
+            Target::TriangleId => 4,
+            _ => 16,
+        }
+    }
+    fn field(self) -> (&'static str, &'static str, &'static str) {
+        // (name, WGSL type, value from the Shaded `s`)
+        match self {
+            Target::Beauty => ("beauty", "vec4<f32>", "vec4<f32>(s.total, 1.0)"),
+            Target::TriangleId => ("triangle", "u32", "s.triangle"),
+            Target::EmissiveDepth => ("emissive", "vec4<f32>", "vec4<f32>(s.terms.emissive, s.depth)"),
+            Target::AmbientNx => ("ambient", "vec4<f32>", "vec4<f32>(s.terms.ambient, s.n.x)"),
+            Target::DiffuseNy => ("diffuse", "vec4<f32>", "vec4<f32>(s.terms.diffuse, s.n.y)"),
+            Target::SpecularNz => ("specular", "vec4<f32>", "vec4<f32>(s.terms.specular, s.n.z)"),
+        }
+    }
+}
+
+/// The frame's targets grouped into passes: each pass redraws the scene (with its own
+/// depth test, the same for every pass) and writes at most `max_attachments` targets of at
+/// most `max_bytes` bytes per sample (WebGPU's default limits are 8 and 32; a frame with
+/// every AOV needs 84).
+pub fn passes(targets: &[Target], max_attachments: u32, max_bytes: u32) -> Vec<Vec<Target>> {
+    let mut out: Vec<Vec<Target>> = Vec::new();
+    let mut bytes = 0;
+    for &t in targets {
+        let fits = out
+            .last()
+            .is_some_and(|p| p.len() < max_attachments as usize && bytes + t.bytes() <= max_bytes);
+        if !fits {
+            out.push(Vec::new());
+            bytes = 0;
+        }
+        out.last_mut().expect("a pass").push(t);
+        bytes += t.bytes();
+    }
+    out
+}
+
+/// The WGSL of one pass: the illumination model, the stages, and a fragment entry point
+/// `fs_pass` that writes the pass's targets (locations 0, 1, … in order).
+pub fn source(shading: ShadingMode, interpolation: Interpolation, pass: &[Target]) -> String {
+    let smooth = match interpolation {
+        Interpolation::Perspective => "perspective",
+        Interpolation::Screen => "linear",
+    };
+    let terms = match shading {
+        ShadingMode::Flat => "flat",
+        _ => smooth,
+    };
+    let stages = RASTER_WGSL
+        .replace("$SMOOTH", smooth)
+        .replace("$FLAT_TERMS", terms);
+    let mut fields = String::new();
+    let mut writes = String::new();
+    for (k, t) in pass.iter().enumerate() {
+        let (name, ty, value) = t.field();
+        fields.push_str(&format!("    @location({k}) {name}: {ty},\n"));
+        writes.push_str(&format!("    o.{name} = {value};\n"));
+    }
+    format!(
+        "{ILLUMINATE_WGSL}\n{stages}\n// generated: this pass's targets\nstruct PassOut {{\n{fields}}}\n\n\
+         @fragment\nfn fs_pass(in: Varyings) -> PassOut {{\n    let s = shade_fragment(in);\n    \
+         var o: PassOut;\n{writes}    return o;\n}}\n"
+    )
+}
+
+/// The override constants of illuminate.wgsl for a plan: every term the plan switches off
+/// is compiled out.
+pub fn plan_constants(plan: &Plan) -> Vec<(&'static str, f64)> {
+    let b = |x: bool| if x { 1.0 } else { 0.0 };
+    vec![
+        ("EMISSIVE", b(plan.emissive)),
+        ("AMBIENT", b(plan.ambient)),
+        ("DIFFUSE", b(plan.diffuse)),
+        (
+            "SPECULAR",
+            match plan.specular {
+                None => 0.0,
+                Some(Specular::Phong) => 1.0,
+                Some(Specular::Blinn) => 2.0,
+            },
+        ),
+        ("POSITIONAL", b(plan.distance)),
+        ("ATTENUATION", b(plan.attenuation)),
+        ("SPOT", b(plan.spot)),
+    ]
+}
+
+/// The frame's settings as the override constants of raster.wgsl, for one pass.
+pub struct FrameConstants {
+    /// Flat, Gouraud or Phong.
+    pub shading: ShadingMode,
+    /// `render.flat_at`.
+    pub flat_at: FlatAt,
+    /// `render.two_sided`.
+    pub two_sided: bool,
+    /// `render.viewer`.
+    pub viewer: Viewer,
+}
+
+impl FrameConstants {
+    /// The constants for a pass writing `pass`.
+    pub fn constants(&self, pass: &[Target]) -> Vec<(&'static str, f64)> {
+        let b = |x: bool| if x { 1.0 } else { 0.0 };
+        let has = |t: Target| pass.contains(&t);
+        vec![
+            (
+                "SHADING",
+                match self.shading {
+                    ShadingMode::Flat => 0.0,
+                    ShadingMode::Gouraud => 1.0,
+                    ShadingMode::Phong => 2.0,
+                },
+            ),
+            ("FLAT_FIRST", b(self.flat_at == FlatAt::FirstVertex)),
+            ("TWO_SIDED", b(self.two_sided)),
+            ("VIEWER_LOCAL", b(self.viewer == Viewer::Local)),
+            (
+                "WANT_TERMS",
+                b(pass.iter().any(|t| {
+                    matches!(
+                        t,
+                        Target::EmissiveDepth
+                            | Target::AmbientNx
+                            | Target::DiffuseNy
+                            | Target::SpecularNz
+                    )
+                })),
+            ),
+            (
+                "WANT_NORMAL",
+                b(has(Target::AmbientNx) || has(Target::DiffuseNy) || has(Target::SpecularNz)),
+            ),
+            ("WANT_DEPTH", b(has(Target::EmissiveDepth))),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passes_respect_the_limits() {
+        use Target::*;
+        let all = [
+            Beauty,
+            TriangleId,
+            EmissiveDepth,
+            AmbientNx,
+            DiffuseNy,
+            SpecularNz,
+        ];
+        // WebGPU's defaults: 8 attachments, 32 bytes per sample
+        assert_eq!(
+            passes(&all, 8, 32),
+            vec![
+                vec![Beauty, TriangleId],
+                vec![EmissiveDepth, AmbientNx],
+                vec![DiffuseNy, SpecularNz]
+            ]
+        );
+        assert_eq!(passes(&all, 8, 128), vec![all.to_vec()]);
+        assert_eq!(passes(&all, 4, 128).len(), 2);
+        assert_eq!(passes(&[Beauty], 8, 32), vec![vec![Beauty]]);
+        for (n, b) in [(1, 16), (2, 20), (3, 36), (8, 32), (8, 84)] {
+            for p in passes(&all, n, b) {
+                assert!(p.len() <= n as usize);
+                assert!(p.iter().map(|t| t.bytes()).sum::<u32>() <= b);
+            }
+        }
+    }
+}

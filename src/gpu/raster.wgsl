@@ -1,0 +1,191 @@
+// The GPU's rasterization path: flat, Gouraud and Phong shading through `illuminate`
+// (illuminate.wgsl, prepended to this file). Everything is in view space; the clip matrix is
+// `raster`'s gluPerspective converted to the API's depth range (gpu::clip_from_view).
+//
+// Geometry is pulled from storage buffers ("vertex pulling"): the draw is non-indexed,
+// three invocations per triangle, so `vertex_index / 3` is the triangle and every corner can
+// read its triangle's data — the same triangle ids as the reference on every adapter, with
+// no optional feature. The `$SMOOTH` and `$FLAT_TERMS` markers are replaced by the
+// interpolation qualifiers of the frame (perspective or linear; flat for flat shading).
+
+// 0: flat, 1: Gouraud, 2: Phong
+override SHADING: u32 = 2u;
+// flat shading lights the first vertex (true) or the centroid (false)
+override FLAT_FIRST: bool = false;
+// render.two_sided: back faces are lit with −N
+override TWO_SIDED: bool = false;
+// render.viewer: local (V = −P/|P|) or infinite (V = +z)
+override VIEWER_LOCAL: bool = true;
+// the pass writes the terms, the normal or the depth (AOV passes) besides the beauty image
+override WANT_TERMS: bool = false;
+override WANT_NORMAL: bool = false;
+override WANT_DEPTH: bool = false;
+
+struct Frame {
+    clip_from_view: mat4x4<f32>,
+    ambient: vec3<f32>,
+    light_count: u32,
+}
+
+struct Vertex {
+    position: vec3<f32>,
+    // Gouraud: the material the vertex is lit with (as `raster`: the last triangle's)
+    material: u32,
+}
+
+struct Triangle {
+    // unit geometric normal from the winding (view space)
+    face: vec3<f32>,
+    // bits 0..29: material; bit 30: seen from the front; bit 31: non-zero area
+    packed: u32,
+}
+
+struct Chunk {
+    // scene triangle id of this draw's first triangle
+    first_triangle: u32,
+}
+
+@group(0) @binding(1) var<uniform> frame: Frame;
+@group(0) @binding(2) var<storage, read> materials: array<Material>;
+@group(1) @binding(0) var<storage, read> vertices: array<Vertex>;
+@group(1) @binding(1) var<storage, read> normals: array<vec4<f32>>;
+@group(1) @binding(2) var<storage, read> indices: array<u32>;
+@group(1) @binding(3) var<storage, read> triangles: array<Triangle>;
+@group(1) @binding(4) var<uniform> chunk: Chunk;
+
+const MATERIAL_MASK: u32 = 0x3fffffffu;
+const FRONT_BIT: u32 = 0x40000000u;
+const VALID_BIT: u32 = 0x80000000u;
+
+struct Varyings {
+    @builtin(position) clip: vec4<f32>,
+    // the triangle within the chunk (flat: the first vertex's, which all corners share)
+    @location(0) @interpolate(flat) triangle: u32,
+    @location(1) @interpolate($SMOOTH) p: vec3<f32>,
+    @location(2) @interpolate($SMOOTH) n: vec3<f32>,
+    @location(3) @interpolate($FLAT_TERMS) total: vec3<f32>,
+    @location(4) @interpolate($FLAT_TERMS) emissive: vec3<f32>,
+    @location(5) @interpolate($FLAT_TERMS) ambient: vec3<f32>,
+    @location(6) @interpolate($FLAT_TERMS) diffuse: vec3<f32>,
+    @location(7) @interpolate($FLAT_TERMS) specular: vec3<f32>,
+}
+
+fn view_vector(p: vec3<f32>) -> vec3<f32> {
+    if VIEWER_LOCAL {
+        // (−p).try_normalize(), +z where p is the eye
+        let l = sqrt(dot(p, p));
+        if l > 0.0 && l <= 3.4028235e38 {
+            return -p * (1.0 / l);
+        }
+    }
+    return vec3<f32>(0.0, 0.0, 1.0);
+}
+
+// n / |n| where that is defined (V3::try_normalize), else `fallback`.
+fn normalize_or(n: vec3<f32>, fallback: vec3<f32>) -> vec3<f32> {
+    let l = sqrt(dot(n, n));
+    if l > 0.0 && l <= 3.4028235e38 {
+        return n * (1.0 / l);
+    }
+    return fallback;
+}
+
+// shading::orient_normal: −N for a back face when two-sided.
+fn orient(n: vec3<f32>, front: bool) -> vec3<f32> {
+    if TWO_SIDED && !front {
+        return -n;
+    }
+    return n;
+}
+
+fn shade_point(material: u32, p: vec3<f32>, n: vec3<f32>) -> Terms {
+    return illuminate(materials[material], p, n, view_vector(p), frame.ambient,
+                      frame.light_count);
+}
+
+@vertex
+fn vs_main(@builtin(vertex_index) index: u32) -> Varyings {
+    let t = index / 3u;
+    let corner = index - 3u * t;
+    let tri = triangles[t];
+    let vi = indices[index];
+    let vert = vertices[vi];
+    var out: Varyings;
+    out.triangle = t;
+    if (tri.packed & VALID_BIT) == 0u {
+        // zero area in 3D: no path draws it (z < 0 is outside the clip volume)
+        out.clip = vec4<f32>(0.0, 0.0, -1.0, 1.0);
+        return out;
+    }
+    let front = (tri.packed & FRONT_BIT) != 0u;
+    out.clip = frame.clip_from_view * vec4<f32>(vert.position, 1.0);
+    out.p = vert.position;
+    out.n = normals[vi].xyz;
+    var lit: Terms;
+    var shaded = false;
+    if SHADING == 0u {
+        // flat: one evaluation per triangle, on its first corner (the provoking vertex,
+        // whose flat outputs every fragment receives), with the face normal
+        if corner == 0u {
+            var at = vert.position;
+            if !FLAT_FIRST {
+                let b = vertices[indices[index + 1u]].position;
+                let c = vertices[indices[index + 2u]].position;
+                at = (vert.position + b + c) * (1.0 / 3.0);
+            }
+            lit = shade_point(tri.packed & MATERIAL_MASK, at, orient(tri.face, front));
+            shaded = true;
+        }
+    } else if SHADING == 1u {
+        // Gouraud: the equation at the vertex, on the side this triangle shows
+        lit = shade_point(vert.material, vert.position, orient(out.n, front));
+        shaded = true;
+    }
+    if shaded {
+        out.total = terms_total(lit);
+        out.emissive = lit.emissive;
+        out.ambient = lit.ambient;
+        out.diffuse = lit.diffuse;
+        out.specular = lit.specular;
+    }
+    return out;
+}
+
+// What one fragment produces; the generated entry point writes the parts its pass wants.
+struct Shaded {
+    total: vec3<f32>,
+    terms: Terms,
+    n: vec3<f32>,
+    depth: f32,
+    triangle: u32,
+}
+
+fn shade_fragment(in: Varyings) -> Shaded {
+    let tri = triangles[in.triangle];
+    let front = (tri.packed & FRONT_BIT) != 0u;
+    var s: Shaded;
+    s.triangle = chunk.first_triangle + in.triangle;
+    if SHADING == 2u || WANT_NORMAL {
+        // interpolated normals that cancel fall back to the face normal, as in `raster`
+        s.n = orient(normalize_or(in.n, tri.face), front);
+    }
+    if SHADING == 0u {
+        s.n = orient(tri.face, front);
+    }
+    if WANT_DEPTH {
+        s.depth = sqrt(dot(in.p, in.p));
+    }
+    if SHADING == 2u {
+        s.terms = shade_point(tri.packed & MATERIAL_MASK, in.p, s.n);
+        s.total = terms_total(s.terms);
+    } else {
+        s.total = in.total;
+        if WANT_TERMS {
+            s.terms.emissive = in.emissive;
+            s.terms.ambient = in.ambient;
+            s.terms.diffuse = in.diffuse;
+            s.terms.specular = in.specular;
+        }
+    }
+    return s;
+}
