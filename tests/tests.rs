@@ -10,6 +10,8 @@ mod closed_form;
 mod compare;
 /// `refshade experiments`: every claim's machinery on tiny images, the page and JSON.
 mod experiments;
+/// The GPU path: WGSL against Rust, the frame against the reference and `raster`.
+mod gpu;
 /// Numerical stability at the extremes, through every path.
 mod extremes;
 /// Normals under transforms.

@@ -52,7 +52,7 @@ pub(super) fn gpu(a: GpuArgs) -> Result<ExitCode> {
             .into());
         }
         for s in found {
-            println!("{}", s.line());
+            println!("{}\n    {}", s.line(), s.details());
         }
         return Ok(ExitCode::SUCCESS);
     }

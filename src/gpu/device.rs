@@ -46,6 +46,37 @@ pub struct AdapterSummary {
     pub timestamp_query: bool,
     /// The adapter supports pipeline-statistics queries (shader invocation counts).
     pub pipeline_statistics: bool,
+    /// The limits that decide how a frame is drawn: the largest image side, colour
+    /// attachments and their bytes per sample (the passes), and the storage buffer binding
+    /// size (the draws).
+    pub limits: LimitsSummary,
+}
+
+/// The adapter limits refshade's frames depend on.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq)]
+pub struct LimitsSummary {
+    /// `max_texture_dimension_2d`.
+    pub max_texture_dimension_2d: u32,
+    /// `max_color_attachments`.
+    pub max_color_attachments: u32,
+    /// `max_color_attachment_bytes_per_sample`.
+    pub max_color_attachment_bytes_per_sample: u32,
+    /// `max_storage_buffer_binding_size`.
+    pub max_storage_buffer_binding_size: u64,
+    /// `max_buffer_size`.
+    pub max_buffer_size: u64,
+}
+
+impl LimitsSummary {
+    fn of(l: &wgpu::Limits) -> Self {
+        LimitsSummary {
+            max_texture_dimension_2d: l.max_texture_dimension_2d,
+            max_color_attachments: l.max_color_attachments,
+            max_color_attachment_bytes_per_sample: l.max_color_attachment_bytes_per_sample,
+            max_storage_buffer_binding_size: l.max_storage_buffer_binding_size,
+            max_buffer_size: l.max_buffer_size,
+        }
+    }
 }
 
 impl AdapterSummary {
@@ -67,6 +98,7 @@ impl AdapterSummary {
             driver_info: i.driver_info,
             timestamp_query: f.contains(wgpu::Features::TIMESTAMP_QUERY),
             pipeline_statistics: f.contains(wgpu::Features::PIPELINE_STATISTICS_QUERY),
+            limits: LimitsSummary::of(&adapter.limits()),
         }
     }
 
@@ -75,6 +107,21 @@ impl AdapterSummary {
         format!(
             "{} [{}, {}] driver {} {}",
             self.name, self.backend, self.device_type, self.driver, self.driver_info
+        )
+    }
+
+    /// The optional features and the limits, for `--list-adapters`.
+    pub fn details(&self) -> String {
+        let l = &self.limits;
+        let yn = |b: bool| if b { "yes" } else { "no" };
+        format!(
+            "timestamps {}, pipeline statistics {}; image side <= {}, {} colour attachments of <= {} bytes per sample, storage bindings <= {} MiB",
+            yn(self.timestamp_query),
+            yn(self.pipeline_statistics),
+            l.max_texture_dimension_2d,
+            l.max_color_attachments,
+            l.max_color_attachment_bytes_per_sample,
+            l.max_storage_buffer_binding_size >> 20
         )
     }
 }
@@ -178,11 +225,34 @@ impl Gpu {
     /// Opens the first adapter that passes `filter`, preferring real GPUs (discrete, then
     /// integrated, virtual, other) over CPU adapters and Vulkan/Metal/DX12 over GL.
     pub fn open(filter: &AdapterFilter) -> Result<Gpu, GpuError> {
-        let backends = filter
-            .backend
-            .map_or(wgpu::Backends::all(), |b| b.backends());
-        let inst = instance(backends);
-        let adapters = pollster::block_on(inst.enumerate_adapters(backends));
+        Self::open_with(filter, None)
+    }
+
+    /// [`Gpu::open`], with the device's limits lowered to `limits` where given (to check
+    /// that a frame split for smaller limits is the same frame).
+    pub fn open_with(filter: &AdapterFilter, limits: Option<wgpu::Limits>) -> Result<Gpu, GpuError> {
+        // GL only when asked for or when nothing else is there: it is the least direct
+        // path, and probing EGL prints warnings of its own on headless machines
+        let tiers = match filter.backend {
+            Some(b) => vec![b.backends()],
+            None => vec![wgpu::Backends::PRIMARY, wgpu::Backends::GL],
+        };
+        let mut adapters = Vec::new();
+        for backends in tiers {
+            let inst = instance(backends);
+            adapters = pollster::block_on(inst.enumerate_adapters(backends));
+            let any = adapters.iter().any(|a| {
+                filter.name.as_ref().is_none_or(|n| {
+                    a.get_info().name.to_lowercase().contains(&n.to_lowercase())
+                })
+            });
+            if any {
+                break;
+            }
+        }
+        if adapters.is_empty() && filter.backend.is_none() {
+            adapters = pollster::block_on(instance(wgpu::Backends::all()).enumerate_adapters(wgpu::Backends::all()));
+        }
         let found: Vec<String> = adapters
             .iter()
             .map(|a| AdapterSummary::of(a).line())
@@ -217,14 +287,17 @@ impl Gpu {
             }
             return Err(GpuError::NoAdapter { wanted, found });
         };
-        Self::open_adapter(adapter)
+        Self::open_adapter(adapter, limits)
     }
 
-    fn open_adapter(adapter: wgpu::Adapter) -> Result<Gpu, GpuError> {
+    fn open_adapter(adapter: wgpu::Adapter, lower: Option<wgpu::Limits>) -> Result<Gpu, GpuError> {
         let summary = AdapterSummary::of(&adapter);
         let optional = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::PIPELINE_STATISTICS_QUERY;
         let features = adapter.features() & optional;
-        let limits = adapter.limits();
+        let limits = match lower {
+            Some(l) => l.or_worse_values_from(&adapter.limits()),
+            None => adapter.limits(),
+        };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("refshade"),
             required_features: features,
