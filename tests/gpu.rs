@@ -8,6 +8,8 @@
 use std::sync::OnceLock;
 
 use refshade::gpu::{self, AdapterFilter, Gpu, GpuOptions, GpuOutput};
+
+use crate::common::{raster, render};
 use refshade::math::{Rgb, V3};
 use refshade::scene::{Interpolation, Scene, ShadingMode};
 use refshade::shading::{self, Emitter, Light, Material, Model, Plan, SurfacePoint, Terms};
@@ -451,4 +453,254 @@ fn wgsl_illuminate_matches_rust() {
     for (label, (n, skipped, _)) in &report {
         assert!(*skipped * 50 <= *n, "{label}: {skipped} of {n} cases skipped");
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// §3: the frame against the reference and against `raster`.
+// ---------------------------------------------------------------------------------------
+
+/// Every scene of scenes/ (with scenes/shared/ when ../shared/meshes is there), at 200×150,
+/// one sample, no shadows (no rasterizer casts them).
+fn gpu_scenes() -> Vec<(std::path::PathBuf, Scene)> {
+    let shared = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/meshes")
+        .is_dir();
+    crate::common::scene_files(shared)
+        .into_iter()
+        .map(|p| {
+            let mut s = Scene::load(&p).unwrap();
+            s.render.width = 200;
+            s.render.height = 150;
+            s.render.spp = 1;
+            s.render.shadows = false;
+            (p, s)
+        })
+        .collect()
+}
+
+/// On every scene, with Phong shading (perspective): the triangle ids equal the reference's
+/// on ≥ 99.5% of covered pixels, and where they agree the image is within 1e-4 of the f64
+/// reference on ≥ 99.9% of the pixels (every channel). Flat and Gouraud render every scene
+/// too, finite, covering the same pixels as Phong.
+#[test]
+fn ids_and_phong_match_the_reference_on_every_scene() {
+    let Some(g) = device() else { return };
+    let (mut covered, mut agree, mut close) = (0usize, 0usize, 0usize);
+    for (path, s) in gpu_scenes() {
+        let r = render(&s);
+        let p = gpu_frame(g, &s, ShadingMode::Phong, Interpolation::Perspective);
+        let (ra, pa) = (r.aovs.as_ref().unwrap(), p.aovs.as_ref().unwrap());
+        let (mut c, mut a, mut near) = (0, 0, 0);
+        for i in 0..ra.triangle_id.len() {
+            if ra.triangle_id[i] == u32::MAX && pa.triangle_id[i] == u32::MAX {
+                continue;
+            }
+            c += 1;
+            if ra.triangle_id[i] != pa.triangle_id[i] {
+                continue;
+            }
+            a += 1;
+            let d = (0..3)
+                .map(|k| (r.image.pixels[i][k] as f64 - p.image.pixels[i][k] as f64).abs())
+                .fold(0.0, f64::max);
+            near += (d <= 1e-4) as usize;
+        }
+        let (fa, fc) = (a as f64 / c.max(1) as f64, near as f64 / a.max(1) as f64);
+        eprintln!("{}: ids {fa:.5} of {c} covered, phong within 1e-4 on {fc:.5}", path.display());
+        assert!(fa >= 0.995, "{}: ids agree on {fa:.5} of covered pixels", path.display());
+        assert!(fc >= 0.999, "{}: phong within 1e-4 on {fc:.5} of agreeing pixels", path.display());
+        for shading in [ShadingMode::Flat, ShadingMode::Gouraud] {
+            let f = gpu_frame(g, &s, shading, Interpolation::Perspective);
+            assert_eq!(f.image.non_finite_count(), 0, "{}: {shading:?}", path.display());
+            assert_eq!(
+                f.aovs.as_ref().unwrap().triangle_id,
+                pa.triangle_id,
+                "{}: {shading:?} covers other pixels than Phong",
+                path.display()
+            );
+            assert_eq!(f.counts.covered_pixels, p.counts.covered_pixels);
+        }
+        covered += c;
+        agree += a;
+        close += near;
+    }
+    eprintln!(
+        "gpu vs reference: ids agree on {agree} of {covered} covered pixels ({:.4}%), phong within 1e-4 on {:.4}% of those",
+        100.0 * agree as f64 / covered as f64,
+        100.0 * close as f64 / agree as f64
+    );
+}
+
+/// What `raster` lights each vertex of a triangle with (Gouraud), recomputed here from the
+/// scene with the public shading code: view space, f32, the vertex normal oriented by the
+/// triangle's facing. Returns, per scene triangle, the three vertex colours `I` and the
+/// triangle's corners in pixels with their `w`.
+fn vertex_colours(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3])>> {
+    let view = s.camera.view_from_world();
+    let (w, h) = (s.render.width as f64, s.render.height as f64);
+    let proj = s.camera.clip_from_view(w / h);
+    let plan = s.plan();
+    let lights: Vec<Light<f32>> = s.lights.iter().map(|l| l.transformed(&view).cast()).collect();
+    let a = s.ambient;
+    let ambient = Rgb::new(a.r as f32, a.g as f32, a.b as f32);
+    let mut out = Vec::new();
+    for o in &s.objects {
+        let m = o.mesh_in(&view);
+        // as raster: a vertex takes the material of the last triangle that uses it
+        let mut vm = vec![0u32; m.positions.len()];
+        for (t, tri) in m.triangles.iter().enumerate() {
+            for &v in tri {
+                vm[v as usize] = m.material_ids[t];
+            }
+        }
+        for (t, tri) in m.triangles.iter().enumerate() {
+            let [pa, pb, pc] = m.corners(t);
+            let ng = (pb - pa).cross(pc - pa);
+            if !(ng.length_squared() > 0.0) {
+                out.push(None);
+                continue;
+            }
+            let front = ng.normalize().dot(-pa) >= 0.0;
+            let mut colours = [[0.0; 3]; 3];
+            let mut screen = [[0.0; 3]; 3];
+            for (k, &v) in tri.iter().enumerate() {
+                let p = V3::<f32>::from_f64(m.positions[v as usize]);
+                let n = shading::orient_normal(
+                    V3::<f32>::from_f64(m.normals[v as usize]),
+                    front,
+                    s.render.two_sided,
+                );
+                let vv = match s.render.viewer {
+                    refshade::scene::Viewer::Local => {
+                        (-p).try_normalize().unwrap_or(V3::new(0.0, 0.0, 1.0))
+                    }
+                    refshade::scene::Viewer::Infinite => V3::new(0.0, 0.0, 1.0),
+                };
+                let mat = o.materials[vm[v as usize] as usize].cast::<f32>();
+                let t = shading::illuminate(
+                    &plan,
+                    &mat,
+                    &SurfacePoint { p, n, v: vv },
+                    ambient,
+                    &lights,
+                    &mut |_| true,
+                );
+                colours[k] = t.total().to_f64_array();
+                let c = proj * m.positions[v as usize].extend(1.0);
+                screen[k] = [(c.x / c.w + 1.0) * 0.5 * w, (1.0 - c.y / c.w) * 0.5 * h, c.w];
+            }
+            out.push(Some((colours, screen)));
+        }
+    }
+    out
+}
+
+/// Sub-pixel bits of the GPU's rasterizer (Vulkan's subPixelPrecisionBits): 8 on lavapipe
+/// and the common desktop drivers; the bound below assumes it.
+const GPU_SUBPIXEL_BITS: i32 = 8;
+
+/// Flat and Gouraud on the GPU equal `raster`'s within the error derived here, on every
+/// scene of scenes/ where the ids agree (both interpolations):
+/// - the equation: both evaluate it in f32 at the same points; each is within
+///   32ε·(1 + n)·max(1, |I|) of the exact value (tests/extremes.rs's 16ε for the f32
+///   reference, doubled for WGSL's looser `exp`/`log`), so the two within twice that;
+/// - flat shading interpolates nothing: that is the whole bound;
+/// - Gouraud interpolates the vertex colours c_k with barycentrics λ_k. `raster` takes them
+///   from the unsnapped vertices in f64; the GPU from vertices snapped to 2⁻⁸ pixel, each
+///   moved by at most s = √2·2⁻⁹ px. Moving the three vertices changes the doubled areas
+///   behind λ_k = A_k/A by at most 3·s·L (L the longest edge), so |Δλ_k| ≤ 6·s·L/(2A) =
+///   6s/h (h the smallest altitude in pixels), and as Σ Δλ_k = 0,
+///   |ΔI| ≤ 2·(6s/h)·range_k(c_k); perspective correction divides by w, scaling Δλ by at
+///   most w_max/w_min; the interpolation's own f32 arithmetic adds 8ε·max|c_k|.
+///
+/// Triangles crossing the near plane (clipped differently by the two) and pixels on a
+/// discontinuity of the equation are excluded by comparing only where ids agree and the
+/// triangle lies wholly in front of the eye.
+#[test]
+fn flat_and_gouraud_equal_raster_within_the_interpolation_error() {
+    let Some(g) = device() else { return };
+    let s_px = std::f64::consts::SQRT_2 * 2f64.powi(-(GPU_SUBPIXEL_BITS + 1));
+    let mut worst = [0.0f64; 2];
+    let mut compared = [0usize; 2];
+    let mut clipped = [0usize; 2];
+    for (path, s) in gpu_scenes() {
+        if path.to_string_lossy().contains("shared") {
+            continue; // the mesh scenes are in the reference test; these are the procedural ones
+        }
+        let n_max = crate::common::max_shininess(&s);
+        let verts = vertex_colours(&s);
+        for interpolation in [Interpolation::Perspective, Interpolation::Screen] {
+            for (mode, shading) in [ShadingMode::Flat, ShadingMode::Gouraud].into_iter().enumerate() {
+                let c = raster(&s, shading, interpolation);
+                let gpu = gpu_frame(g, &s, shading, interpolation);
+                let (ci, gi) = (&c.aovs.as_ref().unwrap().triangle_id, &gpu.aovs.as_ref().unwrap().triangle_id);
+                for i in 0..ci.len() {
+                    if ci[i] == u32::MAX || ci[i] != gi[i] {
+                        continue;
+                    }
+                    let Some((col, scr)) = verts[ci[i] as usize] else { continue };
+                    if scr.iter().any(|q| q[2] <= s.camera.near) {
+                        continue;
+                    }
+                    // lavapipe clips triangles reaching out of the viewport against its
+                    // sides, and gives its @interpolate(linear) attributes NaN or wrong
+                    // values on some of them (docs/gpu.md): measured there, left out here
+                    let (fw, fh) = (s.render.width as f64, s.render.height as f64);
+                    let outside = scr.iter().any(|q| q[0] < 0.0 || q[0] > fw || q[1] < 0.0 || q[1] > fh);
+                    if interpolation == Interpolation::Screen && outside {
+                        clipped[mode] += 1;
+                        continue;
+                    }
+                    let cmax = col.iter().flatten().fold(0.0f64, |m, &x| m.max(x.abs()));
+                    let eq = 64.0 * EPS * (1.0 + n_max) * cmax.max(1.0);
+                    let interp = if shading == ShadingMode::Gouraud {
+                        let e = |a: usize, b: usize| {
+                            ((scr[a][0] - scr[b][0]).powi(2) + (scr[a][1] - scr[b][1]).powi(2)).sqrt()
+                        };
+                        let edges = [e(1, 2), e(2, 0), e(0, 1)];
+                        let area2 = ((scr[1][0] - scr[0][0]) * (scr[2][1] - scr[0][1])
+                            - (scr[2][0] - scr[0][0]) * (scr[1][1] - scr[0][1]))
+                            .abs();
+                        let lmax = edges.iter().fold(0.0f64, |m, &x| m.max(x));
+                        let h_min = area2 / lmax;
+                        let ws = scr.map(|q| q[2]);
+                        let persp = if interpolation == Interpolation::Perspective {
+                            ws.iter().fold(0.0f64, |m, &x| m.max(x)) / ws.iter().fold(f64::INFINITY, |m, &x| m.min(x))
+                        } else {
+                            1.0
+                        };
+                        let range = (0..3)
+                            .map(|k| {
+                                let v = col.map(|c| c[k]);
+                                v.iter().fold(f64::MIN, |m, &x| m.max(x)) - v.iter().fold(f64::MAX, |m, &x| m.min(x))
+                            })
+                            .fold(0.0, f64::max);
+                        2.0 * (6.0 * s_px / h_min) * persp * range + 8.0 * EPS * cmax
+                    } else {
+                        0.0
+                    };
+                    let tol = eq + interp;
+                    for k in 0..3 {
+                        let (x, y) = (gpu.image.pixels[i][k] as f64, c.image.pixels[i][k] as f64);
+                        assert!(
+                            (x - y).abs() <= tol,
+                            "{}: {shading:?}/{interpolation:?} pixel ({}, {}) triangle {} at {scr:?}: gpu {x} raster {y} diff {:e} > {tol:e} (equation {eq:e}, interpolation {interp:e})",
+                            path.display(),
+                            i % s.render.width as usize,
+                            i / s.render.width as usize,
+                            ci[i],
+                            (x - y).abs()
+                        );
+                        worst[mode] = worst[mode].max((x - y).abs() / tol);
+                    }
+                    compared[mode] += 1;
+                }
+            }
+        }
+    }
+    eprintln!(
+        "gpu vs raster: flat {} pixels, worst {:.3} of the bound; gouraud {} pixels, worst {:.3} of the bound; screen-linear pixels of triangles reaching out of the viewport left out: {} flat, {} gouraud",
+        compared[0], worst[0], compared[1], worst[1], clipped[0], clipped[1]
+    );
+    assert!(compared[0] > 10_000 && compared[1] > 10_000);
 }
