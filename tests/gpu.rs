@@ -536,6 +536,11 @@ fn ids_and_phong_match_the_reference_on_every_scene() {
 /// triangle's facing. Returns, per scene triangle, the three vertex colours `I` and the
 /// triangle's corners in pixels with their `w`.
 fn vertex_colours(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3])>> {
+    vertex_data(s).into_iter().map(|v| v.map(|(c, scr, _)| (c, scr))).collect()
+}
+
+/// [`vertex_colours`] with the oriented unit vertex normals (view space) too.
+fn vertex_data(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3], [[f64; 3]; 3])>> {
     let view = s.camera.view_from_world();
     let (w, h) = (s.render.width as f64, s.render.height as f64);
     let proj = s.camera.clip_from_view(w / h);
@@ -563,6 +568,7 @@ fn vertex_colours(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3])>> {
             let front = ng.normalize().dot(-pa) >= 0.0;
             let mut colours = [[0.0; 3]; 3];
             let mut screen = [[0.0; 3]; 3];
+            let mut normals = [[0.0; 3]; 3];
             for (k, &v) in tri.iter().enumerate() {
                 let p = V3::<f32>::from_f64(m.positions[v as usize]);
                 let n = shading::orient_normal(
@@ -586,13 +592,24 @@ fn vertex_colours(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3])>> {
                     &mut |_| true,
                 );
                 colours[k] = t.total().to_f64_array();
+                normals[k] = n.to_dvec3().to_array();
                 let c = proj * m.positions[v as usize].extend(1.0);
                 screen[k] = [(c.x / c.w + 1.0) * 0.5 * w, (1.0 - c.y / c.w) * 0.5 * h, c.w];
             }
-            out.push(Some((colours, screen)));
+            out.push(Some((colours, screen, normals)));
         }
     }
     out
+}
+
+/// The longest edge and the smallest altitude, in pixels, of a triangle's screen corners.
+fn shape(scr: &[[f64; 3]; 3]) -> (f64, f64) {
+    let e = |a: usize, b: usize| ((scr[a][0] - scr[b][0]).powi(2) + (scr[a][1] - scr[b][1]).powi(2)).sqrt();
+    let lmax = e(1, 2).max(e(2, 0)).max(e(0, 1));
+    let area2 = ((scr[1][0] - scr[0][0]) * (scr[2][1] - scr[0][1])
+        - (scr[2][0] - scr[0][0]) * (scr[1][1] - scr[0][1]))
+        .abs();
+    (lmax, area2 / lmax)
 }
 
 /// Sub-pixel bits of the GPU's rasterizer (Vulkan's subPixelPrecisionBits): 8 on lavapipe
@@ -654,15 +671,7 @@ fn flat_and_gouraud_equal_raster_within_the_interpolation_error() {
                     let cmax = col.iter().flatten().fold(0.0f64, |m, &x| m.max(x.abs()));
                     let eq = 64.0 * EPS * (1.0 + n_max) * cmax.max(1.0);
                     let interp = if shading == ShadingMode::Gouraud {
-                        let e = |a: usize, b: usize| {
-                            ((scr[a][0] - scr[b][0]).powi(2) + (scr[a][1] - scr[b][1]).powi(2)).sqrt()
-                        };
-                        let edges = [e(1, 2), e(2, 0), e(0, 1)];
-                        let area2 = ((scr[1][0] - scr[0][0]) * (scr[2][1] - scr[0][1])
-                            - (scr[2][0] - scr[0][0]) * (scr[1][1] - scr[0][1]))
-                            .abs();
-                        let lmax = edges.iter().fold(0.0f64, |m, &x| m.max(x));
-                        let h_min = area2 / lmax;
+                        let (_, h_min) = shape(&scr);
                         let ws = scr.map(|q| q[2]);
                         let persp = if interpolation == Interpolation::Perspective {
                             ws.iter().fold(0.0f64, |m, &x| m.max(x)) / ws.iter().fold(f64::INFINITY, |m, &x| m.min(x))
@@ -703,4 +712,249 @@ fn flat_and_gouraud_equal_raster_within_the_interpolation_error() {
         compared[0], worst[0], compared[1], worst[1], clipped[0], clipped[1]
     );
     assert!(compared[0] > 10_000 && compared[1] > 10_000);
+}
+
+// ---------------------------------------------------------------------------------------
+// The frame's structure: split draws and passes, the AOVs, determinism, the conventions.
+// ---------------------------------------------------------------------------------------
+
+fn all_buffers(o: &GpuOutput) -> Vec<Vec<u32>> {
+    let bits = |im: &refshade::image::Image| im.pixels.iter().flatten().map(|v| v.to_bits()).collect();
+    let a = o.aovs.as_ref().unwrap();
+    vec![
+        bits(&o.image),
+        bits(&a.emissive),
+        bits(&a.ambient),
+        bits(&a.diffuse),
+        bits(&a.specular),
+        bits(&a.background),
+        bits(&a.normal),
+        a.depth.iter().map(|v| v.to_bits()).collect(),
+        a.triangle_id.clone(),
+        a.object_id.clone(),
+    ]
+}
+
+fn default_small() -> Scene {
+    let mut s = Scene::default_scene();
+    s.render.width = 160;
+    s.render.height = 120;
+    s
+}
+
+/// A scene drawn in many draws (at most 97 triangles each, so vertex arrays are rebuilt per
+/// draw) is the same frame, bit for bit, as one draw; and with WebGPU's default attachment
+/// limits (32 bytes per sample: three passes with every AOV) the same as in one pass.
+#[test]
+fn split_draws_and_passes_draw_the_same_frame() {
+    let Some(g) = device() else { return };
+    let s = default_small();
+    for shading in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong] {
+        let one = gpu_frame(g, &s, shading, Interpolation::Perspective);
+        let many = gpu::render(
+            g,
+            &s,
+            &GpuOptions {
+                shading,
+                interpolation: Interpolation::Perspective,
+                aovs: true,
+                frames: 0,
+                max_draw_triangles: Some(97),
+            },
+        )
+        .unwrap();
+        assert_eq!(one.counts.draws, 1);
+        assert_eq!(many.counts.draws, (s.triangle_count() as u64).div_ceil(97));
+        assert!(all_buffers(&one) == all_buffers(&many), "{shading:?}: split draws differ");
+    }
+    let small = Gpu::open_with(&AdapterFilter::default(), Some(wgpu::Limits::default())).unwrap();
+    assert_eq!(small.limits.max_color_attachment_bytes_per_sample, 32);
+    for shading in [ShadingMode::Gouraud, ShadingMode::Phong] {
+        let a = gpu_frame(g, &s, shading, Interpolation::Perspective);
+        let b = gpu_frame(&small, &s, shading, Interpolation::Perspective);
+        assert_eq!(b.counts.passes, 3);
+        assert!(all_buffers(&a) == all_buffers(&b), "{shading:?}: three passes differ from {}", a.counts.passes);
+    }
+}
+
+/// The AOVs: the four terms and the background sum to the beauty image (exactly for Phong,
+/// whose beauty is the same sum; for Gouraud, which interpolates the sum and the four terms
+/// separately as `raster` does, within 32ε·(w_max/w_min)·(1 + L/h) of the triangle's
+/// largest vertex colour: the driver's plane-equation interpolation
+/// v₀ + (∂v/∂x)·Δx + (∂v/∂y)·Δy of v/w rounds each of the five quantities a few times
+/// relative to its vertex values, the gradients' roundings are amplified by the triangle's
+/// aspect L/h (longest edge over smallest altitude: they divide by its area), the division
+/// by the interpolated 1/w scales that by at most w_max/w_min, and every term is at most the
+/// vertex's total (all terms are ≥ 0)); ids, depth and normals are those of
+/// the reference wherever the ids agree (depth within 1e-5 relative; the normal within the
+/// interpolation bound of the vertex normals' spread, as Gouraud's colours).
+#[test]
+fn aovs_sum_to_the_image_and_match_the_reference() {
+    let Some(g) = device() else { return };
+    let s = default_small();
+    let r = render(&s);
+    let ra = r.aovs.as_ref().unwrap();
+    let verts = vertex_colours(&s);
+    let data = vertex_data(&s);
+    for shading in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong] {
+        let o = gpu_frame(g, &s, shading, Interpolation::Perspective);
+        let a = o.aovs.as_ref().unwrap();
+        for i in 0..o.image.pixels.len() {
+            for k in 0..3 {
+                let sum = a.emissive.pixels[i][k]
+                    + a.ambient.pixels[i][k]
+                    + a.diffuse.pixels[i][k]
+                    + a.specular.pixels[i][k]
+                    + a.background.pixels[i][k];
+                let want = o.image.pixels[i][k];
+                let tol = if shading == ShadingMode::Gouraud && a.triangle_id[i] != u32::MAX {
+                    let (c, scr) = verts[a.triangle_id[i] as usize].expect("a drawn triangle");
+                    let cmax = c.iter().flatten().fold(0.0f64, |m, &x| m.max(x));
+                    let ws = scr.map(|q| q[2].abs());
+                    let persp = ws.iter().fold(0.0f64, |m, &x| m.max(x))
+                        / ws.iter().fold(f64::INFINITY, |m, &x| m.min(x));
+                    let (l, hm) = shape(&scr);
+                    (32.0 * EPS * cmax * persp * (1.0 + l / hm)) as f32
+                } else {
+                    0.0
+                };
+                assert!((sum - want).abs() <= tol, "{shading:?}: pixel {i} (triangle {}): terms sum to {sum}, image {want}, tol {tol:e}, vertices {:?}", a.triangle_id[i], verts.get(a.triangle_id[i] as usize));
+            }
+            if a.triangle_id[i] == u32::MAX {
+                assert_eq!(a.depth[i], f32::INFINITY);
+                assert_eq!(a.object_id[i], u32::MAX);
+                continue;
+            }
+            if a.triangle_id[i] != ra.triangle_id[i] {
+                continue;
+            }
+            assert_eq!(a.object_id[i], ra.object_id[i]);
+            let dr = ra.depth[i];
+            assert!((a.depth[i] - dr).abs() <= 1e-5 * dr, "pixel {i}: depth {} vs {dr}", a.depth[i]);
+            if shading != ShadingMode::Flat {
+                // the reference interpolates the normal at the exact hit in f64; the GPU at
+                // the pixel centre from snapped vertices: the barycentric bound of
+                // flat_and_gouraud_equal_raster_within_the_interpolation_error, on the
+                // range of the vertex normals (renormalizing does not increase it)
+                let (_, scr, nrm) = data[a.triangle_id[i] as usize].expect("a drawn triangle");
+                let (_, h_min) = shape(&scr);
+                let ws = scr.map(|q| q[2].abs());
+                let persp = ws.iter().fold(0.0f64, |m, &x| m.max(x))
+                    / ws.iter().fold(f64::INFINITY, |m, &x| m.min(x));
+                let spread = (0..3)
+                    .flat_map(|p| (0..3).map(move |q| (p, q)))
+                    .map(|(p, q)| (0..3).map(|k| (nrm[p][k] - nrm[q][k]).abs()).fold(0.0, f64::max))
+                    .fold(0.0, f64::max);
+                let s_px = std::f64::consts::SQRT_2 * 2f64.powi(-(GPU_SUBPIXEL_BITS + 1));
+                let tol = 2.0 * (6.0 * s_px / h_min) * persp * spread + 16.0 * EPS;
+                for k in 0..3 {
+                    let d = (a.normal.pixels[i][k] - ra.normal.pixels[i][k]).abs() as f64;
+                    assert!(d <= tol, "{shading:?}: pixel {i}: normal {:?} vs {:?} (tol {tol:e})", a.normal.pixels[i], ra.normal.pixels[i]);
+                }
+            }
+        }
+    }
+}
+
+/// The GPU image does not depend on the CPU threads that prepared it.
+#[test]
+fn bit_identical_for_any_thread_count() {
+    let Some(g) = device() else { return };
+    let s = default_small();
+    let on = |t: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap()
+            .install(|| gpu_frame(g, &s, ShadingMode::Phong, Interpolation::Perspective))
+    };
+    let (a, b) = (on(1), on(3));
+    assert_eq!(a.image.checksum(), b.image.checksum());
+    assert!(all_buffers(&a) == all_buffers(&b));
+}
+
+/// The conventions, drawn: a small quad at a known place in view space lands on the pixels
+/// `raster` puts it on (y down, row 0 at the top), and of two overlapping triangles at one
+/// depth the first (smaller id) is kept, as in `raster`; the nearer of two at different
+/// depths wins whatever the order (reversed depth, `Greater`).
+#[test]
+fn image_orientation_depth_order_and_ties_follow_raster() {
+    let Some(g) = device() else { return };
+    let quad = |x: f64, y: f64, z: f64, size: f64, tag: &str| {
+        format!(
+            r#"
+[[object]]
+name = "{tag}"
+shape = "plane"
+transform = {{ translate = [{x}, {y}, {z}], rotate_deg = [90.0, 0.0, 0.0], scale = [{size}, 1.0, {size}] }}
+[object.material]
+ke = [1.0, 0.0, 0.0]
+ka = [0.0, 0.0, 0.0]
+kd = [0.0, 0.0, 0.0]
+"#
+        )
+    };
+    let head = r#"
+[render]
+width = 64
+height = 48
+model = "emissive"
+[camera]
+eye = [0.0, 0.0, 5.0]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_y_deg = 40.0
+"#;
+    // one quad in the upper left; then two coincident quads; then a near one drawn second
+    for objects in [
+        quad(-1.0, 0.7, 0.0, 0.4, "a"),
+        quad(0.0, 0.0, 0.0, 1.0, "a") + &quad(0.0, 0.0, 0.0, 1.0, "b"),
+        quad(0.0, 0.0, -1.0, 1.0, "far") + &quad(0.0, 0.0, 1.0, 0.3, "near"),
+        quad(0.0, 0.0, 1.0, 0.3, "near") + &quad(0.0, 0.0, -1.0, 1.0, "far"),
+    ] {
+        let s = crate::common::scene(&format!("{head}{objects}"));
+        let c = raster(&s, ShadingMode::Flat, Interpolation::Perspective);
+        let o = gpu_frame(g, &s, ShadingMode::Flat, Interpolation::Perspective);
+        let (ci, gi) = (&c.aovs.as_ref().unwrap().triangle_id, &o.aovs.as_ref().unwrap().triangle_id);
+        let differ = ci.iter().zip(gi).filter(|(a, b)| a != b).count();
+        assert_eq!(differ, 0, "{objects}: {differ} pixels with other ids than raster");
+        assert!(gi.iter().any(|&t| t != u32::MAX));
+        // the upper-left quad is in the upper-left quarter of the image
+        if !objects.contains("\"b\"") && !objects.contains("far") {
+            for (i, &t) in gi.iter().enumerate() {
+                if t != u32::MAX {
+                    assert!(i % 64 < 32 && i / 64 < 24, "pixel {i} outside the upper left");
+                }
+            }
+        }
+    }
+}
+
+/// `clip_from_view` is gluPerspective with z mapped to [0, 1] reversed: the near plane to
+/// depth 1, the far plane to 0, x, y and w unchanged, and depth decreasing with distance.
+#[test]
+fn the_clip_matrix_reverses_depth_and_keeps_x_y_w() {
+    let s = Scene::default_scene();
+    let cam = &s.camera;
+    let gl = cam.clip_from_view(1.5);
+    let m = gpu::clip_from_view(cam, 1.5);
+    let mut last = f64::INFINITY;
+    for z in [-cam.near, -2.0, -0.5 * (cam.near + cam.far), -cam.far, -30.0 * cam.far] {
+        let p = glam::DVec4::new(0.3, -0.2, z, 1.0);
+        let (a, b) = (gl * p, m * p);
+        assert_eq!([a.x, a.y, a.w], [b.x, b.y, b.w]);
+        let depth = b.z / b.w;
+        if z == -cam.near {
+            assert!((depth - 1.0).abs() < 1e-12, "near plane at {depth}");
+        }
+        if z == -cam.far {
+            assert!(depth.abs() < 1e-12, "far plane at {depth}");
+        }
+        // GL's NDC depth −1..1 ↦ (1 − z)/2
+        assert!((depth - (1.0 - a.z / a.w) / 2.0).abs() < 1e-12);
+        if (-cam.far..=-cam.near).contains(&z) {
+            assert!(depth < last);
+            last = depth;
+        }
+    }
 }

@@ -355,12 +355,22 @@ impl Gpu {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             *s.lock().unwrap() = Some(r);
         });
-        self.wait()?;
-        match status.lock().unwrap().take() {
-            Some(Ok(())) => {}
-            Some(Err(e)) => return Err(GpuError::Driver(format!("mapping a buffer: {e}"))),
-            None => return Err(GpuError::Driver("a buffer was never mapped".into())),
-        }
+        // A poll waits for the latest submission and runs the callbacks that are due, but
+        // another thread's poll of the same device may be the one that runs ours: wait
+        // until it has run (each poll returns once the work submitted before it is done).
+        let mut polls = 0;
+        let result = loop {
+            self.wait()?;
+            if let Some(r) = status.lock().unwrap().take() {
+                break r;
+            }
+            polls += 1;
+            if polls == 10_000 {
+                return Err(GpuError::Driver("a buffer was never mapped".into()));
+            }
+            std::thread::yield_now();
+        };
+        result.map_err(|e| GpuError::Driver(format!("mapping a buffer: {e}")))?;
         let bytes = slice
             .get_mapped_range()
             .map_err(|e| GpuError::Driver(format!("mapping a buffer: {e}")))?
