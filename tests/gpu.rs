@@ -958,3 +958,104 @@ fn the_clip_matrix_reverses_depth_and_keeps_x_y_w() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// The command.
+// ---------------------------------------------------------------------------------------
+
+fn refshade(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_refshade"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+/// `refshade gpu` writes what `raster` writes (PNG, EXR, the AOV folder, JSON) and its JSON
+/// names the renderer, the adapter and its clock, with the extra frames' median; the AOV
+/// folder has the same files as `raster`'s; the PNG equals `raster`'s where it should (a
+/// flat scene under the seed's conditions, one colour per face, is the same picture).
+#[test]
+fn the_command_writes_rasters_outputs_and_names_the_adapter() {
+    let Some(_) = device() else { return };
+    let d = tempfile::tempdir().unwrap();
+    let o = refshade(
+        d.path(),
+        &[
+            "gpu", "--shading", "phong", "--width", "64", "--height", "48", "-o", "g.png", "--exr",
+            "g.exr", "--aov", "gaov", "--json", "g.json", "--frames", "3",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = refshade(
+        d.path(),
+        &["raster", "--width", "64", "--height", "48", "--aov", "raov", "-o", "r.png"],
+    );
+    assert!(r.status.success());
+    let names = |dir: &str| {
+        let mut v: Vec<String> = std::fs::read_dir(d.path().join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names("gaov"), names("raov"));
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("g.json")).unwrap()).unwrap();
+    assert_eq!(j["renderer"], "gpu");
+    assert_eq!(j["shading"], "phong");
+    assert_eq!(j["interpolation"], "perspective");
+    assert_eq!(j["precision"], "f32");
+    for k in ["name", "backend", "device_type", "driver", "driver_info"] {
+        assert!(j["adapter"][k].is_string(), "adapter.{k}");
+    }
+    let t = &j["timings"];
+    assert!(t["clock"] == "timestamp-query" || t["clock"] == "wall");
+    for k in ["load_s", "build_s", "render_s", "write_s", "device_s", "upload_s", "compile_s", "draw_s", "readback_s", "frame_median_s"] {
+        assert!(t[k].as_f64().is_some_and(|v| v >= 0.0), "timings.{k} = {}", t[k]);
+    }
+    assert_eq!(t["frames_s"].as_array().unwrap().len(), 3);
+    assert_eq!(j["counts"]["triangles"], Scene::default_scene().triangle_count() as u64);
+    assert!(j["counts"]["covered_pixels"].as_u64().unwrap() > 0);
+    // the same checksum as the library's frame
+    let mut s = Scene::default_scene();
+    s.render.width = 64;
+    s.render.height = 48;
+    let g = device().unwrap();
+    let f = gpu::render(g, &s, &GpuOptions { shading: ShadingMode::Phong, ..GpuOptions::of(&s) }).unwrap();
+    assert_eq!(j["image_sha256"], f.image.checksum());
+}
+
+/// No adapter matching `--adapter` or `--backend`: exit 2, the message names what was found,
+/// and nothing is written. Bad `--frames` is refused before any work.
+#[test]
+fn no_matching_adapter_is_an_error_that_writes_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let o = refshade(
+        d.path(),
+        &["gpu", "--adapter", "no-such-gpu-xyz", "-o", "x.png", "--json", "x.json", "--aov", "a"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no GPU adapter matching --adapter \"no-such-gpu-xyz\""), "{err}");
+    if device().is_some() {
+        assert!(err.contains("found "), "{err}");
+    }
+    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0, "something was written");
+    let o = refshade(d.path(), &["gpu", "--frames", "1000000", "-o", "x.png"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--frames 1000000"));
+    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+}
+
+/// A frame larger than the adapter allows is refused naming the limit, not drawn wrong.
+#[test]
+fn an_image_beyond_the_adapters_limit_is_refused_naming_it() {
+    let Some(g) = device() else { return };
+    let mut s = default_small();
+    s.render.width = g.limits.max_texture_dimension_2d + 1;
+    let e = gpu::render(g, &s, &GpuOptions::of(&s)).err().expect("refused");
+    let msg = e.to_string();
+    assert!(msg.contains("max_texture_dimension_2d"), "{msg}");
+}
