@@ -193,6 +193,16 @@ struct ReportArgs {
     /// Worker threads (default: all cores). The images do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Add the GPU's flat, Gouraud and Phong (gpu-flat, gpu-gouraud, gpu-phong), drawn
+    /// through wgpu (see `refshade gpu`), with the adapter named on the page.
+    #[arg(long)]
+    gpu: bool,
+    /// With --gpu: the adapter whose name contains this.
+    #[arg(long, value_name = "SUBSTRING")]
+    adapter: Option<String>,
+    /// With --gpu: only this graphics API.
+    #[arg(long, value_enum)]
+    backend: Option<crate::gpu::BackendChoice>,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -807,11 +817,21 @@ fn report(a: &ReportArgs) -> Result<ExitCode> {
         ppd: a.ppd,
         progress: true,
     };
-    let (report, files) = pool.install(|| {
-        let r = crate::report::run(&scene, &opt);
+    let device = if a.gpu {
+        let d = crate::gpu::Gpu::open(&crate::gpu::AdapterFilter {
+            name: a.adapter.clone(),
+            backend: a.backend,
+        })?;
+        eprintln!("adapter {}", d.adapter.line());
+        Some(d)
+    } else {
+        None
+    };
+    let (report, files) = pool.install(|| -> Result<_> {
+        let r = crate::report::run(&scene, &opt, device.as_ref())?;
         let f = crate::report::files(&r);
-        (r, f)
-    });
+        Ok((r, f))
+    })?;
     // folders first (remembered, to remove them again if the files cannot be written)
     let mut created = Vec::new();
     for d in [dir.clone(), dir.join("images"), dir.join("heatmaps")] {

@@ -58,6 +58,16 @@ pub(super) struct SweepArgs {
     /// Worker threads (default: all cores). The images do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Add the GPU's flat, Gouraud and Phong (gpu-flat, gpu-gouraud, gpu-phong) beside the
+    /// CPU methods, drawn through wgpu (see `refshade gpu`).
+    #[arg(long)]
+    gpu: bool,
+    /// With --gpu: the adapter whose name contains this.
+    #[arg(long, value_name = "SUBSTRING")]
+    adapter: Option<String>,
+    /// With --gpu: only this graphics API.
+    #[arg(long, value_enum)]
+    backend: Option<crate::gpu::BackendChoice>,
 }
 
 /// `A..B` (inclusive) or `a,b,c`, each in `0..=MAX_LEVEL`.
@@ -162,7 +172,11 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
         bail!("--repeat 0: need at least one timed run");
     }
     let scene = super::load(a.scene.as_deref())?;
-    let methods = dedup(a.shading.clone());
+    let mut methods = a.shading.clone();
+    if a.gpu {
+        methods.extend(Method::GPU);
+    }
+    let methods = dedup(methods);
     let interpolations = dedup(a.interpolation.clone());
     let sizes = dedup(
         a.sizes
@@ -188,6 +202,16 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     let dir = &a.output;
     super::check_folder("--output", dir)?;
     let (pool, threads) = super::worker_pool(a.threads)?;
+    let device = if methods.iter().any(|m| m.on_gpu()) {
+        let d = crate::gpu::Gpu::open(&crate::gpu::AdapterFilter {
+            name: a.adapter.clone(),
+            backend: a.backend,
+        })?;
+        eprintln!("adapter {}", d.adapter.line());
+        Some(d)
+    } else {
+        None
+    };
     let opt = SweepOptions {
         methods,
         interpolations,
@@ -238,19 +262,21 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
             &scene,
             &levels,
             &opt,
-            |row| -> std::io::Result<()> {
-                csv.write_all(sweep::csv_row(row).as_bytes())?;
-                csv.flush()
+            device.as_ref(),
+            |row| -> Result<()> {
+                csv.write_all(sweep::csv_row(row).as_bytes())
+                    .and_then(|_| csv.flush())
+                    .with_context(|| format!("cannot write {}", csv_path.display()))
             },
             || stop.load(Ordering::SeqCst),
         )
     });
     let (sweep, written) = result;
     if let Err(e) = written {
-        return Err(anyhow!(e).context(format!(
-            "cannot write {} ({} finished row(s) kept)",
-            csv_path.display(),
-            sweep.rows.len()
+        return Err(e.context(format!(
+            "the sweep stopped ({} finished row(s) kept in {})",
+            sweep.rows.len(),
+            csv_path.display()
         )));
     }
     let frontiers = sweep::frontiers(&sweep);

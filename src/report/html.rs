@@ -138,7 +138,7 @@ td, th {{ border: 1px solid #ccc; padding: 3px 8px; text-align: right; }} td:fir
 Reference: f64 ray cast through a BVH, one sample at each pixel centre, no shadows (the rasterizer has neither spp nor shadows, so the report measures shading alone).
 Rasterizer: f32, flat / Gouraud / Phong, perspective-correct and screen-linear (the scanline formula) interpolation.
 Viewing condition {ppd} pixels per degree; display scale {scale} (the scene's tone, applied to every image); {threads} threads; refshade {version}.</p>
-"#,
+{gpu}"#,
         scene = esc(&r.scene.path),
         sha = &r.scene.sha256[..r.scene.sha256.len().min(12)],
         cell = w.clamp(160, 320),
@@ -149,6 +149,14 @@ Viewing condition {ppd} pixels per degree; display scale {scale} (the scene's to
         scale = r.display_scale,
         threads = r.threads,
         version = r.refshade_version,
+        gpu = match &r.adapter {
+            Some(a) => format!(
+                "<p class=\"note\" id=\"adapter\">GPU (<code>gpu-*</code>): {} — the same models through the adapter's own pipeline (wgpu, f32, perspective-correct); render ms: the median of 3 draws after a warm-up, on the adapter's clock ({}).</p>\n",
+                esc(&a.line()),
+                if a.timestamp_query { "timestamp queries" } else { "wall time from submission to completion" }
+            ),
+            None => String::new(),
+        },
     );
     s.push_str("<h2>Images, at the same scale</h2>\n<div class=\"grid\">\n");
     for e in &r.entries {

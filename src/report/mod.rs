@@ -91,6 +91,9 @@ pub struct Report {
     pub entries: Vec<Entry>,
     /// The luminance profile along one scanline.
     pub profile: Profile,
+    /// With `--gpu`: the adapter that drew the `gpu-*` entries.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adapter: Option<crate::gpu::AdapterSummary>,
 }
 
 /// The rasterizer configurations a report shows, in order.
@@ -137,12 +140,24 @@ fn median_run<T>(mut f: impl FnMut() -> (f64, T)) -> T {
     runs.swap_remove(TIMED_RUNS / 2).1
 }
 
-/// Renders and compares everything (see the module documentation).
-pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
+/// The GPU's configurations with `--gpu` (perspective-correct: what a GPU is asked for).
+pub const GPU_CONFIGS: [ShadingMode; 3] = [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong];
+
+/// Renders and compares everything (see the module documentation); with `gpu`, also the
+/// GPU's flat, Gouraud and Phong (`gpu-flat`, `gpu-gouraud`, `gpu-phong`), timed by the
+/// median of [`TIMED_RUNS`] draws after a warm-up (the draw alone, on the adapter's clock).
+pub fn run(
+    scene: &Scene,
+    opt: &ReportOptions,
+    gpu: Option<&crate::gpu::Gpu>,
+) -> Result<Report, crate::gpu::GpuError> {
     let mut scene = scene.clone();
     scene.render.spp = 1;
     scene.render.shadows = false;
-    let steps = (1 + TIMED_RUNS as u64) * (1 + CONFIGS.len() as u64) + CONFIGS.len() as u64;
+    let gpu_configs = if gpu.is_some() { GPU_CONFIGS.len() as u64 } else { 0 };
+    let steps = (1 + TIMED_RUNS as u64) * (1 + CONFIGS.len() as u64)
+        + CONFIGS.len() as u64
+        + 3 * gpu_configs;
     let bar = crate::progress::Progress::new(steps, "report", opt.progress);
     let ray = |aovs| RayCastOptions {
         aovs,
@@ -188,19 +203,7 @@ pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
             (o.render_s, o)
         });
         let aovs = out.aovs.expect("asked for AOVs");
-        let r = &entries[0];
-        let comparison = metrics::compare(
-            &out.image,
-            &r.image,
-            &CompareInputs {
-                test_aovs: Some(&aovs),
-                reference_aovs: Some(&r.aovs),
-                display_scale: scale,
-                ppd: opt.ppd,
-                kink_threshold: metrics::mach::DEFAULT_KINK_THRESHOLD,
-            },
-        )
-        .expect("renders of one scene have one size and finite values");
+        let comparison = against(&entries[0], &out.image, &aovs, scale, opt.ppd);
         bar.inc(1);
         entries.push(Entry {
             label: format!("{}-{}", name(shading), name(interpolation)),
@@ -217,9 +220,43 @@ pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
             aovs,
         });
     }
+    if let Some(g) = gpu {
+        for shading in GPU_CONFIGS {
+            let gopt = |aovs, frames| crate::gpu::GpuOptions {
+                shading,
+                interpolation: Interpolation::Perspective,
+                aovs,
+                frames,
+                max_draw_triangles: None,
+            };
+            let out = crate::gpu::render(g, &scene, &gopt(true, 0))?;
+            bar.inc(1);
+            let timed = crate::gpu::render(g, &scene, &gopt(false, TIMED_RUNS as u32))?;
+            bar.inc(1);
+            let aovs = out.aovs.expect("asked for AOVs");
+            let comparison = against(&entries[0], &out.image, &aovs, scale, opt.ppd);
+            bar.inc(1);
+            let c = timed.counts;
+            entries.push(Entry {
+                label: format!("gpu-{}", name(shading)),
+                path: summary::Path::Gpu {
+                    shading,
+                    interpolation: Interpolation::Perspective,
+                },
+                render_s: timed.timings.frame_median_s.unwrap_or(timed.timings.draw_s),
+                build_s: timed.build_s,
+                // Phong without pipeline statistics: the covered pixels, a lower bound
+                evaluations: c.illumination_evaluations.unwrap_or(c.covered_pixels),
+                counts: summary::Counts::Gpu(c),
+                comparison: Some(comparison),
+                image: out.image,
+                aovs,
+            });
+        }
+    }
     bar.finish();
     let profile = Profile::choose(&entries, scale);
-    Report {
+    Ok(Report {
         schema: SCHEMA,
         refshade_version: env!("CARGO_PKG_VERSION"),
         scene: summary::SceneInfo {
@@ -235,7 +272,24 @@ pub fn run(scene: &Scene, opt: &ReportOptions) -> Report {
         lights: scene.lights.len(),
         entries,
         profile,
-    }
+        adapter: gpu.map(|g| g.adapter.clone()),
+    })
+}
+
+/// `test` (with its AOVs) against the report's reference entry.
+fn against(reference: &Entry, test: &Image, aovs: &Aovs, scale: f32, ppd: f64) -> Comparison {
+    metrics::compare(
+        test,
+        &reference.image,
+        &CompareInputs {
+            test_aovs: Some(aovs),
+            reference_aovs: Some(&reference.aovs),
+            display_scale: scale,
+            ppd,
+            kink_threshold: metrics::mach::DEFAULT_KINK_THRESHOLD,
+        },
+    )
+    .expect("renders of one scene have one size and finite values")
 }
 
 /// Every file of a report, by path relative to its folder: `index.html`, `report.json`,

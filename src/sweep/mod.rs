@@ -19,6 +19,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::geometry::normals;
+use crate::gpu::{Gpu, GpuError, GpuOptions};
 use crate::image::{Aovs, Image};
 use crate::metrics::{self, CompareInputs, Comparison};
 use crate::raster::{self, RasterOptions};
@@ -43,16 +44,29 @@ pub enum Method {
     Gouraud,
     /// Rasterized, normals interpolated, one evaluation per fragment.
     Phong,
+    /// Flat shading through the GPU's pipeline ([`crate::gpu`]).
+    GpuFlat,
+    /// Gouraud shading through the GPU's pipeline.
+    GpuGouraud,
+    /// Phong shading through the GPU's pipeline.
+    GpuPhong,
 }
 
 impl Method {
-    /// All four, in the order of the plots' legends.
+    /// The CPU's four, in the order of the plots' legends.
     pub const ALL: [Method; 4] = [
         Method::PerPixel,
         Method::Flat,
         Method::Gouraud,
         Method::Phong,
     ];
+    /// The GPU's three (`sweep --gpu` adds them).
+    pub const GPU: [Method; 3] = [Method::GpuFlat, Method::GpuGouraud, Method::GpuPhong];
+
+    /// Drawn by the GPU.
+    pub fn on_gpu(self) -> bool {
+        Method::GPU.contains(&self)
+    }
 
     /// The name used in files (`per-pixel`, `flat`, `gouraud`, `phong`).
     pub fn name(self) -> &'static str {
@@ -61,15 +75,19 @@ impl Method {
             Method::Flat => "flat",
             Method::Gouraud => "gouraud",
             Method::Phong => "phong",
+            Method::GpuFlat => "gpu-flat",
+            Method::GpuGouraud => "gpu-gouraud",
+            Method::GpuPhong => "gpu-phong",
         }
     }
 
-    fn shading(self) -> Option<ShadingMode> {
+    /// The interpolated model (`None`: per-pixel).
+    pub fn shading(self) -> Option<ShadingMode> {
         match self {
             Method::PerPixel => None,
-            Method::Flat => Some(ShadingMode::Flat),
-            Method::Gouraud => Some(ShadingMode::Gouraud),
-            Method::Phong => Some(ShadingMode::Phong),
+            Method::Flat | Method::GpuFlat => Some(ShadingMode::Flat),
+            Method::Gouraud | Method::GpuGouraud => Some(ShadingMode::Gouraud),
+            Method::Phong | Method::GpuPhong => Some(ShadingMode::Phong),
         }
     }
 }
@@ -326,43 +344,103 @@ fn ray_options(aovs: bool) -> RayCastOptions {
     }
 }
 
-fn frame(scene: &Scene, method: Method, interpolation: Option<Interpolation>, aovs: bool) -> Frame {
-    match method.shading() {
-        None => {
-            let o = raycast::render(scene, &ray_options(aovs));
-            Frame {
-                triangles_drawn: o.counts.triangles - o.counts.degenerate_triangles,
-                vertices_drawn: None,
-                image: o.image,
-                aovs: o.aovs,
-                build_s: o.build_s,
-                render_s: o.render_s,
-                evaluations: o.counts.illumination_evaluations,
-                fragments: o.counts.primary_rays,
-                covered: o.counts.hit_pixels,
-            }
+/// One frame of `method`: with AOVs (the compared frame), or timed without them, `repeat`
+/// times. A CPU frame is timed by running it again; a GPU frame by drawing `repeat` more
+/// frames after a warm-up (the draw alone, on the adapter's clock: upload, compile and
+/// read-back are a per-scene cost, not a per-frame one), each beside the CPU set-up time.
+fn frame(
+    scene: &Scene,
+    method: Method,
+    interpolation: Option<Interpolation>,
+    aovs: bool,
+    gpu: Option<&Gpu>,
+    repeat: usize,
+) -> Result<(Frame, Vec<(f64, f64)>), GpuError> {
+    let timed = |f: &mut dyn FnMut() -> Frame| -> Vec<(f64, f64)> {
+        (0..repeat)
+            .map(|_| {
+                let o = f();
+                (o.build_s, o.render_s)
+            })
+            .collect()
+    };
+    let interpolation_or = interpolation.unwrap_or(Interpolation::Perspective);
+    match (method.shading(), method.on_gpu()) {
+        (None, _) => {
+            let f = |aovs| {
+                let o = raycast::render(scene, &ray_options(aovs));
+                Frame {
+                    triangles_drawn: o.counts.triangles - o.counts.degenerate_triangles,
+                    vertices_drawn: None,
+                    image: o.image,
+                    aovs: o.aovs,
+                    build_s: o.build_s,
+                    render_s: o.render_s,
+                    evaluations: o.counts.illumination_evaluations,
+                    fragments: o.counts.primary_rays,
+                    covered: o.counts.hit_pixels,
+                }
+            };
+            let shown = f(aovs);
+            let times = timed(&mut || f(false));
+            Ok((shown, times))
         }
-        Some(shading) => {
-            let o = raster::render(
-                scene,
-                &RasterOptions {
-                    shading,
-                    interpolation: interpolation.unwrap_or(Interpolation::Perspective),
-                    aovs,
-                    progress: false,
+        (Some(shading), false) => {
+            let f = |aovs| {
+                let o = raster::render(
+                    scene,
+                    &RasterOptions {
+                        shading,
+                        interpolation: interpolation_or,
+                        aovs,
+                        progress: false,
+                    },
+                );
+                Frame {
+                    triangles_drawn: o.counts.drawn_triangles,
+                    vertices_drawn: Some(o.counts.drawn_vertices),
+                    image: o.image,
+                    aovs: o.aovs,
+                    build_s: o.build_s,
+                    render_s: o.render_s,
+                    evaluations: o.counts.illumination_evaluations,
+                    fragments: o.counts.fragments,
+                    covered: o.counts.covered_pixels,
+                }
+            };
+            let shown = f(aovs);
+            let times = timed(&mut || f(false));
+            Ok((shown, times))
+        }
+        (Some(shading), true) => {
+            let g = gpu.expect("a device is opened for GPU methods");
+            let opt = |aovs, frames| GpuOptions {
+                shading,
+                interpolation: interpolation_or,
+                aovs,
+                frames,
+                max_draw_triangles: None,
+            };
+            let o = crate::gpu::render(g, scene, &opt(aovs, 0))?;
+            let t = crate::gpu::render(g, scene, &opt(false, repeat as u32))?;
+            let times = t.timings.frames_s.iter().map(|&d| (t.build_s, d)).collect();
+            let c = o.counts;
+            Ok((
+                Frame {
+                    triangles_drawn: c.triangles - c.degenerate_triangles,
+                    vertices_drawn: None,
+                    image: o.image,
+                    aovs: o.aovs,
+                    build_s: o.build_s,
+                    render_s: o.timings.draw_s,
+                    evaluations: c.illumination_evaluations.unwrap_or(c.covered_pixels),
+                    fragments: c
+                        .statistics
+                        .map_or(c.covered_pixels, |s| s.fragment_shader_invocations),
+                    covered: c.covered_pixels,
                 },
-            );
-            Frame {
-                triangles_drawn: o.counts.drawn_triangles,
-                vertices_drawn: Some(o.counts.drawn_vertices),
-                image: o.image,
-                aovs: o.aovs,
-                build_s: o.build_s,
-                render_s: o.render_s,
-                evaluations: o.counts.illumination_evaluations,
-                fragments: o.counts.fragments,
-                covered: o.counts.covered_pixels,
-            }
+                times,
+            ))
         }
     }
 }
@@ -410,11 +488,13 @@ pub fn finest(levels: &[Level]) -> &Level {
 
 /// Runs the sweep. `on_row` is called with every finished row (the CLI appends it to the CSV;
 /// an error from it stops the sweep and is returned); `stop` is asked before every
-/// configuration (Ctrl-C). Returns the sweep so far, and `on_row`'s error if it failed.
-pub fn run<E>(
+/// configuration (Ctrl-C); `gpu` draws the GPU methods (it must be given when `opt` has
+/// one). Returns the sweep so far, and `on_row`'s error (or the GPU's) if one failed.
+pub fn run<E: From<GpuError>>(
     scene: &Scene,
     levels: &[Level],
     opt: &SweepOptions,
+    gpu: Option<&Gpu>,
     mut on_row: impl FnMut(&Row) -> Result<(), E>,
     stop: impl Fn() -> bool,
 ) -> (Sweep, Result<(), E>) {
@@ -455,15 +535,17 @@ pub fn run<E>(
         let t = &truth.as_ref().expect("just set").1;
         let level = &levels[l];
         let scene = sized(&level.scene, size);
-        let shown = frame(&scene, method, interpolation, true);
-        let mut times = Vec::with_capacity(opt.repeat);
-        let (mut builds, mut renders) = (Vec::new(), Vec::new());
-        for _ in 0..opt.repeat {
-            let f = frame(&scene, method, interpolation, false);
-            times.push(f.build_s + f.render_s);
-            builds.push(f.build_s);
-            renders.push(f.render_s);
-        }
+        let (shown, runs) = match frame(&scene, method, interpolation, true, gpu, opt.repeat) {
+            Ok(f) => f,
+            Err(e) => {
+                sweep.interrupted = true;
+                bar.finish();
+                return (sweep, Err(e.into()));
+            }
+        };
+        let times: Vec<f64> = runs.iter().map(|(b, r)| b + r).collect();
+        let builds: Vec<f64> = runs.iter().map(|r| r.0).collect();
+        let renders: Vec<f64> = runs.iter().map(|r| r.1).collect();
         let scale = crate::report::display_scale(scene.render.tone, &t.image);
         let comparison = metrics::compare(
             &shown.image,

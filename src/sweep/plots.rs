@@ -39,13 +39,17 @@ impl Key {
         }
     }
 
-    /// Per-pixel black, flat orange, Gouraud blue, Phong green; screen-linear lighter.
+    /// Per-pixel black, flat orange, Gouraud blue, Phong green; on the GPU brown, purple,
+    /// teal; screen-linear lighter.
     fn colour(self) -> RGBColor {
         let c = match self.method {
             Method::PerPixel => RGBColor(0, 0, 0),
             Method::Flat => RGBColor(220, 110, 10),
             Method::Gouraud => RGBColor(30, 90, 220),
             Method::Phong => RGBColor(20, 150, 60),
+            Method::GpuFlat => RGBColor(150, 60, 20),
+            Method::GpuGouraud => RGBColor(130, 40, 170),
+            Method::GpuPhong => RGBColor(0, 140, 150),
         };
         if self.interpolation == Some(Interpolation::Screen) {
             let light = |v: u8| ((v as u16 + 255) / 2) as u8;
@@ -301,7 +305,12 @@ fn mach_vs_level<DB: DrawingBackend>(root: &Panel<'_, DB>, sweep: &Sweep) -> Res
     let rows: Vec<&Row> = sweep
         .rows
         .iter()
-        .filter(|r| matches!(r.method, Method::Gouraud | Method::Phong))
+        .filter(|r| {
+            matches!(
+                r.method,
+                Method::Gouraud | Method::Phong | Method::GpuGouraud | Method::GpuPhong
+            )
+        })
         .collect();
     let panels = root.split_evenly((1, 2));
     let sizes = &sweep.options.sizes;
