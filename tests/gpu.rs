@@ -48,6 +48,7 @@ pub fn gpu_frame(g: &Gpu, s: &Scene, shading: ShadingMode, interpolation: Interp
             aovs: true,
             frames: 0,
             max_draw_triangles: None,
+            non_indexed: false,
         },
     )
     .unwrap_or_else(|e| panic!("GPU frame of {}: {e}", s.display_name))
@@ -743,8 +744,9 @@ fn default_small() -> Scene {
 }
 
 /// A scene drawn in many draws (at most 97 triangles each, so vertex arrays are rebuilt per
-/// draw) is the same frame, bit for bit, as one draw; and with WebGPU's default attachment
-/// limits (32 bytes per sample: three passes with every AOV) the same as in one pass.
+/// draw) is the same frame, bit for bit, as one draw; indexed the same as non-indexed; and
+/// with WebGPU's default attachment limits (32 bytes per sample: three passes with every
+/// AOV) the same as in one pass.
 #[test]
 fn split_draws_and_passes_draw_the_same_frame() {
     let Some(g) = device() else { return };
@@ -760,12 +762,41 @@ fn split_draws_and_passes_draw_the_same_frame() {
                 aovs: true,
                 frames: 0,
                 max_draw_triangles: Some(97),
+                non_indexed: false,
             },
         )
         .unwrap();
         assert_eq!(one.counts.draws, 1);
         assert_eq!(many.counts.draws, (s.triangle_count() as u64).div_ceil(97));
         assert!(all_buffers(&one) == all_buffers(&many), "{shading:?}: split draws differ");
+    }
+    // the indexed draw (one invocation per vertex, ids from primitive_index) and the
+    // non-indexed one (three per triangle) draw the same frame, one- and two-sided
+    if g.primitive_index {
+        for two_sided in [false, true] {
+            let mut s2 = s.clone();
+            s2.render.two_sided = two_sided;
+            for shading in [ShadingMode::Gouraud, ShadingMode::Phong] {
+                let opt = |non_indexed| GpuOptions {
+                    shading,
+                    interpolation: Interpolation::Perspective,
+                    aovs: true,
+                    frames: 0,
+                    max_draw_triangles: None,
+                    non_indexed,
+                };
+                let a = gpu::render(g, &s2, &opt(false)).unwrap();
+                let b = gpu::render(g, &s2, &opt(true)).unwrap();
+                assert_eq!(a.counts.draw, gpu::pipeline::Draw::Indexed);
+                assert_eq!(b.counts.draw, gpu::pipeline::Draw::NonIndexed);
+                assert!(
+                    all_buffers(&a) == all_buffers(&b),
+                    "{shading:?} two_sided {two_sided}: indexed and non-indexed differ"
+                );
+            }
+        }
+    } else {
+        eprintln!("the adapter has no primitive_index: only the non-indexed draw is tested");
     }
     let small = Gpu::open_with(&AdapterFilter::default(), Some(wgpu::Limits::default())).unwrap();
     assert_eq!(small.limits.max_color_attachment_bytes_per_sample, 32);

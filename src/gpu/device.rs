@@ -46,6 +46,9 @@ pub struct AdapterSummary {
     pub timestamp_query: bool,
     /// The adapter supports pipeline-statistics queries (shader invocation counts).
     pub pipeline_statistics: bool,
+    /// The adapter has `@builtin(primitive_index)` (then Gouraud and Phong are drawn
+    /// indexed, one vertex invocation per vertex).
+    pub primitive_index: bool,
     /// The limits that decide how a frame is drawn: the largest image side, colour
     /// attachments and their bytes per sample (the passes), and the storage buffer binding
     /// size (the draws).
@@ -98,6 +101,7 @@ impl AdapterSummary {
             driver_info: i.driver_info,
             timestamp_query: f.contains(wgpu::Features::TIMESTAMP_QUERY),
             pipeline_statistics: f.contains(wgpu::Features::PIPELINE_STATISTICS_QUERY),
+            primitive_index: f.contains(wgpu::Features::PRIMITIVE_INDEX),
             limits: LimitsSummary::of(&adapter.limits()),
         }
     }
@@ -115,9 +119,10 @@ impl AdapterSummary {
         let l = &self.limits;
         let yn = |b: bool| if b { "yes" } else { "no" };
         format!(
-            "timestamps {}, pipeline statistics {}; image side <= {}, {} colour attachments of <= {} bytes per sample, storage bindings <= {} MiB",
+            "timestamps {}, pipeline statistics {}, primitive index {}; image side <= {}, {} colour attachments of <= {} bytes per sample, storage bindings <= {} MiB",
             yn(self.timestamp_query),
             yn(self.pipeline_statistics),
+            yn(self.primitive_index),
             l.max_texture_dimension_2d,
             l.max_color_attachments,
             l.max_color_attachment_bytes_per_sample,
@@ -217,6 +222,8 @@ pub struct Gpu {
     pub timestamps: bool,
     /// Pipeline-statistics queries are enabled.
     pub statistics: bool,
+    /// `@builtin(primitive_index)` is enabled.
+    pub primitive_index: bool,
     /// The first device-lost or uncaptured error the driver reported.
     fault: Arc<Mutex<Option<GpuError>>>,
 }
@@ -292,7 +299,9 @@ impl Gpu {
 
     fn open_adapter(adapter: wgpu::Adapter, lower: Option<wgpu::Limits>) -> Result<Gpu, GpuError> {
         let summary = AdapterSummary::of(&adapter);
-        let optional = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::PIPELINE_STATISTICS_QUERY;
+        let optional = wgpu::Features::TIMESTAMP_QUERY
+            | wgpu::Features::PIPELINE_STATISTICS_QUERY
+            | wgpu::Features::PRIMITIVE_INDEX;
         let features = adapter.features() & optional;
         let limits = match lower {
             Some(l) => l.or_worse_values_from(&adapter.limits()),
@@ -326,6 +335,7 @@ impl Gpu {
             limits,
             timestamps: features.contains(wgpu::Features::TIMESTAMP_QUERY),
             statistics: features.contains(wgpu::Features::PIPELINE_STATISTICS_QUERY),
+            primitive_index: features.contains(wgpu::Features::PRIMITIVE_INDEX),
             fault,
         })
     }

@@ -48,6 +48,9 @@ pub struct GpuOptions {
     /// Draw at most this many triangles per draw call (default: as many as the adapter's
     /// buffer limits allow). Smaller values test the split into draws.
     pub max_draw_triangles: Option<usize>,
+    /// Draw non-indexed even where the indexed draw is possible (Gouraud and Phong on an
+    /// adapter with `primitive_index`): to compare the two.
+    pub non_indexed: bool,
 }
 
 impl GpuOptions {
@@ -59,6 +62,7 @@ impl GpuOptions {
             aovs: false,
             frames: 0,
             max_draw_triangles: None,
+            non_indexed: false,
         }
     }
 }
@@ -66,6 +70,8 @@ impl GpuOptions {
 /// What a GPU frame counted.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct GpuCounts {
+    /// Indexed or not (see [`pipeline::Draw`]).
+    pub draw: pipeline::Draw,
     /// Triangles in the scene.
     pub triangles: u64,
     /// Triangles of zero area in 3D (not drawn, as in every path).
@@ -79,9 +85,11 @@ pub struct GpuCounts {
     /// Pixels with a visible surface.
     pub covered_pixels: u64,
     /// Calls of the illumination model in the first pass: flat, one per non-degenerate
-    /// triangle (on its first corner); Gouraud, one per corner of those; Phong, one per
-    /// fragment shaded — early depth rejects some, so it needs the adapter's fragment
-    /// invocation count (`None` without pipeline statistics).
+    /// triangle (on its first corner); Gouraud, one per corner of those (non-indexed) or one
+    /// per vertex invocation, twice with `two_sided` (indexed: the invocation count is the
+    /// adapter's); Phong, one per fragment shaded — early depth rejects some, so it needs
+    /// the adapter's fragment invocation count. `None` where that count is needed and the
+    /// adapter has no pipeline statistics.
     pub illumination_evaluations: Option<u64>,
     /// The adapter's pipeline statistics of the first pass, where it has them.
     pub statistics: Option<PipelineStatistics>,
@@ -231,7 +239,12 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
         two_sided: rs.two_sided,
         viewer: rs.viewer,
     };
-    let frame = FrameTargets::new(gpu, &uploaded, &plan, &constants, opt, &passes, w, h)?;
+    let draw = if opt.shading == ShadingMode::Flat || !gpu.primitive_index || opt.non_indexed {
+        pipeline::Draw::NonIndexed
+    } else {
+        pipeline::Draw::Indexed
+    };
+    let frame = FrameTargets::new(gpu, &uploaded, &plan, &constants, opt, draw, &passes, w, h)?;
     gpu.check()?;
     let compile_s = t2.elapsed().as_secs_f64();
 
@@ -263,7 +276,9 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
 
     let valid = prep.valid.iter().filter(|&&v| v).count() as u64;
     let statistics = first.statistics;
+    let sides = if rs.two_sided { 2 } else { 1 };
     let counts = GpuCounts {
+        draw,
         triangles: prep.triangles.len() as u64,
         degenerate_triangles: prep.triangles.len() as u64 - valid,
         draws: uploaded.chunks.len() as u64,
@@ -272,7 +287,10 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
         covered_pixels: covered,
         illumination_evaluations: match opt.shading {
             ShadingMode::Flat => Some(valid),
-            ShadingMode::Gouraud => Some(3 * valid),
+            ShadingMode::Gouraud => match draw {
+                pipeline::Draw::NonIndexed => Some(3 * valid),
+                pipeline::Draw::Indexed => statistics.map(|s| sides * s.vertex_shader_invocations),
+            },
             ShadingMode::Phong => statistics.map(|s| s.fragment_shader_invocations),
         },
         statistics,
@@ -384,8 +402,8 @@ impl Geometry {
 struct Uploaded {
     layouts: [wgpu::BindGroupLayout; 2],
     shared: wgpu::BindGroup,
-    /// Per draw: its bind group and triangle count.
-    chunks: Vec<(wgpu::BindGroup, u32)>,
+    /// Per draw: its bind group, index buffer and triangle count.
+    chunks: Vec<(wgpu::BindGroup, wgpu::Buffer, u32)>,
     light_count: u32,
 }
 
@@ -502,7 +520,14 @@ impl Uploaded {
             let bufs = [
                 buffer(gpu, "vertices", bytemuck::cast_slice(&c.vertices), 16, storage),
                 buffer(gpu, "normals", bytemuck::cast_slice(&c.normals), 16, storage),
-                buffer(gpu, "indices", bytemuck::cast_slice(&c.indices), 16, storage),
+                // read by the non-indexed draw's vertices, or the indexed draw's index buffer
+                buffer(
+                    gpu,
+                    "indices",
+                    bytemuck::cast_slice(&c.indices),
+                    16,
+                    storage | wgpu::BufferUsages::INDEX,
+                ),
                 buffer(gpu, "triangles", bytemuck::cast_slice(&c.triangles), 16, storage),
                 buffer(
                     gpu,
@@ -525,7 +550,8 @@ impl Uploaded {
                 layout: &draw_layout,
                 entries: &entries,
             });
-            chunks.push((group, c.triangles.len() as u32));
+            let [_, _, indices, ..] = bufs;
+            chunks.push((group, indices, c.triangles.len() as u32));
         }
         Ok(Uploaded {
             layouts: [shared_layout, draw_layout],
@@ -545,6 +571,7 @@ struct Pass {
 
 /// The frame's passes, depth buffer and queries.
 struct FrameTargets {
+    draw: pipeline::Draw,
     passes: Vec<Pass>,
     depth: wgpu::TextureView,
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
@@ -584,6 +611,7 @@ impl FrameTargets {
         plan: &Plan,
         constants: &FrameConstants,
         opt: &GpuOptions,
+        draw: pipeline::Draw,
         passes: &[Vec<Target>],
         width: u32,
         height: u32,
@@ -614,7 +642,7 @@ impl FrameTargets {
         };
         let mut out = Vec::new();
         for targets in passes {
-            let src = pipeline::source(opt.shading, opt.interpolation, targets);
+            let src = pipeline::source(opt.shading, opt.interpolation, draw, targets);
             let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("raster"),
                 source: wgpu::ShaderSource::Wgsl(src.into()),
@@ -713,6 +741,7 @@ impl FrameTargets {
             (qs, a, b)
         });
         Ok(FrameTargets {
+            draw,
             passes: out,
             depth,
             timestamps,
@@ -779,9 +808,15 @@ impl FrameTargets {
             }
             rp.set_pipeline(&pass.pipeline);
             rp.set_bind_group(0, &up.shared, &[]);
-            for (group, triangles) in &up.chunks {
+            for (group, indices, triangles) in &up.chunks {
                 rp.set_bind_group(1, group, &[]);
-                rp.draw(0..3 * triangles, 0..1);
+                match self.draw {
+                    pipeline::Draw::NonIndexed => rp.draw(0..3 * triangles, 0..1),
+                    pipeline::Draw::Indexed => {
+                        rp.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);
+                        rp.draw_indexed(0..3 * triangles, 0, 0..1);
+                    }
+                }
             }
             if stats {
                 rp.end_pipeline_statistics_query();

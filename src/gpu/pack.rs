@@ -164,7 +164,8 @@ pub struct Chunk {
     pub vertices: Vec<GpuVertex>,
     /// Unit vertex normals (w = 0).
     pub normals: Vec<[f32; 4]>,
-    /// Three indices per triangle, into this chunk's vertices.
+    /// Three indices per triangle, into this chunk's vertices (three equal ones for a
+    /// triangle of zero area).
     pub indices: Vec<u32>,
     /// Per-triangle data.
     pub triangles: Vec<GpuTriangle>,
@@ -210,7 +211,11 @@ pub fn chunks(
             first_triangle: 0,
             vertices: (0..pos.len()).map(vertex).collect(),
             normals: (0..pos.len()).map(normal).collect(),
-            indices: triangles.iter().flatten().copied().collect(),
+            indices: triangles
+                .iter()
+                .zip(valid)
+                .flat_map(|(t, &v)| if v { *t } else { [t[0]; 3] })
+                .collect(),
             triangles: (0..triangles.len()).map(tri).collect(),
         }];
     }
@@ -228,8 +233,11 @@ pub fn chunks(
             triangles: (start..end).map(tri).collect(),
         };
         let mut used = Vec::new();
-        for t in &triangles[start..end] {
-            for &v in t {
+        for (k, t) in triangles[start..end].iter().enumerate() {
+            // a zero-area triangle is drawn as three copies of one vertex: nothing to
+            // rasterize in an indexed draw (a non-indexed one reads its valid bit)
+            let t = if valid[start + k] { *t } else { [t[0]; 3] };
+            for v in t {
                 let v = v as usize;
                 if local[v] == u32::MAX {
                     local[v] = c.vertices.len() as u32;

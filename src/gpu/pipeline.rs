@@ -75,9 +75,38 @@ pub fn passes(targets: &[Target], max_attachments: u32, max_bytes: u32) -> Vec<V
     out
 }
 
-/// The WGSL of one pass: the illumination model, the stages, and a fragment entry point
-/// `fs_pass` that writes the pass's targets (locations 0, 1, … in order).
-pub fn source(shading: ShadingMode, interpolation: Interpolation, pass: &[Target]) -> String {
+/// How the vertices reach the vertex stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Draw {
+    /// An index buffer: one vertex-shader invocation per vertex (as applications draw a
+    /// mesh), triangle ids from `@builtin(primitive_index)` (an optional adapter feature).
+    Indexed,
+    /// Three invocations per triangle, each reading its triangle's data: flat shading (one
+    /// evaluation per triangle on its provoking vertex), and every model where the adapter
+    /// has no `primitive_index`.
+    #[default]
+    NonIndexed,
+}
+
+/// `src` with the lines marked for the other draw removed (a line ending in `// indexed` is
+/// kept only in the indexed draw, `// non-indexed` only in the non-indexed one).
+fn select_lines(src: &str, draw: Draw) -> String {
+    src.lines()
+        .filter(|l| {
+            let t = l.trim_end();
+            match draw {
+                Draw::Indexed => !t.ends_with("// non-indexed"),
+                Draw::NonIndexed => !t.ends_with("// indexed"),
+            }
+        })
+        .map(|l| format!("{l}\n"))
+        .collect()
+}
+
+/// The WGSL of one pass: the illumination model, the stages for `draw`, and a fragment
+/// entry point `fs_pass` that writes the pass's targets (locations 0, 1, … in order).
+pub fn source(shading: ShadingMode, interpolation: Interpolation, draw: Draw, pass: &[Target]) -> String {
     let smooth = match interpolation {
         Interpolation::Perspective => "perspective",
         Interpolation::Screen => "linear",
@@ -86,7 +115,7 @@ pub fn source(shading: ShadingMode, interpolation: Interpolation, pass: &[Target
         ShadingMode::Flat => "flat",
         _ => smooth,
     };
-    let stages = RASTER_WGSL
+    let stages = select_lines(RASTER_WGSL, draw)
         .replace("$SMOOTH", smooth)
         .replace("$FLAT_TERMS", terms);
     let mut fields = String::new();
@@ -96,9 +125,17 @@ pub fn source(shading: ShadingMode, interpolation: Interpolation, pass: &[Target
         fields.push_str(&format!("    @location({k}) {name}: {ty},\n"));
         writes.push_str(&format!("    o.{name} = {value};\n"));
     }
+    let (enable, input, triangle) = match draw {
+        Draw::Indexed => (
+            "enable primitive_index;\n",
+            ", @builtin(primitive_index) primitive: u32",
+            "primitive",
+        ),
+        Draw::NonIndexed => ("", "", "in.triangle"),
+    };
     format!(
-        "{ILLUMINATE_WGSL}\n{stages}\n// generated: this pass's targets\nstruct PassOut {{\n{fields}}}\n\n\
-         @fragment\nfn fs_pass(in: Varyings) -> PassOut {{\n    let s = shade_fragment(in);\n    \
+        "{enable}{ILLUMINATE_WGSL}\n{stages}\n// generated: this pass's targets\nstruct PassOut {{\n{fields}}}\n\n\
+         @fragment\nfn fs_pass(in: Varyings{input}) -> PassOut {{\n    let s = shade_fragment(in, {triangle});\n    \
          var o: PassOut;\n{writes}    return o;\n}}\n"
     )
 }
@@ -178,6 +215,17 @@ impl FrameConstants {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_draw_keeps_its_own_lines() {
+        let src = "a\nb // indexed\nc // non-indexed\nd\n";
+        assert_eq!(select_lines(src, Draw::Indexed), "a\nb // indexed\nd\n");
+        assert_eq!(select_lines(src, Draw::NonIndexed), "a\nc // non-indexed\nd\n");
+        // every marked line of raster.wgsl is dropped by exactly one of the two
+        let (i, n) = (select_lines(RASTER_WGSL, Draw::Indexed), select_lines(RASTER_WGSL, Draw::NonIndexed));
+        let marked = RASTER_WGSL.lines().filter(|l| l.ends_with("// indexed") || l.ends_with("// non-indexed")).count();
+        assert_eq!(i.lines().count() + n.lines().count(), 2 * RASTER_WGSL.lines().count() - marked);
+    }
 
     #[test]
     fn passes_respect_the_limits() {

@@ -2,11 +2,14 @@
 // (illuminate.wgsl, prepended to this file). Everything is in view space; the clip matrix is
 // `raster`'s gluPerspective converted to the API's depth range (gpu::clip_from_view).
 //
-// Geometry is pulled from storage buffers ("vertex pulling"): the draw is non-indexed,
-// three invocations per triangle, so `vertex_index / 3` is the triangle and every corner can
-// read its triangle's data — the same triangle ids as the reference on every adapter, with
-// no optional feature. The `$SMOOTH` and `$FLAT_TERMS` markers are replaced by the
-// interpolation qualifiers of the frame (perspective or linear; flat for flat shading).
+// Geometry is pulled from storage buffers ("vertex pulling"), in one of two draws:
+// - indexed (Gouraud and Phong where the adapter has `primitive_index`): one invocation per
+//   vertex, as applications draw meshes, the triangle id from @builtin(primitive_index);
+// - non-indexed (flat shading, or no `primitive_index`): three invocations per triangle, so
+//   `vertex_index / 3` is the triangle and every corner reads its triangle's data.
+// Lines ending in `// indexed` or `// non-indexed` are kept only in that draw (gpu::pipeline
+// selects them); `$SMOOTH` and `$FLAT_TERMS` become the frame's interpolation qualifiers
+// (perspective or linear; flat for flat shading).
 
 // 0: flat, 1: Gouraud, 2: Phong
 override SHADING: u32 = 2u;
@@ -58,9 +61,10 @@ const FRONT_BIT: u32 = 0x40000000u;
 const VALID_BIT: u32 = 0x80000000u;
 
 struct Varyings {
-    @builtin(position) clip: vec4<f32>,
+    // (invariant: every pass computes the same positions, so the same depths)
+    @builtin(position) @invariant clip: vec4<f32>,
     // the triangle within the chunk (flat: the first vertex's, which all corners share)
-    @location(0) @interpolate(flat) triangle: u32,
+    @location(0) @interpolate(flat) triangle: u32, // non-indexed
     @location(1) @interpolate($SMOOTH) p: vec3<f32>,
     @location(2) @interpolate($SMOOTH) n: vec3<f32>,
     @location(3) @interpolate($FLAT_TERMS) total: vec3<f32>,
@@ -68,6 +72,14 @@ struct Varyings {
     @location(5) @interpolate($FLAT_TERMS) ambient: vec3<f32>,
     @location(6) @interpolate($FLAT_TERMS) diffuse: vec3<f32>,
     @location(7) @interpolate($FLAT_TERMS) specular: vec3<f32>,
+    // two-sided Gouraud in the indexed draw: the vertex does not know which side its
+    // triangle shows, so it is lit for both and the fragment picks (the same rule as
+    // `raster`: the triangle's facing in 3D)
+    @location(8) @interpolate($FLAT_TERMS) total_back: vec3<f32>, // indexed
+    @location(9) @interpolate($FLAT_TERMS) emissive_back: vec3<f32>, // indexed
+    @location(10) @interpolate($FLAT_TERMS) ambient_back: vec3<f32>, // indexed
+    @location(11) @interpolate($FLAT_TERMS) diffuse_back: vec3<f32>, // indexed
+    @location(12) @interpolate($FLAT_TERMS) specular_back: vec3<f32>, // indexed
 }
 
 fn view_vector(p: vec3<f32>) -> vec3<f32> {
@@ -105,41 +117,51 @@ fn shade_point(material: u32, p: vec3<f32>, n: vec3<f32>) -> Terms {
 
 @vertex
 fn vs_main(@builtin(vertex_index) index: u32) -> Varyings {
-    let t = index / 3u;
-    let corner = index - 3u * t;
-    let tri = triangles[t];
-    let vi = indices[index];
-    let vert = vertices[vi];
     var out: Varyings;
-    out.triangle = t;
-    if (tri.packed & VALID_BIT) == 0u {
+    let vi = index; // indexed
+    let t = index / 3u; // non-indexed
+    let corner = index - 3u * t; // non-indexed
+    let tri = triangles[t]; // non-indexed
+    let vi = indices[index]; // non-indexed
+    out.triangle = t; // non-indexed
+    if (tri.packed & VALID_BIT) == 0u { // non-indexed
         // zero area in 3D: no path draws it (z < 0 is outside the clip volume)
-        out.clip = vec4<f32>(0.0, 0.0, -1.0, 1.0);
-        return out;
-    }
-    let front = (tri.packed & FRONT_BIT) != 0u;
+        out.clip = vec4<f32>(0.0, 0.0, -1.0, 1.0); // non-indexed
+        return out; // non-indexed
+    } // non-indexed
+    let front = (tri.packed & FRONT_BIT) != 0u; // non-indexed
+    let front = true; // indexed
+    let vert = vertices[vi];
     out.clip = frame.clip_from_view * vec4<f32>(vert.position, 1.0);
     out.p = vert.position;
     out.n = normals[vi].xyz;
     var lit: Terms;
     var shaded = false;
     if SHADING == 0u {
-        // flat: one evaluation per triangle, on its first corner (the provoking vertex,
-        // whose flat outputs every fragment receives), with the face normal
-        if corner == 0u {
+        // flat (non-indexed only): one evaluation per triangle, on its first corner (the
+        // provoking vertex, whose flat outputs every fragment receives), with the face normal
+        if corner == 0u { // non-indexed
             var at = vert.position;
             if !FLAT_FIRST {
-                let b = vertices[indices[index + 1u]].position;
-                let c = vertices[indices[index + 2u]].position;
-                at = (vert.position + b + c) * (1.0 / 3.0);
+                let b = vertices[indices[index + 1u]].position; // non-indexed
+                let c = vertices[indices[index + 2u]].position; // non-indexed
+                at = (vert.position + b + c) * (1.0 / 3.0); // non-indexed
             }
-            lit = shade_point(tri.packed & MATERIAL_MASK, at, orient(tri.face, front));
+            lit = shade_point(tri.packed & MATERIAL_MASK, at, orient(tri.face, front)); // non-indexed
             shaded = true;
-        }
+        } // non-indexed
     } else if SHADING == 1u {
-        // Gouraud: the equation at the vertex, on the side this triangle shows
+        // Gouraud: the equation at the vertex, on the side its triangle shows
         lit = shade_point(vert.material, vert.position, orient(out.n, front));
         shaded = true;
+        if TWO_SIDED { // indexed
+            let back = shade_point(vert.material, vert.position, -out.n); // indexed
+            out.total_back = terms_total(back); // indexed
+            out.emissive_back = back.emissive; // indexed
+            out.ambient_back = back.ambient; // indexed
+            out.diffuse_back = back.diffuse; // indexed
+            out.specular_back = back.specular; // indexed
+        } // indexed
     }
     if shaded {
         out.total = terms_total(lit);
@@ -160,11 +182,12 @@ struct Shaded {
     triangle: u32,
 }
 
-fn shade_fragment(in: Varyings) -> Shaded {
-    let tri = triangles[in.triangle];
+// `triangle`: the triangle within the chunk (the primitive index, or the flat varying).
+fn shade_fragment(in: Varyings, triangle: u32) -> Shaded {
+    let tri = triangles[triangle];
     let front = (tri.packed & FRONT_BIT) != 0u;
     var s: Shaded;
-    s.triangle = chunk.first_triangle + in.triangle;
+    s.triangle = chunk.first_triangle + triangle;
     if SHADING == 2u || WANT_NORMAL {
         // interpolated normals that cancel fall back to the face normal, as in `raster`
         s.n = orient(normalize_or(in.n, tri.face), front);
@@ -186,6 +209,13 @@ fn shade_fragment(in: Varyings) -> Shaded {
             s.terms.diffuse = in.diffuse;
             s.terms.specular = in.specular;
         }
+        if TWO_SIDED && !front { // indexed
+            s.total = in.total_back; // indexed
+            s.terms.emissive = in.emissive_back; // indexed
+            s.terms.ambient = in.ambient_back; // indexed
+            s.terms.diffuse = in.diffuse_back; // indexed
+            s.terms.specular = in.specular_back; // indexed
+        } // indexed
     }
     return s;
 }

@@ -228,6 +228,7 @@ pub fn run(
                 aovs,
                 frames,
                 max_draw_triangles: None,
+                non_indexed: false,
             };
             let out = crate::gpu::render(g, &scene, &gopt(true, 0))?;
             bar.inc(1);

@@ -420,6 +420,7 @@ fn frame(
                 aovs,
                 frames,
                 max_draw_triangles: None,
+                non_indexed: false,
             };
             let o = crate::gpu::render(g, scene, &opt(aovs, 0))?;
             let t = crate::gpu::render(g, scene, &opt(false, repeat as u32))?;
