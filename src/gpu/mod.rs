@@ -642,7 +642,13 @@ impl FrameTargets {
         };
         let mut out = Vec::new();
         for targets in passes {
-            let src = pipeline::source(opt.shading, opt.interpolation, draw, targets);
+            let src = pipeline::source(
+                opt.shading,
+                opt.interpolation,
+                draw,
+                constants.two_sided,
+                targets,
+            );
             let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("raster"),
                 source: wgpu::ShaderSource::Wgsl(src.into()),

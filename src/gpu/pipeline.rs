@@ -89,24 +89,55 @@ pub enum Draw {
     NonIndexed,
 }
 
-/// `src` with the lines marked for the other draw removed (a line ending in `// indexed` is
-/// kept only in the indexed draw, `// non-indexed` only in the non-indexed one).
-fn select_lines(src: &str, draw: Draw) -> String {
+/// `src` with the lines whose tags do not all hold removed: a line ending in
+/// `// only: TAG TAG …` is kept iff every one of its tags is in `tags`.
+fn select_lines(src: &str, tags: &[&str]) -> String {
     src.lines()
-        .filter(|l| {
-            let t = l.trim_end();
-            match draw {
-                Draw::Indexed => !t.ends_with("// non-indexed"),
-                Draw::NonIndexed => !t.ends_with("// indexed"),
-            }
+        .filter(|l| match l.rsplit_once("// only:") {
+            Some((_, need)) => need.split_whitespace().all(|t| tags.contains(&t)),
+            None => true,
         })
         .map(|l| format!("{l}\n"))
         .collect()
 }
 
+/// The tags of raster.wgsl that hold for a pass: the draw, and the varyings it needs.
+fn tags(shading: ShadingMode, draw: Draw, two_sided: bool, pass: &[Target]) -> Vec<&'static str> {
+    let has = |t: Target| pass.contains(&t);
+    let normal_aov = has(Target::AmbientNx) || has(Target::DiffuseNy) || has(Target::SpecularNz);
+    let terms = normal_aov || has(Target::EmissiveDepth);
+    let mut v = vec![match draw {
+        Draw::Indexed => "indexed",
+        Draw::NonIndexed => "non-indexed",
+    }];
+    let phong = shading == ShadingMode::Phong;
+    if phong || has(Target::EmissiveDepth) {
+        v.push("p");
+    }
+    if phong || (normal_aov && shading == ShadingMode::Gouraud) {
+        v.push("n");
+    }
+    if !phong {
+        v.push("total");
+        if terms {
+            v.push("terms");
+        }
+    }
+    if two_sided && shading == ShadingMode::Gouraud {
+        v.push("back");
+    }
+    v
+}
+
 /// The WGSL of one pass: the illumination model, the stages for `draw`, and a fragment
 /// entry point `fs_pass` that writes the pass's targets (locations 0, 1, … in order).
-pub fn source(shading: ShadingMode, interpolation: Interpolation, draw: Draw, pass: &[Target]) -> String {
+pub fn source(
+    shading: ShadingMode,
+    interpolation: Interpolation,
+    draw: Draw,
+    two_sided: bool,
+    pass: &[Target],
+) -> String {
     let smooth = match interpolation {
         Interpolation::Perspective => "perspective",
         Interpolation::Screen => "linear",
@@ -115,7 +146,7 @@ pub fn source(shading: ShadingMode, interpolation: Interpolation, draw: Draw, pa
         ShadingMode::Flat => "flat",
         _ => smooth,
     };
-    let stages = select_lines(RASTER_WGSL, draw)
+    let stages = select_lines(RASTER_WGSL, &tags(shading, draw, two_sided, pass))
         .replace("$SMOOTH", smooth)
         .replace("$FLAT_TERMS", terms);
     let mut fields = String::new();
@@ -217,14 +248,29 @@ mod tests {
     use super::*;
 
     #[test]
-    fn each_draw_keeps_its_own_lines() {
-        let src = "a\nb // indexed\nc // non-indexed\nd\n";
-        assert_eq!(select_lines(src, Draw::Indexed), "a\nb // indexed\nd\n");
-        assert_eq!(select_lines(src, Draw::NonIndexed), "a\nc // non-indexed\nd\n");
-        // every marked line of raster.wgsl is dropped by exactly one of the two
-        let (i, n) = (select_lines(RASTER_WGSL, Draw::Indexed), select_lines(RASTER_WGSL, Draw::NonIndexed));
-        let marked = RASTER_WGSL.lines().filter(|l| l.ends_with("// indexed") || l.ends_with("// non-indexed")).count();
-        assert_eq!(i.lines().count() + n.lines().count(), 2 * RASTER_WGSL.lines().count() - marked);
+    fn lines_are_kept_by_their_tags() {
+        let src = "a\nb // only: indexed\nc // only: non-indexed\nd // only: indexed p\ne\n";
+        assert_eq!(select_lines(src, &["indexed"]), "a\nb // only: indexed\ne\n");
+        assert_eq!(select_lines(src, &["non-indexed", "p"]), "a\nc // only: non-indexed\ne\n");
+        assert_eq!(select_lines(src, &["indexed", "p"]), "a\nb // only: indexed\nd // only: indexed p\ne\n");
+    }
+
+    #[test]
+    fn a_pass_declares_only_the_varyings_it_reads() {
+        use Target::*;
+        let beauty = [Beauty];
+        let g = tags(ShadingMode::Gouraud, Draw::Indexed, false, &beauty);
+        assert_eq!(g, vec!["indexed", "total"]);
+        let p = tags(ShadingMode::Phong, Draw::Indexed, false, &beauty);
+        assert_eq!(p, vec!["indexed", "p", "n"]);
+        let f = tags(ShadingMode::Flat, Draw::NonIndexed, true, &[Beauty, TriangleId, EmissiveDepth, AmbientNx]);
+        assert_eq!(f, vec!["non-indexed", "p", "total", "terms"]);
+        let g2 = tags(ShadingMode::Gouraud, Draw::Indexed, true, &[DiffuseNy]);
+        assert_eq!(g2, vec!["indexed", "n", "total", "terms", "back"]);
+        // the Gouraud beauty pass reads one interpolated colour
+        let src = source(ShadingMode::Gouraud, Interpolation::Perspective, Draw::Indexed, false, &beauty);
+        let varyings = src.lines().filter(|l| l.contains("@location") && l.contains("@interpolate")).count();
+        assert_eq!(varyings, 1, "{src}");
     }
 
     #[test]

@@ -7,9 +7,13 @@
 //   vertex, as applications draw meshes, the triangle id from @builtin(primitive_index);
 // - non-indexed (flat shading, or no `primitive_index`): three invocations per triangle, so
 //   `vertex_index / 3` is the triangle and every corner reads its triangle's data.
-// Lines ending in `// indexed` or `// non-indexed` are kept only in that draw (gpu::pipeline
-// selects them); `$SMOOTH` and `$FLAT_TERMS` become the frame's interpolation qualifiers
-// (perspective or linear; flat for flat shading).
+// A line ending in `// only: TAGS` is kept only when every tag holds (gpu::pipeline
+// selects them): `indexed` / `non-indexed` for the draw, and one tag per varying the pass
+// needs — `p` (position: Phong, depth), `n` (normal: Phong, the normal AOV), `total`
+// (flat and Gouraud), `terms` (their four terms, AOV passes), `back` (two-sided indexed
+// Gouraud) — so a varying nobody reads is not even declared: the driver neither stores
+// nor interpolates it. `$SMOOTH` and `$FLAT_TERMS` become the frame's interpolation
+// qualifiers (perspective or linear; flat for flat shading).
 
 // 0: flat, 1: Gouraud, 2: Phong
 override SHADING: u32 = 2u;
@@ -64,22 +68,22 @@ struct Varyings {
     // (invariant: every pass computes the same positions, so the same depths)
     @builtin(position) @invariant clip: vec4<f32>,
     // the triangle within the chunk (flat: the first vertex's, which all corners share)
-    @location(0) @interpolate(flat) triangle: u32, // non-indexed
-    @location(1) @interpolate($SMOOTH) p: vec3<f32>,
-    @location(2) @interpolate($SMOOTH) n: vec3<f32>,
-    @location(3) @interpolate($FLAT_TERMS) total: vec3<f32>,
-    @location(4) @interpolate($FLAT_TERMS) emissive: vec3<f32>,
-    @location(5) @interpolate($FLAT_TERMS) ambient: vec3<f32>,
-    @location(6) @interpolate($FLAT_TERMS) diffuse: vec3<f32>,
-    @location(7) @interpolate($FLAT_TERMS) specular: vec3<f32>,
+    @location(0) @interpolate(flat) triangle: u32, // only: non-indexed
+    @location(1) @interpolate($SMOOTH) p: vec3<f32>, // only: p
+    @location(2) @interpolate($SMOOTH) n: vec3<f32>, // only: n
+    @location(3) @interpolate($FLAT_TERMS) total: vec3<f32>, // only: total
+    @location(4) @interpolate($FLAT_TERMS) emissive: vec3<f32>, // only: terms
+    @location(5) @interpolate($FLAT_TERMS) ambient: vec3<f32>, // only: terms
+    @location(6) @interpolate($FLAT_TERMS) diffuse: vec3<f32>, // only: terms
+    @location(7) @interpolate($FLAT_TERMS) specular: vec3<f32>, // only: terms
     // two-sided Gouraud in the indexed draw: the vertex does not know which side its
     // triangle shows, so it is lit for both and the fragment picks (the same rule as
     // `raster`: the triangle's facing in 3D)
-    @location(8) @interpolate($FLAT_TERMS) total_back: vec3<f32>, // indexed
-    @location(9) @interpolate($FLAT_TERMS) emissive_back: vec3<f32>, // indexed
-    @location(10) @interpolate($FLAT_TERMS) ambient_back: vec3<f32>, // indexed
-    @location(11) @interpolate($FLAT_TERMS) diffuse_back: vec3<f32>, // indexed
-    @location(12) @interpolate($FLAT_TERMS) specular_back: vec3<f32>, // indexed
+    @location(8) @interpolate($FLAT_TERMS) total_back: vec3<f32>, // only: indexed back
+    @location(9) @interpolate($FLAT_TERMS) emissive_back: vec3<f32>, // only: indexed back terms
+    @location(10) @interpolate($FLAT_TERMS) ambient_back: vec3<f32>, // only: indexed back terms
+    @location(11) @interpolate($FLAT_TERMS) diffuse_back: vec3<f32>, // only: indexed back terms
+    @location(12) @interpolate($FLAT_TERMS) specular_back: vec3<f32>, // only: indexed back terms
 }
 
 fn view_vector(p: vec3<f32>) -> vec3<f32> {
@@ -118,57 +122,58 @@ fn shade_point(material: u32, p: vec3<f32>, n: vec3<f32>) -> Terms {
 @vertex
 fn vs_main(@builtin(vertex_index) index: u32) -> Varyings {
     var out: Varyings;
-    let vi = index; // indexed
-    let t = index / 3u; // non-indexed
-    let corner = index - 3u * t; // non-indexed
-    let tri = triangles[t]; // non-indexed
-    let vi = indices[index]; // non-indexed
-    out.triangle = t; // non-indexed
-    if (tri.packed & VALID_BIT) == 0u { // non-indexed
+    let vi = index; // only: indexed
+    let t = index / 3u; // only: non-indexed
+    let corner = index - 3u * t; // only: non-indexed
+    let tri = triangles[t]; // only: non-indexed
+    let vi = indices[index]; // only: non-indexed
+    out.triangle = t; // only: non-indexed
+    if (tri.packed & VALID_BIT) == 0u { // only: non-indexed
         // zero area in 3D: no path draws it (z < 0 is outside the clip volume)
-        out.clip = vec4<f32>(0.0, 0.0, -1.0, 1.0); // non-indexed
-        return out; // non-indexed
-    } // non-indexed
-    let front = (tri.packed & FRONT_BIT) != 0u; // non-indexed
-    let front = true; // indexed
+        out.clip = vec4<f32>(0.0, 0.0, -1.0, 1.0); // only: non-indexed
+        return out; // only: non-indexed
+    } // only: non-indexed
+    let front = (tri.packed & FRONT_BIT) != 0u; // only: non-indexed
+    let front = true; // only: indexed
     let vert = vertices[vi];
     out.clip = frame.clip_from_view * vec4<f32>(vert.position, 1.0);
-    out.p = vert.position;
-    out.n = normals[vi].xyz;
+    let vn = normals[vi].xyz;
+    out.p = vert.position; // only: p
+    out.n = vn; // only: n
     var lit: Terms;
     var shaded = false;
     if SHADING == 0u {
         // flat (non-indexed only): one evaluation per triangle, on its first corner (the
         // provoking vertex, whose flat outputs every fragment receives), with the face normal
-        if corner == 0u { // non-indexed
+        if corner == 0u { // only: non-indexed
             var at = vert.position;
             if !FLAT_FIRST {
-                let b = vertices[indices[index + 1u]].position; // non-indexed
-                let c = vertices[indices[index + 2u]].position; // non-indexed
-                at = (vert.position + b + c) * (1.0 / 3.0); // non-indexed
+                let b = vertices[indices[index + 1u]].position; // only: non-indexed
+                let c = vertices[indices[index + 2u]].position; // only: non-indexed
+                at = (vert.position + b + c) * (1.0 / 3.0); // only: non-indexed
             }
-            lit = shade_point(tri.packed & MATERIAL_MASK, at, orient(tri.face, front)); // non-indexed
+            lit = shade_point(tri.packed & MATERIAL_MASK, at, orient(tri.face, front)); // only: non-indexed
             shaded = true;
-        } // non-indexed
+        } // only: non-indexed
     } else if SHADING == 1u {
         // Gouraud: the equation at the vertex, on the side its triangle shows
-        lit = shade_point(vert.material, vert.position, orient(out.n, front));
+        lit = shade_point(vert.material, vert.position, orient(vn, front));
         shaded = true;
-        if TWO_SIDED { // indexed
-            let back = shade_point(vert.material, vert.position, -out.n); // indexed
-            out.total_back = terms_total(back); // indexed
-            out.emissive_back = back.emissive; // indexed
-            out.ambient_back = back.ambient; // indexed
-            out.diffuse_back = back.diffuse; // indexed
-            out.specular_back = back.specular; // indexed
-        } // indexed
+        if TWO_SIDED { // only: indexed
+            let back = shade_point(vert.material, vert.position, -vn); // only: indexed
+            out.total_back = terms_total(back); // only: indexed back
+            out.emissive_back = back.emissive; // only: indexed back terms
+            out.ambient_back = back.ambient; // only: indexed back terms
+            out.diffuse_back = back.diffuse; // only: indexed back terms
+            out.specular_back = back.specular; // only: indexed back terms
+        } // only: indexed
     }
     if shaded {
-        out.total = terms_total(lit);
-        out.emissive = lit.emissive;
-        out.ambient = lit.ambient;
-        out.diffuse = lit.diffuse;
-        out.specular = lit.specular;
+        out.total = terms_total(lit); // only: total
+        out.emissive = lit.emissive; // only: terms
+        out.ambient = lit.ambient; // only: terms
+        out.diffuse = lit.diffuse; // only: terms
+        out.specular = lit.specular; // only: terms
     }
     return out;
 }
@@ -190,32 +195,32 @@ fn shade_fragment(in: Varyings, triangle: u32) -> Shaded {
     s.triangle = chunk.first_triangle + triangle;
     if SHADING == 2u || WANT_NORMAL {
         // interpolated normals that cancel fall back to the face normal, as in `raster`
-        s.n = orient(normalize_or(in.n, tri.face), front);
+        s.n = orient(normalize_or(in.n, tri.face), front); // only: n
     }
     if SHADING == 0u {
         s.n = orient(tri.face, front);
     }
     if WANT_DEPTH {
-        s.depth = sqrt(dot(in.p, in.p));
+        s.depth = sqrt(dot(in.p, in.p)); // only: p
     }
     if SHADING == 2u {
-        s.terms = shade_point(tri.packed & MATERIAL_MASK, in.p, s.n);
+        s.terms = shade_point(tri.packed & MATERIAL_MASK, in.p, s.n); // only: p
         s.total = terms_total(s.terms);
     } else {
-        s.total = in.total;
+        s.total = in.total; // only: total
         if WANT_TERMS {
-            s.terms.emissive = in.emissive;
-            s.terms.ambient = in.ambient;
-            s.terms.diffuse = in.diffuse;
-            s.terms.specular = in.specular;
+            s.terms.emissive = in.emissive; // only: terms
+            s.terms.ambient = in.ambient; // only: terms
+            s.terms.diffuse = in.diffuse; // only: terms
+            s.terms.specular = in.specular; // only: terms
         }
-        if TWO_SIDED && !front { // indexed
-            s.total = in.total_back; // indexed
-            s.terms.emissive = in.emissive_back; // indexed
-            s.terms.ambient = in.ambient_back; // indexed
-            s.terms.diffuse = in.diffuse_back; // indexed
-            s.terms.specular = in.specular_back; // indexed
-        } // indexed
+        if TWO_SIDED && !front { // only: indexed
+            s.total = in.total_back; // only: indexed back
+            s.terms.emissive = in.emissive_back; // only: indexed back terms
+            s.terms.ambient = in.ambient_back; // only: indexed back terms
+            s.terms.diffuse = in.diffuse_back; // only: indexed back terms
+            s.terms.specular = in.specular_back; // only: indexed back terms
+        } // only: indexed
     }
     return s;
 }
