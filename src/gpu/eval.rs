@@ -95,7 +95,7 @@ pub fn illuminate(
         label: Some("eval"),
         source: wgpu::ShaderSource::Wgsl(format!("{}\n{EVAL_WGSL}", super::pipeline::ILLUMINATE_WGSL).into()),
     });
-    let consts = super::pipeline::plan_constants(plan);
+    let consts = super::pipeline::plan_constants(plan, records.len());
     let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some("eval"),
         layout: None,

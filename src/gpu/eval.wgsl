@@ -28,7 +28,7 @@ fn eval_main(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let c = cases[i];
-    let t = illuminate(materials[c.material], c.p, c.n, c.v, params.ambient, params.light_count);
+    let t = illuminate(materials[c.material], c.p, c.n, c.v, params.ambient);
     results[4u * i + 0u] = vec4<f32>(t.emissive, 0.0);
     results[4u * i + 1u] = vec4<f32>(t.ambient, 0.0);
     results[4u * i + 2u] = vec4<f32>(t.diffuse, 0.0);

@@ -27,6 +27,9 @@ override POSITIONAL: bool = true;
 override ATTENUATION: bool = true;
 // some light is a spot
 override SPOT: bool = true;
+// the light records (an area light counts its samples): a constant, so the compiler can
+// unroll the loop over them
+override LIGHT_COUNT: u32 = 0u;
 
 const KIND_DIRECTIONAL: u32 = 0u;
 const KIND_POINT: u32 = 1u;
@@ -126,9 +129,8 @@ fn spot_factor(cos_to_axis: f32, cos_cutoff: f32, exponent: f32) -> f32 {
 }
 
 // The equation at point p with oriented unit normal n and unit view vector v, for material
-// m, ambient intensity ambient and the first light_count records of `lights`.
-fn illuminate(m: Material, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, ambient: vec3<f32>,
-              light_count: u32) -> Terms {
+// m, ambient intensity ambient and the LIGHT_COUNT records of `lights`.
+fn illuminate(m: Material, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, ambient: vec3<f32>) -> Terms {
     var out: Terms;
     out.emissive = vec3<f32>(0.0);
     out.ambient = vec3<f32>(0.0);
@@ -145,7 +147,7 @@ fn illuminate(m: Material, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, ambient: ve
     if !diffuse && !specular {
         return out;
     }
-    for (var i = 0u; i < light_count; i++) {
+    for (var i = 0u; i < LIGHT_COUNT; i++) {
         let light = lights[i];
         var l: vec3<f32>;
         var d = 0.0;

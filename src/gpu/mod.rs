@@ -653,7 +653,7 @@ impl FrameTargets {
                 label: Some("raster"),
                 source: wgpu::ShaderSource::Wgsl(src.into()),
             });
-            let mut consts = pipeline::plan_constants(plan);
+            let mut consts = pipeline::plan_constants(plan, up.light_count as usize);
             consts.extend(constants.constants(targets));
             let states: Vec<Option<wgpu::ColorTargetState>> = targets
                 .iter()
@@ -836,7 +836,6 @@ impl FrameTargets {
             enc.resolve_query_set(qs, 0..1, resolve, 0);
             enc.copy_buffer_to_buffer(resolve, 0, read, 0, 24);
         }
-        let _ = up.light_count;
         let t = Instant::now();
         gpu.queue.submit([enc.finish()]);
         gpu.wait()?;

@@ -171,9 +171,9 @@ pub fn source(
     )
 }
 
-/// The override constants of illuminate.wgsl for a plan: every term the plan switches off
-/// is compiled out.
-pub fn plan_constants(plan: &Plan) -> Vec<(&'static str, f64)> {
+/// The override constants of illuminate.wgsl for a plan and `lights` light records: every
+/// term the plan switches off is compiled out.
+pub fn plan_constants(plan: &Plan, lights: usize) -> Vec<(&'static str, f64)> {
     let b = |x: bool| if x { 1.0 } else { 0.0 };
     vec![
         ("EMISSIVE", b(plan.emissive)),
@@ -190,6 +190,7 @@ pub fn plan_constants(plan: &Plan) -> Vec<(&'static str, f64)> {
         ("POSITIONAL", b(plan.distance)),
         ("ATTENUATION", b(plan.attenuation)),
         ("SPOT", b(plan.spot)),
+        ("LIGHT_COUNT", lights as f64),
     ]
 }
 

@@ -115,8 +115,7 @@ fn orient(n: vec3<f32>, front: bool) -> vec3<f32> {
 }
 
 fn shade_point(material: u32, p: vec3<f32>, n: vec3<f32>) -> Terms {
-    return illuminate(materials[material], p, n, view_vector(p), frame.ambient,
-                      frame.light_count);
+    return illuminate(materials[material], p, n, view_vector(p), frame.ambient);
 }
 
 @vertex
