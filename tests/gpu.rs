@@ -1065,11 +1065,18 @@ fn no_matching_adapter_is_an_error_that_writes_nothing() {
     let d = tempfile::tempdir().unwrap();
     let o = refshade(
         d.path(),
-        &["gpu", "--adapter", "no-such-gpu-xyz", "-o", "x.png", "--json", "x.json", "--aov", "a"],
+        // (Vulkan only: probing GL too is EGL's business, and slow)
+        &["gpu", "--adapter", "no-such-gpu-xyz", "--backend", "vulkan", "-o", "x.png", "--json", "x.json", "--aov", "a"],
     );
-    assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("no GPU adapter matching --adapter \"no-such-gpu-xyz\""), "{err}");
+    {
+        use std::os::unix::process::ExitStatusExt;
+        assert_eq!(o.status.code(), Some(2), "signal {:?}: {err}", o.status.signal());
+    }
+    assert!(
+        err.contains("no GPU adapter matching --adapter \"no-such-gpu-xyz\" and --backend vulkan"),
+        "{err}"
+    );
     if device().is_some() {
         assert!(err.contains("found "), "{err}");
     }

@@ -238,6 +238,7 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
         flat_at: rs.flat_at,
         two_sided: rs.two_sided,
         viewer: rs.viewer,
+        one_material: prep.materials.len() == 1,
     };
     let draw = if opt.shading == ShadingMode::Flat || !gpu.primitive_index || opt.non_indexed {
         pipeline::Draw::NonIndexed
@@ -248,7 +249,7 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
     gpu.check()?;
     let compile_s = t2.elapsed().as_secs_f64();
 
-    let first = frame.draw(gpu, &uploaded)?;
+    let first = frame.draw(gpu, &uploaded, true)?;
     let t3 = Instant::now();
     let planes = frame.read(gpu)?;
     let bg = rs.background.map(|c| c as f32);
@@ -258,9 +259,9 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
 
     let mut frames_s = Vec::new();
     if opt.frames > 0 {
-        frame.draw(gpu, &uploaded)?; // warm-up
+        frame.draw(gpu, &uploaded, false)?; // warm-up
         for _ in 0..opt.frames {
-            frames_s.push(frame.draw(gpu, &uploaded)?.seconds);
+            frames_s.push(frame.draw(gpu, &uploaded, false)?.seconds);
         }
     }
     let frame_median_s = (!frames_s.is_empty()).then(|| {
@@ -402,10 +403,48 @@ impl Geometry {
 struct Uploaded {
     layouts: [wgpu::BindGroupLayout; 2],
     shared: wgpu::BindGroup,
-    /// Per draw: its bind group, index buffer and triangle count.
-    chunks: Vec<(wgpu::BindGroup, wgpu::Buffer, u32)>,
+    /// The draws.
+    chunks: Vec<Draw>,
     light_count: u32,
 }
+
+/// One draw call's resources.
+struct Draw {
+    group: wgpu::BindGroup,
+    vertices: wgpu::Buffer,
+    normals: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    triangles: u32,
+}
+
+/// The indexed draw's vertex buffers: `GpuVertex` (position, material) and the normals.
+const VERTEX_BUFFERS: [Option<wgpu::VertexBufferLayout<'static>>; 2] = [
+    Some(wgpu::VertexBufferLayout {
+        array_stride: 16,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &[
+            wgpu::VertexAttribute {
+                format: wgpu::VertexFormat::Float32x3,
+                offset: 0,
+                shader_location: 0,
+            },
+            wgpu::VertexAttribute {
+                format: wgpu::VertexFormat::Uint32,
+                offset: 12,
+                shader_location: 1,
+            },
+        ],
+    }),
+    Some(wgpu::VertexBufferLayout {
+        array_stride: 16,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &[wgpu::VertexAttribute {
+            format: wgpu::VertexFormat::Float32x4,
+            offset: 0,
+            shader_location: 2,
+        }],
+    }),
+];
 
 fn storage_entry(binding: u32, vis: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
@@ -518,8 +557,9 @@ impl Uploaded {
                 continue;
             }
             let bufs = [
-                buffer(gpu, "vertices", bytemuck::cast_slice(&c.vertices), 16, storage),
-                buffer(gpu, "normals", bytemuck::cast_slice(&c.normals), 16, storage),
+                // storage for the non-indexed draw, vertex buffers for the indexed one
+                buffer(gpu, "vertices", bytemuck::cast_slice(&c.vertices), 16, storage | wgpu::BufferUsages::VERTEX),
+                buffer(gpu, "normals", bytemuck::cast_slice(&c.normals), 16, storage | wgpu::BufferUsages::VERTEX),
                 // read by the non-indexed draw's vertices, or the indexed draw's index buffer
                 buffer(
                     gpu,
@@ -550,8 +590,14 @@ impl Uploaded {
                 layout: &draw_layout,
                 entries: &entries,
             });
-            let [_, _, indices, ..] = bufs;
-            chunks.push((group, indices, c.triangles.len() as u32));
+            let [vertices, normals, indices, ..] = bufs;
+            chunks.push(Draw {
+                group,
+                vertices,
+                normals,
+                indices,
+                triangles: c.triangles.len() as u32,
+            });
         }
         Ok(Uploaded {
             layouts: [shared_layout, draw_layout],
@@ -676,7 +722,10 @@ impl FrameTargets {
                     module: &module,
                     entry_point: Some("vs_main"),
                     compilation_options: options.clone(),
-                    buffers: &[],
+                    buffers: match draw {
+                        pipeline::Draw::Indexed => &VERTEX_BUFFERS,
+                        pipeline::Draw::NonIndexed => &[],
+                    },
                 },
                 primitive: wgpu::PrimitiveState {
                     topology: wgpu::PrimitiveTopology::TriangleList,
@@ -757,8 +806,10 @@ impl FrameTargets {
         })
     }
 
-    /// Draws every pass once and waits for it.
-    fn draw(&self, gpu: &Gpu, up: &Uploaded) -> Result<Drawn, GpuError> {
+    /// Draws every pass once and waits for it; with `statistics`, counts the first pass's
+    /// shader invocations where the adapter can (the timed extra frames do not: a CPU
+    /// driver counts in the shaders themselves, which the frames being compared do not do).
+    fn draw(&self, gpu: &Gpu, up: &Uploaded, statistics: bool) -> Result<Drawn, GpuError> {
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         let last = self.passes.len() - 1;
         for (k, pass) in self.passes.iter().enumerate() {
@@ -808,19 +859,21 @@ impl FrameTargets {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            let stats = k == 0 && self.statistics.is_some();
+            let stats = k == 0 && statistics && self.statistics.is_some();
             if let (true, Some((qs, _, _))) = (stats, &self.statistics) {
                 rp.begin_pipeline_statistics_query(qs, 0);
             }
             rp.set_pipeline(&pass.pipeline);
             rp.set_bind_group(0, &up.shared, &[]);
-            for (group, indices, triangles) in &up.chunks {
-                rp.set_bind_group(1, group, &[]);
+            for d in &up.chunks {
+                rp.set_bind_group(1, &d.group, &[]);
                 match self.draw {
-                    pipeline::Draw::NonIndexed => rp.draw(0..3 * triangles, 0..1),
+                    pipeline::Draw::NonIndexed => rp.draw(0..3 * d.triangles, 0..1),
                     pipeline::Draw::Indexed => {
-                        rp.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);
-                        rp.draw_indexed(0..3 * triangles, 0, 0..1);
+                        rp.set_vertex_buffer(0, d.vertices.slice(..));
+                        rp.set_vertex_buffer(1, d.normals.slice(..));
+                        rp.set_index_buffer(d.indices.slice(..), wgpu::IndexFormat::Uint32);
+                        rp.draw_indexed(0..3 * d.triangles, 0, 0..1);
                     }
                 }
             }
@@ -832,7 +885,7 @@ impl FrameTargets {
             enc.resolve_query_set(qs, 0..2, resolve, 0);
             enc.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
         }
-        if let Some((qs, resolve, read)) = &self.statistics {
+        if let (true, Some((qs, resolve, read))) = (statistics, &self.statistics) {
             enc.resolve_query_set(qs, 0..1, resolve, 0);
             enc.copy_buffer_to_buffer(resolve, 0, read, 0, 24);
         }
@@ -853,8 +906,8 @@ impl FrameTargets {
             }
             None => (wall, Clock::Wall),
         };
-        let statistics = match &self.statistics {
-            Some((_, _, read)) => {
+        let statistics = match (statistics, &self.statistics) {
+            (true, Some((_, _, read))) => {
                 let b = gpu.read_buffer(read, 24)?;
                 let v = |i: usize| u64::from_le_bytes(b[8 * i..8 * i + 8].try_into().unwrap());
                 Some(PipelineStatistics {
@@ -863,7 +916,7 @@ impl FrameTargets {
                     fragment_shader_invocations: v(2),
                 })
             }
-            None => None,
+            _ => None,
         };
         Ok(Drawn {
             seconds,

@@ -204,6 +204,8 @@ pub struct FrameConstants {
     pub two_sided: bool,
     /// `render.viewer`.
     pub viewer: Viewer,
+    /// The scene has a single material.
+    pub one_material: bool,
 }
 
 impl FrameConstants {
@@ -223,6 +225,7 @@ impl FrameConstants {
             ("FLAT_FIRST", b(self.flat_at == FlatAt::FirstVertex)),
             ("TWO_SIDED", b(self.two_sided)),
             ("VIEWER_LOCAL", b(self.viewer == Viewer::Local)),
+            ("ONE_MATERIAL", b(self.one_material)),
             (
                 "WANT_TERMS",
                 b(pass.iter().any(|t| {

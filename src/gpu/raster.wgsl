@@ -2,11 +2,13 @@
 // (illuminate.wgsl, prepended to this file). Everything is in view space; the clip matrix is
 // `raster`'s gluPerspective converted to the API's depth range (gpu::clip_from_view).
 //
-// Geometry is pulled from storage buffers ("vertex pulling"), in one of two draws:
-// - indexed (Gouraud and Phong where the adapter has `primitive_index`): one invocation per
-//   vertex, as applications draw meshes, the triangle id from @builtin(primitive_index);
-// - non-indexed (flat shading, or no `primitive_index`): three invocations per triangle, so
-//   `vertex_index / 3` is the triangle and every corner reads its triangle's data.
+// Geometry comes in one of two draws:
+// - indexed (Gouraud and Phong where the adapter has `primitive_index`), as applications
+//   draw meshes: vertex buffers and an index buffer, one invocation per vertex, the
+//   triangle id from @builtin(primitive_index);
+// - non-indexed (flat shading, or no `primitive_index`), pulled from storage buffers: three
+//   invocations per triangle, so `vertex_index / 3` is the triangle and every corner reads
+//   its triangle's data.
 // A line ending in `// only: TAGS` is kept only when every tag holds (gpu::pipeline
 // selects them): `indexed` / `non-indexed` for the draw, and one tag per varying the pass
 // needs — `p` (position: Phong, depth), `n` (normal: Phong, the normal AOV), `total`
@@ -23,6 +25,8 @@ override FLAT_FIRST: bool = false;
 override TWO_SIDED: bool = false;
 // render.viewer: local (V = −P/|P|) or infinite (V = +z)
 override VIEWER_LOCAL: bool = true;
+// every triangle has material 0 (then a fragment reads no triangle record for it)
+override ONE_MATERIAL: bool = false;
 // the pass writes the terms, the normal or the depth (AOV passes) besides the beauty image
 override WANT_TERMS: bool = false;
 override WANT_NORMAL: bool = false;
@@ -97,13 +101,29 @@ fn view_vector(p: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(0.0, 0.0, 1.0);
 }
 
-// n / |n| where that is defined (V3::try_normalize), else `fallback`.
-fn normalize_or(n: vec3<f32>, fallback: vec3<f32>) -> vec3<f32> {
+// n / |n| where that is defined (V3::try_normalize), else the triangle's face normal (read
+// only then: a fragment of a smooth mesh reads no triangle record for its normal).
+fn normalize_or_face(n: vec3<f32>, triangle: u32) -> vec3<f32> {
     let l = sqrt(dot(n, n));
     if l > 0.0 && l <= 3.4028235e38 {
         return n * (1.0 / l);
     }
-    return fallback;
+    return triangles[triangle].face;
+}
+
+// The triangle is seen from its front (read only where the side matters: two-sided).
+fn front_of(triangle: u32) -> bool {
+    if !TWO_SIDED {
+        return true;
+    }
+    return (triangles[triangle].packed & FRONT_BIT) != 0u;
+}
+
+fn material_of(triangle: u32) -> u32 {
+    if ONE_MATERIAL {
+        return 0u;
+    }
+    return triangles[triangle].packed & MATERIAL_MASK;
 }
 
 // shading::orient_normal: −N for a back face when two-sided.
@@ -118,10 +138,17 @@ fn shade_point(material: u32, p: vec3<f32>, n: vec3<f32>) -> Terms {
     return illuminate(materials[material], p, n, view_vector(p), frame.ambient);
 }
 
+// the indexed draw's vertex attributes (the same records as `vertices` and `normals`)
+struct Attributes { // only: indexed
+    @location(0) position: vec3<f32>, // only: indexed
+    @location(1) material: u32, // only: indexed
+    @location(2) normal: vec4<f32>, // only: indexed
+} // only: indexed
+
 @vertex
-fn vs_main(@builtin(vertex_index) index: u32) -> Varyings {
+fn vs_main(@builtin(vertex_index) index: u32) -> Varyings { // only: non-indexed
+fn vs_main(attr: Attributes) -> Varyings { // only: indexed
     var out: Varyings;
-    let vi = index; // only: indexed
     let t = index / 3u; // only: non-indexed
     let corner = index - 3u * t; // only: non-indexed
     let tri = triangles[t]; // only: non-indexed
@@ -134,9 +161,11 @@ fn vs_main(@builtin(vertex_index) index: u32) -> Varyings {
     } // only: non-indexed
     let front = (tri.packed & FRONT_BIT) != 0u; // only: non-indexed
     let front = true; // only: indexed
-    let vert = vertices[vi];
+    let vert = vertices[vi]; // only: non-indexed
+    let vn = normals[vi].xyz; // only: non-indexed
+    let vert = Vertex(attr.position, attr.material); // only: indexed
+    let vn = attr.normal.xyz; // only: indexed
     out.clip = frame.clip_from_view * vec4<f32>(vert.position, 1.0);
-    let vn = normals[vi].xyz;
     out.p = vert.position; // only: p
     out.n = vn; // only: n
     var lit: Terms;
@@ -188,22 +217,21 @@ struct Shaded {
 
 // `triangle`: the triangle within the chunk (the primitive index, or the flat varying).
 fn shade_fragment(in: Varyings, triangle: u32) -> Shaded {
-    let tri = triangles[triangle];
-    let front = (tri.packed & FRONT_BIT) != 0u;
+    let front = front_of(triangle);
     var s: Shaded;
     s.triangle = chunk.first_triangle + triangle;
     if SHADING == 2u || WANT_NORMAL {
         // interpolated normals that cancel fall back to the face normal, as in `raster`
-        s.n = orient(normalize_or(in.n, tri.face), front); // only: n
+        s.n = orient(normalize_or_face(in.n, triangle), front); // only: n
     }
     if SHADING == 0u {
-        s.n = orient(tri.face, front);
+        s.n = orient(triangles[triangle].face, front);
     }
     if WANT_DEPTH {
         s.depth = sqrt(dot(in.p, in.p)); // only: p
     }
     if SHADING == 2u {
-        s.terms = shade_point(tri.packed & MATERIAL_MASK, in.p, s.n); // only: p
+        s.terms = shade_point(material_of(triangle), in.p, s.n); // only: p
         s.total = terms_total(s.terms);
     } else {
         s.total = in.total; // only: total
