@@ -1097,3 +1097,82 @@ fn an_image_beyond_the_adapters_limit_is_refused_naming_it() {
     let msg = e.to_string();
     assert!(msg.contains("max_texture_dimension_2d"), "{msg}");
 }
+
+// ---------------------------------------------------------------------------------------
+// §5: the GPU in the reports.
+// ---------------------------------------------------------------------------------------
+
+/// `report --gpu` adds gpu-flat, gpu-gouraud and gpu-phong, each compared with every measure,
+/// names the adapter on the page and in the JSON, and writes their images and heatmaps; the
+/// GPU's figures are the CPU rasterizer's to the precision the derived bounds allow (RMSE
+/// within 1% + 1e-5 of `raster`'s, perspective-correct).
+#[test]
+fn report_with_gpu_shows_the_gpu_beside_the_cpu() {
+    let Some(_) = device() else { return };
+    let d = tempfile::tempdir().unwrap();
+    let o = refshade(d.path(), &["report", "-o", "rep", "--gpu", "--width", "96", "--height", "72"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dir = d.path().join("rep");
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    assert!(j["adapter"]["name"].is_string());
+    let entries = j["entries"].as_array().unwrap();
+    let by = |label: &str| entries.iter().find(|e| e["label"] == label).unwrap_or_else(|| panic!("no {label}"));
+    for (gpu_label, cpu_label) in [
+        ("gpu-flat", "flat-perspective"),
+        ("gpu-gouraud", "gouraud-perspective"),
+        ("gpu-phong", "phong-perspective"),
+    ] {
+        let (g, c) = (by(gpu_label), by(cpu_label));
+        assert_eq!(g["path"]["renderer"], "gpu");
+        let (rg, rc) = (
+            g["comparison"]["pixel"]["rmse"].as_f64().unwrap(),
+            c["comparison"]["pixel"]["rmse"].as_f64().unwrap(),
+        );
+        // (RMSE(a) − RMSE(b) ≤ RMSE(a − b): 1.4e-7 between the two at 640×480, so 1e-5 for
+        // the models whose error against the reference is itself near f32's, like Phong's)
+        assert!((rg - rc).abs() <= 0.01 * rc + 1e-5, "{gpu_label}: RMSE {rg} vs {cpu_label} {rc}");
+        assert!(g["comparison"]["mach"].is_object() && g["comparison"]["specular"].is_object());
+        assert!(g["render_s"].as_f64().unwrap() > 0.0);
+        assert!(dir.join(format!("images/{gpu_label}.png")).is_file());
+    }
+    let page = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(page.contains("id=\"adapter\"") && page.contains("gpu-phong"));
+}
+
+/// `sweep --gpu` adds the three GPU methods to every level and size: complete rows, and at
+/// every level the GPU's RMSE against the truth within 1% + 1e-5 of the CPU rasterizer's (the
+/// same models, the same triangles).
+#[test]
+fn sweep_with_gpu_has_the_gpu_methods_in_every_configuration() {
+    let Some(_) = device() else { return };
+    let d = tempfile::tempdir().unwrap();
+    let o = refshade(
+        d.path(),
+        &["sweep", "-o", "sw", "--gpu", "--subdivisions", "1..3", "--sizes", "64", "--repeat", "2"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(d.path().join("sw/sweep.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |k: &str| header.iter().position(|h| *h == k).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // 3 levels × (per-pixel + 3 CPU + 3 GPU methods), one size, perspective
+    assert_eq!(rows.len(), 3 * 7);
+    for level in ["1", "2", "3"] {
+        for (g, c) in [("gpu-flat", "flat"), ("gpu-gouraud", "gouraud"), ("gpu-phong", "phong")] {
+            let find = |m: &str| {
+                rows.iter()
+                    .find(|r| r[col("level")] == level && r[col("method")] == m)
+                    .unwrap_or_else(|| panic!("no {m} at level {level}"))
+            };
+            let rmse = |r: &Vec<&str>| r[col("rmse")].parse::<f64>().unwrap();
+            let (rg, rc) = (rmse(find(g)), rmse(find(c)));
+            assert!((rg - rc).abs() <= 0.01 * rc + 1e-5, "level {level}: {g} RMSE {rg} vs {c} {rc}");
+            assert!(find(g)[col("time_median_s")].parse::<f64>().unwrap() > 0.0);
+        }
+    }
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("sw/sweep.json")).unwrap()).unwrap();
+    assert!(j["sweep"]["rows"].as_array().unwrap().iter().any(|r| r["method"] == "gpu-phong"));
+}
