@@ -1049,6 +1049,7 @@ fn the_command_writes_rasters_outputs_and_names_the_adapter() {
     assert_eq!(t["frames_s"].as_array().unwrap().len(), 3);
     assert_eq!(j["counts"]["triangles"], Scene::default_scene().triangle_count() as u64);
     assert!(j["counts"]["covered_pixels"].as_u64().unwrap() > 0);
+    assert_eq!(j["counts"]["non_finite_pixels"], 0);
     // the same checksum as the library's frame
     let mut s = Scene::default_scene();
     s.render.width = 64;

@@ -101,6 +101,13 @@ pub(super) fn gpu(a: GpuArgs) -> Result<ExitCode> {
             let mut timings = out.timings;
             timings.device_s = device_s;
             eprintln!("adapter {}", device.adapter.line());
+            if out.counts.non_finite_pixels > 0 {
+                eprintln!(
+                    "warning: {} pixel(s) of the image are NaN or infinite: the driver's {} interpolation (docs/gpu.md: some drivers break @interpolate(linear) on triangles they clip)",
+                    out.counts.non_finite_pixels,
+                    if opt.interpolation == crate::scene::Interpolation::Screen { "screen-linear" } else { "perspective" }
+                );
+            }
             Ok(Frame {
                 image: out.image,
                 aovs: out.aovs,

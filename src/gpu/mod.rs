@@ -84,6 +84,9 @@ pub struct GpuCounts {
     pub vertices_submitted: u64,
     /// Pixels with a visible surface.
     pub covered_pixels: u64,
+    /// Pixels of the image with a NaN or infinite channel: what a driver gives its
+    /// `@interpolate(linear)` attributes on triangles it clips, on lavapipe (docs/gpu.md).
+    pub non_finite_pixels: u64,
     /// Calls of the illumination model in the first pass: flat, one per non-degenerate
     /// triangle (on its first corner); Gouraud, one per corner of those (non-indexed) or one
     /// per vertex invocation, twice with `two_sided` (indexed: the invocation count is the
@@ -286,6 +289,11 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
         passes: passes.len() as u64,
         vertices_submitted: 3 * prep.triangles.len() as u64,
         covered_pixels: covered,
+        non_finite_pixels: image
+            .pixels
+            .iter()
+            .filter(|p| !p.iter().all(|v| v.is_finite()))
+            .count() as u64,
         illumination_evaluations: match opt.shading {
             ShadingMode::Flat => Some(valid),
             ShadingMode::Gouraud => match draw {
