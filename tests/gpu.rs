@@ -744,7 +744,8 @@ fn default_small() -> Scene {
 }
 
 /// A scene drawn in many draws (at most 97 triangles each, so vertex arrays are rebuilt per
-/// draw) is the same frame, bit for bit, as one draw; indexed the same as non-indexed; and
+/// draw) is the same frame, bit for bit, as one draw; the image alone the same as with AOVs;
+/// indexed the same as non-indexed; and
 /// with WebGPU's default attachment limits (32 bytes per sample: three passes with every
 /// AOV) the same as in one pass.
 #[test]
@@ -766,6 +767,10 @@ fn split_draws_and_passes_draw_the_same_frame() {
             },
         )
         .unwrap();
+        // the image pass alone (no AOVs: an indexed pass then reads no triangle record and
+        // declares no primitive index) draws the same image
+        let alone = gpu::render(g, &s, &GpuOptions { shading, ..GpuOptions::of(&s) }).unwrap();
+        assert_eq!(alone.image.checksum(), one.image.checksum(), "{shading:?}: the image without AOVs differs");
         assert_eq!(one.counts.draws, 1);
         assert_eq!(many.counts.draws, (s.triangle_count() as u64).div_ceil(97));
         assert!(all_buffers(&one) == all_buffers(&many), "{shading:?}: split draws differ");

@@ -701,6 +701,7 @@ impl FrameTargets {
                 opt.interpolation,
                 draw,
                 constants.two_sided,
+                constants.one_material,
                 targets,
             );
             let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {

@@ -101,20 +101,36 @@ fn select_lines(src: &str, tags: &[&str]) -> String {
         .collect()
 }
 
-/// The tags of raster.wgsl that hold for a pass: the draw, and the varyings it needs.
-fn tags(shading: ShadingMode, draw: Draw, two_sided: bool, pass: &[Target]) -> Vec<&'static str> {
+/// An indexed pass reads its triangle (and so declares `@builtin(primitive_index)`, which
+/// costs lavapipe 13–23% of a frame) only when it writes the triangle id, lights with more
+/// than one material, or is two-sided; a non-indexed pass always has it (a flat varying).
+pub fn reads_triangle(draw: Draw, two_sided: bool, one_material: bool, shading: ShadingMode, pass: &[Target]) -> bool {
+    draw == Draw::NonIndexed
+        || pass.contains(&Target::TriangleId)
+        || two_sided
+        || (shading == ShadingMode::Phong && !one_material)
+}
+
+/// The tags of raster.wgsl that hold for a pass: the draw, whether it reads its triangle,
+/// and the varyings it needs.
+fn tags(shading: ShadingMode, draw: Draw, two_sided: bool, triangle: bool, pass: &[Target]) -> Vec<&'static str> {
     let has = |t: Target| pass.contains(&t);
     let normal_aov = has(Target::AmbientNx) || has(Target::DiffuseNy) || has(Target::SpecularNz);
     let terms = normal_aov || has(Target::EmissiveDepth);
-    let mut v = vec![match draw {
-        Draw::Indexed => "indexed",
-        Draw::NonIndexed => "non-indexed",
-    }];
+    let mut v = vec![
+        match draw {
+            Draw::Indexed => "indexed",
+            Draw::NonIndexed => "non-indexed",
+        },
+        if triangle { "triangle" } else { "no-triangle" },
+    ];
     let phong = shading == ShadingMode::Phong;
-    if phong || has(Target::EmissiveDepth) {
+    let normal = phong || (normal_aov && shading == ShadingMode::Gouraud);
+    // (without the triangle, the face normal's fallback comes from the position's derivatives)
+    if phong || has(Target::EmissiveDepth) || (normal && !triangle) {
         v.push("p");
     }
-    if phong || (normal_aov && shading == ShadingMode::Gouraud) {
+    if normal {
         v.push("n");
     }
     if !phong {
@@ -136,8 +152,10 @@ pub fn source(
     interpolation: Interpolation,
     draw: Draw,
     two_sided: bool,
+    one_material: bool,
     pass: &[Target],
 ) -> String {
+    let triangle = reads_triangle(draw, two_sided, one_material, shading, pass);
     let smooth = match interpolation {
         Interpolation::Perspective => "perspective",
         Interpolation::Screen => "linear",
@@ -146,7 +164,7 @@ pub fn source(
         ShadingMode::Flat => "flat",
         _ => smooth,
     };
-    let stages = select_lines(RASTER_WGSL, &tags(shading, draw, two_sided, pass))
+    let stages = select_lines(RASTER_WGSL, &tags(shading, draw, two_sided, triangle, pass))
         .replace("$SMOOTH", smooth)
         .replace("$FLAT_TERMS", terms);
     let mut fields = String::new();
@@ -156,17 +174,19 @@ pub fn source(
         fields.push_str(&format!("    @location({k}) {name}: {ty},\n"));
         writes.push_str(&format!("    o.{name} = {value};\n"));
     }
-    let (enable, input, triangle) = match draw {
-        Draw::Indexed => (
+    let (enable, input, triangle, facing) = match (draw, triangle) {
+        (Draw::Indexed, true) => (
             "enable primitive_index;\n",
             ", @builtin(primitive_index) primitive: u32",
             "primitive",
+            "true",
         ),
-        Draw::NonIndexed => ("", "", "in.triangle"),
+        (Draw::Indexed, false) => ("", ", @builtin(front_facing) facing: bool", "0u", "facing"),
+        (Draw::NonIndexed, _) => ("", "", "in.triangle", "true"),
     };
     format!(
         "{enable}{ILLUMINATE_WGSL}\n{stages}\n// generated: this pass's targets\nstruct PassOut {{\n{fields}}}\n\n\
-         @fragment\nfn fs_pass(in: Varyings{input}) -> PassOut {{\n    let s = shade_fragment(in, {triangle});\n    \
+         @fragment\nfn fs_pass(in: Varyings{input}) -> PassOut {{\n    let s = shade_fragment(in, {triangle}, {facing});\n    \
          var o: PassOut;\n{writes}    return o;\n}}\n"
     )
 }
@@ -263,18 +283,29 @@ mod tests {
     fn a_pass_declares_only_the_varyings_it_reads() {
         use Target::*;
         let beauty = [Beauty];
-        let g = tags(ShadingMode::Gouraud, Draw::Indexed, false, &beauty);
-        assert_eq!(g, vec!["indexed", "total"]);
-        let p = tags(ShadingMode::Phong, Draw::Indexed, false, &beauty);
-        assert_eq!(p, vec!["indexed", "p", "n"]);
-        let f = tags(ShadingMode::Flat, Draw::NonIndexed, true, &[Beauty, TriangleId, EmissiveDepth, AmbientNx]);
-        assert_eq!(f, vec!["non-indexed", "p", "total", "terms"]);
-        let g2 = tags(ShadingMode::Gouraud, Draw::Indexed, true, &[DiffuseNy]);
-        assert_eq!(g2, vec!["indexed", "n", "total", "terms", "back"]);
-        // the Gouraud beauty pass reads one interpolated colour
-        let src = source(ShadingMode::Gouraud, Interpolation::Perspective, Draw::Indexed, false, &beauty);
+        let g = tags(ShadingMode::Gouraud, Draw::Indexed, false, false, &beauty);
+        assert_eq!(g, vec!["indexed", "no-triangle", "total"]);
+        let p = tags(ShadingMode::Phong, Draw::Indexed, false, false, &beauty);
+        assert_eq!(p, vec!["indexed", "no-triangle", "p", "n"]);
+        let f = tags(ShadingMode::Flat, Draw::NonIndexed, true, true, &[Beauty, TriangleId, EmissiveDepth, AmbientNx]);
+        assert_eq!(f, vec!["non-indexed", "triangle", "p", "total", "terms"]);
+        let g2 = tags(ShadingMode::Gouraud, Draw::Indexed, true, true, &[DiffuseNy]);
+        assert_eq!(g2, vec!["indexed", "triangle", "n", "total", "terms", "back"]);
+        // a normal AOV without the triangle takes the position for its fallback
+        let g3 = tags(ShadingMode::Gouraud, Draw::Indexed, false, false, &[DiffuseNy]);
+        assert_eq!(g3, vec!["indexed", "no-triangle", "p", "n", "total", "terms"]);
+        // the Gouraud beauty pass reads one interpolated colour and no primitive index
+        let src = source(ShadingMode::Gouraud, Interpolation::Perspective, Draw::Indexed, false, true, &beauty);
         let varyings = src.lines().filter(|l| l.contains("@location") && l.contains("@interpolate")).count();
         assert_eq!(varyings, 1, "{src}");
+        let entry = src.lines().find(|l| l.starts_with("fn fs_pass")).unwrap();
+        assert!(!entry.contains("primitive_index") && !src.starts_with("enable"), "{entry}");
+        // which passes read their triangle
+        assert!(reads_triangle(Draw::Indexed, false, true, ShadingMode::Phong, &[Beauty, TriangleId]));
+        assert!(!reads_triangle(Draw::Indexed, false, true, ShadingMode::Phong, &beauty));
+        assert!(reads_triangle(Draw::Indexed, false, false, ShadingMode::Phong, &beauty));
+        assert!(!reads_triangle(Draw::Indexed, false, false, ShadingMode::Gouraud, &beauty));
+        assert!(reads_triangle(Draw::Indexed, true, true, ShadingMode::Gouraud, &beauty));
     }
 
     #[test]

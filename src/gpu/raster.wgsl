@@ -111,6 +111,32 @@ fn normalize_or_face(n: vec3<f32>, triangle: u32) -> vec3<f32> {
     return triangles[triangle].face;
 }
 
+// The face normal where the pass has no triangle id (an indexed pass that needs nothing else
+// of its triangle: declaring @builtin(primitive_index) costs lavapipe 13-23% of a frame):
+// the plane of the interpolated position, cross(∂p/∂x, ∂p/∂y), turned to the winding's side
+// (towards the eye on a front face). It differs from the triangle's f64 face normal by the
+// derivatives' rounding; it is used only where the interpolated normals cancel.
+fn face_from_derivatives(p: vec3<f32>, front_facing: bool) -> vec3<f32> {
+    let c = cross(dpdx(p), dpdy(p));
+    let l = sqrt(dot(c, c));
+    if !(l > 0.0 && l <= 3.4028235e38) {
+        return vec3<f32>(0.0, 0.0, 1.0);
+    }
+    let f = c * (1.0 / l);
+    if (dot(f, -p) >= 0.0) != front_facing {
+        return -f;
+    }
+    return f;
+}
+
+fn normalize_or(n: vec3<f32>, fallback: vec3<f32>) -> vec3<f32> {
+    let l = sqrt(dot(n, n));
+    if l > 0.0 && l <= 3.4028235e38 {
+        return n * (1.0 / l);
+    }
+    return fallback;
+}
+
 // The triangle is seen from its front (read only where the side matters: two-sided).
 fn front_of(triangle: u32) -> bool {
     if !TWO_SIDED {
@@ -215,14 +241,17 @@ struct Shaded {
     triangle: u32,
 }
 
-// `triangle`: the triangle within the chunk (the primitive index, or the flat varying).
-fn shade_fragment(in: Varyings, triangle: u32) -> Shaded {
+// `triangle`: the triangle within the chunk (the primitive index, or the flat varying; 0 in
+// an indexed pass that reads nothing of it); `facing`: @builtin(front_facing) where that pass
+// needs the face normal's side.
+fn shade_fragment(in: Varyings, triangle: u32, facing: bool) -> Shaded {
     let front = front_of(triangle);
     var s: Shaded;
     s.triangle = chunk.first_triangle + triangle;
     if SHADING == 2u || WANT_NORMAL {
         // interpolated normals that cancel fall back to the face normal, as in `raster`
-        s.n = orient(normalize_or_face(in.n, triangle), front); // only: n
+        s.n = orient(normalize_or_face(in.n, triangle), front); // only: n triangle
+        s.n = orient(normalize_or(in.n, face_from_derivatives(in.p, facing)), front); // only: n no-triangle
     }
     if SHADING == 0u {
         s.n = orient(triangles[triangle].face, front);
