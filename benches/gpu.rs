@@ -122,7 +122,9 @@ fn bench(c: &mut Criterion) {
     for _ in 0..5 {
         for (k, (_, model, ks0)) in variants.iter().enumerate() {
             let s = with_model(ico, model, *ks0);
-            medians[k].1.push(median_frame(&g, &s, ShadingMode::Phong, 5));
+            medians[k]
+                .1
+                .push(median_frame(&g, &s, ShadingMode::Phong, 5));
         }
     }
     let med = |v: &[f64]| {

@@ -14,7 +14,6 @@ use refshade::math::{Rgb, V3};
 use refshade::scene::{Interpolation, Scene, ShadingMode};
 use refshade::shading::{self, Emitter, Light, Material, Model, Plan, SurfacePoint, Terms};
 
-
 /// ε₃₂ = 2⁻²³, the f32 unit roundoff's double (one ulp of 1).
 const EPS: f64 = 1.0 / 8_388_608.0;
 
@@ -38,7 +37,12 @@ pub fn device() -> Option<&'static Gpu> {
 }
 
 /// A GPU frame with AOVs.
-pub fn gpu_frame(g: &Gpu, s: &Scene, shading: ShadingMode, interpolation: Interpolation) -> GpuOutput {
+pub fn gpu_frame(
+    g: &Gpu,
+    s: &Scene,
+    shading: ShadingMode,
+    interpolation: Interpolation,
+) -> GpuOutput {
     gpu::render(
         g,
         s,
@@ -167,40 +171,51 @@ fn bound(
                 }
             }
         };
-        let towards = |q: V3<f64>| {
-            let to = q - p;
-            let d = to.length();
-            (d > 0.0).then(|| (to * (1.0 / d), d))
-        };
-        match &light.emitter {
-            Emitter::Directional { direction } => each(-*direction, None, None, light.intensity),
-            Emitter::Point { position } => {
-                if let Some((l, d)) = towards(*position) {
-                    each(l, Some(d), None, light.intensity)
-                }
+        samples_of(light, p, &mut each);
+    }
+    let _ = samples;
+    b
+}
+
+/// Calls `f(L, d, spot, I_p)` for every point-like sample of `light` seen from `p`, as
+/// `shading::illuminate` visits them (f64; `spot` = (axis·(−L), exponent) for a spot light; a
+/// sample at `p` itself is skipped).
+fn samples_of(
+    light: &Light<f64>,
+    p: V3<f64>,
+    f: &mut impl FnMut(V3<f64>, Option<f64>, Option<(f64, f64)>, Rgb<f64>),
+) {
+    let towards = |q: V3<f64>| {
+        let to = q - p;
+        let d = to.length();
+        (d > 0.0).then(|| (to * (1.0 / d), d))
+    };
+    match &light.emitter {
+        Emitter::Directional { direction } => f(-*direction, None, None, light.intensity),
+        Emitter::Point { position } => {
+            if let Some((l, d)) = towards(*position) {
+                f(l, Some(d), None, light.intensity)
             }
-            Emitter::Spot {
-                position,
-                axis,
-                exponent,
-                ..
-            } => {
-                if let Some((l, d)) = towards(*position) {
-                    each(l, Some(d), Some((axis.dot(-l), *exponent)), light.intensity)
-                }
+        }
+        Emitter::Spot {
+            position,
+            axis,
+            exponent,
+            ..
+        } => {
+            if let Some((l, d)) = towards(*position) {
+                f(l, Some(d), Some((axis.dot(-l), *exponent)), light.intensity)
             }
-            Emitter::Area { samples: s } => {
-                let share = light.intensity * (1.0 / s.len() as f64);
-                for q in s {
-                    if let Some((l, d)) = towards(*q) {
-                        each(l, Some(d), None, share)
-                    }
+        }
+        Emitter::Area { samples: s } => {
+            let share = light.intensity * (1.0 / s.len() as f64);
+            for q in s {
+                if let Some((l, d)) = towards(*q) {
+                    f(l, Some(d), None, share)
                 }
             }
         }
     }
-    let _ = samples;
-    b
 }
 
 fn rgb(x: [f64; 3]) -> Rgb<f64> {
@@ -313,7 +328,8 @@ fn check_cases(
             }
             for c in 0..3 {
                 let (x, y) = (gt[term][c], rt[term][c]);
-                let tol = b.terms[term][c] + 4.0 * EPS * (lights.len() as f64 * 6.0 + 1.0) * y.abs();
+                let tol =
+                    b.terms[term][c] + 4.0 * EPS * (lights.len() as f64 * 6.0 + 1.0) * y.abs();
                 assert!(
                     x.is_finite() && (x - y).abs() <= tol,
                     "{label}: case {k} (material {mi}, p {:?}, n {:?}, v {:?}) term {term} channel {c}: GPU {x:e}, Rust {y:e}, |diff| {:e} > bound {tol:e}",
@@ -325,7 +341,10 @@ fn check_cases(
                 if tol > 0.0 {
                     worst = worst.max((x - y).abs() / tol);
                 } else {
-                    assert_eq!(x, y, "{label}: case {k} term {term} channel {c} must be exact");
+                    assert_eq!(
+                        x, y,
+                        "{label}: case {k} term {term} channel {c} must be exact"
+                    );
                 }
             }
         }
@@ -335,6 +354,73 @@ fn check_cases(
 
 fn point(p: V3<f32>, n: V3<f32>, v: V3<f32>) -> SurfacePoint<f32> {
     SurfacePoint { p, n, v }
+}
+
+/// The extremes of tests/extremes.rs as (material index, point, lights) cases, one
+/// directional light where possible so each case is exactly what it says.
+fn extreme_cases() -> Vec<(u32, SurfacePoint<f32>, Vec<Light<f64>>)> {
+    let n_materials = 6u32;
+    let dir = |d: [f64; 3], i: f64| Light {
+        intensity: Rgb::splat(i),
+        attenuation: None,
+        emitter: Emitter::Directional {
+            direction: V3::from_f64(glam::DVec3::from(d).normalize()),
+        },
+    };
+    let up = V3::new(0.0f32, 0.0, 1.0);
+    let mut extremes = Vec::new();
+    // N·L → 0⁺: the light 1e-3 and 1e-4 above the tangent plane
+    for t in [1e-3, 1e-4] {
+        let l = [(1.0f64 - t * t).sqrt(), 0.0, t];
+        for mi in 0..n_materials {
+            extremes.push((
+                mi,
+                point(V3::zero(), up, V3::new(0.0, 0.6, 0.8)),
+                vec![dir([-l[0], -l[1], -l[2]], 1.0)],
+            ));
+        }
+    }
+    // at the mirror direction and 1e-4 rad off it, n = 1e6 and n = 0
+    for off in [0.0f64, 1e-4, 1e-3] {
+        let l = glam::DVec3::new(0.6, 0.0, 0.8);
+        let r = glam::DVec3::new(-0.6, 0.0, 0.8);
+        let v = glam::DMat3::from_rotation_y(off) * r;
+        for mi in [1u32, 2] {
+            extremes.push((
+                mi,
+                point(V3::zero(), up, V3::from_f64(v)),
+                vec![dir((-l).into(), 1.0)],
+            ));
+        }
+    }
+    // L = −V (Blinn-Phong's halfway vector undefined), lit from behind the viewer's direction
+    extremes.push((
+        0,
+        point(V3::zero(), V3::new(0.0, 0.0, -1.0), up),
+        vec![dir([0.0, 0.0, 1.0], 1.0)],
+    ));
+    // a point light on the surface (skipped) beside a directional one
+    extremes.push((
+        0,
+        point(V3::new(0.5, 0.5, 0.0), up, up),
+        vec![
+            Light {
+                intensity: Rgb::splat(1.0),
+                attenuation: Some([0.0, 0.0, 1e-30]),
+                emitter: Emitter::Point {
+                    position: V3::new(0.5, 0.5, 0.0),
+                },
+            },
+            dir([0.0, -0.6, -0.8], 1.0),
+        ],
+    ));
+    // intensities of 1e30 on a highlight
+    extremes.push((
+        5,
+        point(V3::zero(), up, up),
+        vec![dir([0.0, 0.0, -1.0], 1e30)],
+    ));
+    extremes
 }
 
 /// The WGSL `illuminate` equals `shading::illuminate::<f32>` within the bound derived in
@@ -382,77 +468,43 @@ fn wgsl_illuminate_matches_rust() {
     ] {
         for scale in [1.0, 1e30] {
             let label = format!("{} lights x{scale:e}", model.name());
-            let r = check_cases(g, model, &materials, ambient, &lights(scale), &cases, &label);
+            let r = check_cases(
+                g,
+                model,
+                &materials,
+                ambient,
+                &lights(scale),
+                &cases,
+                &label,
+            );
             report.push((label, r));
         }
     }
 
-    // the extremes, one directional light so each case is exactly what it says
-    let dir = |d: [f64; 3], i: f64| Light {
-        intensity: Rgb::splat(i),
-        attenuation: None,
-        emitter: Emitter::Directional {
-            direction: V3::from_f64(glam::DVec3::from(d).normalize()),
-        },
-    };
-    let up = V3::new(0.0f32, 0.0, 1.0);
-    let mut extremes = Vec::new();
-    // N·L → 0⁺: the light 1e-3 and 1e-4 above the tangent plane
-    for t in [1e-3, 1e-4] {
-        let l = [(1.0f64 - t * t).sqrt(), 0.0, t];
-        for mi in 0..materials.len() as u32 {
-            extremes.push((mi, point(V3::zero(), up, V3::new(0.0, 0.6, 0.8)), vec![dir([-l[0], -l[1], -l[2]], 1.0)]));
-        }
-    }
-    // at the mirror direction and 1e-4 rad off it, n = 1e6 and n = 0
-    for off in [0.0f64, 1e-4, 1e-3] {
-        let l = glam::DVec3::new(0.6, 0.0, 0.8);
-        let r = glam::DVec3::new(-0.6, 0.0, 0.8);
-        let v = glam::DMat3::from_rotation_y(off) * r;
-        for mi in [1u32, 2] {
-            extremes.push((mi, point(V3::zero(), up, V3::from_f64(v)), vec![dir((-l).into(), 1.0)]));
-        }
-    }
-    // L = −V (Blinn-Phong's halfway vector undefined), lit from behind the viewer's direction
-    extremes.push((
-        0,
-        point(V3::zero(), V3::new(0.0, 0.0, -1.0), up),
-        vec![dir([0.0, 0.0, 1.0], 1.0)],
-    ));
-    // a point light on the surface (skipped) beside a directional one
-    extremes.push((
-        0,
-        point(V3::new(0.5, 0.5, 0.0), up, up),
-        vec![
-            Light {
-                intensity: Rgb::splat(1.0),
-                attenuation: Some([0.0, 0.0, 1e-30]),
-                emitter: Emitter::Point {
-                    position: V3::new(0.5, 0.5, 0.0),
-                },
-            },
-            dir([0.0, -0.6, -0.8], 1.0),
-        ],
-    ));
-    // intensities of 1e30 on a highlight
-    extremes.push((5, point(V3::zero(), up, up), vec![dir([0.0, 0.0, -1.0], 1e30)]));
+    let extremes = extreme_cases();
     let mut n_ext = 0;
     for model in [Model::Phong, Model::BlinnPhong] {
         for (k, (mi, sp, ls)) in extremes.iter().enumerate() {
             let label = format!("extreme {k} ({})", model.name());
-            let (n, skipped, worst) = check_cases(g, model, &materials, ambient, ls, &[(*mi, *sp)], &label);
+            let (n, skipped, worst) =
+                check_cases(g, model, &materials, ambient, ls, &[(*mi, *sp)], &label);
             assert_eq!(skipped, 0, "{label} must not sit on a discontinuity");
             n_ext += n;
             report.push((label, (n, skipped, worst)));
         }
     }
     for (label, (n, skipped, worst)) in &report {
-        eprintln!("wgsl vs rust {label}: {n} cases, {skipped} on a discontinuity, worst {worst:.3} of the bound");
+        eprintln!(
+            "wgsl vs rust {label}: {n} cases, {skipped} on a discontinuity, worst {worst:.3} of the bound"
+        );
     }
     assert!(n_ext >= 30);
     // on the grid, discontinuities are the exception
     for (label, (n, skipped, _)) in &report {
-        assert!(*skipped * 50 <= *n, "{label}: {skipped} of {n} cases skipped");
+        assert!(
+            *skipped * 50 <= *n,
+            "{label}: {skipped} of {n} cases skipped"
+        );
     }
 }
 
@@ -507,12 +559,28 @@ fn ids_and_phong_match_the_reference_on_every_scene() {
             near += (d <= 1e-4) as usize;
         }
         let (fa, fc) = (a as f64 / c.max(1) as f64, near as f64 / a.max(1) as f64);
-        eprintln!("{}: ids {fa:.5} of {c} covered, phong within 1e-4 on {fc:.5}", path.display());
-        assert!(fa >= 0.995, "{}: ids agree on {fa:.5} of covered pixels", path.display());
-        assert!(fc >= 0.999, "{}: phong within 1e-4 on {fc:.5} of agreeing pixels", path.display());
+        eprintln!(
+            "{}: ids {fa:.5} of {c} covered, phong within 1e-4 on {fc:.5}",
+            path.display()
+        );
+        assert!(
+            fa >= 0.995,
+            "{}: ids agree on {fa:.5} of covered pixels",
+            path.display()
+        );
+        assert!(
+            fc >= 0.999,
+            "{}: phong within 1e-4 on {fc:.5} of agreeing pixels",
+            path.display()
+        );
         for shading in [ShadingMode::Flat, ShadingMode::Gouraud] {
             let f = gpu_frame(g, &s, shading, Interpolation::Perspective);
-            assert_eq!(f.image.non_finite_count(), 0, "{}: {shading:?}", path.display());
+            assert_eq!(
+                f.image.non_finite_count(),
+                0,
+                "{}: {shading:?}",
+                path.display()
+            );
             assert_eq!(
                 f.aovs.as_ref().unwrap().triangle_id,
                 pa.triangle_id,
@@ -537,7 +605,10 @@ fn ids_and_phong_match_the_reference_on_every_scene() {
 /// triangle's facing. Returns, per scene triangle, the three vertex colours `I` and the
 /// triangle's corners in pixels with their `w`.
 fn vertex_colours(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3])>> {
-    vertex_data(s).into_iter().map(|v| v.map(|(c, scr, _)| (c, scr))).collect()
+    vertex_data(s)
+        .into_iter()
+        .map(|v| v.map(|(c, scr, _)| (c, scr)))
+        .collect()
 }
 
 /// [`vertex_colours`] with the oriented unit vertex normals (view space) too.
@@ -546,7 +617,11 @@ fn vertex_data(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3], [[f64; 3]
     let (w, h) = (s.render.width as f64, s.render.height as f64);
     let proj = s.camera.clip_from_view(w / h);
     let plan = s.plan();
-    let lights: Vec<Light<f32>> = s.lights.iter().map(|l| l.transformed(&view).cast()).collect();
+    let lights: Vec<Light<f32>> = s
+        .lights
+        .iter()
+        .map(|l| l.transformed(&view).cast())
+        .collect();
     let a = s.ambient;
     let ambient = Rgb::new(a.r as f32, a.g as f32, a.b as f32);
     let mut out = Vec::new();
@@ -595,7 +670,11 @@ fn vertex_data(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3], [[f64; 3]
                 colours[k] = t.total().to_f64_array();
                 normals[k] = n.to_dvec3().to_array();
                 let c = proj * m.positions[v as usize].extend(1.0);
-                screen[k] = [(c.x / c.w + 1.0) * 0.5 * w, (1.0 - c.y / c.w) * 0.5 * h, c.w];
+                screen[k] = [
+                    (c.x / c.w + 1.0) * 0.5 * w,
+                    (1.0 - c.y / c.w) * 0.5 * h,
+                    c.w,
+                ];
             }
             out.push(Some((colours, screen, normals)));
         }
@@ -605,7 +684,9 @@ fn vertex_data(s: &Scene) -> Vec<Option<([[f64; 3]; 3], [[f64; 3]; 3], [[f64; 3]
 
 /// The longest edge and the smallest altitude, in pixels, of a triangle's screen corners.
 fn shape(scr: &[[f64; 3]; 3]) -> (f64, f64) {
-    let e = |a: usize, b: usize| ((scr[a][0] - scr[b][0]).powi(2) + (scr[a][1] - scr[b][1]).powi(2)).sqrt();
+    let e = |a: usize, b: usize| {
+        ((scr[a][0] - scr[b][0]).powi(2) + (scr[a][1] - scr[b][1]).powi(2)).sqrt()
+    };
     let lmax = e(1, 2).max(e(2, 0)).max(e(0, 1));
     let area2 = ((scr[1][0] - scr[0][0]) * (scr[2][1] - scr[0][1])
         - (scr[2][0] - scr[0][0]) * (scr[1][1] - scr[0][1]))
@@ -648,15 +729,23 @@ fn flat_and_gouraud_equal_raster_within_the_interpolation_error() {
         let n_max = crate::common::max_shininess(&s);
         let verts = vertex_colours(&s);
         for interpolation in [Interpolation::Perspective, Interpolation::Screen] {
-            for (mode, shading) in [ShadingMode::Flat, ShadingMode::Gouraud].into_iter().enumerate() {
+            for (mode, shading) in [ShadingMode::Flat, ShadingMode::Gouraud]
+                .into_iter()
+                .enumerate()
+            {
                 let c = raster(&s, shading, interpolation);
                 let gpu = gpu_frame(g, &s, shading, interpolation);
-                let (ci, gi) = (&c.aovs.as_ref().unwrap().triangle_id, &gpu.aovs.as_ref().unwrap().triangle_id);
+                let (ci, gi) = (
+                    &c.aovs.as_ref().unwrap().triangle_id,
+                    &gpu.aovs.as_ref().unwrap().triangle_id,
+                );
                 for i in 0..ci.len() {
                     if ci[i] == u32::MAX || ci[i] != gi[i] {
                         continue;
                     }
-                    let Some((col, scr)) = verts[ci[i] as usize] else { continue };
+                    let Some((col, scr)) = verts[ci[i] as usize] else {
+                        continue;
+                    };
                     if scr.iter().any(|q| q[2] <= s.camera.near) {
                         continue;
                     }
@@ -664,7 +753,9 @@ fn flat_and_gouraud_equal_raster_within_the_interpolation_error() {
                     // sides, and gives its @interpolate(linear) attributes NaN or wrong
                     // values on some of them (docs/gpu.md): measured there, left out here
                     let (fw, fh) = (s.render.width as f64, s.render.height as f64);
-                    let outside = scr.iter().any(|q| q[0] < 0.0 || q[0] > fw || q[1] < 0.0 || q[1] > fh);
+                    let outside = scr
+                        .iter()
+                        .any(|q| q[0] < 0.0 || q[0] > fw || q[1] < 0.0 || q[1] > fh);
                     if interpolation == Interpolation::Screen && outside {
                         clipped[mode] += 1;
                         continue;
@@ -675,14 +766,16 @@ fn flat_and_gouraud_equal_raster_within_the_interpolation_error() {
                         let (_, h_min) = shape(&scr);
                         let ws = scr.map(|q| q[2]);
                         let persp = if interpolation == Interpolation::Perspective {
-                            ws.iter().fold(0.0f64, |m, &x| m.max(x)) / ws.iter().fold(f64::INFINITY, |m, &x| m.min(x))
+                            ws.iter().fold(0.0f64, |m, &x| m.max(x))
+                                / ws.iter().fold(f64::INFINITY, |m, &x| m.min(x))
                         } else {
                             1.0
                         };
                         let range = (0..3)
                             .map(|k| {
                                 let v = col.map(|c| c[k]);
-                                v.iter().fold(f64::MIN, |m, &x| m.max(x)) - v.iter().fold(f64::MAX, |m, &x| m.min(x))
+                                v.iter().fold(f64::MIN, |m, &x| m.max(x))
+                                    - v.iter().fold(f64::MAX, |m, &x| m.min(x))
                             })
                             .fold(0.0, f64::max);
                         2.0 * (6.0 * s_px / h_min) * persp * range + 8.0 * EPS * cmax
@@ -720,7 +813,8 @@ fn flat_and_gouraud_equal_raster_within_the_interpolation_error() {
 // ---------------------------------------------------------------------------------------
 
 fn all_buffers(o: &GpuOutput) -> Vec<Vec<u32>> {
-    let bits = |im: &refshade::image::Image| im.pixels.iter().flatten().map(|v| v.to_bits()).collect();
+    let bits =
+        |im: &refshade::image::Image| im.pixels.iter().flatten().map(|v| v.to_bits()).collect();
     let a = o.aovs.as_ref().unwrap();
     vec![
         bits(&o.image),
@@ -769,11 +863,26 @@ fn split_draws_and_passes_draw_the_same_frame() {
         .unwrap();
         // the image pass alone (no AOVs: an indexed pass then reads no triangle record and
         // declares no primitive index) draws the same image
-        let alone = gpu::render(g, &s, &GpuOptions { shading, ..GpuOptions::of(&s) }).unwrap();
-        assert_eq!(alone.image.checksum(), one.image.checksum(), "{shading:?}: the image without AOVs differs");
+        let alone = gpu::render(
+            g,
+            &s,
+            &GpuOptions {
+                shading,
+                ..GpuOptions::of(&s)
+            },
+        )
+        .unwrap();
+        assert_eq!(
+            alone.image.checksum(),
+            one.image.checksum(),
+            "{shading:?}: the image without AOVs differs"
+        );
         assert_eq!(one.counts.draws, 1);
         assert_eq!(many.counts.draws, (s.triangle_count() as u64).div_ceil(97));
-        assert!(all_buffers(&one) == all_buffers(&many), "{shading:?}: split draws differ");
+        assert!(
+            all_buffers(&one) == all_buffers(&many),
+            "{shading:?}: split draws differ"
+        );
     }
     // the indexed draw (one invocation per vertex, ids from primitive_index) and the
     // non-indexed one (three per triangle) draw the same frame, one- and two-sided
@@ -809,7 +918,11 @@ fn split_draws_and_passes_draw_the_same_frame() {
         let a = gpu_frame(g, &s, shading, Interpolation::Perspective);
         let b = gpu_frame(&small, &s, shading, Interpolation::Perspective);
         assert_eq!(b.counts.passes, 3);
-        assert!(all_buffers(&a) == all_buffers(&b), "{shading:?}: three passes differ from {}", a.counts.passes);
+        assert!(
+            all_buffers(&a) == all_buffers(&b),
+            "{shading:?}: three passes differ from {}",
+            a.counts.passes
+        );
     }
 }
 
@@ -854,7 +967,12 @@ fn aovs_sum_to_the_image_and_match_the_reference() {
                 } else {
                     0.0
                 };
-                assert!((sum - want).abs() <= tol, "{shading:?}: pixel {i} (triangle {}): terms sum to {sum}, image {want}, tol {tol:e}, vertices {:?}", a.triangle_id[i], verts.get(a.triangle_id[i] as usize));
+                assert!(
+                    (sum - want).abs() <= tol,
+                    "{shading:?}: pixel {i} (triangle {}): terms sum to {sum}, image {want}, tol {tol:e}, vertices {:?}",
+                    a.triangle_id[i],
+                    verts.get(a.triangle_id[i] as usize)
+                );
             }
             if a.triangle_id[i] == u32::MAX {
                 assert_eq!(a.depth[i], f32::INFINITY);
@@ -866,7 +984,11 @@ fn aovs_sum_to_the_image_and_match_the_reference() {
             }
             assert_eq!(a.object_id[i], ra.object_id[i]);
             let dr = ra.depth[i];
-            assert!((a.depth[i] - dr).abs() <= 1e-5 * dr, "pixel {i}: depth {} vs {dr}", a.depth[i]);
+            assert!(
+                (a.depth[i] - dr).abs() <= 1e-5 * dr,
+                "pixel {i}: depth {} vs {dr}",
+                a.depth[i]
+            );
             if shading != ShadingMode::Flat {
                 // the reference interpolates the normal at the exact hit in f64; the GPU at
                 // the pixel centre from snapped vertices: the barycentric bound of
@@ -879,13 +1001,22 @@ fn aovs_sum_to_the_image_and_match_the_reference() {
                     / ws.iter().fold(f64::INFINITY, |m, &x| m.min(x));
                 let spread = (0..3)
                     .flat_map(|p| (0..3).map(move |q| (p, q)))
-                    .map(|(p, q)| (0..3).map(|k| (nrm[p][k] - nrm[q][k]).abs()).fold(0.0, f64::max))
+                    .map(|(p, q)| {
+                        (0..3)
+                            .map(|k| (nrm[p][k] - nrm[q][k]).abs())
+                            .fold(0.0, f64::max)
+                    })
                     .fold(0.0, f64::max);
                 let s_px = std::f64::consts::SQRT_2 * 2f64.powi(-(GPU_SUBPIXEL_BITS + 1));
                 let tol = 2.0 * (6.0 * s_px / h_min) * persp * spread + 16.0 * EPS;
                 for k in 0..3 {
                     let d = (a.normal.pixels[i][k] - ra.normal.pixels[i][k]).abs() as f64;
-                    assert!(d <= tol, "{shading:?}: pixel {i}: normal {:?} vs {:?} (tol {tol:e})", a.normal.pixels[i], ra.normal.pixels[i]);
+                    assert!(
+                        d <= tol,
+                        "{shading:?}: pixel {i}: normal {:?} vs {:?} (tol {tol:e})",
+                        a.normal.pixels[i],
+                        ra.normal.pixels[i]
+                    );
                 }
             }
         }
@@ -951,15 +1082,24 @@ fov_y_deg = 40.0
         let s = crate::common::scene(&format!("{head}{objects}"));
         let c = raster(&s, ShadingMode::Flat, Interpolation::Perspective);
         let o = gpu_frame(g, &s, ShadingMode::Flat, Interpolation::Perspective);
-        let (ci, gi) = (&c.aovs.as_ref().unwrap().triangle_id, &o.aovs.as_ref().unwrap().triangle_id);
+        let (ci, gi) = (
+            &c.aovs.as_ref().unwrap().triangle_id,
+            &o.aovs.as_ref().unwrap().triangle_id,
+        );
         let differ = ci.iter().zip(gi).filter(|(a, b)| a != b).count();
-        assert_eq!(differ, 0, "{objects}: {differ} pixels with other ids than raster");
+        assert_eq!(
+            differ, 0,
+            "{objects}: {differ} pixels with other ids than raster"
+        );
         assert!(gi.iter().any(|&t| t != u32::MAX));
         // the upper-left quad is in the upper-left quarter of the image
         if !objects.contains("\"b\"") && !objects.contains("far") {
             for (i, &t) in gi.iter().enumerate() {
                 if t != u32::MAX {
-                    assert!(i % 64 < 32 && i / 64 < 24, "pixel {i} outside the upper left");
+                    assert!(
+                        i % 64 < 32 && i / 64 < 24,
+                        "pixel {i} outside the upper left"
+                    );
                 }
             }
         }
@@ -975,7 +1115,13 @@ fn the_clip_matrix_reverses_depth_and_keeps_x_y_w() {
     let gl = cam.clip_from_view(1.5);
     let m = gpu::clip_from_view(cam, 1.5);
     let mut last = f64::INFINITY;
-    for z in [-cam.near, -2.0, -0.5 * (cam.near + cam.far), -cam.far, -30.0 * cam.far] {
+    for z in [
+        -cam.near,
+        -2.0,
+        -0.5 * (cam.near + cam.far),
+        -cam.far,
+        -30.0 * cam.far,
+    ] {
         let p = glam::DVec4::new(0.3, -0.2, z, 1.0);
         let (a, b) = (gl * p, m * p);
         assert_eq!([a.x, a.y, a.w], [b.x, b.y, b.w]);
@@ -1018,14 +1164,31 @@ fn the_command_writes_rasters_outputs_and_names_the_adapter() {
     let o = refshade(
         d.path(),
         &[
-            "gpu", "--shading", "phong", "--width", "64", "--height", "48", "-o", "g.png", "--exr",
-            "g.exr", "--aov", "gaov", "--json", "g.json", "--frames", "3",
+            "gpu",
+            "--shading",
+            "phong",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "-o",
+            "g.png",
+            "--exr",
+            "g.exr",
+            "--aov",
+            "gaov",
+            "--json",
+            "g.json",
+            "--frames",
+            "3",
         ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = refshade(
         d.path(),
-        &["raster", "--width", "64", "--height", "48", "--aov", "raov", "-o", "r.png"],
+        &[
+            "raster", "--width", "64", "--height", "48", "--aov", "raov", "-o", "r.png",
+        ],
     );
     assert!(r.status.success());
     let names = |dir: &str| {
@@ -1048,11 +1211,29 @@ fn the_command_writes_rasters_outputs_and_names_the_adapter() {
     }
     let t = &j["timings"];
     assert!(t["clock"] == "timestamp-query" || t["clock"] == "wall");
-    for k in ["load_s", "build_s", "render_s", "write_s", "device_s", "upload_s", "compile_s", "draw_s", "readback_s", "frame_median_s"] {
-        assert!(t[k].as_f64().is_some_and(|v| v >= 0.0), "timings.{k} = {}", t[k]);
+    for k in [
+        "load_s",
+        "build_s",
+        "render_s",
+        "write_s",
+        "device_s",
+        "upload_s",
+        "compile_s",
+        "draw_s",
+        "readback_s",
+        "frame_median_s",
+    ] {
+        assert!(
+            t[k].as_f64().is_some_and(|v| v >= 0.0),
+            "timings.{k} = {}",
+            t[k]
+        );
     }
     assert_eq!(t["frames_s"].as_array().unwrap().len(), 3);
-    assert_eq!(j["counts"]["triangles"], Scene::default_scene().triangle_count() as u64);
+    assert_eq!(
+        j["counts"]["triangles"],
+        Scene::default_scene().triangle_count() as u64
+    );
     assert!(j["counts"]["covered_pixels"].as_u64().unwrap() > 0);
     assert_eq!(j["counts"]["non_finite_pixels"], 0);
     // the same checksum as the library's frame
@@ -1060,7 +1241,15 @@ fn the_command_writes_rasters_outputs_and_names_the_adapter() {
     s.render.width = 64;
     s.render.height = 48;
     let g = device().unwrap();
-    let f = gpu::render(g, &s, &GpuOptions { shading: ShadingMode::Phong, ..GpuOptions::of(&s) }).unwrap();
+    let f = gpu::render(
+        g,
+        &s,
+        &GpuOptions {
+            shading: ShadingMode::Phong,
+            ..GpuOptions::of(&s)
+        },
+    )
+    .unwrap();
     assert_eq!(j["image_sha256"], f.image.checksum());
 }
 
@@ -1072,12 +1261,29 @@ fn no_matching_adapter_is_an_error_that_writes_nothing() {
     let o = refshade(
         d.path(),
         // (Vulkan only: probing GL too is EGL's business, and slow)
-        &["gpu", "--adapter", "no-such-gpu-xyz", "--backend", "vulkan", "-o", "x.png", "--json", "x.json", "--aov", "a"],
+        &[
+            "gpu",
+            "--adapter",
+            "no-such-gpu-xyz",
+            "--backend",
+            "vulkan",
+            "-o",
+            "x.png",
+            "--json",
+            "x.json",
+            "--aov",
+            "a",
+        ],
     );
     let err = String::from_utf8_lossy(&o.stderr);
     {
         use std::os::unix::process::ExitStatusExt;
-        assert_eq!(o.status.code(), Some(2), "signal {:?}: {err}", o.status.signal());
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "signal {:?}: {err}",
+            o.status.signal()
+        );
     }
     assert!(
         err.contains("no GPU adapter matching --adapter \"no-such-gpu-xyz\" and --backend vulkan"),
@@ -1086,7 +1292,11 @@ fn no_matching_adapter_is_an_error_that_writes_nothing() {
     if device().is_some() {
         assert!(err.contains("found "), "{err}");
     }
-    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0, "something was written");
+    assert_eq!(
+        std::fs::read_dir(d.path()).unwrap().count(),
+        0,
+        "something was written"
+    );
     let o = refshade(d.path(), &["gpu", "--frames", "1000000", "-o", "x.png"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--frames 1000000"));
@@ -1099,7 +1309,9 @@ fn an_image_beyond_the_adapters_limit_is_refused_naming_it() {
     let Some(g) = device() else { return };
     let mut s = default_small();
     s.render.width = g.limits.max_texture_dimension_2d + 1;
-    let e = gpu::render(g, &s, &GpuOptions::of(&s)).err().expect("refused");
+    let e = gpu::render(g, &s, &GpuOptions::of(&s))
+        .err()
+        .expect("refused");
     let msg = e.to_string();
     assert!(msg.contains("max_texture_dimension_2d"), "{msg}");
 }
@@ -1116,14 +1328,24 @@ fn an_image_beyond_the_adapters_limit_is_refused_naming_it() {
 fn report_with_gpu_shows_the_gpu_beside_the_cpu() {
     let Some(_) = device() else { return };
     let d = tempfile::tempdir().unwrap();
-    let o = refshade(d.path(), &["report", "-o", "rep", "--gpu", "--width", "96", "--height", "72"]);
+    let o = refshade(
+        d.path(),
+        &[
+            "report", "-o", "rep", "--gpu", "--width", "96", "--height", "72",
+        ],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let dir = d.path().join("rep");
     let j: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
     assert!(j["adapter"]["name"].is_string());
     let entries = j["entries"].as_array().unwrap();
-    let by = |label: &str| entries.iter().find(|e| e["label"] == label).unwrap_or_else(|| panic!("no {label}"));
+    let by = |label: &str| {
+        entries
+            .iter()
+            .find(|e| e["label"] == label)
+            .unwrap_or_else(|| panic!("no {label}"))
+    };
     for (gpu_label, cpu_label) in [
         ("gpu-flat", "flat-perspective"),
         ("gpu-gouraud", "gouraud-perspective"),
@@ -1137,7 +1359,10 @@ fn report_with_gpu_shows_the_gpu_beside_the_cpu() {
         );
         // (RMSE(a) − RMSE(b) ≤ RMSE(a − b): 1.4e-7 between the two at 640×480, so 1e-5 for
         // the models whose error against the reference is itself near f32's, like Phong's)
-        assert!((rg - rc).abs() <= 0.01 * rc + 1e-5, "{gpu_label}: RMSE {rg} vs {cpu_label} {rc}");
+        assert!(
+            (rg - rc).abs() <= 0.01 * rc + 1e-5,
+            "{gpu_label}: RMSE {rg} vs {cpu_label} {rc}"
+        );
         assert!(g["comparison"]["mach"].is_object() && g["comparison"]["specular"].is_object());
         assert!(g["render_s"].as_f64().unwrap() > 0.0);
         assert!(dir.join(format!("images/{gpu_label}.png")).is_file());
@@ -1155,7 +1380,18 @@ fn sweep_with_gpu_has_the_gpu_methods_in_every_configuration() {
     let d = tempfile::tempdir().unwrap();
     let o = refshade(
         d.path(),
-        &["sweep", "-o", "sw", "--gpu", "--subdivisions", "1..3", "--sizes", "64", "--repeat", "2"],
+        &[
+            "sweep",
+            "-o",
+            "sw",
+            "--gpu",
+            "--subdivisions",
+            "1..3",
+            "--sizes",
+            "64",
+            "--repeat",
+            "2",
+        ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(d.path().join("sw/sweep.csv")).unwrap();
@@ -1166,7 +1402,11 @@ fn sweep_with_gpu_has_the_gpu_methods_in_every_configuration() {
     // 3 levels × (per-pixel + 3 CPU + 3 GPU methods), one size, perspective
     assert_eq!(rows.len(), 3 * 7);
     for level in ["1", "2", "3"] {
-        for (g, c) in [("gpu-flat", "flat"), ("gpu-gouraud", "gouraud"), ("gpu-phong", "phong")] {
+        for (g, c) in [
+            ("gpu-flat", "flat"),
+            ("gpu-gouraud", "gouraud"),
+            ("gpu-phong", "phong"),
+        ] {
             let find = |m: &str| {
                 rows.iter()
                     .find(|r| r[col("level")] == level && r[col("method")] == m)
@@ -1174,11 +1414,20 @@ fn sweep_with_gpu_has_the_gpu_methods_in_every_configuration() {
             };
             let rmse = |r: &Vec<&str>| r[col("rmse")].parse::<f64>().unwrap();
             let (rg, rc) = (rmse(find(g)), rmse(find(c)));
-            assert!((rg - rc).abs() <= 0.01 * rc + 1e-5, "level {level}: {g} RMSE {rg} vs {c} {rc}");
+            assert!(
+                (rg - rc).abs() <= 0.01 * rc + 1e-5,
+                "level {level}: {g} RMSE {rg} vs {c} {rc}"
+            );
             assert!(find(g)[col("time_median_s")].parse::<f64>().unwrap() > 0.0);
         }
     }
     let j: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.path().join("sw/sweep.json")).unwrap()).unwrap();
-    assert!(j["sweep"]["rows"].as_array().unwrap().iter().any(|r| r["method"] == "gpu-phong"));
+    assert!(
+        j["sweep"]["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r["method"] == "gpu-phong")
+    );
 }

@@ -10,10 +10,10 @@ mod closed_form;
 mod compare;
 /// `refshade experiments`: every claim's machinery on tiny images, the page and JSON.
 mod experiments;
-/// The GPU path: WGSL against Rust, the frame against the reference and `raster`.
-mod gpu;
 /// Numerical stability at the extremes, through every path.
 mod extremes;
+/// The GPU path: WGSL against Rust, the frame against the reference and `raster`.
+mod gpu;
 /// Normals under transforms.
 mod normals;
 /// Property tests of the illumination model.

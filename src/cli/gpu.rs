@@ -105,7 +105,11 @@ pub(super) fn gpu(a: GpuArgs) -> Result<ExitCode> {
                 eprintln!(
                     "warning: {} pixel(s) of the image are NaN or infinite: the driver's {} interpolation (docs/gpu.md: some drivers break @interpolate(linear) on triangles they clip)",
                     out.counts.non_finite_pixels,
-                    if opt.interpolation == crate::scene::Interpolation::Screen { "screen-linear" } else { "perspective" }
+                    if opt.interpolation == crate::scene::Interpolation::Screen {
+                        "screen-linear"
+                    } else {
+                        "perspective"
+                    }
                 );
             }
             Ok(Frame {

@@ -237,7 +237,10 @@ impl Gpu {
 
     /// [`Gpu::open`], with the device's limits lowered to `limits` where given (to check
     /// that a frame split for smaller limits is the same frame).
-    pub fn open_with(filter: &AdapterFilter, limits: Option<wgpu::Limits>) -> Result<Gpu, GpuError> {
+    pub fn open_with(
+        filter: &AdapterFilter,
+        limits: Option<wgpu::Limits>,
+    ) -> Result<Gpu, GpuError> {
         // GL only when asked for or when nothing else is there: it is the least direct
         // path, and probing EGL prints warnings of its own on headless machines
         let tiers = match filter.backend {
@@ -249,16 +252,19 @@ impl Gpu {
             let inst = instance(backends);
             adapters = pollster::block_on(inst.enumerate_adapters(backends));
             let any = adapters.iter().any(|a| {
-                filter.name.as_ref().is_none_or(|n| {
-                    a.get_info().name.to_lowercase().contains(&n.to_lowercase())
-                })
+                filter
+                    .name
+                    .as_ref()
+                    .is_none_or(|n| a.get_info().name.to_lowercase().contains(&n.to_lowercase()))
             });
             if any {
                 break;
             }
         }
         if adapters.is_empty() && filter.backend.is_none() {
-            adapters = pollster::block_on(instance(wgpu::Backends::all()).enumerate_adapters(wgpu::Backends::all()));
+            adapters = pollster::block_on(
+                instance(wgpu::Backends::all()).enumerate_adapters(wgpu::Backends::all()),
+            );
         }
         let found: Vec<String> = adapters
             .iter()

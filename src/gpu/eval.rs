@@ -74,7 +74,11 @@ pub fn illuminate(
     let storage = wgpu::BufferUsages::STORAGE;
     let bufs = [
         init("lights", bytemuck::cast_slice(&records), storage),
-        init("params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM),
+        init(
+            "params",
+            bytemuck::bytes_of(&params),
+            wgpu::BufferUsages::UNIFORM,
+        ),
         init("materials", bytemuck::cast_slice(&mats), storage),
         init("cases", bytemuck::cast_slice(&cs), storage),
     ];
@@ -93,7 +97,9 @@ pub fn illuminate(
     });
     let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("eval"),
-        source: wgpu::ShaderSource::Wgsl(format!("{}\n{EVAL_WGSL}", super::pipeline::ILLUMINATE_WGSL).into()),
+        source: wgpu::ShaderSource::Wgsl(
+            format!("{}\n{EVAL_WGSL}", super::pipeline::ILLUMINATE_WGSL).into(),
+        ),
     });
     let consts = super::pipeline::plan_constants(plan, records.len());
     let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {

@@ -213,7 +213,13 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
 
     let t1 = Instant::now();
     let aspect = w as f64 / h as f64;
-    let uploaded = Uploaded::new(gpu, scene, &prep, &geometry, clip_from_view(&scene.camera, aspect))?;
+    let uploaded = Uploaded::new(
+        gpu,
+        scene,
+        &prep,
+        &geometry,
+        clip_from_view(&scene.camera, aspect),
+    )?;
     drop(geometry);
     gpu.wait()?;
     let upload_s = t1.elapsed().as_secs_f64();
@@ -260,24 +266,8 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
     let readback_s = t3.elapsed().as_secs_f64();
     let render_s = t1.elapsed().as_secs_f64();
 
-    let mut frames_s = Vec::new();
-    if opt.frames > 0 {
-        frame.draw(gpu, &uploaded, false)?; // warm-up
-        for _ in 0..opt.frames {
-            frames_s.push(frame.draw(gpu, &uploaded, false)?.seconds);
-        }
-    }
-    let frame_median_s = (!frames_s.is_empty()).then(|| {
-        let mut s = frames_s.clone();
-        s.sort_by(f64::total_cmp);
-        let n = s.len();
-        if n % 2 == 1 {
-            s[n / 2]
-        } else {
-            0.5 * (s[n / 2 - 1] + s[n / 2])
-        }
-    });
-
+    let frames_s = frame.timed(gpu, &uploaded, opt.frames)?;
+    let frame_median_s = median(&frames_s);
     let valid = prep.valid.iter().filter(|&&v| v).count() as u64;
     let statistics = first.statistics;
     let sides = if rs.two_sided { 2 } else { 1 };
@@ -289,11 +279,7 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
         passes: passes.len() as u64,
         vertices_submitted: 3 * prep.triangles.len() as u64,
         covered_pixels: covered,
-        non_finite_pixels: image
-            .pixels
-            .iter()
-            .filter(|p| !p.iter().all(|v| v.is_finite()))
-            .count() as u64,
+        non_finite_pixels: image.non_finite_pixels(),
         illumination_evaluations: match opt.shading {
             ShadingMode::Flat => Some(valid),
             ShadingMode::Gouraud => match draw {
@@ -322,6 +308,18 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
             frames_s,
         },
     })
+}
+
+/// The median of `v` (`None` when empty).
+fn median(v: &[f64]) -> Option<f64> {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(s[n / 2]),
+        _ => Some(0.5 * (s[n / 2 - 1] + s[n / 2])),
+    }
 }
 
 /// The scene's geometry in the GPU's layout, split into draws.
@@ -425,6 +423,73 @@ struct Draw {
     triangles: u32,
 }
 
+impl Draw {
+    /// One draw's buffers on the device and its bind group (group 1).
+    fn upload(gpu: &Gpu, layout: &wgpu::BindGroupLayout, c: &pack::Chunk) -> Draw {
+        let storage = wgpu::BufferUsages::STORAGE;
+        let bufs = [
+            // storage for the non-indexed draw, vertex buffers for the indexed one
+            buffer(
+                gpu,
+                "vertices",
+                bytemuck::cast_slice(&c.vertices),
+                16,
+                storage | wgpu::BufferUsages::VERTEX,
+            ),
+            buffer(
+                gpu,
+                "normals",
+                bytemuck::cast_slice(&c.normals),
+                16,
+                storage | wgpu::BufferUsages::VERTEX,
+            ),
+            // read by the non-indexed draw's vertices, or the indexed draw's index buffer
+            buffer(
+                gpu,
+                "indices",
+                bytemuck::cast_slice(&c.indices),
+                16,
+                storage | wgpu::BufferUsages::INDEX,
+            ),
+            buffer(
+                gpu,
+                "triangles",
+                bytemuck::cast_slice(&c.triangles),
+                16,
+                storage,
+            ),
+            buffer(
+                gpu,
+                "draw",
+                bytemuck::cast_slice(&[c.first_triangle, 0, 0, 0]),
+                16,
+                wgpu::BufferUsages::UNIFORM,
+            ),
+        ];
+        let entries: Vec<wgpu::BindGroupEntry> = bufs
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("draw"),
+            layout,
+            entries: &entries,
+        });
+        let [vertices, normals, indices, ..] = bufs;
+        Draw {
+            group,
+            vertices,
+            normals,
+            indices,
+            triangles: c.triangles.len() as u32,
+        }
+    }
+}
+
 /// The indexed draw's vertex buffers: `GpuVertex` (position, material) and the normals.
 const VERTEX_BUFFERS: [Option<wgpu::VertexBufferLayout<'static>>; 2] = [
     Some(wgpu::VertexBufferLayout {
@@ -482,13 +547,20 @@ fn uniform_entry(binding: u32, vis: wgpu::ShaderStages) -> wgpu::BindGroupLayout
 
 /// A buffer holding `bytes` (one zero record of `record` bytes when empty: bindings cannot
 /// be empty).
-fn buffer(gpu: &Gpu, label: &str, bytes: &[u8], record: usize, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+fn buffer(
+    gpu: &Gpu,
+    label: &str,
+    bytes: &[u8],
+    record: usize,
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
     let zero = vec![0u8; record];
-    gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some(label),
-        contents: if bytes.is_empty() { &zero } else { bytes },
-        usage,
-    })
+    gpu.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: if bytes.is_empty() { &zero } else { bytes },
+            usage,
+        })
 }
 
 impl Uploaded {
@@ -539,8 +611,20 @@ impl Uploaded {
         };
         let storage = wgpu::BufferUsages::STORAGE;
         let light_buf = buffer(gpu, "lights", bytemuck::cast_slice(&lights), 64, storage);
-        let frame_buf = buffer(gpu, "frame", bytemuck::bytes_of(&frame), 16, wgpu::BufferUsages::UNIFORM);
-        let mat_buf = buffer(gpu, "materials", bytemuck::cast_slice(&materials), 64, storage);
+        let frame_buf = buffer(
+            gpu,
+            "frame",
+            bytemuck::bytes_of(&frame),
+            16,
+            wgpu::BufferUsages::UNIFORM,
+        );
+        let mat_buf = buffer(
+            gpu,
+            "materials",
+            bytemuck::cast_slice(&materials),
+            64,
+            storage,
+        );
         let shared = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("scene"),
             layout: &shared_layout,
@@ -559,54 +643,12 @@ impl Uploaded {
                 },
             ],
         });
-        let mut chunks = Vec::new();
-        for c in &geometry.chunks {
-            if c.triangles.is_empty() {
-                continue;
-            }
-            let bufs = [
-                // storage for the non-indexed draw, vertex buffers for the indexed one
-                buffer(gpu, "vertices", bytemuck::cast_slice(&c.vertices), 16, storage | wgpu::BufferUsages::VERTEX),
-                buffer(gpu, "normals", bytemuck::cast_slice(&c.normals), 16, storage | wgpu::BufferUsages::VERTEX),
-                // read by the non-indexed draw's vertices, or the indexed draw's index buffer
-                buffer(
-                    gpu,
-                    "indices",
-                    bytemuck::cast_slice(&c.indices),
-                    16,
-                    storage | wgpu::BufferUsages::INDEX,
-                ),
-                buffer(gpu, "triangles", bytemuck::cast_slice(&c.triangles), 16, storage),
-                buffer(
-                    gpu,
-                    "draw",
-                    bytemuck::cast_slice(&[c.first_triangle, 0, 0, 0]),
-                    16,
-                    wgpu::BufferUsages::UNIFORM,
-                ),
-            ];
-            let entries: Vec<wgpu::BindGroupEntry> = bufs
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: b.as_entire_binding(),
-                })
-                .collect();
-            let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("draw"),
-                layout: &draw_layout,
-                entries: &entries,
-            });
-            let [vertices, normals, indices, ..] = bufs;
-            chunks.push(Draw {
-                group,
-                vertices,
-                normals,
-                indices,
-                triangles: c.triangles.len() as u32,
-            });
-        }
+        let chunks = geometry
+            .chunks
+            .iter()
+            .filter(|c| !c.triangles.is_empty())
+            .map(|c| Draw::upload(gpu, &draw_layout, c))
+            .collect();
         Ok(Uploaded {
             layouts: [shared_layout, draw_layout],
             shared,
@@ -614,6 +656,86 @@ impl Uploaded {
             light_count: lights.len() as u32,
         })
     }
+}
+
+/// The render pipeline of one pass: its WGSL, the plan's and the frame's override
+/// constants, reversed depth with `Greater`, no culling, the indexed draw's vertex buffers.
+#[allow(clippy::too_many_arguments)]
+fn render_pipeline(
+    gpu: &Gpu,
+    layout: &wgpu::PipelineLayout,
+    plan: &Plan,
+    constants: &FrameConstants,
+    opt: &GpuOptions,
+    draw: pipeline::Draw,
+    targets: &[Target],
+    light_count: u32,
+) -> wgpu::RenderPipeline {
+    let d = &gpu.device;
+    let src = pipeline::source(
+        opt.shading,
+        opt.interpolation,
+        draw,
+        constants.two_sided,
+        constants.one_material,
+        targets,
+    );
+    let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("raster"),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let mut consts = pipeline::plan_constants(plan, light_count as usize);
+    consts.extend(constants.constants(targets));
+    let states: Vec<Option<wgpu::ColorTargetState>> = targets
+        .iter()
+        .map(|t| {
+            Some(wgpu::ColorTargetState {
+                format: t.format(),
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })
+        })
+        .collect();
+    let options = wgpu::PipelineCompilationOptions {
+        constants: &consts,
+        zero_initialize_workgroup_memory: false,
+    };
+    d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("raster"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: options.clone(),
+            buffers: match draw {
+                pipeline::Draw::Indexed => &VERTEX_BUFFERS,
+                pipeline::Draw::NonIndexed => &[],
+            },
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            front_face: wgpu::FrontFace::Ccw,
+            // no culling: render.two_sided decides how back faces are lit
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: wgpu::TextureFormat::Depth32Float,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Greater),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_pass"),
+            compilation_options: options,
+            targets: &states,
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 /// One pass: its pipeline and target textures.
@@ -696,70 +818,16 @@ impl FrameTargets {
         };
         let mut out = Vec::new();
         for targets in passes {
-            let src = pipeline::source(
-                opt.shading,
-                opt.interpolation,
+            let pipeline = render_pipeline(
+                gpu,
+                &layout,
+                plan,
+                constants,
+                opt,
                 draw,
-                constants.two_sided,
-                constants.one_material,
                 targets,
+                up.light_count,
             );
-            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("raster"),
-                source: wgpu::ShaderSource::Wgsl(src.into()),
-            });
-            let mut consts = pipeline::plan_constants(plan, up.light_count as usize);
-            consts.extend(constants.constants(targets));
-            let states: Vec<Option<wgpu::ColorTargetState>> = targets
-                .iter()
-                .map(|t| {
-                    Some(wgpu::ColorTargetState {
-                        format: t.format(),
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })
-                })
-                .collect();
-            let options = wgpu::PipelineCompilationOptions {
-                constants: &consts,
-                zero_initialize_workgroup_memory: false,
-            };
-            let pipeline = d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("raster"),
-                layout: Some(&layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: options.clone(),
-                    buffers: match draw {
-                        pipeline::Draw::Indexed => &VERTEX_BUFFERS,
-                        pipeline::Draw::NonIndexed => &[],
-                    },
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    front_face: wgpu::FrontFace::Ccw,
-                    // no culling: render.two_sided decides how back faces are lit
-                    cull_mode: None,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: wgpu::TextureFormat::Depth32Float,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Greater),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some("fs_pass"),
-                    compilation_options: options,
-                    targets: &states,
-                }),
-                multiview_mask: None,
-                cache: None,
-            });
             let textures = targets
                 .iter()
                 .map(|t| {
@@ -841,13 +909,14 @@ impl FrameTargets {
                     })
                 })
                 .collect();
-            let timestamp_writes = self.timestamps.as_ref().map(|(qs, _, _)| {
-                wgpu::RenderPassTimestampWrites {
-                    query_set: qs,
-                    beginning_of_pass_write_index: (k == 0).then_some(0),
-                    end_of_pass_write_index: (k == last).then_some(1),
-                }
-            });
+            let timestamp_writes =
+                self.timestamps
+                    .as_ref()
+                    .map(|(qs, _, _)| wgpu::RenderPassTimestampWrites {
+                        query_set: qs,
+                        beginning_of_pass_write_index: (k == 0).then_some(0),
+                        end_of_pass_write_index: (k == last).then_some(1),
+                    });
             let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("raster"),
                 color_attachments: &attachments,
@@ -934,12 +1003,26 @@ impl FrameTargets {
         })
     }
 
+    /// `n` frames after one warm-up (none when `n` = 0): their times on the draw's clock.
+    fn timed(&self, gpu: &Gpu, up: &Uploaded, n: u32) -> Result<Vec<f64>, GpuError> {
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        self.draw(gpu, up, false)?;
+        (0..n)
+            .map(|_| Ok(self.draw(gpu, up, false)?.seconds))
+            .collect()
+    }
+
     /// Every target's texels, rows tightly packed, in target order across passes.
     fn read(&self, gpu: &Gpu) -> Result<Vec<(Target, Vec<u8>)>, GpuError> {
         let mut out = Vec::new();
         for pass in &self.passes {
             for (t, tex) in pass.targets.iter().zip(&pass.textures) {
-                out.push((*t, read_texture(gpu, tex, t.bytes(), self.width, self.height)?));
+                out.push((
+                    *t,
+                    read_texture(gpu, tex, t.bytes(), self.width, self.height)?,
+                ));
             }
         }
         Ok(out)

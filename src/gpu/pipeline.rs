@@ -46,10 +46,18 @@ impl Target {
         match self {
             Target::Beauty => ("beauty", "vec4<f32>", "vec4<f32>(s.total, 1.0)"),
             Target::TriangleId => ("triangle", "u32", "s.triangle"),
-            Target::EmissiveDepth => ("emissive", "vec4<f32>", "vec4<f32>(s.terms.emissive, s.depth)"),
+            Target::EmissiveDepth => (
+                "emissive",
+                "vec4<f32>",
+                "vec4<f32>(s.terms.emissive, s.depth)",
+            ),
             Target::AmbientNx => ("ambient", "vec4<f32>", "vec4<f32>(s.terms.ambient, s.n.x)"),
             Target::DiffuseNy => ("diffuse", "vec4<f32>", "vec4<f32>(s.terms.diffuse, s.n.y)"),
-            Target::SpecularNz => ("specular", "vec4<f32>", "vec4<f32>(s.terms.specular, s.n.z)"),
+            Target::SpecularNz => (
+                "specular",
+                "vec4<f32>",
+                "vec4<f32>(s.terms.specular, s.n.z)",
+            ),
         }
     }
 }
@@ -104,7 +112,13 @@ fn select_lines(src: &str, tags: &[&str]) -> String {
 /// An indexed pass reads its triangle (and so declares `@builtin(primitive_index)`, which
 /// costs lavapipe 13–23% of a frame) only when it writes the triangle id, lights with more
 /// than one material, or is two-sided; a non-indexed pass always has it (a flat varying).
-pub fn reads_triangle(draw: Draw, two_sided: bool, one_material: bool, shading: ShadingMode, pass: &[Target]) -> bool {
+pub fn reads_triangle(
+    draw: Draw,
+    two_sided: bool,
+    one_material: bool,
+    shading: ShadingMode,
+    pass: &[Target],
+) -> bool {
     draw == Draw::NonIndexed
         || pass.contains(&Target::TriangleId)
         || two_sided
@@ -113,7 +127,13 @@ pub fn reads_triangle(draw: Draw, two_sided: bool, one_material: bool, shading: 
 
 /// The tags of raster.wgsl that hold for a pass: the draw, whether it reads its triangle,
 /// and the varyings it needs.
-fn tags(shading: ShadingMode, draw: Draw, two_sided: bool, triangle: bool, pass: &[Target]) -> Vec<&'static str> {
+fn tags(
+    shading: ShadingMode,
+    draw: Draw,
+    two_sided: bool,
+    triangle: bool,
+    pass: &[Target],
+) -> Vec<&'static str> {
     let has = |t: Target| pass.contains(&t);
     let normal_aov = has(Target::AmbientNx) || has(Target::DiffuseNy) || has(Target::SpecularNz);
     let terms = normal_aov || has(Target::EmissiveDepth);
@@ -274,9 +294,18 @@ mod tests {
     #[test]
     fn lines_are_kept_by_their_tags() {
         let src = "a\nb // only: indexed\nc // only: non-indexed\nd // only: indexed p\ne\n";
-        assert_eq!(select_lines(src, &["indexed"]), "a\nb // only: indexed\ne\n");
-        assert_eq!(select_lines(src, &["non-indexed", "p"]), "a\nc // only: non-indexed\ne\n");
-        assert_eq!(select_lines(src, &["indexed", "p"]), "a\nb // only: indexed\nd // only: indexed p\ne\n");
+        assert_eq!(
+            select_lines(src, &["indexed"]),
+            "a\nb // only: indexed\ne\n"
+        );
+        assert_eq!(
+            select_lines(src, &["non-indexed", "p"]),
+            "a\nc // only: non-indexed\ne\n"
+        );
+        assert_eq!(
+            select_lines(src, &["indexed", "p"]),
+            "a\nb // only: indexed\nd // only: indexed p\ne\n"
+        );
     }
 
     #[test]
@@ -287,25 +316,92 @@ mod tests {
         assert_eq!(g, vec!["indexed", "no-triangle", "total"]);
         let p = tags(ShadingMode::Phong, Draw::Indexed, false, false, &beauty);
         assert_eq!(p, vec!["indexed", "no-triangle", "p", "n"]);
-        let f = tags(ShadingMode::Flat, Draw::NonIndexed, true, true, &[Beauty, TriangleId, EmissiveDepth, AmbientNx]);
+        let f = tags(
+            ShadingMode::Flat,
+            Draw::NonIndexed,
+            true,
+            true,
+            &[Beauty, TriangleId, EmissiveDepth, AmbientNx],
+        );
         assert_eq!(f, vec!["non-indexed", "triangle", "p", "total", "terms"]);
-        let g2 = tags(ShadingMode::Gouraud, Draw::Indexed, true, true, &[DiffuseNy]);
-        assert_eq!(g2, vec!["indexed", "triangle", "n", "total", "terms", "back"]);
+        let g2 = tags(
+            ShadingMode::Gouraud,
+            Draw::Indexed,
+            true,
+            true,
+            &[DiffuseNy],
+        );
+        assert_eq!(
+            g2,
+            vec!["indexed", "triangle", "n", "total", "terms", "back"]
+        );
         // a normal AOV without the triangle takes the position for its fallback
-        let g3 = tags(ShadingMode::Gouraud, Draw::Indexed, false, false, &[DiffuseNy]);
-        assert_eq!(g3, vec!["indexed", "no-triangle", "p", "n", "total", "terms"]);
+        let g3 = tags(
+            ShadingMode::Gouraud,
+            Draw::Indexed,
+            false,
+            false,
+            &[DiffuseNy],
+        );
+        assert_eq!(
+            g3,
+            vec!["indexed", "no-triangle", "p", "n", "total", "terms"]
+        );
         // the Gouraud beauty pass reads one interpolated colour and no primitive index
-        let src = source(ShadingMode::Gouraud, Interpolation::Perspective, Draw::Indexed, false, true, &beauty);
-        let varyings = src.lines().filter(|l| l.contains("@location") && l.contains("@interpolate")).count();
+        let src = source(
+            ShadingMode::Gouraud,
+            Interpolation::Perspective,
+            Draw::Indexed,
+            false,
+            true,
+            &beauty,
+        );
+        let varyings = src
+            .lines()
+            .filter(|l| l.contains("@location") && l.contains("@interpolate"))
+            .count();
         assert_eq!(varyings, 1, "{src}");
         let entry = src.lines().find(|l| l.starts_with("fn fs_pass")).unwrap();
-        assert!(!entry.contains("primitive_index") && !src.starts_with("enable"), "{entry}");
+        assert!(
+            !entry.contains("primitive_index") && !src.starts_with("enable"),
+            "{entry}"
+        );
         // which passes read their triangle
-        assert!(reads_triangle(Draw::Indexed, false, true, ShadingMode::Phong, &[Beauty, TriangleId]));
-        assert!(!reads_triangle(Draw::Indexed, false, true, ShadingMode::Phong, &beauty));
-        assert!(reads_triangle(Draw::Indexed, false, false, ShadingMode::Phong, &beauty));
-        assert!(!reads_triangle(Draw::Indexed, false, false, ShadingMode::Gouraud, &beauty));
-        assert!(reads_triangle(Draw::Indexed, true, true, ShadingMode::Gouraud, &beauty));
+        assert!(reads_triangle(
+            Draw::Indexed,
+            false,
+            true,
+            ShadingMode::Phong,
+            &[Beauty, TriangleId]
+        ));
+        assert!(!reads_triangle(
+            Draw::Indexed,
+            false,
+            true,
+            ShadingMode::Phong,
+            &beauty
+        ));
+        assert!(reads_triangle(
+            Draw::Indexed,
+            false,
+            false,
+            ShadingMode::Phong,
+            &beauty
+        ));
+        assert!(!reads_triangle(
+            Draw::Indexed,
+            false,
+            false,
+            ShadingMode::Gouraud,
+            &beauty
+        ));
+        assert!(reads_triangle(
+            Draw::Indexed,
+            true,
+            true,
+            ShadingMode::Gouraud,
+            &beauty
+        ));
     }
 
     #[test]

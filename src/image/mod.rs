@@ -160,6 +160,14 @@ impl Image {
             .fold(0.0f32, |m, &v| if v > m { v } else { m })
     }
 
+    /// Number of pixels with a NaN or infinite channel.
+    pub fn non_finite_pixels(&self) -> u64 {
+        self.pixels
+            .iter()
+            .filter(|p| !p.iter().all(|v| v.is_finite()))
+            .count() as u64
+    }
+
     /// Number of NaN or infinite channel values.
     pub fn non_finite_count(&self) -> usize {
         self.pixels

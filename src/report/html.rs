@@ -153,7 +153,11 @@ Viewing condition {ppd} pixels per degree; display scale {scale} (the scene's to
             Some(a) => format!(
                 "<p class=\"note\" id=\"adapter\">GPU (<code>gpu-*</code>): {} — the same models through the adapter's own pipeline (wgpu, f32, perspective-correct); render ms: the median of 3 draws after a warm-up, on the adapter's clock ({}).</p>\n",
                 esc(&a.line()),
-                if a.timestamp_query { "timestamp queries" } else { "wall time from submission to completion" }
+                if a.timestamp_query {
+                    "timestamp queries"
+                } else {
+                    "wall time from submission to completion"
+                }
             ),
             None => String::new(),
         },

@@ -141,7 +141,8 @@ fn median_run<T>(mut f: impl FnMut() -> (f64, T)) -> T {
 }
 
 /// The GPU's configurations with `--gpu` (perspective-correct: what a GPU is asked for).
-pub const GPU_CONFIGS: [ShadingMode; 3] = [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong];
+pub const GPU_CONFIGS: [ShadingMode; 3] =
+    [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong];
 
 /// Renders and compares everything (see the module documentation); with `gpu`, also the
 /// GPU's flat, Gouraud and Phong (`gpu-flat`, `gpu-gouraud`, `gpu-phong`), timed by the
@@ -154,7 +155,11 @@ pub fn run(
     let mut scene = scene.clone();
     scene.render.spp = 1;
     scene.render.shadows = false;
-    let gpu_configs = if gpu.is_some() { GPU_CONFIGS.len() as u64 } else { 0 };
+    let gpu_configs = if gpu.is_some() {
+        GPU_CONFIGS.len() as u64
+    } else {
+        0
+    };
     let steps = (1 + TIMED_RUNS as u64) * (1 + CONFIGS.len() as u64)
         + CONFIGS.len() as u64
         + 3 * gpu_configs;
@@ -222,37 +227,8 @@ pub fn run(
     }
     if let Some(g) = gpu {
         for shading in GPU_CONFIGS {
-            let gopt = |aovs, frames| crate::gpu::GpuOptions {
-                shading,
-                interpolation: Interpolation::Perspective,
-                aovs,
-                frames,
-                max_draw_triangles: None,
-                non_indexed: false,
-            };
-            let out = crate::gpu::render(g, &scene, &gopt(true, 0))?;
-            bar.inc(1);
-            let timed = crate::gpu::render(g, &scene, &gopt(false, TIMED_RUNS as u32))?;
-            bar.inc(1);
-            let aovs = out.aovs.expect("asked for AOVs");
-            let comparison = against(&entries[0], &out.image, &aovs, scale, opt.ppd);
-            bar.inc(1);
-            let c = timed.counts;
-            entries.push(Entry {
-                label: format!("gpu-{}", name(shading)),
-                path: summary::Path::Gpu {
-                    shading,
-                    interpolation: Interpolation::Perspective,
-                },
-                render_s: timed.timings.frame_median_s.unwrap_or(timed.timings.draw_s),
-                build_s: timed.build_s,
-                // Phong without pipeline statistics: the covered pixels, a lower bound
-                evaluations: c.illumination_evaluations.unwrap_or(c.covered_pixels),
-                counts: summary::Counts::Gpu(c),
-                comparison: Some(comparison),
-                image: out.image,
-                aovs,
-            });
+            let e = gpu_entry(g, &scene, shading, &entries[0], scale, opt.ppd, &bar)?;
+            entries.push(e);
         }
     }
     bar.finish();
@@ -274,6 +250,50 @@ pub fn run(
         entries,
         profile,
         adapter: gpu.map(|g| g.adapter.clone()),
+    })
+}
+
+/// The GPU's `shading` as a report entry: one frame with AOVs compared with the reference,
+/// and the median of [`TIMED_RUNS`] draws after a warm-up (on the adapter's clock) for cost.
+fn gpu_entry(
+    g: &crate::gpu::Gpu,
+    scene: &Scene,
+    shading: ShadingMode,
+    reference: &Entry,
+    scale: f32,
+    ppd: f64,
+    bar: &crate::progress::Progress,
+) -> Result<Entry, crate::gpu::GpuError> {
+    let gopt = |aovs, frames| crate::gpu::GpuOptions {
+        shading,
+        interpolation: Interpolation::Perspective,
+        aovs,
+        frames,
+        max_draw_triangles: None,
+        non_indexed: false,
+    };
+    let out = crate::gpu::render(g, scene, &gopt(true, 0))?;
+    bar.inc(1);
+    let timed = crate::gpu::render(g, scene, &gopt(false, TIMED_RUNS as u32))?;
+    bar.inc(1);
+    let aovs = out.aovs.expect("asked for AOVs");
+    let comparison = against(reference, &out.image, &aovs, scale, ppd);
+    bar.inc(1);
+    let c = timed.counts;
+    Ok(Entry {
+        label: format!("gpu-{}", name(shading)),
+        path: summary::Path::Gpu {
+            shading,
+            interpolation: Interpolation::Perspective,
+        },
+        render_s: timed.timings.frame_median_s.unwrap_or(timed.timings.draw_s),
+        build_s: timed.build_s,
+        // Phong without pipeline statistics: the covered pixels, a lower bound
+        evaluations: c.illumination_evaluations.unwrap_or(c.covered_pixels),
+        counts: summary::Counts::Gpu(c),
+        comparison: Some(comparison),
+        image: out.image,
+        aovs,
     })
 }
 

@@ -57,9 +57,11 @@ pub const COLUMNS: &[(&str, &str, Cell)] = &[
         "vertices of the drawn triangles (per-pixel: all)",
         |r| r.vertices_drawn.to_string(),
     ),
-    ("method", "per-pixel | flat | gouraud | phong | gpu-flat | gpu-gouraud | gpu-phong", |r| {
-        r.method.name().to_string()
-    }),
+    (
+        "method",
+        "per-pixel | flat | gouraud | phong | gpu-flat | gpu-gouraud | gpu-phong",
+        |r| r.method.name().to_string(),
+    ),
     (
         "interpolation",
         "perspective | screen (none for per-pixel)",
