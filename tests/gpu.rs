@@ -1423,6 +1423,7 @@ fn sweep_with_gpu_has_the_gpu_methods_in_every_configuration() {
     }
     let j: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.path().join("sw/sweep.json")).unwrap()).unwrap();
+    assert!(j["sweep"]["adapter"]["name"].is_string());
     assert!(
         j["sweep"]["rows"]
             .as_array()

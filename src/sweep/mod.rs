@@ -287,6 +287,9 @@ pub struct Sweep {
     pub interrupted: bool,
     /// The rows, in the order they were measured.
     pub rows: Vec<Row>,
+    /// The adapter that drew the `gpu-*` rows (with GPU methods only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adapter: Option<crate::gpu::AdapterSummary>,
 }
 
 /// The configurations of a sweep in the order they run: by size, level, method, then
@@ -517,6 +520,7 @@ pub fn run<E: From<GpuError>>(
         wall_s: 0.0,
         interrupted: false,
         rows: Vec::new(),
+        adapter: gpu.map(|g| g.adapter.clone()),
     };
     let bar = crate::progress::Progress::new(
         (configs.len() + opt.sizes.len()) as u64,
