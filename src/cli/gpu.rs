@@ -10,6 +10,36 @@ use super::{Frame, FrameArgs, run_frame};
 use crate::gpu::{self, AdapterFilter, BackendChoice, Gpu, GpuError, GpuOptions};
 use crate::summary;
 
+/// `--gpu [--adapter S] [--backend B]` of `report` and `sweep`.
+#[derive(Args, Debug)]
+pub(super) struct GpuSelect {
+    /// Add the GPU's flat, Gouraud and Phong (gpu-flat, gpu-gouraud, gpu-phong) beside the
+    /// CPU methods, drawn through wgpu (see `refshade gpu`), the adapter named in the output.
+    #[arg(long)]
+    pub(super) gpu: bool,
+    /// With --gpu: the adapter whose name contains this.
+    #[arg(long, value_name = "SUBSTRING")]
+    adapter: Option<String>,
+    /// With --gpu: only this graphics API.
+    #[arg(long, value_enum)]
+    backend: Option<BackendChoice>,
+}
+
+impl GpuSelect {
+    /// The device, opened (and named on stderr) when `needed`.
+    pub(super) fn open_if(&self, needed: bool) -> Result<Option<Gpu>> {
+        if !needed {
+            return Ok(None);
+        }
+        let d = Gpu::open(&AdapterFilter {
+            name: self.adapter.clone(),
+            backend: self.backend,
+        })?;
+        eprintln!("adapter {}", d.adapter.line());
+        Ok(Some(d))
+    }
+}
+
 #[derive(Args, Debug)]
 pub(super) struct GpuArgs {
     #[command(flatten)]
@@ -69,23 +99,7 @@ pub(super) fn gpu(a: GpuArgs) -> Result<ExitCode> {
     run_frame(
         &a.frame,
         |scene| {
-            if let Some(m) = shading {
-                scene.render.shading = m;
-            }
-            if let Some(i) = interpolation {
-                scene.render.interpolation = i;
-            }
-            if scene.render.spp > 1 {
-                scene.warnings.push(format!(
-                    "render.spp = {}: the GPU path takes one sample per pixel centre",
-                    scene.render.spp
-                ));
-            }
-            if scene.render.shadows {
-                scene
-                    .warnings
-                    .push("render.shadows = true: the GPU path casts no shadows".into());
-            }
+            super::interpolated_overrides(scene, shading, interpolation, "the GPU path");
             Ok(())
         },
         |scene, aovs| {

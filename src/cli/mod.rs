@@ -193,16 +193,8 @@ struct ReportArgs {
     /// Worker threads (default: all cores). The images do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
-    /// Add the GPU's flat, Gouraud and Phong (gpu-flat, gpu-gouraud, gpu-phong), drawn
-    /// through wgpu (see `refshade gpu`), with the adapter named on the page.
-    #[arg(long)]
-    gpu: bool,
-    /// With --gpu: the adapter whose name contains this.
-    #[arg(long, value_name = "SUBSTRING")]
-    adapter: Option<String>,
-    /// With --gpu: only this graphics API.
-    #[arg(long, value_enum)]
-    backend: Option<crate::gpu::BackendChoice>,
+    #[command(flatten)]
+    gpu: gpu::GpuSelect,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -340,28 +332,39 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     )
 }
 
+/// `--shading` / `--interpolation` over the scene's, and the warnings of a path that takes
+/// one sample per pixel centre and casts no shadows (`what`: "the rasterizer", …).
+fn interpolated_overrides(
+    scene: &mut Scene,
+    shading: Option<crate::scene::ShadingMode>,
+    interpolation: Option<crate::scene::Interpolation>,
+    what: &str,
+) {
+    if let Some(m) = shading {
+        scene.render.shading = m;
+    }
+    if let Some(i) = interpolation {
+        scene.render.interpolation = i;
+    }
+    if scene.render.spp > 1 {
+        scene.warnings.push(format!(
+            "render.spp = {}: {what} takes one sample per pixel centre",
+            scene.render.spp
+        ));
+    }
+    if scene.render.shadows {
+        scene
+            .warnings
+            .push(format!("render.shadows = true: {what} casts no shadows"));
+    }
+}
+
 fn raster(a: RasterArgs) -> Result<ExitCode> {
     let (shading, interpolation) = (a.shading, a.interpolation);
     run_frame(
         &a.frame,
         |scene| {
-            if let Some(m) = shading {
-                scene.render.shading = m;
-            }
-            if let Some(i) = interpolation {
-                scene.render.interpolation = i;
-            }
-            if scene.render.spp > 1 {
-                scene.warnings.push(format!(
-                    "render.spp = {}: the rasterizer takes one sample per pixel centre",
-                    scene.render.spp
-                ));
-            }
-            if scene.render.shadows {
-                scene
-                    .warnings
-                    .push("render.shadows = true: the rasterizer casts no shadows".into());
-            }
+            interpolated_overrides(scene, shading, interpolation, "the rasterizer");
             Ok(())
         },
         |scene, aovs| {
@@ -817,16 +820,7 @@ fn report(a: &ReportArgs) -> Result<ExitCode> {
         ppd: a.ppd,
         progress: true,
     };
-    let device = if a.gpu {
-        let d = crate::gpu::Gpu::open(&crate::gpu::AdapterFilter {
-            name: a.adapter.clone(),
-            backend: a.backend,
-        })?;
-        eprintln!("adapter {}", d.adapter.line());
-        Some(d)
-    } else {
-        None
-    };
+    let device = a.gpu.open_if(a.gpu.gpu)?;
     let (report, files) = pool.install(|| -> Result<_> {
         let r = crate::report::run(&scene, &opt, device.as_ref())?;
         let f = crate::report::files(&r);

@@ -58,16 +58,8 @@ pub(super) struct SweepArgs {
     /// Worker threads (default: all cores). The images do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
-    /// Add the GPU's flat, Gouraud and Phong (gpu-flat, gpu-gouraud, gpu-phong) beside the
-    /// CPU methods, drawn through wgpu (see `refshade gpu`).
-    #[arg(long)]
-    gpu: bool,
-    /// With --gpu: the adapter whose name contains this.
-    #[arg(long, value_name = "SUBSTRING")]
-    adapter: Option<String>,
-    /// With --gpu: only this graphics API.
-    #[arg(long, value_enum)]
-    backend: Option<crate::gpu::BackendChoice>,
+    #[command(flatten)]
+    gpu: super::gpu::GpuSelect,
 }
 
 /// `A..B` (inclusive) or `a,b,c`, each in `0..=MAX_LEVEL`.
@@ -173,7 +165,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     }
     let scene = super::load(a.scene.as_deref())?;
     let mut methods = a.shading.clone();
-    if a.gpu {
+    if a.gpu.gpu {
         methods.extend(Method::GPU);
     }
     let methods = dedup(methods);
@@ -202,16 +194,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     let dir = &a.output;
     super::check_folder("--output", dir)?;
     let (pool, threads) = super::worker_pool(a.threads)?;
-    let device = if methods.iter().any(|m| m.on_gpu()) {
-        let d = crate::gpu::Gpu::open(&crate::gpu::AdapterFilter {
-            name: a.adapter.clone(),
-            backend: a.backend,
-        })?;
-        eprintln!("adapter {}", d.adapter.line());
-        Some(d)
-    } else {
-        None
-    };
+    let device = a.gpu.open_if(methods.iter().any(|m| m.on_gpu()))?;
     let opt = SweepOptions {
         methods,
         interpolations,
