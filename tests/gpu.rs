@@ -532,7 +532,8 @@ fn gpu_scenes() -> Vec<(std::path::PathBuf, Scene)> {
 }
 
 /// On every scene, with Phong shading (perspective): the triangle ids equal the reference's
-/// on ≥ 99.5% of covered pixels, and where they agree the image is within 1e-4 of the f64
+/// on ≥ 99.5% of covered pixels, every mismatch on an edge between the two triangles, and
+/// where they agree the image is within 1e-4 of the f64
 /// reference on ≥ 99.9% of the pixels (every channel). Flat and Gouraud render every scene
 /// too, finite, covering the same pixels as Phong.
 #[test]
@@ -550,6 +551,26 @@ fn ids_and_phong_match_the_reference_on_every_scene() {
             }
             c += 1;
             if ra.triangle_id[i] != pa.triangle_id[i] {
+                // on the edge between the two triangles, where either answer is right: the
+                // pixel centre within 1/64 px of both (the driver snaps vertices to 1/256 px)
+                let w = s.render.width as usize;
+                let centre = [(i % w) as f64 + 0.5, (i / w) as f64 + 0.5];
+                let d = [ra.triangle_id[i], pa.triangle_id[i]].map(|id| {
+                    if id == u32::MAX {
+                        0.0
+                    } else {
+                        crate::common::screen_distance(&s, id, centre)
+                    }
+                });
+                assert!(
+                    d.iter().all(|&x| x <= 1.0 / 64.0),
+                    "{}: pixel ({}, {}) ref {} gpu {}: distances {d:?} px",
+                    path.display(),
+                    i % w,
+                    i / w,
+                    ra.triangle_id[i],
+                    pa.triangle_id[i]
+                );
                 continue;
             }
             a += 1;

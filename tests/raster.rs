@@ -201,49 +201,6 @@ fn small(path: &Path) -> Scene {
     s
 }
 
-/// Screen-space distance in pixels from image point `c` to scene triangle `id` (0 inside),
-/// or ∞ if the triangle is not entirely in front of the eye.
-fn screen_distance(s: &Scene, id: u32, c: [f64; 2]) -> f64 {
-    let view = s.camera.view_from_world();
-    let (w, h) = (s.render.width as f64, s.render.height as f64);
-    let proj = s.camera.clip_from_view(w / h);
-    let mut first = 0u32;
-    for o in &s.objects {
-        let n = o.mesh.triangle_count() as u32;
-        if id < first + n {
-            let m = o.mesh_in(&view);
-            let p = m.corners((id - first) as usize).map(|q| {
-                let k = proj * q.extend(1.0);
-                [
-                    (k.x / k.w + 1.0) * 0.5 * w,
-                    (1.0 - k.y / k.w) * 0.5 * h,
-                    k.w,
-                ]
-            });
-            if p.iter().any(|q| q[2] <= 0.0) {
-                return f64::INFINITY;
-            }
-            let side = |a: [f64; 3], b: [f64; 3]| {
-                (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-            };
-            let e = [side(p[0], p[1]), side(p[1], p[2]), side(p[2], p[0])];
-            if e.iter().all(|&x| x >= 0.0) || e.iter().all(|&x| x <= 0.0) {
-                return 0.0;
-            }
-            // distance to the nearest edge segment
-            let seg = |a: [f64; 3], b: [f64; 3]| {
-                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-                let t = (((c[0] - a[0]) * dx + (c[1] - a[1]) * dy) / (dx * dx + dy * dy))
-                    .clamp(0.0, 1.0);
-                ((a[0] + t * dx - c[0]).powi(2) + (a[1] + t * dy - c[1]).powi(2)).sqrt()
-            };
-            return seg(p[0], p[1]).min(seg(p[1], p[2])).min(seg(p[2], p[0]));
-        }
-        first += n;
-    }
-    f64::INFINITY
-}
-
 /// On every scene in scenes/ (at 200×150, 1 spp) the rasterizer's triangle ids equal the
 /// ray caster's on at least 99.5% of hit pixels, and at every mismatch the pixel centre is
 /// within 1/64 pixel of both triangles in screen space: on the edge between them, where
@@ -272,7 +229,7 @@ fn triangle_ids_match_the_reference_on_the_scenes() {
                 if id == u32::MAX {
                     0.0
                 } else {
-                    screen_distance(&s, id, c)
+                    crate::common::screen_distance(&s, id, c)
                 }
             });
             // (a miss on one side counts 0: the other triangle's edge is then a silhouette)
