@@ -158,6 +158,22 @@ fn analytic_possible(scene: &Scene) -> Result<(), crate::raycast::analytic::NoAn
     .map(|_| ())
 }
 
+/// First Ctrl-C: the flag is set (finish the configuration under way, then write what is
+/// done). A second one: leave at once (the CSV holds every finished row).
+fn stop_on_ctrl_c() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\ninterrupted: finishing the configuration under way (Ctrl-C again to quit now)"
+        );
+    });
+    stop
+}
+
 pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     super::positive("--ppd", a.ppd)?;
     if a.repeat == 0 {
@@ -226,20 +242,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     csv.write_all(sweep::csv_header().as_bytes())
         .with_context(|| format!("cannot write {}", csv_path.display()))?;
 
-    // First Ctrl-C: finish the configuration under way, then write what is done.
-    // A second one: leave at once (the CSV holds every finished row).
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || {
-            if stop.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-            eprintln!(
-                "\ninterrupted: finishing the configuration under way (Ctrl-C again to quit now)"
-            );
-        });
-    }
+    let stop = stop_on_ctrl_c();
     let result = pool.install(|| {
         sweep::run(
             &scene,

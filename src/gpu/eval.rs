@@ -2,7 +2,6 @@
 //! surface points: how tests/gpu.rs holds `illuminate.wgsl` to [`crate::shading::illuminate`].
 
 use bytemuck::{Pod, Zeroable};
-use wgpu::util::DeviceExt;
 
 use super::{Gpu, GpuError, pack};
 use crate::math::{Rgb, V3};
@@ -63,14 +62,8 @@ pub fn illuminate(
         count: cs.len() as u32,
         _pad: [0; 3],
     };
-    let init = |label: &str, bytes: &[u8], usage| {
-        let zero = [0u8; 64];
-        d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(label),
-            contents: if bytes.is_empty() { &zero } else { bytes },
-            usage,
-        })
-    };
+    // (an empty list is bound as one zero record: bindings cannot be empty)
+    let init = |label: &str, bytes: &[u8], usage| super::buffer(gpu, label, bytes, 64, usage);
     let storage = wgpu::BufferUsages::STORAGE;
     let bufs = [
         init("lights", bytemuck::cast_slice(&records), storage),
@@ -113,22 +106,11 @@ pub fn illuminate(
         },
         cache: None,
     });
-    let mut entries: Vec<wgpu::BindGroupEntry> = bufs
-        .iter()
-        .enumerate()
-        .map(|(i, b)| wgpu::BindGroupEntry {
-            binding: i as u32,
-            resource: b.as_entire_binding(),
-        })
-        .collect();
-    entries.push(wgpu::BindGroupEntry {
-        binding: 4,
-        resource: results.as_entire_binding(),
-    });
+    let [lights, params, materials, cases] = &bufs;
     let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("eval"),
         layout: &pipeline.get_bind_group_layout(0),
-        entries: &entries,
+        entries: &super::entries(&[lights, params, materials, cases, &results]),
     });
     gpu.check()?;
     let mut enc = d.create_command_encoder(&Default::default());

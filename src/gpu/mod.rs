@@ -466,18 +466,10 @@ impl Draw {
                 wgpu::BufferUsages::UNIFORM,
             ),
         ];
-        let entries: Vec<wgpu::BindGroupEntry> = bufs
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
         let group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("draw"),
             layout,
-            entries: &entries,
+            entries: &entries(&bufs.each_ref()),
         });
         let [vertices, normals, indices, ..] = bufs;
         Draw {
@@ -518,6 +510,18 @@ const VERTEX_BUFFERS: [Option<wgpu::VertexBufferLayout<'static>>; 2] = [
         }],
     }),
 ];
+
+/// Bind group entries for whole buffers, bound at 0, 1, 2, … in order.
+pub(crate) fn entries<'a>(buffers: &[&'a wgpu::Buffer]) -> Vec<wgpu::BindGroupEntry<'a>> {
+    buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect()
+}
 
 fn storage_entry(binding: u32, vis: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
@@ -628,20 +632,7 @@ impl Uploaded {
         let shared = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("scene"),
             layout: &shared_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: light_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: frame_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: mat_buf.as_entire_binding(),
-                },
-            ],
+            entries: &entries(&[&light_buf, &frame_buf, &mat_buf]),
         });
         let chunks = geometry
             .chunks
