@@ -1,15 +1,7 @@
 //! The binary: outputs, exit codes, messages, and that a failed run writes nothing.
 
+use crate::common::refshade;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn refshade(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_refshade"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("runs")
-}
 
 const SMALL: &str = r#"
 [render]

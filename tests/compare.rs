@@ -2,7 +2,7 @@
 //! highlights, and resolution independence.
 
 use refshade::image::{Aovs, Image};
-use refshade::metrics::{self, CompareInputs, Comparison};
+use refshade::metrics::{self, CompareInputs, Comparison, specular};
 use refshade::scene::{Interpolation, ShadingMode};
 
 use crate::common::{raster, render, scene};
@@ -37,18 +37,7 @@ n = 30.0
 }
 
 fn cmp(t: &Image, ta: &Aovs, r: &Image, ra: &Aovs, ppd: f64) -> Comparison {
-    metrics::compare(
-        t,
-        r,
-        &CompareInputs {
-            test_aovs: Some(ta),
-            reference_aovs: Some(ra),
-            display_scale: 1.0,
-            ppd,
-            kink_threshold: metrics::mach::DEFAULT_KINK_THRESHOLD,
-        },
-    )
-    .unwrap()
+    metrics::compare(t, r, &inputs(Some(ta), ra, ppd)).unwrap()
 }
 
 /// Reference, Gouraud and Phong of one scene, each compared with the reference.
@@ -92,11 +81,9 @@ fn mach_measures_order_gouraud_above_phong_above_the_reference_itself() {
     assert_eq!(r.flip.pooled.max, 0.0);
 }
 
-#[test]
-fn a_highlight_inside_one_large_triangle_is_missed_by_gouraud_and_found_by_phong() {
-    // a 2-triangle square facing the camera, the light's mirror point in the middle of the
-    // lower-left triangle, far from every vertex
-    let text = r#"
+/// A 2-triangle square facing the camera, the light's mirror point in the middle of the
+/// lower-left triangle, far from every vertex.
+const PLANE_HIGHLIGHT: &str = r#"
 [render]
 width = 200
 height = 200
@@ -117,7 +104,10 @@ kd = [0.2, 0.2, 0.2]
 ks = [0.8, 0.8, 0.8]
 n = 400.0
 "#;
-    let [g, p, _] = three(text, 67.0);
+
+#[test]
+fn a_highlight_inside_one_large_triangle_is_missed_by_gouraud_and_found_by_phong() {
+    let [g, p, _] = three(PLANE_HIGHLIGHT, 67.0);
     let (gs, ps) = (g.specular.unwrap(), p.specular.unwrap());
     eprintln!("gouraud {gs:?}\nphong {ps:?}");
     assert_eq!(ps.highlights.len(), 1);
@@ -190,4 +180,226 @@ fn every_figure_and_map_is_the_same_for_any_thread_count() {
     assert_eq!(bits(&ma.geometric.map), bits(&mb.geometric.map));
     assert_eq!(bits(&ma.perceptual.map), bits(&mb.perceptual.map));
     assert_eq!(bits(&a.flip.map), bits(&b.flip.map));
+}
+
+/// The comparison inputs at the defaults.
+fn inputs<'a>(ta: Option<&'a Aovs>, ra: &'a Aovs, ppd: f64) -> CompareInputs<'a> {
+    CompareInputs {
+        test_aovs: ta,
+        test_lambert: None,
+        reference_aovs: Some(ra),
+        display_scale: 1.0,
+        ppd,
+        kink_threshold: metrics::mach::DEFAULT_KINK_THRESHOLD,
+    }
+}
+
+/// The comparison of `t` with `r` from the reference's AOVs alone (an outside image).
+fn cmp_outside(t: &Image, r: &Image, ra: &Aovs, ppd: f64) -> Comparison {
+    metrics::compare(t, r, &inputs(None, ra, ppd)).unwrap()
+}
+
+/// An image passed without its AOVs (as another renderer's would be) gets the Mach measures
+/// at the reference's edges and the highlight measures of the estimated specular term; on
+/// our own Gouraud and Phong renders, whose true terms are known, they reproduce the
+/// with-AOV figures.
+#[test]
+fn an_image_without_its_aovs_reproduces_the_with_aov_figures() {
+    let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(y.abs()).max(1e-300);
+    for (name, text) in [
+        ("icosphere", icosphere(320, 240)),
+        ("plane", PLANE_HIGHLIGHT.to_string()),
+    ] {
+        let s = scene(&text);
+        let r = render(&s);
+        let ra = r.aovs.as_ref().unwrap();
+        for mode in [ShadingMode::Gouraud, ShadingMode::Phong] {
+            let t = raster(&s, mode, Interpolation::Perspective);
+            let with = cmp(&t.image, t.aovs.as_ref().unwrap(), &r.image, ra, 67.0);
+            let without = cmp_outside(&t.image, &r.image, ra, 67.0);
+            let (mw, mo) = (with.mach.unwrap(), without.mach.unwrap());
+            let (sw, so) = (with.specular.unwrap(), without.specular.unwrap());
+            eprintln!(
+                "{name} {mode:?}: kink {:.5} / {:.5}, band {:.5} / {:.5}, crossings {} / {}, {:?}",
+                mw.geometric.excess.mean,
+                mo.geometric.excess.mean,
+                mw.perceptual.band.mean,
+                mo.perceptual.band.mean,
+                mw.geometric.crossings,
+                mo.geometric.crossings,
+                mo.edges,
+            );
+            assert_eq!(mw.edges, metrics::EdgeSource::TestAovs);
+            assert!(matches!(
+                mo.edges,
+                metrics::EdgeSource::ReferenceAovs {
+                    silhouette_mismatch_pixels: 0,
+                    background: Some(_)
+                }
+            ));
+            // the Mach figures within 5% (the issue's bound; measured 2026-12-17: equal to
+            // the last digit, as the rasterizer and the ray caster see the same triangle
+            // at every pixel centre of these scenes)
+            if mode == ShadingMode::Gouraud {
+                assert!(rel(mw.geometric.excess.mean, mo.geometric.excess.mean) < 0.05);
+                assert!(rel(mw.perceptual.band.mean, mo.perceptual.band.mean) < 0.05);
+            } else {
+                // Phong's figures are f32 rounding (~1e-5): the same order, far below Gouraud
+                assert!(mo.geometric.excess.mean < 1e-3 && mo.perceptual.band.mean < 1e-3);
+            }
+            // the same highlights, the same ones missed, none made up
+            assert_eq!(
+                (sw.source, sw.estimated),
+                (specular::Source::TestAov, false)
+            );
+            assert_eq!(
+                (so.source, so.estimated),
+                (specular::Source::Estimate, true)
+            );
+            assert_eq!(sw.highlights.len(), so.highlights.len());
+            assert_eq!((sw.missed, sw.spurious), (so.missed, so.spurious));
+            for (a, b) in sw.highlights.iter().zip(&so.highlights) {
+                eprintln!(
+                    "   highlight {} px: energy {:.4} / {:.4}, peak {:.4} / {:.4}, missed {} / {}",
+                    a.pixels,
+                    a.energy_ratio,
+                    b.energy_ratio,
+                    a.peak_ratio,
+                    b.peak_ratio,
+                    a.missed,
+                    b.missed
+                );
+                assert_eq!(a.missed, b.missed);
+                // Phong: the test's diffuse is the reference's to f32 rounding, so the
+                // estimate is its specular term (1e-5: f32 sums of the terms, ~1e-7 each,
+                // over a region's ratio). Gouraud: biased by its interpolated diffuse,
+                // measured 2026-12-17 at −0.054 (icosphere) and −0.089 (plane) of the
+                // reference energy; bound 0.1
+                let bound = if mode == ShadingMode::Phong {
+                    1e-5
+                } else {
+                    0.1
+                };
+                assert!(
+                    (a.energy_ratio - b.energy_ratio).abs() < bound,
+                    "{name} {mode:?}"
+                );
+                assert!(
+                    (a.peak_ratio - b.peak_ratio).abs() < bound,
+                    "{name} {mode:?}"
+                );
+            }
+            // with the same renderer's lambert image: exact for Gouraud too (its weights do
+            // not depend on the terms); 1e-5 as for Phong above (f32 rounding)
+            let lambert = scene(&text.replace(r#"model = "phong""#, r#"model = "lambert""#));
+            let tl = raster(&lambert, mode, Interpolation::Perspective);
+            let exact = metrics::compare(
+                &t.image,
+                &r.image,
+                &CompareInputs {
+                    test_lambert: Some(&tl.image),
+                    ..inputs(None, ra, 67.0)
+                },
+            )
+            .unwrap()
+            .specular
+            .unwrap();
+            assert_eq!(
+                (exact.source, exact.estimated),
+                (specular::Source::TestMinusLambert, false)
+            );
+            assert_eq!((sw.missed, sw.spurious), (exact.missed, exact.spurious));
+            for (a, b) in sw.highlights.iter().zip(&exact.highlights) {
+                assert!(
+                    (a.energy_ratio - b.energy_ratio).abs() < 1e-5,
+                    "{name} {mode:?}"
+                );
+                assert!(
+                    (a.peak_ratio - b.peak_ratio).abs() < 1e-5,
+                    "{name} {mode:?}"
+                );
+            }
+        }
+    }
+}
+
+/// The test's own silhouette, when it differs from the reference's, is excluded: pixels
+/// drawn over the reference's background and background shown over its surface.
+#[test]
+fn silhouette_mismatches_are_excluded_and_counted() {
+    let s = scene(&icosphere(320, 240));
+    let r = render(&s);
+    let ra = r.aovs.as_ref().unwrap();
+    let g = raster(&s, ShadingMode::Gouraud, Interpolation::Perspective);
+    let base = cmp_outside(&g.image, &r.image, ra, 67.0).mach.unwrap();
+    // erase the sphere's outermost ring (covered pixels with a background 4-neighbour) and
+    // paint one background pixel
+    let (w, h) = (g.image.width as usize, g.image.height as usize);
+    let id = &ra.triangle_id;
+    let ring: Vec<usize> = (0..w * h)
+        .filter(|&i| {
+            let (x, y) = (i % w, i / w);
+            id[i] != u32::MAX
+                && [
+                    (x > 0).then(|| i - 1),
+                    (x + 1 < w).then(|| i + 1),
+                    (y > 0).then(|| i - w),
+                    (y + 1 < h).then(|| i + w),
+                ]
+                .into_iter()
+                .flatten()
+                .any(|j| id[j] == u32::MAX)
+        })
+        .collect();
+    let mut t = g.image.clone();
+    for &i in &ring {
+        t.pixels[i] = [0.0; 3];
+    }
+    t.pixels[0] = [0.5, 0.5, 0.5];
+    let m = cmp_outside(&t, &r.image, ra, 67.0).mach.unwrap();
+    let metrics::EdgeSource::ReferenceAovs {
+        silhouette_mismatch_pixels,
+        ..
+    } = m.edges
+    else {
+        panic!("{:?}", m.edges)
+    };
+    // every ring pixel is lit (the ambient term alone is 0.02): all of them, and the painted one
+    assert!(
+        ring.iter()
+            .all(|&i| r.image.pixels[i].iter().any(|&v| v > 0.01))
+    );
+    assert_eq!(silhouette_mismatch_pixels, ring.len() + 1);
+    // interior edges near the silhouette lose a fit window: fewer crossings, and the
+    // figures of a test that said where its silhouette is (its AOVs, background at the
+    // erased ring and on the painted pixel), exactly
+    assert!(m.geometric.crossings < base.geometric.crossings);
+    let mut told = g.aovs.clone().unwrap();
+    assert_eq!(
+        told.triangle_id, ra.triangle_id,
+        "the two paths see the same triangles here"
+    );
+    for &i in ring.iter().chain([&0]) {
+        told.triangle_id[i] = u32::MAX;
+        told.object_id[i] = u32::MAX;
+        told.depth[i] = f32::INFINITY;
+    }
+    let want = cmp(&t, &told, &r.image, ra, 67.0).mach.unwrap();
+    eprintln!(
+        "ring {} px: kink {} -> {}, crossings {} -> {}",
+        ring.len(),
+        base.geometric.excess.mean,
+        m.geometric.excess.mean,
+        base.geometric.crossings,
+        m.geometric.crossings
+    );
+    // (as JSON and bits: the maps hold NaN, which == refuses)
+    let json = |v: &metrics::Mach| {
+        let j = serde_json::to_value(v).unwrap();
+        (j["geometric"].to_string(), j["perceptual"].to_string())
+    };
+    assert_eq!(json(&m), json(&want));
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&m.geometric.map), bits(&want.geometric.map));
+    assert_eq!(bits(&m.perceptual.map), bits(&want.perceptual.map));
 }

@@ -1,8 +1,7 @@
 //! `refshade experiments`: every experiment runs on a tiny image and produces its figures;
 //! the page and the JSON have one entry per experiment; bad names are refused.
 
-use std::path::Path;
-use std::process::Command;
+use crate::common::refshade;
 
 use refshade::experiments::{self, Ctx, Verdict};
 
@@ -55,14 +54,6 @@ fn front_lit_blinn_phong_fits_phong_at_four_times_the_exponent_even_when_tiny() 
         .unwrap();
     let o = experiments::run(&e, &Ctx::tiny());
     assert_eq!(o.verdict, Verdict::Supported, "{:#?}", o.checks);
-}
-
-fn refshade(dir: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_refshade"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 #[test]

@@ -5,6 +5,7 @@
 //! `apt-get install mesa-vulkan-drivers`). Without one they fail under CI (`CI=true`), so CI
 //! cannot pass by skipping them, and elsewhere print why and return.
 
+use crate::common::refshade;
 use std::sync::OnceLock;
 
 use refshade::gpu::{self, AdapterFilter, Gpu, GpuOptions, GpuOutput};
@@ -1165,14 +1166,6 @@ fn the_clip_matrix_reverses_depth_and_keeps_x_y_w() {
 // ---------------------------------------------------------------------------------------
 // The command.
 // ---------------------------------------------------------------------------------------
-
-fn refshade(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_refshade"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("runs")
-}
 
 /// `refshade gpu` writes what `raster` writes (PNG, EXR, the AOV folder, JSON) and its JSON
 /// names the renderer, the adapter and its clock, with the extra frames' median; the AOV

@@ -16,6 +16,8 @@ mod extremes;
 mod gpu;
 /// Normals under transforms.
 mod normals;
+/// Other renderers' images: formats, encodings, alpha, the measures without their AOVs.
+mod outside;
 /// Property tests of the illumination model.
 mod properties;
 /// The rasterizer: coverage, agreement with the reference, interpolation, clipping.

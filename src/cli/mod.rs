@@ -1,6 +1,7 @@
 //! The command line: argument parsing and the glue between library calls and files.
 //! No rendering logic lives here.
 
+mod compare;
 mod experiments;
 mod gpu;
 mod sweep;
@@ -37,10 +38,11 @@ enum Command {
     /// Draw a scene with flat, Gouraud or Phong shading through the GPU's own pipeline
     /// (wgpu: Vulkan, Metal, DX12 or GL; headless), with the same outputs as `raster`.
     Gpu(gpu::GpuArgs),
-    /// Compare a test image with a reference (EXR: linear floats; PNG: 8-bit values / 255):
-    /// RMSE, MAE, max error and where, PSNR (tone-mapped, peak 1, and linear), relMSE,
-    /// pooled percentiles and a histogram. Exit 1 if a --fail-above threshold is exceeded.
-    Compare(CompareArgs),
+    /// Compare a test image (any renderer's: EXR, PFM, HDR, 8- or 16-bit PNG, …) with a
+    /// reference: pixel statistics, SSIM, FLIP; with an AOV folder the Mach band and highlight
+    /// measures (from the reference's alone for an image without AOVs: the highlight figures
+    /// then estimates, labelled). Exit 1 if a --fail-above threshold is exceeded.
+    Compare(compare::CompareArgs),
     /// Render the reference and flat, Gouraud and Phong (perspective and screen
     /// interpolation), compare each with the reference, and write DIR/index.html (images,
     /// heatmaps, a luminance profile, error beside cost), DIR/report.json and DIR/report.md.
@@ -135,46 +137,6 @@ struct RasterArgs {
 }
 
 #[derive(Args, Debug)]
-struct CompareArgs {
-    /// The image under test (EXR or PNG).
-    test: PathBuf,
-    /// The reference image (EXR or PNG), the same size.
-    reference: PathBuf,
-    /// The test render's --aov folder (ids, depth, terms): adds the Mach band measures.
-    #[arg(long)]
-    test_aov: Option<PathBuf>,
-    /// The reference render's --aov folder: with --test-aov, adds the specular measures, and
-    /// its normals decide which edges are creases.
-    #[arg(long)]
-    ref_aov: Option<PathBuf>,
-    /// Pixels per degree of the viewing condition (FLIP's default: a 0.7 m wide 4K monitor
-    /// at 0.7 m). Figures per degree depend on it; to compare resolutions at one angular
-    /// size, scale it with the width.
-    #[arg(long, default_value_t = crate::metrics::flip::DEFAULT_PPD)]
-    ppd: f64,
-    /// Display scale before the display-referred metrics (PSNR, SSIM, FLIP, the band
-    /// measure): I·exposure, clamped to [0, 1], as the scene's tone = "exposure".
-    #[arg(long, default_value_t = 1.0)]
-    exposure: f32,
-    /// The Mach kink excess (contrast per degree) counted as "above" in the fraction of
-    /// edge length.
-    #[arg(long, default_value_t = crate::metrics::mach::DEFAULT_KINK_THRESHOLD)]
-    kink_threshold: f64,
-    /// Write every figure as JSON.
-    #[arg(long)]
-    json: Option<PathBuf>,
-    /// Write the heatmaps (signed, absolute, FLIP; with --test-aov the two Mach maps) side by
-    /// side as one PNG, each with its colour bar and scale.
-    #[arg(long)]
-    heatmap: Option<PathBuf>,
-    /// `METRIC=VALUE`: exit 1 when the metric exceeds the value (repeatable). Metrics: rmse,
-    /// mae, max_abs, rel_mse, p95, p99, flip, flip_p99, ssim_loss (1 − MSSIM); with
-    /// --test-aov mach_kink, mach_band; with both AOV folders specular_rmse, missed.
-    #[arg(long = "fail-above", value_name = "METRIC=VALUE")]
-    fail_above: Vec<String>,
-}
-
-#[derive(Args, Debug)]
 struct ReportArgs {
     /// The scene file (default: the built-in scene).
     scene: Option<PathBuf>,
@@ -227,7 +189,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Render(a) => render(a),
         Command::Raster(a) => raster(a),
         Command::Gpu(a) => gpu::gpu(a),
-        Command::Compare(a) => compare(&a),
+        Command::Compare(a) => compare::compare(&a),
         Command::Report(a) => report(&a),
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Experiments(a) => experiments::experiments(&a),
@@ -568,242 +530,6 @@ fn run_frame(
         eprintln!("wrote {}", p.display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Reads an image for comparison: EXR as linear floats (channels R, G, B), PNG (or any 8-bit
-/// format `image` reads) as `value / 255`, the inverse of the PNG encoding (no gamma).
-fn read_image(path: &Path) -> Result<crate::image::Image> {
-    let is_exr = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    if is_exr {
-        let data = io::read_exr(path)?;
-        return data
-            .rgb()
-            .ok_or_else(|| anyhow!("{}: no R, G, B float channels", path.display()));
-    }
-    let im = ::image::open(path)
-        .with_context(|| format!("{}: cannot read the image", path.display()))?
-        .to_rgb8();
-    Ok(crate::image::Image {
-        width: im.width(),
-        height: im.height(),
-        pixels: im.pixels().map(|p| p.0.map(|v| v as f32 / 255.0)).collect(),
-    })
-}
-
-/// The metrics `--fail-above` knows, and which AOVs each needs (0: none, 1: test, 2: both).
-const FAIL_METRICS: [(&str, u8); 13] = [
-    ("rmse", 0),
-    ("mae", 0),
-    ("max_abs", 0),
-    ("rel_mse", 0),
-    ("p95", 0),
-    ("p99", 0),
-    ("flip", 0),
-    ("flip_p99", 0),
-    ("ssim_loss", 0),
-    ("mach_kink", 1),
-    ("mach_band", 1),
-    ("specular_rmse", 2),
-    ("missed", 2),
-];
-
-fn metric_value(c: &crate::metrics::Comparison, name: &str) -> f64 {
-    let mach = c.mach.as_ref();
-    let spec = c.specular.as_ref();
-    match name {
-        "rmse" => c.pixel.rmse,
-        "mae" => c.pixel.mae,
-        "max_abs" => c.pixel.max_abs,
-        "rel_mse" => c.pixel.rel_mse,
-        "p95" => c.pixel.abs_error.p95,
-        "p99" => c.pixel.abs_error.p99,
-        "flip" => c.flip.pooled.mean,
-        "flip_p99" => c.flip.pooled.p99,
-        "ssim_loss" => 1.0 - c.ssim.mssim,
-        "mach_kink" => mach.map_or(0.0, |m| m.geometric.excess.mean),
-        "mach_band" => mach.map_or(0.0, |m| m.perceptual.band.mean),
-        "specular_rmse" => spec.map_or(0.0, |s| s.rmse),
-        _ => spec.map_or(0.0, |s| s.missed as f64),
-    }
-}
-
-fn compare(a: &CompareArgs) -> Result<ExitCode> {
-    // thresholds first: a typo is an error before any work
-    let have = a.test_aov.is_some() as u8 + (a.test_aov.is_some() && a.ref_aov.is_some()) as u8;
-    let names: Vec<&str> = FAIL_METRICS.iter().map(|m| m.0).collect();
-    let mut limits = Vec::new();
-    for f in &a.fail_above {
-        let (name, value) = f
-            .split_once('=')
-            .ok_or_else(|| anyhow!("--fail-above {f}: expected METRIC=VALUE"))?;
-        let value: f64 = value
-            .parse()
-            .map_err(|_| anyhow!("--fail-above {f}: {value:?} is not a number"))?;
-        let Some(&(_, needs)) = FAIL_METRICS.iter().find(|m| m.0 == name) else {
-            bail!(
-                "--fail-above {f}: unknown metric {name:?} ({})",
-                names.join(", ")
-            );
-        };
-        if needs > have {
-            bail!(
-                "--fail-above {f}: {name} needs {}",
-                if needs == 1 {
-                    "--test-aov"
-                } else {
-                    "--test-aov and --ref-aov"
-                }
-            );
-        }
-        limits.push((name.to_string(), value));
-    }
-    positive("--ppd", a.ppd)?;
-    if !(a.kink_threshold >= 0.0 && a.kink_threshold.is_finite()) {
-        bail!(
-            "--kink-threshold {}: must be a number ≥ 0",
-            a.kink_threshold
-        );
-    }
-    if !(a.exposure > 0.0 && a.exposure.is_finite()) {
-        bail!("--exposure {}: must be a positive number", a.exposure);
-    }
-    let mut inputs = vec![a.test.clone(), a.reference.clone()];
-    for d in a.test_aov.iter().chain(&a.ref_aov) {
-        inputs.extend(io::AOV_FILES.iter().map(|f| d.join(f)));
-    }
-    let mut outputs = OutputSet::new(inputs);
-    for p in a.json.iter().chain(&a.heatmap) {
-        outputs.check(p)?;
-    }
-    let (t, r) = (read_image(&a.test)?, read_image(&a.reference)?);
-    let read_aovs = |d: &Option<PathBuf>| -> Result<Option<crate::image::Aovs>> {
-        d.as_ref()
-            .map(|d| io::read_aovs(d).map_err(anyhow::Error::from))
-            .transpose()
-    };
-    let (ta, ra) = (read_aovs(&a.test_aov)?, read_aovs(&a.ref_aov)?);
-    let c = crate::metrics::compare(
-        &t,
-        &r,
-        &crate::metrics::CompareInputs {
-            test_aovs: ta.as_ref(),
-            reference_aovs: ra.as_ref(),
-            display_scale: a.exposure,
-            ppd: a.ppd,
-            kink_threshold: a.kink_threshold,
-        },
-    )
-    .with_context(|| format!("{} against {}", a.test.display(), a.reference.display()))?;
-    print_comparison(a, &c);
-    let failed: Vec<String> = limits
-        .iter()
-        .filter(|(n, v)| metric_value(&c, n) > *v)
-        .map(|(n, v)| format!("{n} = {:.6e} > {v:e}", metric_value(&c, n)))
-        .collect();
-    if let Some(p) = &a.heatmap {
-        let maps = crate::report::heatmaps::heatmaps(&c);
-        let pics: Vec<_> = maps.into_iter().map(|m| m.picture).collect();
-        let all = crate::image::heatmap::side_by_side(&pics);
-        outputs.add(p, io::encode_png(all.width, all.height, &all.pixels))?;
-    }
-    if let Some(p) = &a.json {
-        let j = serde_json::json!({
-            "refshade_version": env!("CARGO_PKG_VERSION"),
-            "test": a.test.display().to_string(),
-            "reference": a.reference.display().to_string(),
-            "test_aov": a.test_aov.as_ref().map(|d| d.display().to_string()),
-            "ref_aov": a.ref_aov.as_ref().map(|d| d.display().to_string()),
-            "image_size": [t.width, t.height],
-            "ppd": a.ppd,
-            "comparison": c,
-            "formulas": crate::metrics::FORMULAS.iter().copied().collect::<std::collections::BTreeMap<_, _>>(),
-            "failed": failed,
-        });
-        outputs.add(p, serde_json::to_vec_pretty(&j).expect("serializable"))?;
-    }
-    let written: Vec<String> = outputs.paths().map(|p| p.display().to_string()).collect();
-    outputs.commit()?;
-    for f in &written {
-        eprintln!("wrote {f}");
-    }
-    for f in &failed {
-        eprintln!("fail: {f}");
-    }
-    Ok(if failed.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
-}
-
-fn print_comparison(a: &CompareArgs, c: &crate::metrics::Comparison) {
-    let s = &c.pixel;
-    println!("test      {}", a.test.display());
-    println!("reference {}", a.reference.display());
-    println!(
-        "rmse      {:.6e}  (per channel {:.3e} {:.3e} {:.3e})",
-        s.rmse, s.rmse_rgb[0], s.rmse_rgb[1], s.rmse_rgb[2]
-    );
-    println!("mae       {:.6e}", s.mae);
-    println!(
-        "max |t-r| {:.6e} at ({}, {})",
-        s.max_abs, s.max_at[0], s.max_at[1]
-    );
-    println!(
-        "psnr      {:.3} dB (displayed, clamped to [0, 1], peak 1)",
-        s.psnr_db
-    );
-    println!(
-        "psnr lin  {:.3} dB (linear, peak = reference max)",
-        s.psnr_linear_db
-    );
-    println!(
-        "relMSE    {:.6e}  = mean((t - r)^2 / (r + 0.01)^2)",
-        s.rel_mse
-    );
-    println!(
-        "|t-r|     mean {:.3e}  median {:.3e}  p95 {:.3e}  p99 {:.3e}  max {:.3e}",
-        s.abs_error.mean, s.abs_error.median, s.abs_error.p95, s.abs_error.p99, s.abs_error.max
-    );
-    println!(
-        "ssim      {:.6}  (min {:.4}; {})",
-        c.ssim.mssim, c.ssim.min, c.ssim.input
-    );
-    let f = &c.flip.pooled;
-    println!(
-        "flip      mean {:.5}  median {:.5}  p95 {:.5}  p99 {:.5}  max {:.5}  ({} ppd)",
-        f.mean, f.median, f.p95, f.p99, f.max, c.flip.ppd
-    );
-    if let Some(m) = &c.mach {
-        let g = &m.geometric;
-        println!(
-            "mach kink mean {:.4}  p95 {:.4}  /deg excess over the reference; {:.1}% of {:.2} deg of edge above {}/deg ({} crossings)",
-            g.excess.mean,
-            g.excess.p95,
-            100.0 * g.fraction_above,
-            g.edge_length_deg,
-            m.settings.kink_threshold,
-            g.crossings
-        );
-        println!(
-            "mach band mean {:.4}  p95 {:.4}  delta L* (DoG sigma {:?} deg)",
-            m.perceptual.band.mean, m.perceptual.band.p95, m.perceptual.sigmas_deg
-        );
-    }
-    if let Some(sp) = &c.specular {
-        let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
-        println!(
-            "specular  rmse {:.4e}  energy ratio {}  peak ratio {}  highlights {}  missed {}  spurious {}",
-            sp.rmse,
-            opt(sp.energy_ratio),
-            opt(sp.peak_ratio),
-            sp.highlights.len(),
-            sp.missed,
-            sp.spurious
-        );
-    }
 }
 
 fn report(a: &ReportArgs) -> Result<ExitCode> {

@@ -317,6 +317,7 @@ fn compare(scene: &Scene, test: &Frame, truth: &Frame, ppd: f64) -> Comparison {
         &truth.image,
         &CompareInputs {
             test_aovs: Some(&test.aovs),
+            test_lambert: None,
             reference_aovs: Some(&truth.aovs),
             display_scale: crate::report::display_scale(scene.render.tone, &truth.image),
             ppd,

@@ -23,7 +23,7 @@ pub struct FileError {
     pub message: String,
 }
 
-fn ferr(path: &Path, message: impl std::fmt::Display) -> FileError {
+pub(crate) fn ferr(path: &Path, message: impl std::fmt::Display) -> FileError {
     FileError {
         path: path.to_owned(),
         message: message.to_string(),

@@ -1,6 +1,7 @@
 //! Images: linear float RGB buffers, tone mapping to 8 bits, and file output.
 
 pub mod heatmap;
+pub mod input;
 pub mod io;
 
 pub use aov::{Aovs, FrameSlices, split_frame};

@@ -2,11 +2,14 @@
 //!
 //! [`compare`] runs all of them: the pixel-wise statistics here (linear RGB, f64 over all
 //! channels of all pixels unless it says per channel), [`ssim`] and [`flip`] on the displayed
-//! images, and, when the AOVs are given, the [`mach`] band and [`specular`] measures.
+//! images, and, when the AOVs are given, the [`mach`] band and [`specular`] measures: from
+//! the test's own AOVs, or, for an image of another renderer, from the reference's alone
+//! ([`outside`]).
 
 pub mod filter;
 pub mod flip;
 pub mod mach;
+pub mod outside;
 pub mod specular;
 pub mod ssim;
 
@@ -377,11 +380,17 @@ fn pixel_stats_checked(test: &Image, reference: &Image, scale: f32) -> PixelStat
 /// What a comparison reads besides the two images.
 #[derive(Clone, Copy, Debug)]
 pub struct CompareInputs<'a> {
-    /// The test's AOVs (unlocks the Mach measures).
+    /// The test's AOVs (with them the Mach measures use the test's own edges and the
+    /// specular measures its own specular term).
     pub test_aovs: Option<&'a Aovs>,
-    /// The reference's AOVs (unlocks the specular measures, with the test's; its normals
-    /// decide what is a crease).
+    /// The reference's AOVs (its normals decide what is a crease; alone, without the test's,
+    /// they give the Mach measures at the reference's edges and the specular measures of an
+    /// estimated test specular term: see [`outside`]).
     pub reference_aovs: Option<&'a Aovs>,
+    /// The test renderer's image of the same scene with `model = "lambert"` (no specular
+    /// term): without the test's AOVs, the highlight measures then take `test − this`,
+    /// exact for shading linear in the terms, instead of an estimate.
+    pub test_lambert: Option<&'a Image>,
     /// The display transform before the display-referred metrics (PSNR, SSIM, FLIP, the
     /// perceptual Mach measure): multiply by this, then clamp to [0, 1].
     pub display_scale: f32,
@@ -392,9 +401,28 @@ pub struct CompareInputs<'a> {
     pub kink_threshold: f64,
 }
 
+/// Where the Mach measures found the mesh's interior edges.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "kebab-case", tag = "from")]
+pub enum EdgeSource {
+    /// The test's own triangle ids, object ids and depth.
+    TestAovs,
+    /// The reference's (the test has no AOVs): pixels where the test's silhouette disagrees
+    /// with the reference's are excluded ([`outside::reference_edges`]).
+    ReferenceAovs {
+        /// Pixels excluded.
+        silhouette_mismatch_pixels: usize,
+        /// The background colour the test's silhouette was judged against (None: the
+        /// reference has no background pixel, and no pixel was excluded).
+        background: Option<[f32; 3]>,
+    },
+}
+
 /// The two Mach band measures.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Mach {
+    /// Where the edges came from.
+    pub edges: EdgeSource,
     /// Settings used.
     pub settings: mach::MachSettings,
     /// The kink measure.
@@ -416,9 +444,9 @@ pub struct Comparison {
     pub ssim: ssim::Ssim,
     /// FLIP on the displayed sRGB images.
     pub flip: flip::Flip,
-    /// With the test AOVs.
+    /// With the test's or the reference's AOVs.
     pub mach: Option<Mach>,
-    /// With both AOVs.
+    /// With the reference's AOVs (an estimate without the test's: `specular.estimate`).
     pub specular: Option<specular::Specular>,
     /// The signed luminance difference `Y_test − Y_ref` per pixel (for heatmaps).
     #[serde(skip)]
@@ -460,14 +488,94 @@ pub const FORMULAS: &[(&str, &str)] = &[
         "specular",
         "regions: components of S_ref >= 0.1 max S_ref dilated 0.05 deg; missed: energy ratio < 0.1",
     ),
+    ("specular.estimate", outside::SPECULAR_ESTIMATE),
+    ("specular.test-minus-lambert", outside::TEST_MINUS_LAMBERT),
+    (
+        "mach.edges.reference-aovs",
+        "edges where the reference's triangle ids change; pixels where the test's silhouette disagrees (background within 2/255 of B on one side only) excluded",
+    ),
 ];
 
-/// Compares `test` with `reference`: every metric the inputs allow.
-pub fn compare(
+/// The Mach measures at the test's edges (its AOVs) or the reference's (the reference's
+/// AOVs alone, silhouette mismatches excluded); None without either.
+fn mach_measures(
+    test: &Image,
+    yt: &filter::Plane,
+    yr: &filter::Plane,
+    inputs: &CompareInputs,
+    outside_edges: Option<&outside::ReferenceEdges>,
+) -> Option<Mach> {
+    let edge_aovs = inputs.test_aovs.or(inputs.reference_aovs)?;
+    let (ids, edges) = match (inputs.test_aovs, outside_edges) {
+        (None, Some(e)) => (
+            &e.triangle_id[..],
+            EdgeSource::ReferenceAovs {
+                silhouette_mismatch_pixels: e.mismatched,
+                background: e.background,
+            },
+        ),
+        _ => (&edge_aovs.triangle_id[..], EdgeSource::TestAovs),
+    };
+    let settings = mach::MachSettings {
+        kink_threshold: inputs.kink_threshold,
+        ..mach::MachSettings::new(inputs.ppd)
+    };
+    let crossings = mach::crossings(
+        &mach::EdgeAovs {
+            width: test.width as usize,
+            height: test.height as usize,
+            triangle_id: ids,
+            object_id: &edge_aovs.object_id,
+            depth: &edge_aovs.depth,
+            normal: &inputs.reference_aovs.unwrap_or(edge_aovs).normal.pixels,
+        },
+        &settings,
+    );
+    let scale = inputs.display_scale;
+    let (geometric, perceptual) = rayon::join(
+        || mach::geometric(yt, yr, ids, &crossings, &settings),
+        || mach::perceptual(yt, yr, scale, &crossings, &settings),
+    );
+    Some(Mach {
+        edges,
+        settings,
+        geometric,
+        perceptual,
+    })
+}
+
+/// The specular measures: of the test's specular AOV, or, without it, of the test minus its
+/// `lambert` image, or of the estimate [`outside::specular_estimate`] (labelled); None
+/// without the reference's AOVs.
+fn specular_measures(
+    test: &Image,
+    inputs: &CompareInputs,
+    outside_edges: Option<&outside::ReferenceEdges>,
+) -> Option<specular::Specular> {
+    use specular::Source;
+    let r = inputs.reference_aovs?;
+    let floor = outside::spurious_floor(r);
+    let of = |s: &Image, source: Source| specular::Specular {
+        source,
+        estimated: source == Source::Estimate,
+        ..specular::specular_above(s, &r.specular, inputs.ppd, floor)
+    };
+    Some(match (inputs.test_aovs, inputs.test_lambert) {
+        (Some(t), _) => specular::specular(&t.specular, &r.specular, inputs.ppd),
+        (None, Some(l)) => of(&outside::minus(test, l), Source::TestMinusLambert),
+        (None, None) => of(
+            &outside::specular_estimate(test, r, outside_edges.map(|e| &e.excluded[..])),
+            Source::Estimate,
+        ),
+    })
+}
+
+/// The images finite and of one size, and the AOVs of that size.
+fn check_inputs(
     test: &Image,
     reference: &Image,
     inputs: &CompareInputs,
-) -> Result<Comparison, CompareError> {
+) -> Result<(), CompareError> {
     check(test, reference)?;
     let (w, h) = (test.width as usize, test.height as usize);
     for (which, a) in [
@@ -486,7 +594,48 @@ pub fn compare(
             }
         }
     }
+    Ok(())
+}
+
+/// The Mach measures alone of [`compare`] (None without AOVs): e.g. of the reference
+/// stored as a test image is, the floor its storage puts under the figures.
+pub fn mach_only(
+    test: &Image,
+    reference: &Image,
+    inputs: &CompareInputs,
+) -> Result<Option<Mach>, CompareError> {
+    check_inputs(test, reference, inputs)?;
+    let outside_edges = match (inputs.test_aovs, inputs.reference_aovs) {
+        (None, Some(r)) => Some(outside::reference_edges(test, reference, r)),
+        _ => None,
+    };
+    let (yt, yr) = rayon::join(
+        || filter::Plane::luminance(test),
+        || filter::Plane::luminance(reference),
+    );
+    Ok(mach_measures(
+        test,
+        &yt,
+        &yr,
+        inputs,
+        outside_edges.as_ref(),
+    ))
+}
+
+/// Compares `test` with `reference`: every metric the inputs allow.
+pub fn compare(
+    test: &Image,
+    reference: &Image,
+    inputs: &CompareInputs,
+) -> Result<Comparison, CompareError> {
+    check_inputs(test, reference, inputs)?;
     let scale = inputs.display_scale;
+    // an image without AOVs: the reference's edges, with the test's own silhouette
+    let outside_edges = match (inputs.test_aovs, inputs.reference_aovs) {
+        (None, Some(r)) => Some(outside::reference_edges(test, reference, r)),
+        _ => None,
+    };
+    let outside_edges = outside_edges.as_ref();
     let (yt, yr) = rayon::join(
         || filter::Plane::luminance(test),
         || filter::Plane::luminance(reference),
@@ -505,37 +654,10 @@ pub fn compare(
                     )
                 },
                 || {
-                    let mach = inputs.test_aovs.map(|ta| {
-                        let settings = mach::MachSettings {
-                            kink_threshold: inputs.kink_threshold,
-                            ..mach::MachSettings::new(inputs.ppd)
-                        };
-                        let edges = mach::EdgeAovs {
-                            width: w,
-                            height: h,
-                            triangle_id: &ta.triangle_id,
-                            object_id: &ta.object_id,
-                            depth: &ta.depth,
-                            normal: &inputs.reference_aovs.unwrap_or(ta).normal.pixels,
-                        };
-                        let crossings = mach::crossings(&edges, &settings);
-                        let (geometric, perceptual) = rayon::join(
-                            || mach::geometric(&yt, &yr, &ta.triangle_id, &crossings, &settings),
-                            || mach::perceptual(&yt, &yr, scale, &crossings, &settings),
-                        );
-                        Mach {
-                            settings,
-                            geometric,
-                            perceptual,
-                        }
-                    });
-                    let specular = match (inputs.test_aovs, inputs.reference_aovs) {
-                        (Some(t), Some(r)) => {
-                            Some(specular::specular(&t.specular, &r.specular, inputs.ppd))
-                        }
-                        _ => None,
-                    };
-                    (mach, specular)
+                    rayon::join(
+                        || mach_measures(test, &yt, &yr, inputs, outside_edges),
+                        || specular_measures(test, inputs, outside_edges),
+                    )
                 },
             )
         },

@@ -80,6 +80,23 @@ pub struct Specular {
     pub spurious: usize,
     /// Pixels per degree used for the degree figures.
     pub ppd: f64,
+    /// Where the test's specular term came from.
+    pub source: Source,
+    /// True when the figures are estimates (`source` = `estimate`): label them so.
+    pub estimated: bool,
+}
+
+/// Where a comparison took the test's specular term from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Source {
+    /// The test's specular AOV.
+    TestAov,
+    /// The test minus the same renderer's image with `model = "lambert"` (no specular term):
+    /// exact for shading linear in the terms (see `metrics::outside`).
+    TestMinusLambert,
+    /// The test minus the reference's other terms: an estimate (see `metrics::outside`).
+    Estimate,
 }
 
 fn lum(im: &Image) -> Vec<f64> {
@@ -139,6 +156,13 @@ fn centroid(s: &[f64], w: usize, members: &[usize]) -> Option<[f64; 2]> {
 
 /// Compares the specular AOV of a test render with the reference's (same size).
 pub fn specular(test: &Image, reference: &Image, ppd: f64) -> Specular {
+    specular_above(test, reference, ppd, 0.0)
+}
+
+/// [`specular`] with a floor under the spurious-highlight threshold: a test highlight
+/// outside the reference's counts only where `S_test ≥ max(τ·max S_ref, floor)` (for a
+/// test specular term found from images, whose rounding and quantization must not count).
+pub fn specular_above(test: &Image, reference: &Image, ppd: f64, floor: f64) -> Specular {
     let (w, h) = (reference.width as usize, reference.height as usize);
     use rayon::prelude::*;
     let (st, sr) = rayon::join(|| lum(test), || lum(reference));
@@ -164,8 +188,11 @@ pub fn specular(test: &Image, reference: &Image, ppd: f64) -> Specular {
     let (sum_r, sum_t): (f64, f64) = (sr.iter().sum(), st.iter().sum());
     if max_r <= 0.0 {
         // no reference highlight: every test highlight (relative to its own peak) is spurious
-        let spurious = if max_t > 0.0 {
-            let m: Vec<bool> = st.iter().map(|&v| v >= THRESHOLD * max_t).collect();
+        let spurious = if max_t > floor {
+            let m: Vec<bool> = st
+                .iter()
+                .map(|&v| v >= (THRESHOLD * max_t).max(floor))
+                .collect();
             components(&m, w, h).1
         } else {
             0
@@ -178,6 +205,8 @@ pub fn specular(test: &Image, reference: &Image, ppd: f64) -> Specular {
             missed: 0,
             spurious,
             ppd,
+            source: Source::TestAov,
+            estimated: false,
         };
     }
     let core: Vec<bool> = sr.iter().map(|&v| v >= THRESHOLD * max_r).collect();
@@ -218,7 +247,10 @@ pub fn specular(test: &Image, reference: &Image, ppd: f64) -> Specular {
         })
         .collect();
     highlights.sort_by(|a, b| b.reference_energy.total_cmp(&a.reference_energy));
-    let test_core: Vec<bool> = st.iter().map(|&v| v >= THRESHOLD * max_r).collect();
+    let test_core: Vec<bool> = st
+        .iter()
+        .map(|&v| v >= (THRESHOLD * max_r).max(floor))
+        .collect();
     let (tl, tn) = components(&test_core, w, h);
     let mut touches = vec![false; tn];
     for (i, &l) in tl.iter().enumerate() {
@@ -234,6 +266,8 @@ pub fn specular(test: &Image, reference: &Image, ppd: f64) -> Specular {
         spurious: touches.iter().filter(|&&t| !t).count(),
         highlights,
         ppd,
+        source: Source::TestAov,
+        estimated: false,
     }
 }
 

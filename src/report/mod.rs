@@ -304,6 +304,7 @@ fn against(reference: &Entry, test: &Image, aovs: &Aovs, scale: f32, ppd: f64) -
         &reference.image,
         &CompareInputs {
             test_aovs: Some(aovs),
+            test_lambert: None,
             reference_aovs: Some(&reference.aovs),
             display_scale: scale,
             ppd,

@@ -557,6 +557,7 @@ pub fn run<E: From<GpuError>>(
             &t.image,
             &CompareInputs {
                 test_aovs: shown.aovs.as_ref(),
+                test_lambert: None,
                 reference_aovs: Some(&t.aovs),
                 display_scale: scale,
                 ppd: opt.ppd,

@@ -147,3 +147,12 @@ pub fn screen_distance(s: &Scene, id: u32, c: [f64; 2]) -> f64 {
     }
     f64::INFINITY
 }
+
+/// Runs the binary in `dir` with `args`.
+pub fn refshade(dir: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_refshade"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
