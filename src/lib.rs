@@ -26,6 +26,7 @@ pub mod alloc;
 pub mod cli;
 pub mod experiments;
 pub mod geometry;
+pub mod golden;
 pub mod gpu;
 pub mod image;
 pub mod math;

@@ -9,31 +9,7 @@ use crate::common::{raster, render, scene};
 
 /// A specular icosphere (320 triangles, smooth normals) under a point light.
 fn icosphere(width: u32, height: u32) -> String {
-    format!(
-        r#"
-[render]
-width = {width}
-height = {height}
-model = "phong"
-[camera]
-eye = [0.0, 0.0, 3.2]
-fov_y_deg = 40.0
-[ambient]
-intensity = [0.1, 0.1, 0.1]
-[[light]]
-kind = "point"
-position = [2.0, 2.5, 4.0]
-intensity = [1.0, 1.0, 1.0]
-[[object]]
-shape = "icosphere"
-subdivisions = 2
-[object.material]
-ka = [0.2, 0.2, 0.2]
-kd = [0.5, 0.5, 0.6]
-ks = [0.5, 0.5, 0.5]
-n = 30.0
-"#
-    )
+    crate::common::icosphere_scene(width, height, 2, 0.5, [0.0; 3])
 }
 
 fn cmp(t: &Image, ta: &Aovs, r: &Image, ra: &Aovs, ppd: f64) -> Comparison {

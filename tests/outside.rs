@@ -10,30 +10,9 @@ use refshade::metrics::flip::srgb_encode;
 
 /// A specular icosphere on a grey-blue background: edges for the Mach measures, one
 /// highlight, and a background that is not black (for alpha and the silhouette test).
-const SCENE: &str = r#"
-[render]
-width = 160
-height = 120
-model = "phong"
-background = [0.1, 0.15, 0.2]
-[camera]
-eye = [0.0, 0.0, 3.2]
-fov_y_deg = 40.0
-[ambient]
-intensity = [0.1, 0.1, 0.1]
-[[light]]
-kind = "point"
-position = [2.0, 2.5, 4.0]
-intensity = [1.0, 1.0, 1.0]
-[[object]]
-shape = "icosphere"
-subdivisions = 2
-[object.material]
-ka = [0.2, 0.2, 0.2]
-kd = [0.5, 0.5, 0.6]
-ks = [0.4, 0.4, 0.4]
-n = 30.0
-"#;
+fn scene_text() -> String {
+    crate::common::icosphere_scene(160, 120, 2, 0.4, [0.1, 0.15, 0.2])
+}
 
 fn read_exr(path: &Path) -> Image {
     refshade::image::io::read_exr(path).unwrap().rgb().unwrap()
@@ -84,7 +63,7 @@ fn json(path: &Path) -> serde_json::Value {
 
 /// Renders the reference (with AOVs) and a Gouraud test (with AOVs) in `d`.
 fn setup(d: &Path) {
-    std::fs::write(d.join("s.toml"), SCENE).unwrap();
+    std::fs::write(d.join("s.toml"), scene_text()).unwrap();
     for args in [
         &["render", "s.toml", "--exr", "ref.exr", "--aov", "ref"][..],
         &[
@@ -327,14 +306,14 @@ fn bad_outside_inputs_exit_2_naming_the_file() {
     std::fs::write(d.join("cut.pfm"), cut).unwrap();
     std::fs::write(
         d.join("other.toml"),
-        SCENE.replace("eye = [0.0, 0.0, 3.2]", "eye = [0.3, 0.0, 3.0]"),
+        scene_text().replace("eye = [0.0, 0.0, 3.2]", "eye = [0.3, 0.0, 3.0]"),
     )
     .unwrap();
     let o = refshade(d, &["render", "other.toml", "--aov", "other"]);
     assert!(o.status.success());
     std::fs::write(
         d.join("big.toml"),
-        SCENE.replace("width = 160", "width = 200"),
+        scene_text().replace("width = 160", "width = 200"),
     )
     .unwrap();
     let o = refshade(d, &["render", "big.toml", "--aov", "big"]);

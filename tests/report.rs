@@ -1,53 +1,9 @@
 //! `refshade report`: every file, the JSON schema, an offline page that a headless
 //! Chromium loads without a broken image or a script error (and a screenshot of it).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::PathBuf;
 
-fn refshade(dir: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_refshade"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-/// The Chromium binary: `$CHROMIUM`, or the first of chromium, chromium-browser,
-/// google-chrome on PATH. `.ci/run` installs Debian's chromium.
-fn chromium() -> PathBuf {
-    if let Some(p) = std::env::var_os("CHROMIUM") {
-        return p.into();
-    }
-    let path = std::env::var_os("PATH").unwrap_or_default();
-    for name in ["chromium", "chromium-browser", "google-chrome"] {
-        for d in std::env::split_paths(&path) {
-            if d.join(name).is_file() {
-                return d.join(name);
-            }
-        }
-    }
-    panic!(
-        "no Chromium found (chromium, chromium-browser or google-chrome on PATH, or $CHROMIUM): .ci/run installs Debian's chromium"
-    );
-}
-
-fn headless(out: &Path, extra: &[String], page: &Path) -> std::process::Output {
-    let mut c = Command::new(chromium());
-    c.args([
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--no-first-run",
-        "--virtual-time-budget=20000",
-    ])
-    .arg(format!(
-        "--user-data-dir={}",
-        out.join("chromium-profile").display()
-    ))
-    .args(extra)
-    .arg(format!("file://{}", page.display()));
-    c.output().expect("chromium runs")
-}
+use crate::common::{headless, refshade};
 
 #[test]
 fn a_report_has_every_file_and_loads_in_a_headless_browser() {

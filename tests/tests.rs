@@ -12,6 +12,8 @@ mod compare;
 mod experiments;
 /// Numerical stability at the extremes, through every path.
 mod extremes;
+/// `refshade references` and `verify`: the golden-image workflow end to end.
+mod golden;
 /// The GPU path: WGSL against Rust, the frame against the reference and `raster`.
 mod gpu;
 /// Normals under transforms.

@@ -54,12 +54,13 @@ pub(super) struct CompareArgs {
 /// How the two images are read.
 #[derive(Args, Clone, Debug)]
 pub(super) struct ReadArgs {
-    /// The test image's encoding: linear (refshade's and the peers' PNGs, EXR, PFM, HDR) or
-    /// srgb (most renderers' 8-bit output). A warning says when the other one fits the
-    /// reference clearly better.
+    /// The test image's encoding, if it is 8- or 16-bit (EXR, PFM and HDR are linear by
+    /// their specifications): linear (refshade's and the peers' PNGs) or srgb (most
+    /// renderers' output). A warning says when the other one fits the reference clearly
+    /// better.
     #[arg(long, value_enum, default_value = "linear")]
     pub test_encoding: Encoding,
-    /// The reference image's encoding.
+    /// The reference image's encoding, if it is 8- or 16-bit.
     #[arg(long, value_enum, default_value = "linear")]
     pub ref_encoding: Encoding,
     /// An alpha channel is composited over the background in linear light (over; straight
@@ -121,33 +122,7 @@ fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
     }
 }
 
-/// Which AOVs a comparison has (what a metric needs).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub(super) enum Needs {
-    /// The two images alone.
-    Images,
-    /// An AOV folder (the test's or the reference's).
-    AnyAov,
-    /// The reference's AOV folder.
-    RefAov,
-}
-
-/// The metrics `--fail-above` knows, and what each needs.
-pub(super) const FAIL_METRICS: [(&str, Needs); 13] = [
-    ("rmse", Needs::Images),
-    ("mae", Needs::Images),
-    ("max_abs", Needs::Images),
-    ("rel_mse", Needs::Images),
-    ("p95", Needs::Images),
-    ("p99", Needs::Images),
-    ("flip", Needs::Images),
-    ("flip_p99", Needs::Images),
-    ("ssim_loss", Needs::Images),
-    ("mach_kink", Needs::AnyAov),
-    ("mach_band", Needs::AnyAov),
-    ("specular_rmse", Needs::RefAov),
-    ("missed", Needs::RefAov),
-];
+use crate::metrics::named::{self, Needs};
 
 /// One `METRIC=VALUE` threshold.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -171,8 +146,8 @@ pub(super) fn parse_limit(spec: &str, what: &str, have: Needs) -> Result<Limit> 
 
 /// A threshold on `name`, checked: a known metric, a number, available with `have`.
 pub(super) fn limit(name: &str, value: f64, what: &str, have: Needs) -> Result<Limit> {
-    let names: Vec<&str> = FAIL_METRICS.iter().map(|m| m.0).collect();
-    let Some(&(_, needs)) = FAIL_METRICS.iter().find(|m| m.0 == name) else {
+    let Some(needs) = named::needs(name) else {
+        let names: Vec<&str> = named::METRICS.iter().map(|m| m.0).collect();
         bail!("{what}: unknown metric {name:?} ({})", names.join(", "));
     };
     if value.is_nan() {
@@ -194,25 +169,9 @@ pub(super) fn limit(name: &str, value: f64, what: &str, have: Needs) -> Result<L
     })
 }
 
-/// The value of a `--fail-above` metric.
+/// The value of a checked metric name.
 pub(super) fn metric_value(c: &Comparison, name: &str) -> f64 {
-    let mach = c.mach.as_ref();
-    let spec = c.specular.as_ref();
-    match name {
-        "rmse" => c.pixel.rmse,
-        "mae" => c.pixel.mae,
-        "max_abs" => c.pixel.max_abs,
-        "rel_mse" => c.pixel.rel_mse,
-        "p95" => c.pixel.abs_error.p95,
-        "p99" => c.pixel.abs_error.p99,
-        "flip" => c.flip.pooled.mean,
-        "flip_p99" => c.flip.pooled.p99,
-        "ssim_loss" => 1.0 - c.ssim.mssim,
-        "mach_kink" => mach.map_or(0.0, |m| m.geometric.excess.mean),
-        "mach_band" => mach.map_or(0.0, |m| m.perceptual.band.mean),
-        "specular_rmse" => spec.map_or(0.0, |s| s.rmse),
-        _ => spec.map_or(0.0, |s| s.missed as f64),
-    }
+    named::value(c, name).expect("names are checked when the limits are parsed")
 }
 
 /// The thresholds exceeded, as `metric = value > limit`.

@@ -3,6 +3,7 @@
 
 mod compare;
 mod experiments;
+mod golden;
 mod gpu;
 mod sweep;
 
@@ -56,6 +57,15 @@ enum Command {
     /// shading's conditions, normal transforms, attenuation, …), each with a computed
     /// verdict: DIR/index.html and DIR/experiments.json.
     Experiments(experiments::ExperimentsArgs),
+    /// Render the reference set of a suite of scenes for other renderers' CI: per scene
+    /// DIR/NAME/{reference.exr, reference.png, aov/, render.json}, and DIR/manifest.json
+    /// (the SHA-256 of every scene and input, the version, the settings). Scenes whose
+    /// inputs are unchanged are skipped; --shard K/N renders a deterministic part.
+    References(golden::ReferencesArgs),
+    /// Compare a folder of other renders (NAME.exr or NAME.png per scene) with a reference
+    /// folder: thresholds for all scenes and per scene, DIR/junit.xml, DIR/verify.json and
+    /// DIR/index.html. Exit 0: all pass; 1: some fail (or are missing); 2: bad input.
+    Verify(golden::VerifyArgs),
     /// Load and validate a scene and print what would be evaluated, without rendering.
     Check {
         /// The scene file.
@@ -193,6 +203,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Report(a) => report(&a),
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Experiments(a) => experiments::experiments(&a),
+        Command::References(a) => golden::references(&a),
+        Command::Verify(a) => golden::verify(&a),
         Command::Check { scene } => check(&scene),
         Command::Mesh {
             scene,
@@ -239,6 +251,63 @@ struct Frame {
     gpu_timings: Option<crate::gpu::GpuTimings>,
 }
 
+/// The JSON record of a computed frame.
+fn summary_of(
+    scene: &Scene,
+    out: &Frame,
+    path: summary::Path,
+    threads: usize,
+    timings: Timings,
+    outputs: Vec<String>,
+) -> RenderSummary {
+    RenderSummary {
+        refshade_version: env!("CARGO_PKG_VERSION"),
+        scene: SceneInfo {
+            path: scene.display_name.clone(),
+            sha256: scene.content_hash.clone(),
+        },
+        path,
+        render: scene.render,
+        camera: scene.camera,
+        precision: out.precision,
+        adapter: out.adapter.clone(),
+        threads,
+        image_size: [scene.render.width, scene.render.height],
+        objects: summary::objects(scene),
+        lights: scene.lights.len(),
+        light_samples: scene.lights.iter().map(|l| l.sample_count()).sum(),
+        plan: out.plan.clone(),
+        counts: out.counts,
+        timings,
+        image_sha256: out.image.checksum(),
+        outputs,
+        warnings: scene.warnings.clone(),
+    }
+}
+
+/// The ray-cast frame of a scene (the reference with `truth` = mesh).
+fn raycast_frame(
+    scene: &Scene,
+    opt: &RayCastOptions,
+    truth: crate::raycast::Truth,
+) -> Result<Frame> {
+    let out = raycast::render_truth(scene, opt, truth)?;
+    Ok(Frame {
+        image: out.image,
+        aovs: out.aovs,
+        plan: out.plan,
+        counts: summary::Counts::RayCast(out.counts),
+        precision: match opt.precision {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        },
+        build_s: out.build_s,
+        render_s: out.render_s,
+        adapter: None,
+        gpu_timings: None,
+    })
+}
+
 fn render(a: RenderArgs) -> Result<ExitCode> {
     let spp = a.spp;
     let precision = a.precision;
@@ -273,22 +342,7 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
                 progress: true,
                 precision,
             };
-            let out = raycast::render_truth(scene, &opt, truth)
-                .expect("checked when the scene was adjusted");
-            Ok(Frame {
-                image: out.image,
-                aovs: out.aovs,
-                plan: out.plan,
-                counts: summary::Counts::RayCast(out.counts),
-                precision: match precision {
-                    Precision::F64 => "f64",
-                    Precision::F32 => "f32",
-                },
-                build_s: out.build_s,
-                render_s: out.render_s,
-                adapter: None,
-                gpu_timings: None,
-            })
+            raycast_frame(scene, &opt, truth)
         },
         |_| summary::Path::RayCast { space, truth },
     )
@@ -490,35 +544,14 @@ fn run_frame(
     }
     let write_s = t_write.elapsed().as_secs_f64();
     if let Some(p) = &a.json {
-        let s = RenderSummary {
-            refshade_version: env!("CARGO_PKG_VERSION"),
-            scene: SceneInfo {
-                path: scene.display_name.clone(),
-                sha256: scene.content_hash.clone(),
-            },
-            path,
-            render: scene.render,
-            camera: scene.camera,
-            precision: out.precision,
-            adapter: out.adapter.clone(),
-            threads,
-            image_size: [w, h],
-            objects: summary::objects(&scene),
-            lights: scene.lights.len(),
-            light_samples: scene.lights.iter().map(|l| l.sample_count()).sum(),
-            plan: out.plan.clone(),
-            counts: out.counts,
-            timings: Timings {
-                load_s,
-                build_s: out.build_s,
-                render_s: out.render_s,
-                write_s,
-                gpu: out.gpu_timings.clone(),
-            },
-            image_sha256: out.image.checksum(),
-            outputs: written.clone(),
-            warnings: scene.warnings.clone(),
+        let t = Timings {
+            load_s,
+            build_s: out.build_s,
+            render_s: out.render_s,
+            write_s,
+            gpu: out.gpu_timings.clone(),
         };
+        let s = summary_of(&scene, &out, path, threads, t, written.clone());
         let mut set = OutputSet::new(inputs_of(&scene));
         set.add(p, serde_json::to_vec_pretty(&s).expect("serializable"))?;
         set.commit()?;

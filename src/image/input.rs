@@ -6,7 +6,8 @@
 //! `image` crate reads — 8- and 16-bit PNG above all, grey or RGB, with or without alpha
 //! (straight, as PNG specifies).
 //!
-//! Integer values `v` (0..=2^b − 1) are first normalized, `e = v / (2^b − 1)`, then decoded:
+//! Float formats are linear, as their specifications say. Integer values `v` (0..=2^b − 1)
+//! are first normalized, `e = v / (2^b − 1)`, then decoded with the encoding asked for:
 //! `linear`: `I = e`, the inverse of refshade's own PNGs (and of the peers'); `srgb`: the
 //! IEC 61966-2-1 EOTF `I = e/12.92` for `e ≤ 0.04045`, else `((e + 0.055)/1.055)^2.4`.
 //! Alpha `α` is composited in linear light over a background `B` (`I·α + B·(1 − α)` for
@@ -70,7 +71,7 @@ pub enum AlphaMode {
 /// How to read an image.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReadOptions {
-    /// The encoding of the stored values.
+    /// The encoding of stored integer values (float formats are linear).
     pub encoding: Encoding,
     /// What to do with alpha.
     pub alpha: AlphaMode,
@@ -184,9 +185,16 @@ pub fn read(path: &Path, opt: &ReadOptions) -> Result<Input, FileError> {
             ),
         ));
     }
+    // float formats hold linear light by their specifications: the encoding is for the
+    // integer ones (so one option serves a folder of EXRs and sRGB PNGs)
+    let encoding = if raw.float {
+        Encoding::Linear
+    } else {
+        opt.encoding
+    };
     let decode = |enc: Encoding| decode(&raw, enc, opt);
-    let (image, alpha) = decode(opt.encoding);
-    let other = (!raw.float).then(|| decode(opt.encoding.other()).0);
+    let (image, alpha) = decode(encoding);
+    let other = (!raw.float).then(|| decode(encoding.other()).0);
     let top = if raw.float { 0.0 } else { 1.0 };
     let clipped_pixels = if raw.float {
         0
@@ -200,7 +208,7 @@ pub fn read(path: &Path, opt: &ReadOptions) -> Result<Input, FileError> {
             bits: raw.bits,
             float: raw.float,
             channels: raw.channels,
-            encoding: opt.encoding,
+            encoding,
             alpha,
             flipped: opt.flip_y,
             clipped_pixels,

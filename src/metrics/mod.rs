@@ -9,6 +9,7 @@
 pub mod filter;
 pub mod flip;
 pub mod mach;
+pub mod named;
 pub mod outside;
 pub mod specular;
 pub mod ssim;

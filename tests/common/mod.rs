@@ -156,3 +156,79 @@ pub fn refshade(dir: &Path, args: &[&str]) -> std::process::Output {
         .output()
         .expect("the binary runs")
 }
+
+/// The Chromium binary: `$CHROMIUM`, or the first of chromium, chromium-browser,
+/// google-chrome on PATH. `.ci/run` installs Debian's chromium.
+pub fn chromium() -> std::path::PathBuf {
+    if let Some(p) = std::env::var_os("CHROMIUM") {
+        return p.into();
+    }
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    for name in ["chromium", "chromium-browser", "google-chrome"] {
+        for d in std::env::split_paths(&path) {
+            if d.join(name).is_file() {
+                return d.join(name);
+            }
+        }
+    }
+    panic!(
+        "no Chromium found (chromium, chromium-browser or google-chrome on PATH, or $CHROMIUM): .ci/run installs Debian's chromium"
+    );
+}
+
+/// Runs headless Chromium on `page` with `extra` flags, its profile under `out`.
+pub fn headless(out: &Path, extra: &[String], page: &Path) -> std::process::Output {
+    let mut c = std::process::Command::new(chromium());
+    c.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--virtual-time-budget=20000",
+    ])
+    .arg(format!(
+        "--user-data-dir={}",
+        out.join("chromium-profile").display()
+    ))
+    .args(extra)
+    .arg(format!("file://{}", page.display()));
+    c.output().expect("chromium runs")
+}
+
+/// A specular icosphere (smooth normals, `subdivisions`) `width × height` under a point
+/// light, on a `background`: the scene of the comparison, outside-image and golden tests.
+pub fn icosphere_scene(
+    width: u32,
+    height: u32,
+    subdivisions: u32,
+    ks: f32,
+    background: [f32; 3],
+) -> String {
+    let [br, bg, bb] = background;
+    format!(
+        r#"
+[render]
+width = {width}
+height = {height}
+model = "phong"
+background = [{br:?}, {bg:?}, {bb:?}]
+[camera]
+eye = [0.0, 0.0, 3.2]
+fov_y_deg = 40.0
+[ambient]
+intensity = [0.1, 0.1, 0.1]
+[[light]]
+kind = "point"
+position = [2.0, 2.5, 4.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "icosphere"
+subdivisions = {subdivisions}
+[object.material]
+ka = [0.2, 0.2, 0.2]
+kd = [0.5, 0.5, 0.6]
+ks = [{ks:?}, {ks:?}, {ks:?}]
+n = 30.0
+"#
+    )
+}

@@ -1,0 +1,332 @@
+//! `verify`'s thresholds: the named figures of `compare` (`--fail-above`), and the form
+//! golden-image tests use elsewhere, a per-channel difference with a number or a fraction
+//! of pixels allowed above it; for every scene and per scene, from a TOML file:
+//!
+//! ```toml
+//! [all]                      # every scene (over --fail-above)
+//! flip = 0.05
+//! pixels = { channel = 0.02, fraction = 0.001 }
+//!
+//! [scenes.teapot]            # one scene (over [all])
+//! flip = 0.1
+//! pixels = { channel = 4, space = "srgb8", count = 50 }
+//! ```
+//!
+//! `pixels`: a pixel is *above* when `max_c |t_c − r_c| > channel`, in linear units
+//! (`space = "linear"`, the default) or in 8-bit codes of the displayed sRGB images
+//! (`"srgb8"`: `round(255·OETF(clamp(exposure·I, 0, 1)))`, what an 8-bit golden image
+//! holds); it passes when at most `count` pixels, or at most `fraction` of them, are above.
+
+use std::collections::BTreeMap;
+
+use crate::image::Image;
+use crate::metrics::named;
+
+/// Where the per-channel difference is taken.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DiffSpace {
+    /// Linear values.
+    #[default]
+    Linear,
+    /// 8-bit codes of the displayed sRGB image.
+    Srgb8,
+}
+
+/// The golden-image rule: how many pixels may differ by more than `channel`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PixelRule {
+    /// The largest per-channel difference that does not count.
+    pub channel: f64,
+    /// Linear or 8-bit sRGB codes.
+    #[serde(default)]
+    pub space: DiffSpace,
+    /// At most this many pixels above.
+    pub count: Option<u64>,
+    /// At most this fraction of the pixels above.
+    pub fraction: Option<f64>,
+}
+
+/// The thresholds of one scene (each: fail when the figure is above it).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct Thresholds {
+    pub rmse: Option<f64>,
+    pub mae: Option<f64>,
+    pub max_abs: Option<f64>,
+    pub rel_mse: Option<f64>,
+    pub p95: Option<f64>,
+    pub p99: Option<f64>,
+    pub flip: Option<f64>,
+    pub flip_p99: Option<f64>,
+    pub ssim_loss: Option<f64>,
+    pub mach_kink: Option<f64>,
+    pub mach_band: Option<f64>,
+    pub specular_rmse: Option<f64>,
+    pub missed: Option<f64>,
+    /// The golden-image rule.
+    pub pixels: Option<PixelRule>,
+}
+
+/// A tolerance file.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerances {
+    /// For every scene.
+    #[serde(default)]
+    pub all: Thresholds,
+    /// Per scene, by name.
+    #[serde(default)]
+    pub scenes: BTreeMap<String, Thresholds>,
+}
+
+impl Thresholds {
+    fn slots(&mut self) -> [(&'static str, &mut Option<f64>); 13] {
+        [
+            ("rmse", &mut self.rmse),
+            ("mae", &mut self.mae),
+            ("max_abs", &mut self.max_abs),
+            ("rel_mse", &mut self.rel_mse),
+            ("p95", &mut self.p95),
+            ("p99", &mut self.p99),
+            ("flip", &mut self.flip),
+            ("flip_p99", &mut self.flip_p99),
+            ("ssim_loss", &mut self.ssim_loss),
+            ("mach_kink", &mut self.mach_kink),
+            ("mach_band", &mut self.mach_band),
+            ("specular_rmse", &mut self.specular_rmse),
+            ("missed", &mut self.missed),
+        ]
+    }
+
+    /// The named thresholds set, as `(metric, value)`.
+    pub fn metrics(&self) -> Vec<(&'static str, f64)> {
+        let mut me = self.clone();
+        me.slots()
+            .into_iter()
+            .filter_map(|(n, v)| v.map(|v| (n, v)))
+            .collect()
+    }
+
+    /// Sets metric `name` (a name of [`named::METRICS`]); false for an unknown name.
+    pub fn set(&mut self, name: &str, value: f64) -> bool {
+        match self.slots().into_iter().find(|(n, _)| *n == name) {
+            Some((_, slot)) => {
+                *slot = Some(value);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// `self` with every threshold `over` sets replaced by its.
+    pub fn overlay(&self, over: &Thresholds) -> Thresholds {
+        let mut out = self.clone();
+        for (n, v) in over.metrics() {
+            out.set(n, v);
+        }
+        if over.pixels.is_some() {
+            out.pixels = over.pixels;
+        }
+        out
+    }
+
+    /// Checks the values: finite numbers ≥ 0 (as `what` in messages), and a pixel rule
+    /// with exactly one of `count` and `fraction`.
+    pub fn validate(&self, what: &str) -> Result<(), String> {
+        for (n, v) in self.metrics() {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{what}: {n} = {v}: a threshold is a number >= 0"));
+            }
+        }
+        if let Some(p) = &self.pixels {
+            if !(p.channel.is_finite() && p.channel >= 0.0) {
+                return Err(format!(
+                    "{what}: pixels.channel = {}: a number >= 0",
+                    p.channel
+                ));
+            }
+            match (p.count, p.fraction) {
+                (Some(_), None) => {}
+                (None, Some(f)) if (0.0..=1.0).contains(&f) => {}
+                (None, Some(f)) => {
+                    return Err(format!("{what}: pixels.fraction = {f}: between 0 and 1"));
+                }
+                _ => {
+                    return Err(format!(
+                        "{what}: pixels needs exactly one of count and fraction"
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Tolerances {
+    /// Parses a tolerance file's text (`file` names it in messages, which give the line).
+    pub fn parse(text: &str, file: &str) -> Result<Tolerances, String> {
+        let t: Tolerances = toml::from_str(text).map_err(|e| format!("{file}: {e}"))?;
+        t.all.validate(&format!("{file}: [all]"))?;
+        for (name, s) in &t.scenes {
+            s.validate(&format!("{file}: [scenes.{name}]"))?;
+        }
+        Ok(t)
+    }
+
+    /// The thresholds of scene `name`: `base` (the command line), then `[all]`, then
+    /// `[scenes.NAME]`.
+    pub fn for_scene(&self, name: &str, base: &Thresholds) -> Thresholds {
+        let t = base.overlay(&self.all);
+        match self.scenes.get(name) {
+            Some(s) => t.overlay(s),
+            None => t,
+        }
+    }
+}
+
+/// What the pixel rule found.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PixelVerdict {
+    /// The rule.
+    pub rule: PixelRule,
+    /// Pixels above `channel`.
+    pub above: u64,
+    /// Pixels allowed above.
+    pub allowed: u64,
+    /// Pixels in the image.
+    pub total: u64,
+    /// `above ≤ allowed`.
+    pub pass: bool,
+}
+
+/// The pixel rule applied to `test` against `reference` (one size), at `exposure` for
+/// the `srgb8` space.
+pub fn pixel_rule(
+    rule: &PixelRule,
+    test: &Image,
+    reference: &Image,
+    exposure: f32,
+) -> PixelVerdict {
+    use rayon::prelude::*;
+    let code = |v: f32| {
+        (crate::metrics::flip::srgb_encode((v * exposure).clamp(0.0, 1.0)) * 255.0).round() as f64
+    };
+    let above = test
+        .pixels
+        .par_iter()
+        .zip(&reference.pixels)
+        .filter(|(t, r)| {
+            (0..3).any(|k| {
+                let d = match rule.space {
+                    DiffSpace::Linear => (t[k] as f64 - r[k] as f64).abs(),
+                    DiffSpace::Srgb8 => (code(t[k]) - code(r[k])).abs(),
+                };
+                d > rule.channel
+            })
+        })
+        .count() as u64;
+    let total = test.pixels.len() as u64;
+    let allowed = match (rule.count, rule.fraction) {
+        (Some(c), _) => c,
+        (None, Some(f)) => (f * total as f64).floor() as u64,
+        (None, None) => 0,
+    };
+    PixelVerdict {
+        rule: *rule,
+        above,
+        allowed,
+        total,
+        pass: above <= allowed,
+    }
+}
+
+/// Every figure name a threshold file takes is a named figure of `compare`.
+pub fn names_agree() -> bool {
+    let mut t = Thresholds::default();
+    let mine: Vec<&str> = t.slots().iter().map(|s| s.0).collect();
+    let theirs: Vec<&str> = named::METRICS.iter().map(|m| m.0).collect();
+    mine == theirs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_file_names_the_figures_of_compare() {
+        assert!(names_agree());
+    }
+
+    #[test]
+    fn scenes_override_all_which_overrides_the_command_line() {
+        let t = Tolerances::parse(
+            "[all]\nflip = 0.05\nrmse = 0.1\n[scenes.teapot]\nflip = 0.2\npixels = { channel = 4, space = \"srgb8\", count = 3 }\n",
+            "t.toml",
+        )
+        .unwrap();
+        let mut base = Thresholds::default();
+        base.set("rmse", 1.0);
+        base.set("missed", 0.0);
+        let a = t.for_scene("bunny", &base);
+        assert_eq!(
+            a.metrics(),
+            vec![("rmse", 0.1), ("flip", 0.05), ("missed", 0.0)]
+        );
+        let b = t.for_scene("teapot", &base);
+        assert_eq!(b.flip, Some(0.2));
+        assert_eq!(b.pixels.unwrap().space, DiffSpace::Srgb8);
+    }
+
+    #[test]
+    fn bad_files_name_the_file_the_line_and_the_field() {
+        let e = Tolerances::parse("[all]\nflip = 0.1\nflp = 2\n", "t.toml").unwrap_err();
+        assert!(
+            e.contains("t.toml") && e.contains("line 3") && e.contains("flp"),
+            "{e}"
+        );
+        let e = Tolerances::parse("[scenes.a]\nflip = -1\n", "t.toml").unwrap_err();
+        assert!(e.contains("[scenes.a]") && e.contains("flip"), "{e}");
+        let e = Tolerances::parse("[all]\npixels = { channel = 1 }\n", "t.toml").unwrap_err();
+        assert!(e.contains("exactly one of count and fraction"), "{e}");
+        let e = Tolerances::parse("[all]\npixels = { channel = 1, fraction = 2 }\n", "t.toml")
+            .unwrap_err();
+        assert!(e.contains("fraction"), "{e}");
+    }
+
+    #[test]
+    fn the_pixel_rule_counts_pixels_with_any_channel_above() {
+        let im = |v: Vec<[f32; 3]>| Image {
+            width: v.len() as u32,
+            height: 1,
+            pixels: v,
+        };
+        let r = im(vec![[0.5; 3]; 4]);
+        let t = im(vec![
+            [0.5; 3],
+            [0.5, 0.53, 0.5],
+            [0.52, 0.5, 0.5],
+            [0.5, 0.5, 0.45],
+        ]);
+        let rule = |channel, count, fraction| PixelRule {
+            channel,
+            space: DiffSpace::Linear,
+            count,
+            fraction,
+        };
+        // above 0.025: pixels 1 and 3 (0.03, 0.05); 2 (0.02) is within
+        let v = pixel_rule(&rule(0.025, Some(2), None), &t, &r, 1.0);
+        assert_eq!((v.above, v.allowed, v.pass), (2, 2, true));
+        let v = pixel_rule(&rule(0.025, None, Some(0.25)), &t, &r, 1.0);
+        assert_eq!((v.above, v.allowed, v.pass), (2, 1, false));
+        // in 8-bit sRGB codes: 0.5 → 188, 0.53 → 192, 0.52 → 191, 0.45 → 179: above 3.5,
+        // pixels 1 and 3
+        let s = PixelRule {
+            space: DiffSpace::Srgb8,
+            ..rule(3.5, Some(0), None)
+        };
+        assert_eq!(pixel_rule(&s, &t, &r, 1.0).above, 2);
+    }
+}
