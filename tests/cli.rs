@@ -381,16 +381,21 @@ fn render_precision_f32_is_recorded() {
 /// meshes: each exits 2 with one message naming the file (and the line where there is
 /// one), and leaves every existing file as it was. A missing MTL, a scene with no objects
 /// and one with no lights are warnings, not errors.
+/// A scene of one OBJ mesh, 8×6, one point light.
+fn scene_for(mesh: &str) -> String {
+    format!(
+        "[render]\nwidth = 8\nheight = 6\n[[light]]\nkind = \"point\"\n\
+         position = [0.0, 0.0, 3.0]\nintensity = [1.0, 1.0, 1.0]\n\
+         [[object]]\nmesh = \"{mesh}\"\nnormals = \"smooth\"\n"
+    )
+}
+
+/// One triangle with material `a` of `m.mtl`.
+const TRIANGLE_OBJ: &str = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n";
+
 #[test]
 fn broken_files_exit_2_and_lose_nothing() {
-    let scene_for = |mesh: &str| {
-        format!(
-            "[render]\nwidth = 8\nheight = 6\n[[light]]\nkind = \"point\"\n\
-             position = [0.0, 0.0, 3.0]\nintensity = [1.0, 1.0, 1.0]\n\
-             [[object]]\nmesh = \"{mesh}\"\nnormals = \"smooth\"\n"
-        )
-    };
-    let tri = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n";
+    let tri = TRIANGLE_OBJ;
     let binary: Vec<u8> = (0..300u32).map(|i| (i * 151 % 256) as u8).collect();
     // (files to write, scene file, what the message must name)
     let cases: Vec<(Vec<(&str, Vec<u8>)>, &str, Vec<&str>)> = vec![
@@ -484,9 +489,13 @@ fn broken_files_exit_2_and_lose_nothing() {
             assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), before);
         }
     }
-    // warnings, not errors: a missing MTL, no objects, no lights
+}
+
+/// A missing MTL, no objects and no lights are warnings; absurd sizes and outputs errors.
+#[test]
+fn odd_but_valid_scenes_warn_and_absurd_arguments_fail() {
     let d = tempfile::tempdir().unwrap();
-    std::fs::write(d.path().join("m.obj"), tri).unwrap();
+    std::fs::write(d.path().join("m.obj"), TRIANGLE_OBJ).unwrap();
     std::fs::write(d.path().join("a.toml"), scene_for("m.obj")).unwrap();
     std::fs::write(d.path().join("b.toml"), "[render]\nwidth = 8\nheight = 6\n").unwrap();
     for (scene, warning) in [

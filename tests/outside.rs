@@ -99,17 +99,37 @@ fn compare_json(d: &Path, test: &str, extra: &[&str]) -> (serde_json::Value, Str
     (json(&d.join("c.json")), err)
 }
 
-/// Every way an outside renderer stores the same Gouraud image gives the figures of the
-/// float image, within what its storage loses.
-#[test]
-fn outside_images_in_every_storage_give_the_same_figures() {
-    let d = tempfile::tempdir().unwrap();
-    let d = d.path();
+fn kink(j: &serde_json::Value) -> f64 {
+    j["comparison"]["mach"]["geometric"]["excess"]["mean"]
+        .as_f64()
+        .unwrap()
+}
+
+fn band(j: &serde_json::Value) -> f64 {
+    j["comparison"]["mach"]["perceptual"]["band"]["mean"]
+        .as_f64()
+        .unwrap()
+}
+
+fn rmse(j: &serde_json::Value) -> f64 {
+    j["comparison"]["pixel"]["rmse"].as_f64().unwrap()
+}
+
+/// The reference, a Gouraud render `g.exr` and its comparison without AOVs (the figures
+/// every other storage of the same image is held to).
+fn baseline() -> (tempfile::TempDir, Image, serde_json::Value) {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
     setup(d);
     let g = read_exr(&d.join("g.exr"));
-    let (w, h) = (g.width as usize, g.height as usize);
-    // the float image itself, without its AOVs: the reference's edges and an estimate
     let (base, _) = compare_json(d, "g.exr", &[]);
+    (t, g, base)
+}
+
+/// The float image without its AOVs: the reference's edges, an estimated specular term.
+#[test]
+fn a_float_image_without_aovs_gets_every_measure_labelled() {
+    let (_t, _, base) = baseline();
     let c = &base["comparison"];
     assert_eq!(c["mach"]["edges"]["from"], "reference-aovs");
     assert_eq!(c["mach"]["edges"]["silhouette_mismatch_pixels"], 0);
@@ -120,19 +140,18 @@ fn outside_images_in_every_storage_give_the_same_figures() {
         base["reading"]["background"]["from"],
         "the reference's AOVs"
     );
-    let kink = |j: &serde_json::Value| {
-        j["comparison"]["mach"]["geometric"]["excess"]["mean"]
-            .as_f64()
-            .unwrap()
-    };
-    let rmse = |j: &serde_json::Value| j["comparison"]["pixel"]["rmse"].as_f64().unwrap();
     assert!(kink(&base) > 0.1, "{}", kink(&base));
+    assert!(
+        base["storage_floor"].is_null(),
+        "float storage has no floor"
+    );
+}
 
-    let band = |j: &serde_json::Value| {
-        j["comparison"]["mach"]["perceptual"]["band"]["mean"]
-            .as_f64()
-            .unwrap()
-    };
+/// 8-bit PNGs, sRGB and linear, read right and wrong.
+#[test]
+fn eight_bit_images_in_either_encoding_and_the_warnings() {
+    let (t, g, base) = baseline();
+    let d = t.path();
     // sRGB 8-bit PNG, read as sRGB: within an 8-bit rounding (sRGB's linear step at white
     // is 2.3/255, so RMSE rises by at most ~1/255); the band measure within 5%; the kink
     // measure's one-sided fits (3 pixels at 67 ppd) see the quantization: its floor, the
@@ -178,7 +197,14 @@ fn outside_images_in_every_storage_give_the_same_figures() {
     );
     let (_, err) = compare_json(d, "lin.png", &[]);
     assert!(!err.contains("looks"), "{err}");
+}
 
+/// 16-bit PNG, PFM and HDR: the float figures, within what each storage loses.
+#[test]
+fn sixteen_bit_pfm_and_hdr_images_keep_the_float_figures() {
+    let (t, g, base) = baseline();
+    let d = t.path();
+    let (w, h) = (g.width as usize, g.height as usize);
     // 16-bit PNG, linear: within a 16-bit rounding
     let raw: Vec<u16> = g
         .pixels
@@ -219,7 +245,14 @@ fn outside_images_in_every_storage_give_the_same_figures() {
     let (j, _) = compare_json(d, "g.hdr", &[]);
     assert_eq!(j["reading"]["test"]["format"], "hdr");
     assert!((rmse(&j) - rmse(&base)).abs() < 4e-3 * rmse(&base).max(0.1));
+}
 
+/// A bottom-up buffer with --flip-y, and alpha composited or ignored.
+#[test]
+fn flipped_rows_and_alpha() {
+    let (t, g, base) = baseline();
+    let d = t.path();
+    let (w, h) = (g.width as usize, g.height as usize);
     // stored bottom row first (glReadPixels): --flip-y gives the figures back
     let flipped = Image {
         pixels: (0..w * h)

@@ -428,6 +428,24 @@ fn g(v: f64, d: usize) -> String {
 }
 
 /// A line plot as SVG: one series per `(label, points)`, optional log axes.
+/// An axis's range around `vals`: padded by 8% of the span (linear) or a factor 1.3 (log).
+fn axis_range(vals: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
+    let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    if log {
+        let hi = if hi > lo { hi } else { lo * 10.0 };
+        (lo / 1.3, hi * 1.3)
+    } else {
+        let pad = if hi > lo {
+            0.08 * (hi - lo)
+        } else {
+            0.5 * lo.abs().max(1.0)
+        };
+        (lo - pad, hi + pad)
+    }
+}
+
 fn line_plot(
     title: &str,
     x_desc: &str,
@@ -454,26 +472,8 @@ fn line_plot(
             drop(root);
             return text;
         }
-        let range = |vals: Vec<f64>, log: bool| {
-            let (lo, hi) = vals
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                    (a.min(v), b.max(v))
-                });
-            if log {
-                let hi = if hi > lo { hi } else { lo * 10.0 };
-                (lo / 1.3, hi * 1.3)
-            } else {
-                let pad = if hi > lo {
-                    0.08 * (hi - lo)
-                } else {
-                    0.5 * lo.abs().max(1.0)
-                };
-                (lo - pad, hi + pad)
-            }
-        };
-        let (x0, x1) = range(pts.iter().map(|p| p.0).collect(), log_x);
-        let (y0, y1) = range(pts.iter().map(|p| p.1).collect(), log_y);
+        let (x0, x1) = axis_range(pts.iter().map(|p| p.0), log_x);
+        let (y0, y1) = axis_range(pts.iter().map(|p| p.1), log_y);
         let colours = [
             RGBColor(30, 90, 220),
             RGBColor(220, 110, 10),

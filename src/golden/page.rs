@@ -29,7 +29,7 @@ pub fn page(title: &str, verdicts: &[Verdict], extra: &[String]) -> String {
          body{{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#222}}\n\
          table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:4px 8px;vertical-align:top}}\n\
          th{{background:#f3f3f3}} .pass{{color:#176}} .fail,.missing,.error{{color:#b00;font-weight:600}}\n\
-         img{{max-width:200px;height:auto;image-rendering:pixelated}} td.num{{text-align:right;font-variant-numeric:tabular-nums}}\n\
+         img{{max-width:160px;height:auto}} td.num{{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}}\n\
          </style></head><body>\n<h1>{t}</h1>\n<p>{} scenes: {} passed, {} failed, {} missing, {} unreadable.</p>\n",
         verdicts.len(),
         count(Status::Pass),
@@ -60,7 +60,7 @@ pub fn page(title: &str, verdicts: &[Verdict], extra: &[String]) -> String {
         for s in SHOWN {
             match v.figures.get(s) {
                 Some(f) => {
-                    let _ = write!(h, "<td class=\"num\">{f:.4e}</td>");
+                    let _ = write!(h, "<td class=\"num\">{f:.3e}</td>");
                 }
                 None => h.push_str("<td>—</td>"),
             }
