@@ -527,3 +527,59 @@ fn verify_bad_input_exits_2_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("depth.exr"));
 }
+
+#[test]
+fn references_and_verify_write_the_same_files_for_any_thread_count() {
+    let d = tempfile::tempdir().unwrap();
+    let d = d.path();
+    verify_setup(d);
+    for t in ["1", "3"] {
+        ok(&refshade(
+            d,
+            &[
+                "references",
+                "suite",
+                "-o",
+                &format!("r{t}"),
+                "--threads",
+                t,
+            ],
+        ));
+        let o = refshade(
+            d,
+            &[
+                "verify",
+                "renders",
+                "refs",
+                "-o",
+                &format!("v{t}"),
+                "--threads",
+                t,
+            ],
+        );
+        assert_eq!(o.status.code(), Some(1));
+    }
+    let same =
+        |a: &str, b: &str| std::fs::read(d.join(a)).unwrap() == std::fs::read(d.join(b)).unwrap();
+    // the manifests (hashes of inputs and images; no timings) and every reference image
+    assert!(same("r1/manifest.json", "r3/manifest.json"));
+    for n in ["a", "b", "c"] {
+        assert!(same(
+            &format!("r1/{n}/reference.exr"),
+            &format!("r3/{n}/reference.exr")
+        ));
+    }
+    // every figure, the page and the thumbnails (JUnit holds times, so only its verdicts)
+    assert!(same("v1/verify.json", "v3/verify.json"));
+    assert!(same("v1/index.html", "v3/index.html"));
+    assert!(same("v1/images/b-flip.png", "v3/images/b-flip.png"));
+    let cases = |p: &str| {
+        std::fs::read_to_string(d.join(p))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.contains("time="))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(cases("v1/junit.xml"), cases("v3/junit.xml"));
+}
