@@ -62,7 +62,33 @@ fn all_paths_with(s: &Scene, jump: f64) -> Vec<Frame> {
             aovs: o.aovs.unwrap(),
         });
     }
+    never_negative(&s.display_name, &v);
     v
+}
+
+/// Every term of every path is ≥ 0, as the model's terms are: an interpolated one stays in
+/// the range of the values it interpolates (Gouraud's weights are convex), whatever the
+/// light's angle or intensity.
+fn never_negative(case: &str, frames: &[Frame]) {
+    for f in frames {
+        let a = &f.aovs;
+        for (name, im) in [
+            ("beauty", &f.image),
+            ("emissive", &a.emissive),
+            ("ambient", &a.ambient),
+            ("diffuse", &a.diffuse),
+            ("specular", &a.specular),
+        ] {
+            if let Some((i, p)) = im
+                .pixels
+                .iter()
+                .enumerate()
+                .find(|(_, p)| p.iter().any(|&c| c < 0.0))
+            {
+                panic!("{case}, {}: {name} pixel {i} = {p:?} is negative", f.path);
+            }
+        }
+    }
 }
 
 /// The f32 reference within (15 + k)·ε₃₂·(1 + n)·max(1, |I|) of the f64 one per channel,

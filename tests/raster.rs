@@ -596,3 +596,41 @@ fn bit_identical_for_any_thread_count() {
         );
     }
 }
+
+/// Gouraud's interpolated terms stay in the range of the vertex values they interpolate:
+/// never below zero, on every scene in `scenes/` (before the weights were clamped, a covered
+/// centre just outside the unsnapped triangle extrapolated them: −6.8e-19 of specular on the
+/// specular icosphere, −1.4e-7 of diffuse on the bunny), in both interpolations.
+#[test]
+fn gouraud_terms_are_never_negative_on_the_scenes() {
+    for path in crate::common::scene_files(true) {
+        let s = Scene::load(&path).unwrap();
+        for interpolation in [Interpolation::Perspective, Interpolation::Screen] {
+            let o = raster::render(
+                &s,
+                &RasterOptions {
+                    shading: ShadingMode::Gouraud,
+                    interpolation,
+                    aovs: true,
+                    progress: false,
+                },
+            );
+            let a = o.aovs.unwrap();
+            for (name, im) in [
+                ("beauty", &o.image),
+                ("emissive", &a.emissive),
+                ("ambient", &a.ambient),
+                ("diffuse", &a.diffuse),
+                ("specular", &a.specular),
+            ] {
+                let neg = im.pixels.iter().position(|p| p.iter().any(|&c| c < 0.0));
+                assert!(
+                    neg.is_none(),
+                    "{}: {interpolation:?}: {name} pixel {neg:?} = {:?}",
+                    path.display(),
+                    neg.map(|i| im.pixels[i])
+                );
+            }
+        }
+    }
+}

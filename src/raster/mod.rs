@@ -471,6 +471,54 @@ fn rgb(c: Rgb<f32>) -> [f32; 3] {
     [c.r, c.g, c.b]
 }
 
+/// The interpolation weights of the original triangle's vertices at pixel `(x, y)`: the
+/// piece's screen-space barycentrics from its unsnapped vertices (a snapped piece whose
+/// exact area is 0 or negative falls back to the snapped ones), 1/w-corrected for
+/// perspective, mapped through the clipped vertices' own barycentrics.
+///
+/// Coverage is decided on the snapped vertices, so a covered pixel centre can lie up to the
+/// snap (1/512 px) outside the unsnapped triangle, where its barycentrics are slightly
+/// negative: they are clamped at 0 and renormalized, so the weights are a convex combination
+/// (each ≥ 0, summing to 1 to f32 rounding) and an interpolated value never leaves the range
+/// of the vertex values (Gouraud's terms would otherwise dip below zero at grazing light).
+fn weights(s: &Setup, x: u32, y: u32, interpolation: Interpolation) -> [f32; 3] {
+    let l = if s.inv_exact_area > 0.0 {
+        let c = [x as f64 + 0.5, y as f64 + 0.5];
+        let [v0, v1, v2] = s.exact;
+        let l1 = setup::edge_f64(v2, v0, c) * s.inv_exact_area;
+        let l2 = setup::edge_f64(v0, v1, c) * s.inv_exact_area;
+        [(1.0 - l1 - l2) as f32, l1 as f32, l2 as f32]
+    } else {
+        let e = edges_at(s, x, y);
+        [
+            e[0] as f32 * s.inv_area,
+            e[1] as f32 * s.inv_area,
+            e[2] as f32 * s.inv_area,
+        ]
+    };
+    let l = l.map(|v| v.max(0.0));
+    let q = match interpolation {
+        Interpolation::Perspective => [l[0] * s.inv_w[0], l[1] * s.inv_w[1], l[2] * s.inv_w[2]],
+        Interpolation::Screen => l,
+    };
+    let sum = q[0] + q[1] + q[2];
+    // (a covered centre has a weight > 0: the snapped and unsnapped triangles overlap
+    // there up to the snap; an all-zero sum would mean a centre outside both)
+    let inv = if sum > 0.0 { 1.0 / sum } else { 0.0 };
+    let l = q.map(|v| v * inv);
+    if s.identity {
+        return l;
+    }
+    // barycentrics in the original triangle (convex combinations of convex ones)
+    let mut b = [0.0f32; 3];
+    for (k, lk) in l.iter().enumerate() {
+        for j in 0..3 {
+            b[j] += lk * s.bary[k][j];
+        }
+    }
+    b
+}
+
 /// The edge functions of a piece at pixel centre `(x + ½, y + ½)`, for `λ_0, λ_1, λ_2`.
 #[inline(always)]
 fn edges_at(s: &Setup, x: u32, y: u32) -> [i64; 3] {
@@ -621,39 +669,7 @@ impl BandContext<'_> {
                 out.beauty[i] = rgb(self.lit.front[s.triangle as usize].total());
                 continue;
             }
-            // screen-space barycentrics of the piece, from its unsnapped vertices (a snapped
-            // piece whose exact area is 0 or negative falls back to the snapped ones)
-            let mut l = if s.inv_exact_area > 0.0 {
-                let c = [x as f64 + 0.5, y as f64 + 0.5];
-                let [v0, v1, v2] = s.exact;
-                let l1 = setup::edge_f64(v2, v0, c) * s.inv_exact_area;
-                let l2 = setup::edge_f64(v0, v1, c) * s.inv_exact_area;
-                [(1.0 - l1 - l2) as f32, l1 as f32, l2 as f32]
-            } else {
-                let e = edges_at(s, x, y);
-                [
-                    e[0] as f32 * s.inv_area,
-                    e[1] as f32 * s.inv_area,
-                    e[2] as f32 * s.inv_area,
-                ]
-            };
-            if self.opt.interpolation == Interpolation::Perspective {
-                let q = [l[0] * s.inv_w[0], l[1] * s.inv_w[1], l[2] * s.inv_w[2]];
-                let inv = 1.0 / (q[0] + q[1] + q[2]);
-                l = q.map(|x| x * inv);
-            }
-            // barycentrics in the original triangle
-            let beta = if s.identity {
-                l
-            } else {
-                let mut b = [0.0f32; 3];
-                for (k, lk) in l.iter().enumerate() {
-                    for j in 0..3 {
-                        b[j] += lk * s.bary[k][j];
-                    }
-                }
-                b
-            };
+            let beta = weights(s, x, y, self.opt.interpolation);
             let t = s.triangle as usize;
             let [i0, i1, i2] = prep.triangles[t].map(|v| v as usize);
             let interp = |a: &[V3<f32>]| a[i0] * beta[0] + a[i1] * beta[1] + a[i2] * beta[2];
@@ -723,6 +739,98 @@ impl BandContext<'_> {
 #[cfg(test)]
 mod tests {
     use super::ordered;
+    use super::{Interpolation, edges_at, setup, weights};
+    use glam::DVec4;
+
+    /// Random slivers, tiny and huge triangles, some cut by the near plane: at every pixel
+    /// centre the snapped coverage takes (edge functions ≥ 0), the weights are a convex
+    /// combination, so an interpolated value stays in the range of the vertex values.
+    #[test]
+    fn interpolation_weights_are_convex_wherever_coverage_is_taken() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let screen = setup::Screen::new(64, 48);
+        let (mut pixels, mut outside) = (0u64, 0u64);
+        for t in 0..4000u32 {
+            // a sliver: two corners close together, the third anywhere
+            let a = [rnd() * 2.4 - 1.2, rnd() * 2.4 - 1.2];
+            let thin = 10f64.powf(-1.0 - 4.0 * rnd());
+            let corner = |dx: f64, dy: f64, w: f64, z: f64| {
+                DVec4::new((a[0] + dx) * w, (a[1] + dy) * w, z * w, w)
+            };
+            let w = [0.3 + 3.0 * rnd(), 0.3 + 3.0 * rnd(), 0.3 + 3.0 * rnd()];
+            let z = |r: f64| {
+                if t % 7 == 0 {
+                    r * 2.4 - 1.4
+                } else {
+                    r * 1.8 - 0.9
+                }
+            };
+            let clip = [
+                corner(0.0, 0.0, w[0], z(rnd())),
+                corner(
+                    thin * (rnd() - 0.5),
+                    thin * (rnd() - 0.5) + thin,
+                    w[1],
+                    z(rnd()),
+                ),
+                corner(rnd() - 0.5, rnd() - 0.5, w[2], z(rnd())),
+            ];
+            let mut pieces = Vec::new();
+            screen.setup(t, clip, &mut pieces);
+            for s in &pieces {
+                let [x0, y0, x1, y1] = s.bbox;
+                for py in y0..=y1 {
+                    for px in x0..=x1 {
+                        if edges_at(s, px, py).iter().any(|&e| e < 0) {
+                            continue;
+                        }
+                        pixels += 1;
+                        if s.inv_exact_area > 0.0 {
+                            let c = [px as f64 + 0.5, py as f64 + 0.5];
+                            let [v0, v1, v2] = s.exact;
+                            let l1 = setup::edge_f64(v2, v0, c);
+                            let l2 = setup::edge_f64(v0, v1, c);
+                            let l0 = setup::edge_f64(v1, v2, c);
+                            outside += (l0 < 0.0 || l1 < 0.0 || l2 < 0.0) as u64;
+                        }
+                        for mode in [Interpolation::Perspective, Interpolation::Screen] {
+                            let b = weights(s, px, py, mode);
+                            assert!(b.iter().all(|&v| v >= 0.0), "{b:?}");
+                            // 3 products and 2 sums of the renormalization and the clip
+                            // mapping: within 8 f32 ulps of 1
+                            let sum = b[0] + b[1] + b[2];
+                            assert!((sum - 1.0).abs() <= 8.0 * f32::EPSILON, "{b:?}: {sum}");
+                            // so the values they interpolate stay within their range
+                            for v in [
+                                [0.0f32, 1e-21, 1.0],
+                                [1e30, 1e30, 1e30],
+                                [0.0, 0.0, 9.8e-15],
+                            ] {
+                                let i = b[0] * v[0] + b[1] * v[1] + b[2] * v[2];
+                                let hi = v.iter().copied().fold(0.0, f32::max);
+                                assert!(
+                                    i >= 0.0 && i <= hi * (1.0 + 8.0 * f32::EPSILON),
+                                    "{i} of {v:?}"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // the test reaches the case it is about: covered centres outside the unsnapped
+        // triangle
+        assert!(
+            pixels > 1000 && outside > 0,
+            "{pixels} pixels, {outside} outside"
+        );
+    }
 
     #[test]
     fn ordered_bits_sort_like_the_floats() {
