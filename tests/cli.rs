@@ -142,6 +142,16 @@ fn check_prints_the_plan_without_rendering() {
     );
     assert!(out.contains("no R or H"), "{out}");
     assert!(out.contains("320 triangles"), "{out}");
+    // the scene format's words, not Rust's debug names
+    assert!(out.contains("viewer local,"), "{out}");
+    assert!(
+        out.contains(r#"shape = "icosphere", radius = 1.0, subdivisions = 2"#),
+        "{out}"
+    );
+    assert!(out.contains(r#"normals = "file""#), "{out}");
+    for debug in ["Local", "Icosphere {", "File", "Smooth"] {
+        assert!(!out.contains(debug), "{debug:?} in {out}");
+    }
     assert_eq!(
         std::fs::read_dir(d.path()).unwrap().count(),
         1,

@@ -613,6 +613,35 @@ fn report(a: &ReportArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A value as the scene format spells it: a keyword as its string (`local`), a table as
+/// `key = value` pairs (`shape = "icosphere", radius = 1.0, subdivisions = 4`), a keyword
+/// inside a table quoted as in the file.
+fn scene_words(v: &impl serde::Serialize) -> String {
+    use serde_json::Value;
+    fn value(v: &Value) -> String {
+        match v {
+            Value::Array(a) => format!("[{}]", a.iter().map(value).collect::<Vec<_>>().join(", ")),
+            Value::Number(n) if n.is_f64() => format!("{:?}", n.as_f64().unwrap_or(f64::NAN)),
+            other => other.to_string(),
+        }
+    }
+    match serde_json::to_value(v).expect("serializable") {
+        Value::String(s) => s,
+        Value::Object(m) => {
+            // the tag first (`shape = …`), then the parameters
+            let mut pairs: Vec<(String, String)> =
+                m.iter().map(|(k, v)| (k.clone(), value(v))).collect();
+            pairs.sort_by_key(|(k, _)| k != "shape");
+            pairs
+                .into_iter()
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+        other => value(&other),
+    }
+}
+
 fn check(path: &Path) -> Result<ExitCode> {
     let scene = load(Some(path))?;
     let r = &scene.render;
@@ -622,12 +651,12 @@ fn check(path: &Path) -> Result<ExitCode> {
         &scene.content_hash[..16]
     );
     println!(
-        "image {}x{}, spp {}, model {}, viewer {:?}, shadows {}, two-sided {}",
+        "image {}x{}, spp {}, model {}, viewer {}, shadows {}, two-sided {}",
         r.width,
         r.height,
         r.spp,
         r.model.name(),
-        r.viewer,
+        scene_words(&r.viewer),
         r.shadows,
         r.two_sided
     );
@@ -638,12 +667,22 @@ fn check(path: &Path) -> Result<ExitCode> {
     );
     for (i, o) in summary::objects(&scene).iter().enumerate() {
         let src = match &o.source {
-            crate::scene::ObjectSource::Shape(s) => format!("{s:?}"),
-            crate::scene::ObjectSource::File(p) => p.display().to_string(),
+            crate::scene::ObjectSource::Shape(s) => scene_words(s),
+            crate::scene::ObjectSource::File(p) => format!("mesh = {:?}", p.display().to_string()),
+        };
+        let n = &o.normals;
+        let normals = match n.source {
+            crate::geometry::NormalSource::Smooth => format!(
+                "normals = \"smooth\", weighting = \"{}\", crease_deg = {:?}, weld = {}",
+                scene_words(&n.weighting),
+                n.crease_deg,
+                n.weld
+            ),
+            other => format!("normals = \"{}\"", scene_words(&other)),
         };
         println!(
-            "  [{i}] {}: {} triangles, {} vertices, normals {:?}; {src}",
-            o.name, o.triangles, o.vertices, o.normals.source
+            "  [{i}] {}: {} triangles, {} vertices; {src}; {normals}",
+            o.name, o.triangles, o.vertices
         );
     }
     println!("lights: {}", scene.lights.len());
