@@ -1,0 +1,353 @@
+//! The frame commands, `render` and `raster` (and `gpu`'s through [`run_frame`]): one scene,
+//! one computed frame, its image, EXR, AOV and JSON files written together.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+
+use super::{check_folder, inputs_of, load, override_size, worker_pool};
+use crate::image::io::{self, OutputSet};
+use crate::raster::{self, RasterOptions};
+use crate::raycast::{self, Precision, RayCastOptions, Space};
+use crate::scene::Scene;
+use crate::summary::{self, RenderSummary, SceneInfo, Timings};
+
+/// What every frame command writes, and how big.
+#[derive(Args, Debug)]
+pub(super) struct FrameArgs {
+    /// The scene file (default: the built-in scene).
+    pub(super) scene: Option<PathBuf>,
+    /// 8-bit PNG after tone mapping (default when no output is named: SCENE.png, or
+    /// refshade.png for the built-in scene).
+    #[arg(short, long)]
+    pub(super) output: Option<PathBuf>,
+    /// Linear float RGB EXR, before tone mapping.
+    #[arg(long)]
+    pub(super) exr: Option<PathBuf>,
+    /// A folder for the per-term, id, depth and normal EXRs (created if missing).
+    #[arg(long)]
+    pub(super) aov: Option<PathBuf>,
+    /// A JSON record of the run: settings, plan, counts, timings, checksum.
+    #[arg(long)]
+    pub(super) json: Option<PathBuf>,
+    /// Override render.width.
+    #[arg(long)]
+    pub(super) width: Option<u32>,
+    /// Override render.height.
+    #[arg(long)]
+    pub(super) height: Option<u32>,
+    /// Worker threads (default: all cores). The image does not depend on it.
+    #[arg(long)]
+    pub(super) threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+pub(super) struct RenderArgs {
+    #[command(flatten)]
+    pub(super) frame: FrameArgs,
+    /// Override render.spp.
+    #[arg(long)]
+    pub(super) spp: Option<u32>,
+    /// The space to evaluate in (world is for verifying that the choice does not matter).
+    #[arg(long, value_enum, default_value = "view")]
+    pub(super) space: SpaceArg,
+    /// The precision of the illumination model (f32: what single precision costs; the hit
+    /// point is refined in f64 either way).
+    #[arg(long, value_enum, default_value = "f64")]
+    pub(super) precision: Precision,
+    /// The surface to shade: the triangles ("mesh") or, for procedural shapes, the true
+    /// sphere, torus, plane, cube or cylinder with its exact normal ("analytic": tells
+    /// tessellation error from shading error; an error for a mesh file).
+    #[arg(long, value_enum, default_value = "mesh")]
+    pub(super) truth: crate::raycast::Truth,
+}
+
+#[derive(Args, Debug)]
+pub(super) struct RasterArgs {
+    #[command(flatten)]
+    pub(super) frame: FrameArgs,
+    /// Override render.shading.
+    #[arg(long, value_enum)]
+    pub(super) shading: Option<crate::scene::ShadingMode>,
+    /// Override render.interpolation.
+    #[arg(long, value_enum)]
+    pub(super) interpolation: Option<crate::scene::Interpolation>,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub(super) enum SpaceArg {
+    View,
+    World,
+}
+
+/// One computed frame, whichever path made it.
+pub(super) struct Frame {
+    pub(super) image: crate::image::Image,
+    pub(super) aovs: Option<crate::image::Aovs>,
+    pub(super) plan: crate::shading::Plan,
+    pub(super) counts: summary::Counts,
+    /// `"f64"` or `"f32"`: the illumination model's precision.
+    pub(super) precision: &'static str,
+    pub(super) build_s: f64,
+    pub(super) render_s: f64,
+    /// The GPU path: its adapter and its own timings.
+    pub(super) adapter: Option<crate::gpu::AdapterSummary>,
+    pub(super) gpu_timings: Option<crate::gpu::GpuTimings>,
+}
+
+/// The JSON record of a computed frame.
+pub(super) fn summary_of(
+    scene: &Scene,
+    out: &Frame,
+    path: summary::Path,
+    threads: usize,
+    timings: Timings,
+    outputs: Vec<String>,
+) -> RenderSummary {
+    RenderSummary {
+        refshade_version: env!("CARGO_PKG_VERSION"),
+        scene: SceneInfo {
+            path: scene.display_name.clone(),
+            sha256: scene.content_hash.clone(),
+        },
+        path,
+        render: scene.render,
+        camera: scene.camera,
+        precision: out.precision,
+        adapter: out.adapter.clone(),
+        threads,
+        image_size: [scene.render.width, scene.render.height],
+        objects: summary::objects(scene),
+        lights: scene.lights.len(),
+        light_samples: scene.lights.iter().map(|l| l.sample_count()).sum(),
+        plan: out.plan.clone(),
+        counts: out.counts,
+        timings,
+        image_sha256: out.image.checksum(),
+        outputs,
+        warnings: scene.warnings.clone(),
+    }
+}
+
+/// The ray-cast frame of a scene (the reference with `truth` = mesh).
+pub(super) fn raycast_frame(
+    scene: &Scene,
+    opt: &RayCastOptions,
+    truth: crate::raycast::Truth,
+) -> Result<Frame> {
+    let out = raycast::render_truth(scene, opt, truth)?;
+    Ok(Frame {
+        image: out.image,
+        aovs: out.aovs,
+        plan: out.plan,
+        counts: summary::Counts::RayCast(out.counts),
+        precision: match opt.precision {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        },
+        build_s: out.build_s,
+        render_s: out.render_s,
+        adapter: None,
+        gpu_timings: None,
+    })
+}
+
+pub(super) fn render(a: RenderArgs) -> Result<ExitCode> {
+    let spp = a.spp;
+    let precision = a.precision;
+    let truth = a.truth;
+    let space = match a.space {
+        SpaceArg::View => Space::View,
+        SpaceArg::World => Space::World,
+    };
+    run_frame(
+        &a.frame,
+        |scene| {
+            if let Some(s) = spp {
+                if s == 0 || s > crate::scene::load::MAX_SPP {
+                    bail!("--spp {s} is outside 1..={}", crate::scene::load::MAX_SPP);
+                }
+                scene.render.spp = s;
+            }
+            if truth == crate::raycast::Truth::Analytic {
+                // the same check render_truth makes, before any work
+                crate::raycast::analytic::AnalyticScene::new(
+                    scene,
+                    &glam::DMat4::IDENTITY,
+                    &vec![0; scene.objects.len()],
+                )?;
+            }
+            Ok(())
+        },
+        |scene, aovs| {
+            let opt = RayCastOptions {
+                aovs,
+                space,
+                progress: true,
+                precision,
+            };
+            raycast_frame(scene, &opt, truth)
+        },
+        |_| summary::Path::RayCast { space, truth },
+    )
+}
+
+/// `--shading` / `--interpolation` over the scene's, and the warnings of a path that takes
+/// one sample per pixel centre and casts no shadows (`what`: "the rasterizer", …).
+pub(super) fn interpolated_overrides(
+    scene: &mut Scene,
+    shading: Option<crate::scene::ShadingMode>,
+    interpolation: Option<crate::scene::Interpolation>,
+    what: &str,
+) {
+    if let Some(m) = shading {
+        scene.render.shading = m;
+    }
+    if let Some(i) = interpolation {
+        scene.render.interpolation = i;
+    }
+    if scene.render.spp > 1 {
+        scene.warnings.push(format!(
+            "render.spp = {}: {what} takes one sample per pixel centre",
+            scene.render.spp
+        ));
+    }
+    if scene.render.shadows {
+        scene
+            .warnings
+            .push(format!("render.shadows = true: {what} casts no shadows"));
+    }
+}
+
+pub(super) fn raster(a: RasterArgs) -> Result<ExitCode> {
+    let (shading, interpolation) = (a.shading, a.interpolation);
+    run_frame(
+        &a.frame,
+        |scene| {
+            interpolated_overrides(scene, shading, interpolation, "the rasterizer");
+            Ok(())
+        },
+        |scene, aovs| {
+            let opt = RasterOptions {
+                aovs,
+                progress: true,
+                ..RasterOptions::of(scene)
+            };
+            let out = raster::render(scene, &opt);
+            Ok(Frame {
+                image: out.image,
+                aovs: out.aovs,
+                plan: out.plan,
+                counts: summary::Counts::Raster(out.counts),
+                precision: "f32",
+                build_s: out.build_s,
+                render_s: out.render_s,
+                adapter: None,
+                gpu_timings: None,
+            })
+        },
+        |scene| summary::Path::Raster {
+            shading: scene.render.shading,
+            interpolation: scene.render.interpolation,
+        },
+    )
+}
+
+/// Loads the scene, applies the overrides, checks every output path, computes the frame on
+/// the requested threads, then writes all files atomically (and the JSON last).
+pub(super) fn run_frame(
+    a: &FrameArgs,
+    adjust: impl FnOnce(&mut Scene) -> Result<()>,
+    compute: impl FnOnce(&Scene, bool) -> Result<Frame> + Send,
+    path: impl FnOnce(&Scene) -> summary::Path,
+) -> Result<ExitCode> {
+    let t_load = Instant::now();
+    let mut scene = load(a.scene.as_deref())?;
+    let load_s = t_load.elapsed().as_secs_f64();
+    override_size(&mut scene, a.width, a.height)?;
+    let warned = scene.warnings.len();
+    adjust(&mut scene)?;
+    for w in &scene.warnings[warned..] {
+        eprintln!("warning: {w}");
+    }
+    let path = path(&scene);
+    let png = match (&a.output, &a.exr, &a.aov, &a.json) {
+        (None, None, None, None) => Some(match &a.scene {
+            Some(p) => PathBuf::from(format!(
+                "{}.png",
+                p.file_stem()
+                    .map(|s| s.to_string_lossy())
+                    .unwrap_or("refshade".into())
+            )),
+            None => PathBuf::from("refshade.png"),
+        }),
+        _ => a.output.clone(),
+    };
+    // Refuse bad output paths before any work is done.
+    let mut outputs = OutputSet::new(inputs_of(&scene));
+    for p in png.iter().chain(&a.exr).chain(&a.json) {
+        outputs.check(p)?;
+    }
+    if let Some(dir) = &a.aov {
+        check_folder("--aov", dir)?;
+    }
+    let (pool, threads) = worker_pool(a.threads)?;
+    let out = pool.install(|| compute(&scene, a.aov.is_some()))?;
+
+    let t_write = Instant::now();
+    let (w, h) = (scene.render.width, scene.render.height);
+    if let Some(p) = &png {
+        outputs.add(
+            p,
+            io::encode_png(w, h, &out.image.to_8bit(scene.render.tone)),
+        )?;
+    }
+    if let Some(p) = &a.exr {
+        outputs.add(p, io::encode_exr(w, h, io::rgb_channels(&out.image)))?;
+    }
+    let mut created_dir = None;
+    if let (Some(dir), Some(aovs)) = (&a.aov, &out.aovs) {
+        if !dir.is_dir() {
+            std::fs::create_dir(dir)
+                .with_context(|| format!("cannot create --aov folder {}", dir.display()))?;
+            created_dir = Some(dir.clone());
+        }
+        let files = io::encode_aovs(aovs)
+            .into_iter()
+            .map(|(name, bytes)| (dir.join(name), bytes));
+        for (p, bytes) in files {
+            outputs.add(&p, bytes)?;
+        }
+    }
+    let written: Vec<String> = outputs.paths().map(|p| p.display().to_string()).collect();
+    if let Err(e) = outputs.commit() {
+        if let Some(d) = created_dir {
+            let _ = std::fs::remove_dir(d);
+        }
+        return Err(e.into());
+    }
+    let write_s = t_write.elapsed().as_secs_f64();
+    if let Some(p) = &a.json {
+        let t = Timings {
+            load_s,
+            build_s: out.build_s,
+            render_s: out.render_s,
+            write_s,
+            gpu: out.gpu_timings.clone(),
+        };
+        let s = summary_of(&scene, &out, path, threads, t, written.clone());
+        let mut set = OutputSet::new(inputs_of(&scene));
+        set.add(p, serde_json::to_vec_pretty(&s).expect("serializable"))?;
+        set.commit()?;
+    }
+    for f in &written {
+        eprintln!("wrote {f}");
+    }
+    if let Some(p) = &a.json {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

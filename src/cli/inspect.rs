@@ -1,0 +1,130 @@
+//! `refshade check` and `refshade mesh`: a scene looked at without rendering it.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::{Result, anyhow};
+
+use super::{inputs_of, load};
+use crate::image::io::OutputSet;
+use crate::summary;
+
+/// A value as the scene format spells it: a keyword as its string (`local`), a table as
+/// `key = value` pairs (`shape = "icosphere", radius = 1.0, subdivisions = 4`), a keyword
+/// inside a table quoted as in the file.
+fn scene_words(v: &impl serde::Serialize) -> String {
+    use serde_json::Value;
+    fn value(v: &Value) -> String {
+        match v {
+            Value::Array(a) => format!("[{}]", a.iter().map(value).collect::<Vec<_>>().join(", ")),
+            Value::Number(n) if n.is_f64() => format!("{:?}", n.as_f64().unwrap_or(f64::NAN)),
+            other => other.to_string(),
+        }
+    }
+    match serde_json::to_value(v).expect("serializable") {
+        Value::String(s) => s,
+        Value::Object(m) => {
+            // the tag first (`shape = …`), then the parameters
+            let mut pairs: Vec<(String, String)> =
+                m.iter().map(|(k, v)| (k.clone(), value(v))).collect();
+            pairs.sort_by_key(|(k, _)| k != "shape");
+            pairs
+                .into_iter()
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+        other => value(&other),
+    }
+}
+
+pub(super) fn check(path: &Path) -> Result<ExitCode> {
+    let scene = load(Some(path))?;
+    let r = &scene.render;
+    println!(
+        "scene {} (sha256 {})",
+        scene.display_name,
+        &scene.content_hash[..16]
+    );
+    println!(
+        "image {}x{}, spp {}, model {}, viewer {}, shadows {}, two-sided {}",
+        r.width,
+        r.height,
+        r.spp,
+        r.model.name(),
+        scene_words(&r.viewer),
+        r.shadows,
+        r.two_sided
+    );
+    println!(
+        "objects: {} ({} triangles)",
+        scene.objects.len(),
+        scene.triangle_count()
+    );
+    for (i, o) in summary::objects(&scene).iter().enumerate() {
+        let src = match &o.source {
+            crate::scene::ObjectSource::Shape(s) => scene_words(s),
+            crate::scene::ObjectSource::File(p) => format!("mesh = {:?}", p.display().to_string()),
+        };
+        let n = &o.normals;
+        let normals = match n.source {
+            crate::geometry::NormalSource::Smooth => format!(
+                "normals = \"smooth\", weighting = \"{}\", crease_deg = {:?}, weld = {}",
+                scene_words(&n.weighting),
+                n.crease_deg,
+                n.weld
+            ),
+            other => format!("normals = \"{}\"", scene_words(&other)),
+        };
+        println!(
+            "  [{i}] {}: {} triangles, {} vertices; {src}; {normals}",
+            o.name, o.triangles, o.vertices
+        );
+    }
+    println!("lights: {}", scene.lights.len());
+    for (i, l) in scene.lights.iter().enumerate() {
+        println!(
+            "  [{i}] {} ({} sample(s)), attenuation {}",
+            l.kind_name(),
+            l.sample_count(),
+            if l.attenuation.is_some() { "yes" } else { "no" }
+        );
+    }
+    println!("shading plan:");
+    for reason in &scene.plan().reasons {
+        println!("  {reason}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub(super) fn mesh(path: &Path, index: usize, output: &Path) -> Result<ExitCode> {
+    let scene = load(Some(path))?;
+    let o = scene.objects.get(index).ok_or_else(|| {
+        anyhow!(
+            "--object {index}: the scene has {} object(s)",
+            scene.objects.len()
+        )
+    })?;
+    let mut out = OutputSet::new(inputs_of(&scene));
+    out.check(output)?;
+    let world = o.mesh_in(&glam::DMat4::IDENTITY);
+    let first: usize = scene.objects[..index]
+        .iter()
+        .map(|o| o.mesh.triangle_count())
+        .sum();
+    let comment = format!(
+        "refshade mesh: object {index} ({}) of {}\nworld space; triangle k here is scene triangle id {first} + k",
+        o.name, scene.display_name
+    );
+    out.add(
+        output,
+        crate::geometry::obj::write(&world, &comment).into_bytes(),
+    )?;
+    out.commit()?;
+    eprintln!(
+        "wrote {} ({} triangles)",
+        output.display(),
+        world.triangle_count()
+    );
+    Ok(ExitCode::SUCCESS)
+}
