@@ -448,6 +448,24 @@ fn camera(cx: &Ctx, c: Option<&Spanned<file::CameraFile>>) -> R<Camera> {
     Ok(cam)
 }
 
+/// A `[[light]]` table's field, required by its kind.
+fn need(
+    cx: &Ctx,
+    v: &S<[f64; 3]>,
+    span: &std::ops::Range<usize>,
+    field: &str,
+    kind: &str,
+) -> R<Spanned<[f64; 3]>> {
+    v.clone().ok_or_else(|| {
+        let f = field.rsplit('.').next().unwrap_or(field);
+        cx.err(
+            Some(span.clone()),
+            field,
+            format!("a {kind} light needs `{f}`"),
+        )
+    })
+}
+
 fn light(cx: &Ctx, l: &Spanned<file::LightFile>, i: usize) -> R<Light<f64>> {
     let span = l.span();
     let l = l.get_ref();
@@ -468,7 +486,47 @@ fn light(cx: &Ctx, l: &Spanned<file::LightFile>, i: usize) -> R<Light<f64>> {
         LightKind::Spot => "spot",
         LightKind::Area => "area",
     };
-    // fields that do not apply to this kind are errors, not silently ignored
+    light_fields_apply(cx, l, kind, kind_name, i)?;
+    let field = |v: &S<[f64; 3]>, f: &str| need(cx, v, &span, &name(f), kind_name);
+    let intensity = rgb(cx, &field(&l.intensity, "intensity")?, &name("intensity"))?;
+    let attenuation = light_attenuation(cx, l, i)?;
+    let emitter = match kind {
+        LightKind::Point => Emitter::Point {
+            position: vec3(cx, &field(&l.position, "position")?, &name("position"))?.v3(),
+        },
+        LightKind::Directional => Emitter::Directional {
+            direction: nonzero(cx, &field(&l.direction, "direction")?, &name("direction"))?
+                .normalize()
+                .v3(),
+        },
+        LightKind::Spot => spot_emitter(cx, l, &span, i)?,
+        LightKind::Area => {
+            let position = vec3(cx, &field(&l.position, "position")?, &name("position"))?;
+            let u = vec3(cx, &field(&l.u, "u")?, &name("u"))?;
+            let v_s = field(&l.v, "v")?;
+            let v = vec3(cx, &v_s, &name("v"))?;
+            if !(u.cross(v).length_squared() > 0.0) {
+                return Err(cx.at(&v_s, &name("v"), "u × v = 0: the rectangle has no area"));
+            }
+            let samples = area_samples(cx, l, &span, i)?;
+            return Ok(Light::area(position, u, v, samples, intensity, attenuation));
+        }
+    };
+    Ok(Light {
+        intensity,
+        attenuation,
+        emitter,
+    })
+}
+
+/// Fields that do not apply to a light's kind are errors, not silently ignored.
+fn light_fields_apply(
+    cx: &Ctx,
+    l: &file::LightFile,
+    kind: LightKind,
+    kind_name: &str,
+    i: usize,
+) -> R<()> {
     let present: [(&str, Option<std::ops::Range<usize>>); 8] = [
         ("position", l.position.as_ref().map(|s| s.span())),
         ("direction", l.direction.as_ref().map(|s| s.span())),
@@ -496,123 +554,309 @@ fn light(cx: &Ctx, l: &Spanned<file::LightFile>, i: usize) -> R<Light<f64>> {
             if !allowed.contains(f) {
                 return Err(cx.err(
                     Some(s.clone()),
-                    &name(f),
+                    &format!("light[{i}].{f}"),
                     format!("field `{f}` does not apply to a {kind_name} light"),
                 ));
             }
         }
     }
-    let need = |v: &S<[f64; 3]>, f: &str| -> R<Spanned<[f64; 3]>> {
-        v.clone().ok_or_else(|| {
-            cx.err(
-                Some(span.clone()),
-                &name(f),
-                format!("a {kind_name} light needs `{f}`"),
-            )
-        })
+    Ok(())
+}
+
+/// `attenuation = [c1, c2, c3]`: non-negative, not all zero (None: `f_att = 1`).
+fn light_attenuation(cx: &Ctx, l: &file::LightFile, i: usize) -> R<Option<[f64; 3]>> {
+    let name = format!("light[{i}].attenuation");
+    let Some(a) = &l.attenuation else {
+        return Ok(None);
     };
-    let intensity = rgb(cx, &need(&l.intensity, "intensity")?, &name("intensity"))?;
-    let attenuation = match &l.attenuation {
-        Some(a) => {
-            let c = rgb(cx, a, &name("attenuation"))?;
-            if c.is_zero() {
+    let c = rgb(cx, a, &name)?;
+    if c.is_zero() {
+        return Err(cx.at(
+            a,
+            &name,
+            "c1 = c2 = c3 = 0 makes f_att = 1/0 (omit the field for no attenuation)",
+        ));
+    }
+    Ok(Some(c.to_f64_array()))
+}
+
+/// A spot light's position, axis, cone (`cutoff_deg` in (0, 90]) and falloff exponent.
+fn spot_emitter(
+    cx: &Ctx,
+    l: &file::LightFile,
+    span: &std::ops::Range<usize>,
+    i: usize,
+) -> R<Emitter<f64>> {
+    let name = |f: &str| format!("light[{i}].{f}");
+    let position = vec3(
+        cx,
+        &need(cx, &l.position, span, &name("position"), "spot")?,
+        &name("position"),
+    )?;
+    let direction = need(cx, &l.direction, span, &name("direction"), "spot")?;
+    let axis = nonzero(cx, &direction, &name("direction"))?.normalize();
+    let cutoff = match &l.cutoff_deg {
+        Some(c) => {
+            let x = finite(cx, c, &name("cutoff_deg"))?;
+            if !(x > 0.0 && x <= 90.0) {
                 return Err(cx.at(
-                    a,
-                    &name("attenuation"),
-                    "c1 = c2 = c3 = 0 makes f_att = 1/0 (omit the field for no attenuation)",
+                    c,
+                    &name("cutoff_deg"),
+                    format!("{x} is outside (0, 90] degrees"),
                 ));
             }
-            Some(c.to_f64_array())
+            x
         }
-        None => None,
-    };
-    let emitter = match kind {
-        LightKind::Point => Emitter::Point {
-            position: vec3(cx, &need(&l.position, "position")?, &name("position"))?.v3(),
-        },
-        LightKind::Directional => Emitter::Directional {
-            direction: nonzero(cx, &need(&l.direction, "direction")?, &name("direction"))?
-                .normalize()
-                .v3(),
-        },
-        LightKind::Spot => {
-            let position = vec3(cx, &need(&l.position, "position")?, &name("position"))?;
-            let axis =
-                nonzero(cx, &need(&l.direction, "direction")?, &name("direction"))?.normalize();
-            let cutoff = match &l.cutoff_deg {
-                Some(c) => {
-                    let x = finite(cx, c, &name("cutoff_deg"))?;
-                    if !(x > 0.0 && x <= 90.0) {
-                        return Err(cx.at(
-                            c,
-                            &name("cutoff_deg"),
-                            format!("{x} is outside (0, 90] degrees"),
-                        ));
-                    }
-                    x
-                }
-                None => {
-                    return Err(cx.err(
-                        Some(span),
-                        &name("cutoff_deg"),
-                        "a spot light needs `cutoff_deg`",
-                    ));
-                }
-            };
-            let exponent = match &l.exponent {
-                Some(e) => non_negative(cx, e, &name("exponent"))?,
-                None => 0.0,
-            };
-            Emitter::Spot {
-                position: position.v3(),
-                axis: axis.v3(),
-                cos_cutoff: cutoff.to_radians().cos(),
-                exponent,
-            }
-        }
-        LightKind::Area => {
-            let position = vec3(cx, &need(&l.position, "position")?, &name("position"))?;
-            let u = vec3(cx, &need(&l.u, "u")?, &name("u"))?;
-            let v_s = need(&l.v, "v")?;
-            let v = vec3(cx, &v_s, &name("v"))?;
-            if !(u.cross(v).length_squared() > 0.0) {
-                return Err(cx.at(&v_s, &name("v"), "u × v = 0: the rectangle has no area"));
-            }
-            let samples = match &l.samples {
-                Some(s) => {
-                    let [a, b] = *s.get_ref();
-                    if a == 0 || b == 0 {
-                        return Err(cx.at(
-                            s,
-                            &name("samples"),
-                            "an area light needs at least 1 × 1 samples",
-                        ));
-                    }
-                    if a as u64 * b as u64 > 65536 {
-                        return Err(cx.at(
-                            s,
-                            &name("samples"),
-                            format!("{a} × {b} samples is more than 65536"),
-                        ));
-                    }
-                    [a, b]
-                }
-                None => {
-                    return Err(cx.err(
-                        Some(span),
-                        &name("samples"),
-                        "an area light needs `samples`",
-                    ));
-                }
-            };
-            return Ok(Light::area(position, u, v, samples, intensity, attenuation));
+        None => {
+            return Err(cx.err(
+                Some(span.clone()),
+                &name("cutoff_deg"),
+                "a spot light needs `cutoff_deg`",
+            ));
         }
     };
-    Ok(Light {
-        intensity,
-        attenuation,
-        emitter,
+    let exponent = match &l.exponent {
+        Some(e) => non_negative(cx, e, &name("exponent"))?,
+        None => 0.0,
+    };
+    Ok(Emitter::Spot {
+        position: position.v3(),
+        axis: axis.v3(),
+        cos_cutoff: cutoff.to_radians().cos(),
+        exponent,
     })
+}
+
+/// An area light's sample grid: at least 1 × 1, at most 65536 samples.
+fn area_samples(
+    cx: &Ctx,
+    l: &file::LightFile,
+    span: &std::ops::Range<usize>,
+    i: usize,
+) -> R<[u32; 2]> {
+    let name = format!("light[{i}].samples");
+    let Some(s) = &l.samples else {
+        return Err(cx.err(Some(span.clone()), &name, "an area light needs `samples`"));
+    };
+    let [a, b] = *s.get_ref();
+    if a == 0 || b == 0 {
+        return Err(cx.at(s, &name, "an area light needs at least 1 × 1 samples"));
+    }
+    if a as u64 * b as u64 > 65536 {
+        return Err(cx.at(s, &name, format!("{a} × {b} samples is more than 65536")));
+    }
+    Ok([a, b])
+}
+
+/// The shape parameters an object may set, where they are, and which shapes take them.
+type ShapeParams<'a> = [(&'a str, Option<std::ops::Range<usize>>, &'a [ShapeKind]); 8];
+
+fn shape_params(o: &file::ObjectFile) -> ShapeParams<'static> {
+    use ShapeKind::*;
+    [
+        (
+            "subdivisions",
+            o.subdivisions.as_ref().map(|s| s.span()),
+            &[Icosphere, Plane, Cube],
+        ),
+        (
+            "segments",
+            o.segments.as_ref().map(|s| s.span()),
+            &[UvSphere, Torus, Cylinder],
+        ),
+        (
+            "rings",
+            o.rings.as_ref().map(|s| s.span()),
+            &[UvSphere, Torus],
+        ),
+        (
+            "radius",
+            o.radius.as_ref().map(|s| s.span()),
+            &[Icosphere, UvSphere, Cylinder],
+        ),
+        (
+            "major_radius",
+            o.major_radius.as_ref().map(|s| s.span()),
+            &[Torus],
+        ),
+        (
+            "minor_radius",
+            o.minor_radius.as_ref().map(|s| s.span()),
+            &[Torus],
+        ),
+        ("size", o.size.as_ref().map(|s| s.span()), &[Plane, Cube]),
+        ("height", o.height.as_ref().map(|s| s.span()), &[Cylinder]),
+    ]
+}
+
+/// Where an object's triangles come from: the mesh, its source, its MTL materials and the
+/// name it goes by when it has none.
+type Source = (
+    geometry::SourceMesh,
+    ObjectSource,
+    Vec<Option<geometry::obj::MtlMaterial>>,
+    String,
+);
+
+/// `mesh = "…"`: the OBJ (and its MTL) read, no shape parameter allowed.
+fn mesh_source(
+    cx: &Ctx,
+    m: &Spanned<String>,
+    params: &ShapeParams,
+    i: usize,
+    warnings: &mut Vec<String>,
+) -> R<Source> {
+    let name = |f: &str| format!("object[{i}].{f}");
+    if let Some((p, Some(s), _)) = params.iter().find(|(_, s, _)| s.is_some()) {
+        return Err(cx.err(
+            Some(s.clone()),
+            &name(p),
+            format!("`{p}` is a shape parameter; it does not apply to a mesh"),
+        ));
+    }
+    let path = cx.dir.join(m.get_ref());
+    let data = geometry::obj::load(&path).map_err(|e| SceneError {
+        file: e.path.display().to_string(),
+        line: e.line,
+        field: None,
+        message: format!(
+            "{} (mesh of {} in {}, line {})",
+            e.message,
+            name("mesh"),
+            cx.file,
+            cx.line_of(m.span().start)
+        ),
+    })?;
+    warnings.extend(data.warnings.iter().cloned());
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Ok((data.mesh, ObjectSource::File(path), data.materials, stem))
+}
+
+/// `shape = "…"` and its parameters (only the shape's own, each in range), generated.
+fn shape_source(
+    cx: &Ctx,
+    o: &file::ObjectFile,
+    k: &Spanned<ShapeKind>,
+    params: &ShapeParams,
+    span: &std::ops::Range<usize>,
+    i: usize,
+) -> R<Source> {
+    let name = |f: &str| format!("object[{i}].{f}");
+    let kind = *k.get_ref();
+    for (p, s, kinds) in params {
+        if let Some(s) = s {
+            if !kinds.contains(&kind) {
+                return Err(cx.err(
+                    Some(s.clone()),
+                    &name(p),
+                    format!("`{p}` does not apply to shape {}", shape_name(kind)),
+                ));
+            }
+        }
+    }
+    let pos = |v: &S<f64>, f: &str, d: f64| -> R<f64> {
+        v.as_ref()
+            .map(|s| positive(cx, s, &name(f)))
+            .transpose()
+            .map(|x| x.unwrap_or(d))
+    };
+    let count = |v: &S<u32>, f: &str, d: u32, lo: u32, hi: u32| -> R<u32> {
+        let x = v.as_ref().map(|s| *s.get_ref()).unwrap_or(d);
+        if x < lo || x > hi {
+            let s = v.as_ref().map(|s| s.span()).unwrap_or(span.clone());
+            return Err(cx.err(Some(s), &name(f), format!("{x} is outside {lo}..={hi}")));
+        }
+        Ok(x)
+    };
+    let shape = match kind {
+        ShapeKind::Icosphere => Shape::Icosphere {
+            radius: pos(&o.radius, "radius", 1.0)?,
+            subdivisions: count(&o.subdivisions, "subdivisions", 3, 0, 10)?,
+        },
+        ShapeKind::UvSphere => Shape::UvSphere {
+            radius: pos(&o.radius, "radius", 1.0)?,
+            segments: count(&o.segments, "segments", 32, 3, 1 << 14)?,
+            rings: count(&o.rings, "rings", 16, 2, 1 << 14)?,
+        },
+        ShapeKind::Torus => Shape::Torus {
+            major_radius: pos(&o.major_radius, "major_radius", 1.0)?,
+            minor_radius: pos(&o.minor_radius, "minor_radius", 0.3)?,
+            segments: count(&o.segments, "segments", 64, 3, 1 << 14)?,
+            rings: count(&o.rings, "rings", 32, 3, 1 << 14)?,
+        },
+        ShapeKind::Plane => Shape::Plane {
+            size: pos(&o.size, "size", 2.0)?,
+            subdivisions: count(&o.subdivisions, "subdivisions", 0, 0, 13)?,
+        },
+        ShapeKind::Cube => Shape::Cube {
+            size: pos(&o.size, "size", 2.0)?,
+            subdivisions: count(&o.subdivisions, "subdivisions", 0, 0, 11)?,
+        },
+        ShapeKind::Cylinder => Shape::Cylinder {
+            radius: pos(&o.radius, "radius", 1.0)?,
+            height: pos(&o.height, "height", 2.0)?,
+            segments: count(&o.segments, "segments", 32, 3, 1 << 20)?,
+        },
+    };
+    if shape.triangle_count() > MAX_TRIANGLES {
+        return Err(cx.err(
+            Some(k.span()),
+            &name("shape"),
+            format!(
+                "{} triangles is more than {MAX_TRIANGLES}",
+                shape.triangle_count()
+            ),
+        ));
+    }
+    Ok((
+        shape.mesh(),
+        ObjectSource::Shape(shape),
+        vec![None],
+        shape.name().to_string(),
+    ))
+}
+
+/// `normals`, `weighting`, `crease_deg` (in [0, 180]) and `weld`, with their defaults.
+fn normal_options(cx: &Ctx, o: &file::ObjectFile, i: usize) -> R<NormalOptions> {
+    let name = format!("object[{i}].crease_deg");
+    let crease_deg = match &o.crease_deg {
+        Some(c) => {
+            let x = finite(cx, c, &name)?;
+            if !(0.0..=180.0).contains(&x) {
+                return Err(cx.at(c, &name, format!("{x} is outside [0, 180] degrees")));
+            }
+            x
+        }
+        None => 180.0,
+    };
+    Ok(NormalOptions {
+        source: g(&o.normals).unwrap_or(NormalSource::File),
+        weighting: g(&o.weighting).unwrap_or(Weighting::Uniform),
+        crease_deg,
+        weld: g(&o.weld).unwrap_or(true),
+    })
+}
+
+/// `[object.transform]`: `M = T·R·S` (identity without it).
+fn transform(cx: &Ctx, o: &file::ObjectFile, i: usize) -> R<glam::DMat4> {
+    let Some(t) = &o.transform else {
+        return Ok(glam::DMat4::IDENTITY);
+    };
+    let t = t.get_ref();
+    let get = |v: &S<[f64; 3]>, f: &str, d: DVec3| -> R<DVec3> {
+        v.as_ref()
+            .map(|s| vec3(cx, s, &format!("object[{i}].transform.{f}")))
+            .transpose()
+            .map(|x| x.unwrap_or(d))
+    };
+    Ok(model_matrix(
+        get(&t.scale, "scale", DVec3::ONE)?,
+        get(&t.rotate_deg, "rotate_deg", DVec3::ZERO)?,
+        get(&t.translate, "translate", DVec3::ZERO)?,
+    ))
 }
 
 fn object(
@@ -624,45 +868,7 @@ fn object(
     let span = o.span();
     let o = o.get_ref();
     let name = |f: &str| format!("object[{i}].{f}");
-    let u32_of = |v: &S<u32>| v.as_ref().map(|s| *s.get_ref());
-    // shape parameters, and which shapes take them
-    let params: [(&str, Option<std::ops::Range<usize>>, &[ShapeKind]); 8] = {
-        use ShapeKind::*;
-        [
-            (
-                "subdivisions",
-                o.subdivisions.as_ref().map(|s| s.span()),
-                &[Icosphere, Plane, Cube],
-            ),
-            (
-                "segments",
-                o.segments.as_ref().map(|s| s.span()),
-                &[UvSphere, Torus, Cylinder],
-            ),
-            (
-                "rings",
-                o.rings.as_ref().map(|s| s.span()),
-                &[UvSphere, Torus],
-            ),
-            (
-                "radius",
-                o.radius.as_ref().map(|s| s.span()),
-                &[Icosphere, UvSphere, Cylinder],
-            ),
-            (
-                "major_radius",
-                o.major_radius.as_ref().map(|s| s.span()),
-                &[Torus],
-            ),
-            (
-                "minor_radius",
-                o.minor_radius.as_ref().map(|s| s.span()),
-                &[Torus],
-            ),
-            ("size", o.size.as_ref().map(|s| s.span()), &[Plane, Cube]),
-            ("height", o.height.as_ref().map(|s| s.span()), &[Cylinder]),
-        ]
-    };
+    let params = shape_params(o);
     let (src, source, mtl, display) = match (&o.mesh, &o.shape) {
         (Some(m), Some(_)) => {
             return Err(cx.at(m, &name("mesh"), "give either `mesh` or `shape`, not both"));
@@ -674,150 +880,15 @@ fn object(
                 "an object needs `mesh` (an OBJ file) or `shape`",
             ));
         }
-        (Some(m), None) => {
-            if let Some((p, Some(s), _)) = params.iter().find(|(_, s, _)| s.is_some()) {
-                return Err(cx.err(
-                    Some(s.clone()),
-                    &name(p),
-                    format!("`{p}` is a shape parameter; it does not apply to a mesh"),
-                ));
-            }
-            let path = cx.dir.join(m.get_ref());
-            let data = geometry::obj::load(&path).map_err(|e| SceneError {
-                file: e.path.display().to_string(),
-                line: e.line,
-                field: None,
-                message: format!(
-                    "{} (mesh of {} in {}, line {})",
-                    e.message,
-                    name("mesh"),
-                    cx.file,
-                    cx.line_of(m.span().start)
-                ),
-            })?;
-            warnings.extend(data.warnings.iter().cloned());
-            let stem = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            (data.mesh, ObjectSource::File(path), data.materials, stem)
-        }
-        (None, Some(k)) => {
-            let kind = *k.get_ref();
-            for (p, s, kinds) in &params {
-                if let Some(s) = s {
-                    if !kinds.contains(&kind) {
-                        return Err(cx.err(
-                            Some(s.clone()),
-                            &name(p),
-                            format!("`{p}` does not apply to shape {}", shape_name(kind)),
-                        ));
-                    }
-                }
-            }
-            let pos = |v: &S<f64>, f: &str, d: f64| -> R<f64> {
-                v.as_ref()
-                    .map(|s| positive(cx, s, &name(f)))
-                    .transpose()
-                    .map(|x| x.unwrap_or(d))
-            };
-            let count = |v: &S<u32>, f: &str, d: u32, lo: u32, hi: u32| -> R<u32> {
-                let x = u32_of(v).unwrap_or(d);
-                if x < lo || x > hi {
-                    let s = v.as_ref().map(|s| s.span()).unwrap_or(span.clone());
-                    return Err(cx.err(Some(s), &name(f), format!("{x} is outside {lo}..={hi}")));
-                }
-                Ok(x)
-            };
-            let shape = match kind {
-                ShapeKind::Icosphere => Shape::Icosphere {
-                    radius: pos(&o.radius, "radius", 1.0)?,
-                    subdivisions: count(&o.subdivisions, "subdivisions", 3, 0, 10)?,
-                },
-                ShapeKind::UvSphere => Shape::UvSphere {
-                    radius: pos(&o.radius, "radius", 1.0)?,
-                    segments: count(&o.segments, "segments", 32, 3, 1 << 14)?,
-                    rings: count(&o.rings, "rings", 16, 2, 1 << 14)?,
-                },
-                ShapeKind::Torus => Shape::Torus {
-                    major_radius: pos(&o.major_radius, "major_radius", 1.0)?,
-                    minor_radius: pos(&o.minor_radius, "minor_radius", 0.3)?,
-                    segments: count(&o.segments, "segments", 64, 3, 1 << 14)?,
-                    rings: count(&o.rings, "rings", 32, 3, 1 << 14)?,
-                },
-                ShapeKind::Plane => Shape::Plane {
-                    size: pos(&o.size, "size", 2.0)?,
-                    subdivisions: count(&o.subdivisions, "subdivisions", 0, 0, 13)?,
-                },
-                ShapeKind::Cube => Shape::Cube {
-                    size: pos(&o.size, "size", 2.0)?,
-                    subdivisions: count(&o.subdivisions, "subdivisions", 0, 0, 11)?,
-                },
-                ShapeKind::Cylinder => Shape::Cylinder {
-                    radius: pos(&o.radius, "radius", 1.0)?,
-                    height: pos(&o.height, "height", 2.0)?,
-                    segments: count(&o.segments, "segments", 32, 3, 1 << 20)?,
-                },
-            };
-            if shape.triangle_count() > MAX_TRIANGLES {
-                return Err(cx.err(
-                    Some(k.span()),
-                    &name("shape"),
-                    format!(
-                        "{} triangles is more than {MAX_TRIANGLES}",
-                        shape.triangle_count()
-                    ),
-                ));
-            }
-            (
-                shape.mesh(),
-                ObjectSource::Shape(shape),
-                vec![None],
-                shape.name().to_string(),
-            )
-        }
+        (Some(m), None) => mesh_source(cx, m, &params, i, warnings)?,
+        (None, Some(k)) => shape_source(cx, o, k, &params, &span, i)?,
     };
-    let crease_deg = match &o.crease_deg {
-        Some(c) => {
-            let x = finite(cx, c, &name("crease_deg"))?;
-            if !(0.0..=180.0).contains(&x) {
-                return Err(cx.at(
-                    c,
-                    &name("crease_deg"),
-                    format!("{x} is outside [0, 180] degrees"),
-                ));
-            }
-            x
-        }
-        None => 180.0,
-    };
-    let normal_options = NormalOptions {
-        source: g(&o.normals).unwrap_or(NormalSource::File),
-        weighting: g(&o.weighting).unwrap_or(Weighting::Uniform),
-        crease_deg,
-        weld: g(&o.weld).unwrap_or(true),
-    };
+    let normal_options = normal_options(cx, o, i)?;
     let mesh = geometry::normals::build(&src, &normal_options).map_err(|e| {
         let s = o.normals.as_ref().map(|s| s.span()).unwrap_or(span.clone());
         cx.err(Some(s), &name("normals"), e.to_string())
     })?;
-    let world_from_object = match &o.transform {
-        Some(t) => {
-            let t = t.get_ref();
-            let get = |v: &S<[f64; 3]>, f: &str, d: DVec3| -> R<DVec3> {
-                v.as_ref()
-                    .map(|s| vec3(cx, s, &name(&format!("transform.{f}"))))
-                    .transpose()
-                    .map(|x| x.unwrap_or(d))
-            };
-            model_matrix(
-                get(&t.scale, "scale", DVec3::ONE)?,
-                get(&t.rotate_deg, "rotate_deg", DVec3::ZERO)?,
-                get(&t.translate, "translate", DVec3::ZERO)?,
-            )
-        }
-        None => glam::DMat4::IDENTITY,
-    };
+    let world_from_object = transform(cx, o, i)?;
     let materials = mtl
         .iter()
         .map(|m| material(cx, m.as_ref(), o.material.as_ref(), i, &display))
