@@ -1,7 +1,8 @@
 //! A pixel canvas for plotters charts, so every plot can also be written as PNG without a
-//! system font: shapes go through plotters' own pixel rasterization, text through the
-//! public-domain 8×8 bitmap font of the `font8x8` crate (ASCII; other characters print as
-//! `?`), scaled by whole pixels.
+//! system font: shapes go through plotters' own pixel rasterization, text through an
+//! antialiased outline font embedded in the binary — Hack Regular (Source Foundry: MIT
+//! License, with the Bitstream Vera License for the Vera glyphs it derives from), as the
+//! `epaint_default_fonts` crate ships it — rasterized by `ab_glyph` (coverage as alpha).
 //!
 //! The same drawing code runs on plotters' `SVGBackend` and on [`Canvas`], so the SVG and the
 //! PNG of a plot show the same chart.
@@ -44,20 +45,47 @@ pub fn png<E>(
     Ok(crate::image::io::encode_png(width, height, &rgb))
 }
 
-/// Glyph pixels per font pixel for a plotters font size (points ≈ pixels): 8-px glyphs up to
-/// size 14, 16-px above, and so on.
-fn glyph_scale(size: f64) -> i32 {
-    ((size / 11.0).round() as i32).max(1)
+/// The embedded face.
+fn face() -> &'static ab_glyph::FontRef<'static> {
+    static FACE: std::sync::OnceLock<ab_glyph::FontRef<'static>> = std::sync::OnceLock::new();
+    FACE.get_or_init(|| {
+        ab_glyph::FontRef::try_from_slice(epaint_default_fonts::HACK_REGULAR)
+            .expect("the embedded font parses")
+    })
 }
 
-/// The 8×8 glyph of `c` (row-major, bit 0 = leftmost pixel).
-fn glyph(c: char) -> [u8; 8] {
-    let i = if c.is_ascii() {
-        c as usize
-    } else {
-        '?' as usize
-    };
-    font8x8::legacy::BASIC_LEGACY[i]
+/// A line of text laid out at a plotters font size (points taken as pixels: the glyphs'
+/// ascent-to-descent height): each glyph's outline placed on the baseline `y = ascent`,
+/// its pen advanced by the face's advances and kerning.
+struct Line {
+    glyphs: Vec<ab_glyph::OutlinedGlyph>,
+    width: f32,
+    height: f32,
+}
+
+fn layout(text: &str, size: f64) -> Line {
+    use ab_glyph::{Font, ScaleFont};
+    let font = face().as_scaled(ab_glyph::PxScale::from(size.max(1.0) as f32));
+    let (ascent, height) = (font.ascent(), font.ascent() - font.descent());
+    let (mut x, mut prev) = (0.0f32, None);
+    let mut glyphs = Vec::new();
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = prev {
+            x += font.kern(p, id);
+        }
+        let g = id.with_scale_and_position(font.scale(), ab_glyph::point(x, ascent));
+        x += font.h_advance(id);
+        prev = Some(id);
+        if let Some(o) = face().outline_glyph(g) {
+            glyphs.push(o);
+        }
+    }
+    Line {
+        glyphs,
+        width: x,
+        height,
+    }
 }
 
 impl DrawingBackend for Canvas<'_> {
@@ -101,8 +129,8 @@ impl DrawingBackend for Canvas<'_> {
         if colour.alpha == 0.0 {
             return Ok(());
         }
-        let s = glyph_scale(style.size());
-        let (w, h) = (8 * s * text.chars().count() as i32, 8 * s);
+        let line = layout(text, style.size());
+        let (w, h) = (line.width.round() as i32, line.height.round() as i32);
         // the anchor, in the text's own (unrotated) frame
         let dx = match style.anchor().h_pos {
             HPos::Left => 0,
@@ -115,22 +143,22 @@ impl DrawingBackend for Canvas<'_> {
             VPos::Bottom => -h,
         };
         let rotate = style.transform();
-        for (n, c) in text.chars().enumerate() {
-            for (row, bits) in glyph(c).into_iter().enumerate() {
-                for col in 0..8 {
-                    if bits >> col & 1 == 0 {
-                        continue;
-                    }
-                    for sy in 0..s {
-                        for sx in 0..s {
-                            let x = dx + (n as i32 * 8 + col) * s + sx;
-                            let y = dy + row as i32 * s + sy;
-                            let (x, y) = rotate.transform(x, y);
-                            self.draw_pixel((pos.0 + x, pos.1 + y), colour)?;
-                        }
-                    }
+        for g in &line.glyphs {
+            let b = g.px_bounds();
+            let (x0, y0) = (b.min.x.floor() as i32, b.min.y.floor() as i32);
+            let mut result = Ok(());
+            g.draw(|gx, gy, coverage| {
+                if coverage <= 0.0 || result.is_err() {
+                    return;
                 }
-            }
+                let (x, y) = rotate.transform(dx + x0 + gx as i32, dy + y0 + gy as i32);
+                let c = BackendColor {
+                    alpha: colour.alpha * coverage.min(1.0) as f64,
+                    rgb: colour.rgb,
+                };
+                result = self.draw_pixel((pos.0 + x, pos.1 + y), c);
+            });
+            result?;
         }
         Ok(())
     }
@@ -140,8 +168,8 @@ impl DrawingBackend for Canvas<'_> {
         text: &str,
         style: &S,
     ) -> Result<(u32, u32), DrawingErrorKind<Infallible>> {
-        let s = glyph_scale(style.size()) as u32;
-        Ok((8 * s * text.chars().count() as u32, 8 * s))
+        let line = layout(text, style.size());
+        Ok((line.width.ceil() as u32, line.height.ceil() as u32))
     }
 }
 
@@ -151,26 +179,43 @@ mod tests {
     use plotters::prelude::*;
 
     #[test]
-    fn text_lands_at_its_anchor_and_scales() {
-        let mut buf = vec![[255; 3]; 64 * 32];
-        let mut c = Canvas::new(64, 32, &mut buf);
-        let style = TextStyle::from(("sans-serif", 10).into_font()).color(&BLACK);
-        c.draw_text("I", &style, (10, 5)).unwrap();
-        // 'I' of font8x8: rows 0..6 set, columns 1..4; row 7 empty
-        let size = c.estimate_text_size("abc", &style).unwrap();
-        assert_eq!(size, (24, 8));
-        let big = TextStyle::from(("sans-serif", 22).into_font());
-        assert_eq!(c.estimate_text_size("abc", &big).unwrap(), (48, 16));
-        let dark = |x: usize, y: usize| buf[y * 64 + x][0] < 128;
-        let ink: Vec<(usize, usize)> = (0..32)
-            .flat_map(|y| (0..64).map(move |x| (x, y)))
-            .filter(|&(x, y)| dark(x, y))
+    fn text_lands_inside_its_box_antialiased_and_scales() {
+        let (w, h) = (120usize, 40usize);
+        let mut buf = vec![[255; 3]; w * h];
+        let mut c = Canvas::new(w as u32, h as u32, &mut buf);
+        let style = TextStyle::from(("sans-serif", 14).into_font()).color(&BLACK);
+        let (tw, th) = c.estimate_text_size("Error", &style).unwrap();
+        c.draw_text("Error", &style, (10, 5)).unwrap();
+        // Hack is monospaced: 5 advances of 0.6 em; the box is ascent to descent
+        assert!((34..=46).contains(&tw) && (13..=18).contains(&th), "{tw}×{th}");
+        let big = TextStyle::from(("sans-serif", 28).into_font());
+        let (bw, bh) = c.estimate_text_size("Error", &big).unwrap();
+        assert!(bw.abs_diff(2 * tw) <= 2 && bh.abs_diff(2 * th) <= 2, "{bw}×{bh}");
+        let ink: Vec<(usize, usize, u8)> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| (x, y, buf[y * w + x][0]))
+            .filter(|p| p.2 < 255)
             .collect();
-        assert!(!ink.is_empty());
-        assert!(
-            ink.iter()
-                .all(|&(x, y)| (10..18).contains(&x) && (5..13).contains(&y))
-        );
+        assert!(ink.len() > 50);
+        // every inked pixel in the box the layout reported, at the anchor (top left)
+        assert!(ink.iter().all(|&(x, y, _)| (10..10 + tw as usize).contains(&x)
+            && (5..5 + th as usize).contains(&y)));
+        // antialiased: grey edges beside full ink
+        assert!(ink.iter().any(|p| p.2 < 40) && ink.iter().any(|p| (60..200).contains(&p.2)));
+        // rotated by 90°: the same ink, taller than wide
+        let mut rot = vec![[255; 3]; 60 * 120];
+        let mut c = Canvas::new(60, 120, &mut rot);
+        let up = style.transform(FontTransform::Rotate90);
+        c.draw_text("Error", &up, (30, 10)).unwrap();
+        let (mut xs, mut ys) = (Vec::new(), Vec::new());
+        for (i, p) in rot.iter().enumerate() {
+            if p[0] < 128 {
+                xs.push(i % 60);
+                ys.push(i / 60);
+            }
+        }
+        let span = |v: &[usize]| v.iter().max().unwrap() - v.iter().min().unwrap();
+        assert!(span(&ys) > 2 * span(&xs), "{} × {}", span(&xs), span(&ys));
     }
 
     #[test]
