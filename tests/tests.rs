@@ -20,6 +20,8 @@ mod gpu;
 mod normals;
 /// Other renderers' images: formats, encodings, alpha, the measures without their AOVs.
 mod outside;
+/// A portable build renders the same bits as the native one.
+mod portable;
 /// Property tests of the illumination model.
 mod properties;
 /// The rasterizer: coverage, agreement with the reference, interpolation, clipping.

@@ -187,10 +187,16 @@ mod tests {
         let (tw, th) = c.estimate_text_size("Error", &style).unwrap();
         c.draw_text("Error", &style, (10, 5)).unwrap();
         // Hack is monospaced: 5 advances of 0.6 em; the box is ascent to descent
-        assert!((34..=46).contains(&tw) && (13..=18).contains(&th), "{tw}×{th}");
+        assert!(
+            (34..=46).contains(&tw) && (13..=18).contains(&th),
+            "{tw}×{th}"
+        );
         let big = TextStyle::from(("sans-serif", 28).into_font());
         let (bw, bh) = c.estimate_text_size("Error", &big).unwrap();
-        assert!(bw.abs_diff(2 * tw) <= 2 && bh.abs_diff(2 * th) <= 2, "{bw}×{bh}");
+        assert!(
+            bw.abs_diff(2 * tw) <= 2 && bh.abs_diff(2 * th) <= 2,
+            "{bw}×{bh}"
+        );
         let ink: Vec<(usize, usize, u8)> = (0..h)
             .flat_map(|y| (0..w).map(move |x| (x, y)))
             .map(|(x, y)| (x, y, buf[y * w + x][0]))
@@ -198,8 +204,11 @@ mod tests {
             .collect();
         assert!(ink.len() > 50);
         // every inked pixel in the box the layout reported, at the anchor (top left)
-        assert!(ink.iter().all(|&(x, y, _)| (10..10 + tw as usize).contains(&x)
-            && (5..5 + th as usize).contains(&y)));
+        assert!(
+            ink.iter()
+                .all(|&(x, y, _)| (10..10 + tw as usize).contains(&x)
+                    && (5..5 + th as usize).contains(&y))
+        );
         // antialiased: grey edges beside full ink
         assert!(ink.iter().any(|p| p.2 < 40) && ink.iter().any(|p| (60..200).contains(&p.2)));
         // rotated by 90°: the same ink, taller than wide
