@@ -516,10 +516,7 @@ fn wgsl_illuminate_matches_rust() {
 /// Every scene of scenes/ (with scenes/shared/ when ../shared/meshes is there), at 200×150,
 /// one sample, no shadows (no rasterizer casts them).
 fn gpu_scenes() -> Vec<(std::path::PathBuf, Scene)> {
-    let shared = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/meshes")
-        .is_dir();
-    crate::common::scene_files(shared)
+    crate::common::loadable_scene_files()
         .into_iter()
         .map(|p| {
             let mut s = Scene::load(&p).unwrap();

@@ -25,7 +25,7 @@ fn a_portable_build_renders_the_same_bits_as_the_native_one() {
     };
     let d = tempfile::tempdir().unwrap();
     let d = d.path();
-    let (mut compared, scenes) = (0, crate::common::scene_files(true));
+    let (mut compared, scenes) = (0, crate::common::loadable_scene_files());
     for scene in &scenes {
         let s = scene.display().to_string();
         for args in [
@@ -64,5 +64,9 @@ fn a_portable_build_renders_the_same_bits_as_the_native_one() {
         }
     }
     eprintln!("{compared} renders bit-identical between the portable and native builds");
-    assert!(scenes.len() >= 28 && compared == 5 * scenes.len());
+    assert!(
+        scenes.len() >= 28 && compared == 5 * scenes.len(),
+        "{} scenes",
+        scenes.len()
+    );
 }

@@ -603,7 +603,7 @@ fn bit_identical_for_any_thread_count() {
 /// specular icosphere, −1.4e-7 of diffuse on the bunny), in both interpolations.
 #[test]
 fn gouraud_terms_are_never_negative_on_the_scenes() {
-    for path in crate::common::scene_files(true) {
+    for path in crate::common::loadable_scene_files() {
         let s = Scene::load(&path).unwrap();
         for interpolation in [Interpolation::Perspective, Interpolation::Screen] {
             let o = raster::render(

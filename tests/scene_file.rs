@@ -16,9 +16,7 @@ fn scene_files() -> Vec<PathBuf> {
 fn every_scene_renders_without_nan_or_inf() {
     let files = scene_files();
     assert!(files.len() >= 20, "only {} scenes", files.len());
-    let shared = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/meshes")
-        .is_dir();
+    let shared = crate::common::shared_meshes();
     for f in files {
         if f.components().any(|c| c.as_os_str() == "shared") && !shared {
             eprintln!("skipping {} (no ../shared/meshes)", f.display());

@@ -59,6 +59,19 @@ pub fn px(im: &refshade::image::Image, x: u32, y: u32) -> [f64; 3] {
     im.get(x, y).map(|v| v as f64)
 }
 
+/// Whether `../shared/meshes` (the real OBJ meshes scenes/shared/ reads) is beside the repo.
+pub fn shared_meshes() -> bool {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/meshes")
+        .is_dir()
+}
+
+/// Every scene file that can load here: scenes/, with scenes/shared/ when
+/// `../shared/meshes` is there (CI has it).
+pub fn loadable_scene_files() -> Vec<std::path::PathBuf> {
+    scene_files(shared_meshes())
+}
+
 /// Every scene file under scenes/, sorted; with `shared = false`, without scenes/shared/
 /// (those need ../shared/meshes).
 pub fn scene_files(shared: bool) -> Vec<std::path::PathBuf> {
