@@ -149,7 +149,7 @@ fn check_prints_the_plan_without_rendering() {
         "{out}"
     );
     assert!(out.contains(r#"normals = "file""#), "{out}");
-    for debug in ["Local", "Icosphere {", "File", "Smooth"] {
+    for debug in ["Local", "Icosphere", "File", "Smooth"] {
         assert!(!out.contains(debug), "{debug:?} in {out}");
     }
     assert_eq!(

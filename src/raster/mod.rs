@@ -238,53 +238,8 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
         ..Default::default()
     };
 
-    // Setup, in parallel over chunks of triangles, concatenated in triangle order.
-    let screen = Screen::new(w, h);
-    let chunks: Vec<(Vec<Setup>, SetupCounts)> = prep
-        .triangles
-        .par_chunks(4096)
-        .enumerate()
-        .map(|(ci, chunk)| {
-            let mut out = Vec::with_capacity(chunk.len());
-            let mut c = SetupCounts::default();
-            for (k, tri) in chunk.iter().enumerate() {
-                let t = ci * 4096 + k;
-                if !prep.valid[t] {
-                    c.degenerate += 1;
-                    continue;
-                }
-                let s = screen.setup(t as u32, tri.map(|i| prep.clip[i as usize]), &mut out);
-                c.clipped += s.clipped;
-                c.culled += s.culled;
-                c.degenerate += s.degenerate;
-            }
-            (out, c)
-        })
-        .collect();
-    let mut pieces = Vec::with_capacity(prep.triangles.len());
-    for (s, c) in chunks {
-        pieces.extend(s);
-        counts.clipped_triangles += c.clipped;
-        counts.culled_triangles += c.culled;
-        counts.degenerate_triangles += c.degenerate;
-    }
-    counts.pieces = pieces.len() as u64;
-
-    // Lighting that does not depend on pixels: per triangle (flat) or per vertex (Gouraud).
-    let mut drawn = vec![false; prep.triangles.len()];
-    for s in &pieces {
-        drawn[s.triangle as usize] = true;
-    }
-    let mut used = vec![false; prep.pos.len()];
-    for (t, tri) in prep.triangles.iter().enumerate() {
-        if drawn[t] {
-            counts.drawn_triangles += 1;
-            for &v in tri {
-                used[v as usize] = true;
-            }
-        }
-    }
-    counts.drawn_vertices = used.iter().filter(|&&u| u).count() as u64;
+    let pieces = setup_pieces(&prep, &Screen::new(w, h), &mut counts);
+    let drawn = mark_drawn(&prep, &pieces, &mut counts);
     let lit = Lit::compute(opt.shading, rs.flat_at, &prep, &shader, &drawn);
     counts.illumination_evaluations += lit.evaluations;
 
@@ -344,6 +299,61 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
         build_s,
         render_s: t1.elapsed().as_secs_f64(),
     }
+}
+
+/// Every triangle's screen pieces (clipped, snapped), set up in parallel over chunks of
+/// triangles and concatenated in triangle order; the clip, cull and degenerate counts.
+fn setup_pieces(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) -> Vec<Setup> {
+    let chunks: Vec<(Vec<Setup>, SetupCounts)> = prep
+        .triangles
+        .par_chunks(4096)
+        .enumerate()
+        .map(|(ci, chunk)| {
+            let mut out = Vec::with_capacity(chunk.len());
+            let mut c = SetupCounts::default();
+            for (k, tri) in chunk.iter().enumerate() {
+                let t = ci * 4096 + k;
+                if !prep.valid[t] {
+                    c.degenerate += 1;
+                    continue;
+                }
+                let s = screen.setup(t as u32, tri.map(|i| prep.clip[i as usize]), &mut out);
+                c.clipped += s.clipped;
+                c.culled += s.culled;
+                c.degenerate += s.degenerate;
+            }
+            (out, c)
+        })
+        .collect();
+    let mut pieces = Vec::with_capacity(prep.triangles.len());
+    for (s, c) in chunks {
+        pieces.extend(s);
+        counts.clipped_triangles += c.clipped;
+        counts.culled_triangles += c.culled;
+        counts.degenerate_triangles += c.degenerate;
+    }
+    counts.pieces = pieces.len() as u64;
+    pieces
+}
+
+/// Which triangles have a piece on the pixel grid (only those are lit before
+/// rasterization); the drawn triangle and vertex counts.
+fn mark_drawn(prep: &Prepared, pieces: &[Setup], counts: &mut RasterCounts) -> Vec<bool> {
+    let mut drawn = vec![false; prep.triangles.len()];
+    for s in pieces {
+        drawn[s.triangle as usize] = true;
+    }
+    let mut used = vec![false; prep.pos.len()];
+    for (t, tri) in prep.triangles.iter().enumerate() {
+        if drawn[t] {
+            counts.drawn_triangles += 1;
+            for &v in tri {
+                used[v as usize] = true;
+            }
+        }
+    }
+    counts.drawn_vertices = used.iter().filter(|&&u| u).count() as u64;
+    drawn
 }
 
 /// Terms computed before rasterization.
