@@ -66,19 +66,28 @@ fn all_paths_with(s: &Scene, jump: f64) -> Vec<Frame> {
     v
 }
 
+/// A frame's float buffers: the beauty image, the four terms, the background's share and
+/// the normal.
+fn buffers(f: &Frame) -> [(&'static str, &Image); 7] {
+    let a = &f.aovs;
+    [
+        ("beauty", &f.image),
+        ("emissive", &a.emissive),
+        ("ambient", &a.ambient),
+        ("diffuse", &a.diffuse),
+        ("specular", &a.specular),
+        ("background", &a.background),
+        ("normal", &a.normal),
+    ]
+}
+
 /// Every term of every path is ≥ 0, as the model's terms are: an interpolated one stays in
 /// the range of the values it interpolates (Gouraud's weights are convex), whatever the
 /// light's angle or intensity.
 fn never_negative(case: &str, frames: &[Frame]) {
     for f in frames {
-        let a = &f.aovs;
-        for (name, im) in [
-            ("beauty", &f.image),
-            ("emissive", &a.emissive),
-            ("ambient", &a.ambient),
-            ("diffuse", &a.diffuse),
-            ("specular", &a.specular),
-        ] {
+        // the beauty image and the four terms
+        for (name, im) in &buffers(f)[..5] {
             if let Some((i, p)) = im
                 .pixels
                 .iter()
@@ -128,15 +137,7 @@ fn reference_f32(s: &Scene) -> raycast::RenderOutput {
 fn check_finite(case: &str, frames: &[Frame], max: f32) {
     for f in frames {
         let a = &f.aovs;
-        for (name, im) in [
-            ("beauty", &f.image),
-            ("emissive", &a.emissive),
-            ("ambient", &a.ambient),
-            ("diffuse", &a.diffuse),
-            ("specular", &a.specular),
-            ("background", &a.background),
-            ("normal", &a.normal),
-        ] {
+        for (name, im) in buffers(f) {
             for (i, p) in im.pixels.iter().enumerate() {
                 for &c in p {
                     assert!(c.is_finite(), "{case}, {}: {name} pixel {i} = {c}", f.path);

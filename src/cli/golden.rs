@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -174,19 +174,6 @@ fn write_manifest(dir: &Path, m: &Manifest) -> Result<()> {
     Ok(())
 }
 
-/// First Ctrl-C: no new scene starts (those under way finish and are recorded). A second:
-/// leave at once (the manifest on disk lists every scene finished).
-fn stop_on_ctrl_c() -> &'static AtomicBool {
-    static STOP: AtomicBool = AtomicBool::new(false);
-    let _ = ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("\ninterrupted: finishing the scenes under way (Ctrl-C again to quit now)");
-    });
-    &STOP
-}
-
 pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
     let dir = &a.output;
     if a.merge {
@@ -241,7 +228,7 @@ pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
     let skipped = manifest.scenes.len();
     write_manifest(dir, &manifest)?;
     let (pool, threads) = super::worker_pool(a.threads)?;
-    let stop = stop_on_ctrl_c();
+    let stop = super::stop_on_ctrl_c("the scenes under way");
     let progress = crate::progress::Progress::new(todo.len() as u64, "references", true);
     let manifest = Mutex::new(manifest);
     let errors: Vec<String> = pool.install(|| {

@@ -180,6 +180,22 @@ fn check_folder(flag: &str, dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// First Ctrl-C: the flag is set, and the command finishes `what` (the work under way) and
+/// writes what is done. A second: leave at once (every file on disk is complete, written
+/// atomically).
+fn stop_on_ctrl_c(what: &'static str) -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing {what} (Ctrl-C again to quit now)");
+    });
+    stop
+}
+
 /// A finite number > 0.
 fn positive(flag: &str, v: f64) -> Result<()> {
     if !(v > 0.0 && v.is_finite()) {

@@ -3,8 +3,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
@@ -158,22 +157,6 @@ fn analytic_possible(scene: &Scene) -> Result<(), crate::raycast::analytic::NoAn
     .map(|_| ())
 }
 
-/// First Ctrl-C: the flag is set (finish the configuration under way, then write what is
-/// done). A second one: leave at once (the CSV holds every finished row).
-fn stop_on_ctrl_c() -> Arc<AtomicBool> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let _ = ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!(
-            "\ninterrupted: finishing the configuration under way (Ctrl-C again to quit now)"
-        );
-    });
-    stop
-}
-
 pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     super::positive("--ppd", a.ppd)?;
     if a.repeat == 0 {
@@ -242,7 +225,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     csv.write_all(sweep::csv_header().as_bytes())
         .with_context(|| format!("cannot write {}", csv_path.display()))?;
 
-    let stop = stop_on_ctrl_c();
+    let stop = super::stop_on_ctrl_c("the configuration under way");
     let result = pool.install(|| {
         sweep::run(
             &scene,
@@ -265,27 +248,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
             csv_path.display()
         )));
     }
-    let frontiers = sweep::frontiers(&sweep);
-    let plots = sweep::plots::files(&sweep).map_err(|e| anyhow!("drawing the plots: {e}"))?;
-    let columns: Vec<serde_json::Value> = sweep::COLUMNS
-        .iter()
-        .map(|c| serde_json::json!({"name": c.0, "meaning": c.1}))
-        .collect();
-    let json = serde_json::json!({
-        "sweep": &sweep,
-        "frontiers": frontiers,
-        "csv_columns": columns,
-        "plots": plots.iter().map(|p| p.0.clone()).collect::<Vec<_>>(),
-    });
-    let mut outputs = OutputSet::new(super::inputs_of(&scene));
-    for (name, bytes) in plots {
-        outputs.add(&dir.join(name), bytes)?;
-    }
-    outputs.add(
-        &dir.join("sweep.json"),
-        serde_json::to_vec_pretty(&json).expect("serializable"),
-    )?;
-    outputs.commit()?;
+    let frontiers = write_results(dir, &scene, &sweep)?;
     print_frontiers(&sweep, &frontiers);
     eprintln!(
         "wrote {} ({} rows), sweep.json and the plots in {} s",
@@ -299,6 +262,37 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Writes DIR/sweep.json (every figure, the frontiers, the columns) and the plots, together;
+/// the Pareto frontiers.
+fn write_results(
+    dir: &std::path::Path,
+    scene: &crate::scene::Scene,
+    sweep: &sweep::Sweep,
+) -> Result<Vec<sweep::Frontier>> {
+    let frontiers = sweep::frontiers(sweep);
+    let plots = sweep::plots::files(sweep).map_err(|e| anyhow!("drawing the plots: {e}"))?;
+    let columns: Vec<serde_json::Value> = sweep::COLUMNS
+        .iter()
+        .map(|c| serde_json::json!({"name": c.0, "meaning": c.1}))
+        .collect();
+    let json = serde_json::json!({
+        "sweep": sweep,
+        "frontiers": frontiers,
+        "csv_columns": columns,
+        "plots": plots.iter().map(|p| p.0.clone()).collect::<Vec<_>>(),
+    });
+    let mut outputs = OutputSet::new(super::inputs_of(scene));
+    for (name, bytes) in plots {
+        outputs.add(&dir.join(name), bytes)?;
+    }
+    outputs.add(
+        &dir.join("sweep.json"),
+        serde_json::to_vec_pretty(&json).expect("serializable"),
+    )?;
+    outputs.commit()?;
+    Ok(frontiers)
 }
 
 fn print_frontiers(s: &sweep::Sweep, frontiers: &[sweep::Frontier]) {
