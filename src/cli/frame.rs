@@ -287,7 +287,7 @@ pub(super) fn run_frame(
         _ => a.output.clone(),
     };
     // Refuse bad output paths before any work is done.
-    let mut outputs = OutputSet::new(inputs_of(&scene));
+    let outputs = OutputSet::new(inputs_of(&scene));
     for p in png.iter().chain(&a.exr).chain(&a.json) {
         outputs.check(p)?;
     }
@@ -299,14 +299,15 @@ pub(super) fn run_frame(
 
     let t_write = Instant::now();
     let (w, h) = (scene.render.width, scene.render.height);
+    let mut pending = Vec::new();
     if let Some(p) = &png {
-        outputs.add(
-            p,
-            io::encode_png(w, h, &out.image.to_8bit(scene.render.tone)),
-        )?;
+        let (image, tone) = (&out.image, scene.render.tone);
+        pending.push(io::Pending::new(p, move || {
+            io::encode_png(w, h, &image.to_8bit(tone))
+        }));
     }
     if let Some(p) = &a.exr {
-        outputs.add(p, io::encode_exr(w, h, io::rgb_channels(&out.image)))?;
+        pending.push(io::pending_rgb_exr(p, &out.image));
     }
     let mut created_dir = None;
     if let (Some(dir), Some(aovs)) = (&a.aov, &out.aovs) {
@@ -315,15 +316,11 @@ pub(super) fn run_frame(
                 .with_context(|| format!("cannot create --aov folder {}", dir.display()))?;
             created_dir = Some(dir.clone());
         }
-        let files = io::encode_aovs(aovs)
-            .into_iter()
-            .map(|(name, bytes)| (dir.join(name), bytes));
-        for (p, bytes) in files {
-            outputs.add(&p, bytes)?;
-        }
+        pending.extend(io::pending_aovs(dir, aovs));
     }
-    let written: Vec<String> = outputs.paths().map(|p| p.display().to_string()).collect();
-    if let Err(e) = outputs.commit() {
+    let written: Vec<String> = pending.iter().map(|p| p.path().display().to_string()).collect();
+    // the files are encoded and written on the run's workers (--threads holds for them too)
+    if let Err(e) = pool.install(|| outputs.commit_with(pending)) {
         if let Some(d) = created_dir {
             let _ = std::fs::remove_dir(d);
         }

@@ -120,7 +120,7 @@ fn render_one(dir: &Path, name: &str, path: &Path, threads: usize) -> Result<Ent
     let mut files: Vec<(String, Vec<u8>)> = vec![
         (
             format!("{name}/reference.exr"),
-            io::encode_exr(w, h, io::rgb_channels(&frame.image)),
+            io::encode_rgb_exr(&frame.image),
         ),
         (
             format!("{name}/reference.png"),

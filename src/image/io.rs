@@ -5,11 +5,12 @@
 //! and then renamed over it. A failed or interrupted run therefore never leaves a truncated
 //! file, and an existing file is never half overwritten.
 
-use std::io::{Cursor, Write};
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use exr::prelude as x;
-use exr::prelude::{ReadChannels, ReadLayers, WritableImage};
+use exr::prelude::{ReadChannels, ReadLayers};
 
 use super::{Aovs, Image};
 
@@ -41,45 +42,39 @@ pub fn encode_png(width: u32, height: u32, pixels: &[[u8; 3]]) -> Vec<u8> {
     out
 }
 
-/// One channel of an EXR file.
-pub enum Channel<'a> {
-    /// 32-bit float samples.
-    F32(&'a str, Vec<f32>),
-    /// 32-bit unsigned integer samples.
-    U32(&'a str, Vec<u32>),
+pub use super::openexr::{Channel, Samples};
+
+/// Encodes a single-part EXR (OpenEXR's ZIP compression, blocks compressed in parallel; see
+/// [`super::openexr`]) with the given channels, row 0 at the top.
+pub fn encode_exr(width: u32, height: u32, channels: &[Channel]) -> Vec<u8> {
+    super::openexr::encode(width, height, channels)
 }
 
-/// Encodes a single-layer EXR (ZIP compression) with the given channels, row 0 at the top.
-pub fn encode_exr(width: u32, height: u32, channels: Vec<Channel>) -> Vec<u8> {
-    let list: Vec<x::AnyChannel<x::FlatSamples>> = channels
-        .into_iter()
-        .map(|c| match c {
-            Channel::F32(n, v) => x::AnyChannel::new(n, x::FlatSamples::F32(v)),
-            Channel::U32(n, v) => x::AnyChannel::new(n, x::FlatSamples::U32(v)),
-        })
-        .collect();
-    let layer = x::Layer::new(
-        (width as usize, height as usize),
-        x::LayerAttributes::default(),
-        x::Encoding::SMALL_LOSSLESS,
-        x::AnyChannels::sort(x::SmallVec::from_vec(list)),
-    );
-    let mut buf = Cursor::new(Vec::new());
-    x::Image::from_layer(layer)
-        .write()
-        .to_buffered(&mut buf)
-        .expect("encoding an EXR into memory cannot fail for a consistent buffer");
-    buf.into_inner()
+/// An RGB float image as EXR channels R, G, B (borrowed, not copied).
+pub fn rgb_channels(im: &Image) -> [Channel<'_>; 3] {
+    let data = im.pixels.as_flattened();
+    let ch = |name, offset| Channel {
+        name,
+        samples: Samples::F32 {
+            data,
+            stride: 3,
+            offset,
+        },
+    };
+    [ch("R", 0), ch("G", 1), ch("B", 2)]
 }
 
-/// An RGB float image as EXR channels R, G, B.
-pub fn rgb_channels(im: &Image) -> Vec<Channel<'static>> {
-    let ch = |k: usize| im.pixels.iter().map(|p| p[k]).collect();
-    vec![
-        Channel::F32("R", ch(0)),
-        Channel::F32("G", ch(1)),
-        Channel::F32("B", ch(2)),
-    ]
+/// An RGB float image as a colour EXR file.
+pub fn encode_rgb_exr(im: &Image) -> Vec<u8> {
+    encode_exr(im.width, im.height, &rgb_channels(im))
+}
+
+/// An RGB float image as a colour EXR file at `path`, encoded as it is written when the
+/// [`OutputSet`] is committed.
+pub fn pending_rgb_exr<'a>(path: &Path, im: &'a Image) -> Pending<'a> {
+    Pending::streamed(path, move |out| {
+        super::openexr::write(im.width, im.height, &rgb_channels(im), out)
+    })
 }
 
 /// The channels of an EXR file, by name.
@@ -168,22 +163,46 @@ pub const AOV_FILES: [&str; 9] = [
     "depth.exr",
 ];
 
-/// Encodes every AOV buffer as the files of [`AOV_FILES`], in that order.
-pub fn encode_aovs(a: &Aovs) -> Vec<(&'static str, Vec<u8>)> {
-    let (w, h) = (a.specular.width, a.specular.height);
-    let rgb = |im: &Image| encode_exr(w, h, rgb_channels(im));
-    let bytes = [
+/// The channels of each AOV file of [`AOV_FILES`], in that order.
+pub fn aov_channels(a: &Aovs) -> [(&'static str, Vec<Channel<'_>>); 9] {
+    let rgb = |im| rgb_channels(im).to_vec();
+    let files = [
         rgb(&a.emissive),
         rgb(&a.ambient),
         rgb(&a.diffuse),
         rgb(&a.specular),
         rgb(&a.background),
         rgb(&a.normal),
-        encode_exr(w, h, vec![Channel::U32("id", a.triangle_id.clone())]),
-        encode_exr(w, h, vec![Channel::U32("id", a.object_id.clone())]),
-        encode_exr(w, h, vec![Channel::F32("Z", a.depth.clone())]),
+        vec![Channel::u32("id", &a.triangle_id)],
+        vec![Channel::u32("id", &a.object_id)],
+        vec![Channel::f32("Z", &a.depth)],
     ];
-    AOV_FILES.iter().copied().zip(bytes).collect()
+    let mut names = AOV_FILES.iter();
+    files.map(|channels| (*names.next().unwrap(), channels))
+}
+
+/// The AOV files of [`AOV_FILES`] in `dir`, as outputs encoded as they are written when the
+/// [`OutputSet`] is committed.
+pub fn pending_aovs<'a>(dir: &Path, a: &'a Aovs) -> Vec<Pending<'a>> {
+    let (w, h) = (a.specular.width, a.specular.height);
+    aov_channels(a)
+        .into_iter()
+        .map(|(name, channels)| {
+            Pending::streamed(dir.join(name), move |out| {
+                super::openexr::write(w, h, &channels, out)
+            })
+        })
+        .collect()
+}
+
+/// Encodes every AOV file of [`AOV_FILES`], in that order, in parallel.
+pub fn encode_aovs(a: &Aovs) -> Vec<(&'static str, Vec<u8>)> {
+    use rayon::prelude::*;
+    let (w, h) = (a.specular.width, a.specular.height);
+    aov_channels(a)
+        .into_par_iter()
+        .map(|(name, channels)| (name, encode_exr(w, h, &channels)))
+        .collect()
 }
 
 /// Reads the AOV files of [`AOV_FILES`] from `dir` (all must exist and have one size).
@@ -307,29 +326,48 @@ impl OutputSet {
     /// Writes every file: all to temporaries first (synced), then all renamed into place.
     /// On any failure the temporaries are removed and no destination has changed.
     pub fn commit(self) -> Result<(), FileError> {
-        let mut temps: Vec<(PathBuf, &PathBuf)> = Vec::new();
+        self.commit_with(Vec::new())
+    }
+
+    /// Like [`OutputSet::commit`], with more files whose bytes are made by `pending`'s
+    /// encoders. Every file is encoded and written to its temporary in parallel (an
+    /// encoder's file is written as soon as it is ready, so one file's writing overlaps the
+    /// next one's encoding); only when all are on disk are they renamed into place.
+    pub fn commit_with(self, pending: Vec<Pending<'_>>) -> Result<(), FileError> {
+        use rayon::prelude::*;
+        for p in &pending {
+            self.check(&p.path)?;
+        }
+        let mut jobs: Vec<(PathBuf, Source)> = self
+            .files
+            .into_iter()
+            .map(|(path, bytes)| (path, Source::Bytes(bytes)))
+            .collect();
+        for (i, p) in pending.iter().enumerate() {
+            if jobs[..].iter().any(|(q, _)| *q == p.path)
+                || pending[..i].iter().any(|q| q.path == p.path)
+            {
+                return Err(ferr(&p.path, "is named twice as an output"));
+            }
+        }
+        jobs.extend(pending.into_iter().map(|p| (p.path, Source::Encode(p.encode))));
+        let written: Vec<Result<PathBuf, FileError>> = jobs
+            .par_iter_mut()
+            .map(|(path, source)| write_temp(path, source.take()))
+            .collect();
+        let temps: Vec<(PathBuf, &PathBuf)> = written
+            .iter()
+            .zip(&jobs)
+            .filter_map(|(w, (path, _))| w.as_ref().ok().map(|t| (t.clone(), path)))
+            .collect();
         let cleanup = |temps: &[(PathBuf, &PathBuf)]| {
             for (t, _) in temps {
                 let _ = std::fs::remove_file(t);
             }
         };
-        for (path, bytes) in &self.files {
-            let name = path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let tmp = parent_dir(path).join(format!(".{name}.refshade-tmp-{}", std::process::id()));
-            let res = (|| {
-                let mut f = std::fs::File::create(&tmp)?;
-                f.write_all(bytes)?;
-                f.sync_all()
-            })();
-            if let Err(e) = res {
-                let _ = std::fs::remove_file(&tmp);
-                cleanup(&temps);
-                return Err(ferr(path, format!("cannot write: {e}")));
-            }
-            temps.push((tmp, path));
+        if let Some(Err(e)) = written.into_iter().find(|w| w.is_err()) {
+            cleanup(&temps);
+            return Err(e);
         }
         for (i, (tmp, path)) in temps.iter().enumerate() {
             if let Err(e) = std::fs::rename(tmp, path) {
@@ -341,6 +379,80 @@ impl OutputSet {
             }
         }
         Ok(())
+    }
+}
+
+/// A file of an [`OutputSet`] whose bytes are made only when the set is committed.
+pub struct Pending<'a> {
+    path: PathBuf,
+    encode: Encoder<'a>,
+}
+
+/// Writes a file's bytes to its (buffered) temporary.
+type Encoder<'a> = Box<dyn FnOnce(&mut BufWriter<File>) -> std::io::Result<()> + Send + 'a>;
+
+impl<'a> Pending<'a> {
+    /// The file `path`, whose bytes `encode` makes.
+    pub fn new(path: impl Into<PathBuf>, encode: impl FnOnce() -> Vec<u8> + Send + 'a) -> Self {
+        Pending {
+            path: path.into(),
+            encode: Box::new(move |w| w.write_all(&encode())),
+        }
+    }
+
+    /// The file `path`, which `write` writes as it encodes it (so no whole-file buffer is
+    /// held in memory).
+    pub fn streamed(
+        path: impl Into<PathBuf>,
+        write: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()> + Send + 'a,
+    ) -> Self {
+        Pending {
+            path: path.into(),
+            encode: Box::new(write),
+        }
+    }
+
+    /// Where it goes.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+enum Source<'a> {
+    Bytes(Vec<u8>),
+    Encode(Encoder<'a>),
+    Taken,
+}
+
+impl<'a> Source<'a> {
+    fn take(&mut self) -> Source<'a> {
+        std::mem::replace(self, Source::Taken)
+    }
+}
+
+/// Encodes (if need be) and writes one file to a temporary beside `path`, synced; the
+/// temporary's path, or the error (with the temporary removed).
+fn write_temp(path: &Path, source: Source) -> Result<PathBuf, FileError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = parent_dir(path).join(format!(".{name}.refshade-tmp-{}", std::process::id()));
+    let res = (|| {
+        let mut f = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
+        match source {
+            Source::Bytes(b) => f.write_all(&b)?,
+            Source::Encode(encode) => encode(&mut f)?,
+            Source::Taken => unreachable!("each file is written once"),
+        }
+        f.into_inner().map_err(|e| e.into_error())?.sync_all()
+    })();
+    match res {
+        Ok(()) => Ok(tmp),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(ferr(path, format!("cannot write: {e}")))
+        }
     }
 }
 

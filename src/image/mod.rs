@@ -3,6 +3,7 @@
 pub mod heatmap;
 pub mod input;
 pub mod io;
+pub mod openexr;
 
 pub use aov::{Aovs, FrameSlices, split_frame};
 
