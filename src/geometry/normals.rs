@@ -63,23 +63,40 @@ pub enum NormalError {
 /// A corner whose normal would be zero or undefined (a vertex whose averaged normal
 /// vanishes, a zero `vn`) takes the normal of its face instead (research §4.6).
 pub fn build(src: &SourceMesh, opt: &NormalOptions) -> Result<Mesh, NormalError> {
-    let face: Vec<DVec3> = src.triangles.iter().map(|t| face_cross(src, t)).collect();
-    let unit_face: Vec<DVec3> = face.iter().map(|c| c.normalize_or_zero()).collect();
-    let corner_normals: Vec<[DVec3; 3]> = match opt.source {
-        NormalSource::File => {
-            let ns = src.normals.as_ref().ok_or(NormalError::NoFileNormals)?;
-            let idx = src.normal_triangles.as_ref().unwrap_or(&src.triangles);
-            idx.iter().map(|t| t.map(|i| ns[i as usize])).collect()
-        }
-        NormalSource::Faceted => unit_face.iter().map(|n| [*n; 3]).collect(),
-        NormalSource::Smooth => smooth(src, opt, &face, &unit_face),
-    };
+    use rayon::prelude::*;
+    let unit_face: Vec<DVec3> = src
+        .triangles
+        .par_iter()
+        .map(|t| face_cross(src, t).normalize_or_zero())
+        .collect();
     // Welded smooth meshes share a vertex wherever position, normal and material agree.
     let topo = match (opt.source, opt.weld) {
         (NormalSource::Smooth, true) => weld(&src.positions),
         _ => (0..src.positions.len() as u32).collect(),
     };
-    Ok(assemble(src, &topo, &corner_normals, &unit_face))
+    Ok(match opt.source {
+        NormalSource::File => {
+            let ns = src.normals.as_ref().ok_or(NormalError::NoFileNormals)?;
+            let idx = src.normal_triangles.as_ref().unwrap_or(&src.triangles);
+            assemble(src, &topo, |t, k| ns[idx[t][k] as usize], &unit_face)
+        }
+        NormalSource::Faceted => assemble(src, &topo, |t, _| unit_face[t], &unit_face),
+        // No creases: every corner at a vertex shares one average, so it is summed per
+        // vertex (in the same order as the corner groups below, so to the same bits).
+        NormalSource::Smooth if opt.crease_deg >= 180.0 => {
+            let vertex = vertex_averages(src, opt, &topo, &unit_face);
+            assemble(
+                src,
+                &topo,
+                |t, k| vertex[topo[src.triangles[t][k] as usize] as usize].unwrap_or(unit_face[t]),
+                &unit_face,
+            )
+        }
+        NormalSource::Smooth => {
+            let corners = smooth(src, opt, &topo, &unit_face);
+            assemble(src, &topo, |t, k| corners[t][k], &unit_face)
+        }
+    })
 }
 
 fn face_cross(src: &SourceMesh, t: &[u32; 3]) -> DVec3 {
@@ -102,36 +119,105 @@ fn weld(positions: &[DVec3]) -> Vec<u32> {
         .collect()
 }
 
+/// The weight of triangle `t` at its corner `k`, and that weight's length (the sum's "mass",
+/// against which a cancelling sum is judged).
+fn corner_weight(
+    src: &SourceMesh,
+    w: Weighting,
+    unit_face: &[DVec3],
+    t: usize,
+    k: usize,
+) -> (DVec3, f64) {
+    match w {
+        Weighting::Uniform => (unit_face[t], unit_face[t].length()),
+        Weighting::Area => {
+            let v = face_cross(src, &src.triangles[t]) * 0.5;
+            (v, v.length())
+        }
+        Weighting::Angle => {
+            let p = src.triangles[t].map(|i| src.positions[i as usize]);
+            let (a, b) = (p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]);
+            let area = face_cross(src, &src.triangles[t]).length_squared();
+            let v = unit_face[t] * a.angle_between(b).max(0.0) * f64::from(area > 0.0);
+            (v, v.length())
+        }
+    }
+}
+
+/// The averaged normal of each topological vertex (unnormalized), or `None` where the sum
+/// cancels (opposed faces at one vertex: no direction at all).
+fn vertex_averages(
+    src: &SourceMesh,
+    opt: &NormalOptions,
+    topo: &[u32],
+    unit_face: &[DVec3],
+) -> Vec<Option<DVec3>> {
+    let mut sum = vec![DVec3::ZERO; src.positions.len()];
+    let mut mass = vec![0.0f64; src.positions.len()];
+    for (t, tri) in src.triangles.iter().enumerate() {
+        for (k, &i) in tri.iter().enumerate() {
+            let v = topo[i as usize] as usize;
+            let (w, m) = corner_weight(src, opt.weighting, unit_face, t, k);
+            sum[v] += w;
+            mass[v] += m;
+        }
+    }
+    sum.iter()
+        .zip(&mass)
+        .map(|(s, m)| (s.length() > 1e-6 * m).then_some(*s))
+        .collect()
+}
+
 /// One vertex per distinct (topological vertex, normal bits, material) triple, in order of
-/// first use.
-fn assemble(src: &SourceMesh, topo: &[u32], corners: &[[DVec3; 3]], unit_face: &[DVec3]) -> Mesh {
-    let mut map: HashMap<(u32, [u64; 3], u32), u32> =
-        HashMap::with_capacity_and_hasher(src.positions.len(), Default::default());
+/// first use; `corner(t, k)` is the (unnormalized) normal of triangle `t`'s corner `k`.
+fn assemble(
+    src: &SourceMesh,
+    topo: &[u32],
+    corner: impl Fn(usize, usize) -> DVec3,
+    unit_face: &[DVec3],
+) -> Mesh {
+    // The first output vertex made at each topological vertex, found by index; the rarer
+    // further ones (a crease, a material seam, a face-normal fallback) in a map.
+    let mut first = vec![u32::MAX; src.positions.len()];
+    let mut more: HashMap<(u32, [u64; 3], u32), u32> = HashMap::default();
+    let mut made_material: Vec<u32> = Vec::with_capacity(src.positions.len());
     let mut mesh = Mesh {
         positions: Vec::with_capacity(src.positions.len()),
         normals: Vec::with_capacity(src.positions.len()),
         triangles: Vec::with_capacity(src.triangles.len()),
         material_ids: src.material_ids.clone(),
     };
+    let bits = |n: DVec3| n.to_array().map(|x| (x + 0.0).to_bits());
     for (t, tri) in src.triangles.iter().enumerate() {
         let mat = src.material_ids.get(t).copied().unwrap_or(0);
         let mut out = [0u32; 3];
         for k in 0..3 {
-            let n = corners[t][k];
-            let n = match n.try_normalize() {
-                Some(n) => n,
-                None => unit_face[t],
+            let n = corner(t, k).try_normalize().unwrap_or(unit_face[t]);
+            let v = topo[tri[k] as usize];
+            let f = first[v as usize];
+            out[k] = if f != u32::MAX
+                && made_material[f as usize] == mat
+                && bits(mesh.normals[f as usize]) == bits(n)
+            {
+                f
+            } else {
+                let key = (v, bits(n), mat);
+                match more.get(&key) {
+                    Some(&o) => o,
+                    None => {
+                        let o = mesh.positions.len() as u32;
+                        mesh.positions.push(src.positions[tri[k] as usize]);
+                        mesh.normals.push(n);
+                        made_material.push(mat);
+                        if f == u32::MAX {
+                            first[v as usize] = o;
+                        } else {
+                            more.insert(key, o);
+                        }
+                        o
+                    }
+                }
             };
-            let key = (
-                topo[tri[k] as usize],
-                n.to_array().map(|x| (x + 0.0).to_bits()),
-                mat,
-            );
-            out[k] = *map.entry(key).or_insert_with(|| {
-                mesh.positions.push(src.positions[tri[k] as usize]);
-                mesh.normals.push(n);
-                mesh.positions.len() as u32 - 1
-            });
         }
         mesh.triangles.push(out);
     }
@@ -141,40 +227,15 @@ fn assemble(src: &SourceMesh, topo: &[u32], corners: &[[DVec3; 3]], unit_face: &
     mesh
 }
 
-/// Averaged normals per corner.
+/// Averaged normals per corner, corners grouped across edges no sharper than the crease
+/// angle (any crease angle; [`build`] takes [`vertex_averages`] when there are none).
 fn smooth(
     src: &SourceMesh,
     opt: &NormalOptions,
-    face: &[DVec3],
+    topo: &[u32],
     unit_face: &[DVec3],
 ) -> Vec<[DVec3; 3]> {
-    // Topological vertex of each source vertex: welded by exact position, or itself.
-    let topo: Vec<u32> = if opt.weld {
-        weld(&src.positions)
-    } else {
-        (0..src.positions.len() as u32).collect()
-    };
     let tri_topo = |t: usize| src.triangles[t].map(|i| topo[i as usize]);
-    // The weight of triangle t at its corner k.
-    let weighted = |t: usize, k: usize| -> DVec3 {
-        match opt.weighting {
-            Weighting::Uniform => unit_face[t],
-            Weighting::Area => face[t] * 0.5,
-            Weighting::Angle => {
-                let p = src.triangles[t].map(|i| src.positions[i as usize]);
-                let (a, b) = (p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]);
-                unit_face[t]
-                    * a.angle_between(b).max(0.0)
-                    * f64::from(face[t].length_squared() > 0.0)
-            }
-        }
-    };
-    let weight_norm = |t: usize, k: usize| -> f64 {
-        match opt.weighting {
-            Weighting::Uniform => unit_face[t].length(),
-            _ => weighted(t, k).length(),
-        }
-    };
     let n_tris = src.triangles.len();
     // Corner groups sharing one averaged normal: every corner at a vertex (crease 180), or
     // corners joined across edges no sharper than the crease angle.
@@ -234,8 +295,9 @@ fn smooth(
     for t in 0..n_tris {
         for k in 0..3 {
             let r = uf.find(t * 3 + k);
-            sum[r] += weighted(t, k);
-            mass[r] += weight_norm(t, k);
+            let (w, m) = corner_weight(src, opt.weighting, unit_face, t, k);
+            sum[r] += w;
+            mass[r] += m;
         }
     }
     (0..n_tris)
@@ -378,5 +440,139 @@ mod tests {
             ),
             Err(NormalError::NoFileNormals)
         );
+    }
+
+    /// Without creases, [`build`] sums per vertex; the corner-group path (union-find over
+    /// corners, what any crease angle uses) must give the same mesh to the bit: on shapes,
+    /// on a soup with repeated positions, several materials, zero-area and opposed faces,
+    /// for every weighting, welded or not.
+    #[test]
+    fn vertex_sums_equal_corner_groups_without_creases() {
+        let mut soup = SourceMesh::default();
+        let mut x = 12345u64;
+        let mut r = || {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((x >> 33) % 7) as f64 * 0.25 - 0.75
+        };
+        for _ in 0..60 {
+            soup.positions.push(DVec3::new(r(), r(), r()));
+        }
+        let n = soup.positions.len() as u32;
+        for t in 0..200u32 {
+            let tri = [t % n, (t * 7 + 3) % n, (t * 13 + 5) % n];
+            soup.triangles.push(tri);
+            soup.material_ids.push(t % 3);
+            if t % 17 == 0 {
+                soup.triangles.push([tri[0], tri[2], tri[1]]); // opposed
+                soup.material_ids.push(t % 3);
+            }
+        }
+        soup.triangles.push([0, 0, 1]); // zero area
+        soup.material_ids.push(0);
+        let meshes = [
+            soup,
+            Shape::Icosphere {
+                radius: 1.0,
+                subdivisions: 2,
+            }
+            .mesh(),
+            Shape::Torus {
+                major_radius: 1.0,
+                minor_radius: 0.3,
+                segments: 12,
+                rings: 8,
+            }
+            .mesh(),
+            Shape::Cube {
+                size: 2.0,
+                subdivisions: 1,
+            }
+            .mesh(),
+        ];
+        for src in &meshes {
+            for weighting in [Weighting::Uniform, Weighting::Area, Weighting::Angle] {
+                for weld_on in [true, false] {
+                    let o = opts(NormalSource::Smooth, weighting, 180.0, weld_on);
+                    let fast = build(src, &o).unwrap();
+                    let unit_face: Vec<DVec3> = src
+                        .triangles
+                        .iter()
+                        .map(|t| face_cross(src, t).normalize_or_zero())
+                        .collect();
+                    let topo: Vec<u32> = if weld_on {
+                        weld(&src.positions)
+                    } else {
+                        (0..src.positions.len() as u32).collect()
+                    };
+                    let corners = smooth(src, &o, &topo, &unit_face);
+                    let slow = assemble(src, &topo, |t, k| corners[t][k], &unit_face);
+                    assert_eq!(fast, slow, "{weighting:?} weld={weld_on}");
+                }
+            }
+        }
+    }
+
+    /// The assembly's index-then-map lookup against one map over every (vertex, normal bits,
+    /// material) key, written out plainly: the same vertices in the same order, on meshes
+    /// with creases, material seams and face-normal fallbacks.
+    #[test]
+    fn assembly_is_one_vertex_per_key_in_first_use_order() {
+        let src = Shape::Cube {
+            size: 2.0,
+            subdivisions: 2,
+        }
+        .mesh();
+        let mut src = src;
+        src.material_ids = (0..src.triangles.len() as u32).map(|t| (t / 5) % 2).collect();
+        for (source, crease) in [
+            (NormalSource::Smooth, 45.0),
+            (NormalSource::Smooth, 180.0),
+            (NormalSource::Faceted, 180.0),
+            (NormalSource::File, 180.0),
+        ] {
+            let o = opts(source, Weighting::Angle, crease, true);
+            let got = build(&src, &o).unwrap();
+            // the plain version
+            let unit_face: Vec<DVec3> = src
+                .triangles
+                .iter()
+                .map(|t| face_cross(&src, t).normalize_or_zero())
+                .collect();
+            let topo: Vec<u32> = match source {
+                NormalSource::Smooth => weld(&src.positions),
+                _ => (0..src.positions.len() as u32).collect(),
+            };
+            let corners: Vec<[DVec3; 3]> = match source {
+                NormalSource::Smooth => smooth(&src, &o, &topo, &unit_face),
+                NormalSource::Faceted => unit_face.iter().map(|n| [*n; 3]).collect(),
+                NormalSource::File => {
+                    let ns = src.normals.as_ref().unwrap();
+                    src.triangles.iter().map(|t| t.map(|i| ns[i as usize])).collect()
+                }
+            };
+            let mut map = std::collections::HashMap::new();
+            let (mut positions, mut normals, mut triangles) = (vec![], vec![], vec![]);
+            for (t, tri) in src.triangles.iter().enumerate() {
+                let mut out = [0u32; 3];
+                for k in 0..3 {
+                    let n = corners[t][k].try_normalize().unwrap_or(unit_face[t]);
+                    let key = (
+                        topo[tri[k] as usize],
+                        n.to_array().map(|x| (x + 0.0).to_bits()),
+                        src.material_ids[t],
+                    );
+                    out[k] = *map.entry(key).or_insert_with(|| {
+                        positions.push(src.positions[tri[k] as usize]);
+                        normals.push(n);
+                        positions.len() as u32 - 1
+                    });
+                }
+                triangles.push(out);
+            }
+            assert_eq!(got.positions, positions, "{source:?} {crease}");
+            assert_eq!(got.normals, normals);
+            assert_eq!(got.triangles, triangles);
+            assert!(got.positions.len() > 8, "seams and creases split vertices");
+        }
     }
 }

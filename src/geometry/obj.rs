@@ -126,6 +126,14 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
     let mut all_normals = true;
     let mut normals = Vec::new();
     let mut normal_triangles = Vec::new();
+    // sized once: on a 5M-triangle mesh, growing by doubling faulted in fresh pages for
+    // every copy
+    let total = |f: fn(&tobj::Mesh) -> usize| models.iter().map(|m| f(&m.mesh) / 3).sum();
+    data.mesh.positions.reserve_exact(total(|m| m.positions.len()));
+    data.mesh.triangles.reserve_exact(total(|m| m.indices.len()));
+    data.mesh.material_ids.reserve_exact(total(|m| m.indices.len()));
+    normals.reserve_exact(total(|m| m.normals.len()));
+    normal_triangles.reserve_exact(total(|m| m.normal_indices.len()));
     for model in &models {
         let m = &model.mesh;
         let base = data.mesh.positions.len() as u32;

@@ -183,18 +183,30 @@ fn prepare(
         degenerate: 0,
     };
     let mut material_base = Vec::new();
+    let vertex_count: usize = scene.objects.iter().map(|o| o.mesh.positions.len()).sum();
+    p.positions.reserve_exact(vertex_count);
+    p.normals.reserve_exact(vertex_count);
     for o in &scene.objects {
-        let m = o.mesh_in(&frame_from_world);
+        // moved into the frame straight into the joined arrays (what `Object::mesh_in`
+        // computes, without its copy of the mesh)
+        let m = frame_from_world * o.world_from_object;
+        let cof = crate::geometry::cofactor(glam::DMat3::from_mat4(m));
         let base = p.positions.len() as u32;
         let mat_base = p.materials.len() as u32;
         material_base.push(mat_base);
         p.object_start.push(p.triangles.len() as u32);
-        p.positions.extend_from_slice(&m.positions);
-        p.normals.extend_from_slice(&m.normals);
+        p.positions
+            .par_extend(o.mesh.positions.par_iter().map(|x| m.transform_point3(*x)));
+        p.normals.par_extend(
+            o.mesh
+                .normals
+                .par_iter()
+                .map(|n| crate::geometry::transform_normal(&cof, *n)),
+        );
         p.triangles
-            .extend(m.triangles.iter().map(|t| t.map(|i| i + base)));
+            .extend(o.mesh.triangles.iter().map(|t| t.map(|i| i + base)));
         p.material_of
-            .extend(m.material_ids.iter().map(|&i| i + mat_base));
+            .extend(o.mesh.material_ids.iter().map(|&i| i + mat_base));
         p.materials.extend_from_slice(&o.materials);
     }
     p.object_start.push(p.triangles.len() as u32);
@@ -202,32 +214,14 @@ fn prepare(
     p.lights32 = p.lights.iter().map(|l| l.cast()).collect();
     let f32_tris: Vec<[Vec3; 3]> = p
         .triangles
-        .iter()
+        .par_iter()
         .map(|t| t.map(|i| p.positions[i as usize].as_vec3()))
         .collect();
     p.accel = Accel::build(&f32_tris).0;
+    drop(f32_tris);
     p.triangle_count = p.triangles.len();
-    p.degenerate = (f32_tris.len() - p.accel.len()) as u64;
-    // lay the hit data out in leaf order (see `Prepared`)
-    let mut new_index = vec![u32::MAX; p.positions.len()];
-    let (mut positions, mut normals) = (Vec::new(), Vec::new());
-    let mut triangles = Vec::with_capacity(p.accel.len());
-    let mut material_of = Vec::with_capacity(p.accel.len());
-    for &id in p.accel.leaf_order() {
-        let corners = p.triangles[id as usize].map(|v| {
-            let v = v as usize;
-            if new_index[v] == u32::MAX {
-                new_index[v] = positions.len() as u32;
-                positions.push(p.positions[v]);
-                normals.push(p.normals[v]);
-            }
-            new_index[v]
-        });
-        triangles.push(corners);
-        material_of.push(p.material_of[id as usize]);
-    }
-    (p.positions, p.normals, p.triangles, p.material_of) =
-        (positions, normals, triangles, material_of);
+    p.degenerate = (p.triangle_count - p.accel.len()) as u64;
+    lay_out_in_leaf_order(&mut p);
     if truth == Truth::Analytic {
         p.analytic = Some(super::analytic::AnalyticScene::new(
             scene,
@@ -236,6 +230,36 @@ fn prepare(
         )?);
     }
     Ok(p)
+}
+
+/// Lays the hit data out in the BVH's leaf order (see [`Prepared`]): the triangles in leaf
+/// order, the vertices renumbered by first use in it. The vertices' new order is found
+/// first, then each array is replaced by its reordered copy, so that at most one old array
+/// is held beside its copy.
+fn lay_out_in_leaf_order(p: &mut Prepared) {
+    let mut new_index = vec![u32::MAX; p.positions.len()];
+    let mut order: Vec<u32> = Vec::with_capacity(p.positions.len());
+    let leaf_order = p.accel.leaf_order();
+    let triangles: Vec<[u32; 3]> = leaf_order
+        .iter()
+        .map(|&id| {
+            p.triangles[id as usize].map(|v| {
+                let slot = &mut new_index[v as usize];
+                if *slot == u32::MAX {
+                    *slot = order.len() as u32;
+                    order.push(v);
+                }
+                *slot
+            })
+        })
+        .collect();
+    p.triangles = triangles;
+    p.material_of = leaf_order
+        .par_iter()
+        .map(|&id| p.material_of[id as usize])
+        .collect();
+    p.positions = order.par_iter().map(|&v| p.positions[v as usize]).collect();
+    p.normals = order.par_iter().map(|&v| p.normals[v as usize]).collect();
 }
 
 /// Geometry at a refined hit.
