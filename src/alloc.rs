@@ -11,8 +11,9 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 /// sweep runs many comparisons. With the default delay mimalloc hands them back, and every
 /// reuse faults the pages in again: the kernel zeroing 2 MiB huge pages was ~15% of a 1080p
 /// comparison (73,575 page faults in one `cargo bench --bench metrics` check, 650 with
-/// this). The price is that the process keeps its peak memory until it exits, which for a
-/// command-line run is what it holds anyway.
+/// this). The price is that the process keeps its peak memory until it exits, and freed
+/// blocks not reused add to the peak; so only the commands that compare set it
+/// (`cli::Command::reuses_frame_buffers`).
 pub fn keep_freed_memory() {
     // SAFETY: setting an option is a plain store mimalloc allows at any time, from any
     // thread; an allocator other than mimalloc is not affected.

@@ -1,12 +1,12 @@
 //! The `refshade` binary: parse the arguments, run, print the error chain, exit 0/1/2.
 
-// mimalloc keeps freed memory for reuse: on this kind of VM a fresh page costs ~14 µs to
-// fault in, and glibc returned the large frame buffers to the OS after every use (a 1080p
-// blur spent 90% of its time in the kernel).
+// mimalloc reuses freed memory (and, for the commands that compare, keeps it: see
+// `refshade::alloc`): on this kind of VM a fresh page costs ~14 µs to fault in, and glibc
+// returned the large frame buffers to the OS after every use (a 1080p blur spent 90% of its
+// time in the kernel).
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> std::process::ExitCode {
-    refshade::alloc::keep_freed_memory();
     refshade::cli::main()
 }

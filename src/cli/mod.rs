@@ -84,6 +84,29 @@ enum Command {
     },
 }
 
+impl Command {
+    /// Whether the command allocates and frees frame-sized buffers over and over (every
+    /// comparison does), so that keeping freed memory (`alloc::keep_freed_memory`) saves
+    /// the kernel re-zeroing it. The one-frame commands allocate each buffer once: for
+    /// them, keeping what the loader and the BVH builder free only raised the peak (2.47
+    /// against 2.07 GB on a 5.2M-triangle mesh) and slowed the load (docs/benchmarks.md).
+    fn reuses_frame_buffers(&self) -> bool {
+        match self {
+            Command::Compare(_)
+            | Command::Report(_)
+            | Command::Sweep(_)
+            | Command::Experiments(_)
+            | Command::References(_)
+            | Command::Verify(_) => true,
+            Command::Render(_)
+            | Command::Raster(_)
+            | Command::Gpu(_)
+            | Command::Check { .. }
+            | Command::Mesh { .. } => false,
+        }
+    }
+}
+
 /// Runs the binary: exit code 0 on success, 2 on any error (printed with its causes).
 pub fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -104,6 +127,9 @@ pub fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
+    if cli.command.reuses_frame_buffers() {
+        crate::alloc::keep_freed_memory();
+    }
     match cli.command {
         Command::Render(a) => frame::render(a),
         Command::Raster(a) => frame::raster(a),
