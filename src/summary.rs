@@ -73,6 +73,20 @@ pub struct SceneInfo {
     pub path: String,
     /// SHA-256 of the file's bytes.
     pub sha256: String,
+    /// A scene refshade made (a bare mesh): its text as a scene file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub generated_toml: Option<String>,
+}
+
+impl SceneInfo {
+    /// The record of `scene`.
+    pub fn of(scene: &crate::scene::Scene) -> Self {
+        SceneInfo {
+            path: scene.display_name.clone(),
+            sha256: scene.content_hash.clone(),
+            generated_toml: scene.generated.clone(),
+        }
+    }
 }
 
 /// One object, as rendered.

@@ -2,6 +2,8 @@
 
 mod common;
 
+/// A bare mesh as a scene: framing, the recorded scene, errors.
+mod bare_mesh;
 /// The binary: exit codes, messages, output files.
 mod cli;
 /// The closed-form scenes of the reference renderer.

@@ -109,10 +109,7 @@ pub(super) fn summary_of(
 ) -> RenderSummary {
     RenderSummary {
         refshade_version: env!("CARGO_PKG_VERSION"),
-        scene: SceneInfo {
-            path: scene.display_name.clone(),
-            sha256: scene.content_hash.clone(),
-        },
+        scene: SceneInfo::of(scene),
         path,
         render: scene.render,
         camera: scene.camera,

@@ -56,6 +56,12 @@ pub(super) fn check(path: &Path) -> Result<ExitCode> {
         r.shadows,
         r.two_sided
     );
+    if let Some(text) = &scene.generated {
+        println!("a bare mesh, framed and lit by refshade's rules; as a scene file:");
+        for line in text.lines() {
+            println!("  {line}");
+        }
+    }
     println!(
         "objects: {} ({} triangles)",
         scene.objects.len(),

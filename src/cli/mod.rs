@@ -151,6 +151,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
 
 fn load(path: Option<&Path>) -> Result<Scene> {
     let scene = match path {
+        Some(p) if crate::scene::bare::is_bare_mesh(p) => Scene::from_bare_mesh(p)?,
         Some(p) => Scene::load(p)?,
         None => Scene::default_scene(),
     };

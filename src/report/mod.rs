@@ -236,10 +236,7 @@ pub fn run(
     Ok(Report {
         schema: SCHEMA,
         refshade_version: env!("CARGO_PKG_VERSION"),
-        scene: summary::SceneInfo {
-            path: scene.display_name.clone(),
-            sha256: scene.content_hash.clone(),
-        },
+        scene: summary::SceneInfo::of(&scene),
         image_size: [scene.render.width, scene.render.height],
         options: *opt,
         render: scene.render,

@@ -206,13 +206,14 @@ impl Scene {
         Ok(Scene {
             path: None,
             display_name: name.to_string(),
-            content_hash: hex(&Sha256::digest(text.as_bytes())),
+            content_hash: sha256_hex(text.as_bytes()),
             render,
             camera,
             ambient,
             lights,
             objects,
             warnings,
+            generated: None,
         })
     }
 }
@@ -220,6 +221,11 @@ impl Scene {
 /// The value of an optional field.
 fn g<T: Copy>(v: &S<T>) -> Option<T> {
     v.as_ref().map(|s| *s.get_ref())
+}
+
+/// SHA-256 of `bytes`, hex.
+pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
 }
 
 fn hex(bytes: &[u8]) -> String {

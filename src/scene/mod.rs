@@ -4,6 +4,7 @@
 //! rejecting every invalid value with the file, line and field. After loading nothing is
 //! validated again.
 
+pub mod bare;
 pub mod camera;
 pub mod file;
 pub mod load;
@@ -181,6 +182,9 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// Non-fatal problems found while loading.
     pub warnings: Vec<String>,
+    /// For a scene refshade made (a bare mesh, [`bare`]): its text as a scene file, which
+    /// renders the same image.
+    pub generated: Option<String>,
 }
 
 /// The built-in default scene (`refshade render` with no arguments).

@@ -507,10 +507,7 @@ pub fn run<E: From<GpuError>>(
     let mut sweep = Sweep {
         schema: SCHEMA,
         refshade_version: env!("CARGO_PKG_VERSION"),
-        scene: crate::summary::SceneInfo {
-            path: scene.display_name.clone(),
-            sha256: scene.content_hash.clone(),
-        },
+        scene: crate::summary::SceneInfo::of(scene),
         options: opt.clone(),
         levels: levels
             .iter()
