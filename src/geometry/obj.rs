@@ -120,6 +120,33 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
             Vec::new()
         }
     };
+    let (mut data, normals, normal_triangles, all_normals) = convert(&models, &mtl);
+    if data.mesh.positions.iter().any(|p| !p.is_finite()) {
+        let line = first_non_finite(&text, "v");
+        return Err(err(line, "a vertex position is not a finite number".into()));
+    }
+    if all_normals && !normals.is_empty() {
+        if normals.iter().any(|n| !n.is_finite()) {
+            let line = first_non_finite(&text, "vn");
+            return Err(err(line, "a vertex normal is not a finite number".into()));
+        }
+        data.mesh.normals = Some(normals);
+        data.mesh.normal_triangles = Some(normal_triangles);
+    }
+    if data.mesh.triangles.is_empty() {
+        return Err(err(None, "the OBJ has no faces (an empty mesh)".into()));
+    }
+    data.warnings = warnings;
+    Ok(data)
+}
+
+/// tobj's models as one source mesh (positions and triangles offset per model, one material
+/// slot per MTL material used, in order of first use), with the `vn` normals and their
+/// triangles, and whether every face had them.
+fn convert(
+    models: &[tobj::Model],
+    mtl: &[tobj::Material],
+) -> (ObjData, Vec<DVec3>, Vec<[u32; 3]>, bool) {
     let mut data = ObjData::default();
     let mut material_slot: Vec<Option<u32>> = vec![None; mtl.len()];
     let mut no_material: Option<u32> = None;
@@ -134,7 +161,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
     data.mesh.material_ids.reserve_exact(total(|m| m.indices.len()));
     normals.reserve_exact(total(|m| m.normals.len()));
     normal_triangles.reserve_exact(total(|m| m.normal_indices.len()));
-    for model in &models {
+    for model in models {
         let m = &model.mesh;
         let base = data.mesh.positions.len() as u32;
         let slot = match m.material_id {
@@ -177,23 +204,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
             data.mesh.material_ids.push(slot);
         }
     }
-    if data.mesh.positions.iter().any(|p| !p.is_finite()) {
-        let line = first_non_finite(&text, "v");
-        return Err(err(line, "a vertex position is not a finite number".into()));
-    }
-    if all_normals && !normals.is_empty() {
-        if normals.iter().any(|n| !n.is_finite()) {
-            let line = first_non_finite(&text, "vn");
-            return Err(err(line, "a vertex normal is not a finite number".into()));
-        }
-        data.mesh.normals = Some(normals);
-        data.mesh.normal_triangles = Some(normal_triangles);
-    }
-    if data.mesh.triangles.is_empty() {
-        return Err(err(None, "the OBJ has no faces (an empty mesh)".into()));
-    }
-    data.warnings = warnings;
-    Ok(data)
+    (data, normals, normal_triangles, all_normals)
 }
 
 fn parse3(s: &str) -> Option<[f64; 3]> {
