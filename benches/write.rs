@@ -49,7 +49,12 @@ fn rgb(im: &Image) -> Vec<(&'static str, x::FlatSamples)> {
     ["R", "G", "B"]
         .iter()
         .enumerate()
-        .map(|(k, n)| (*n, x::FlatSamples::F32(im.pixels.iter().map(|p| p[k]).collect())))
+        .map(|(k, n)| {
+            (
+                *n,
+                x::FlatSamples::F32(im.pixels.iter().map(|p| p[k]).collect()),
+            )
+        })
         .collect()
 }
 

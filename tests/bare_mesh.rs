@@ -26,16 +26,25 @@ fn json(path: &Path) -> serde_json::Value {
 #[test]
 fn a_bare_obj_renders_and_its_recorded_scene_renders_the_same_image() {
     let dir = tempfile::tempdir().unwrap();
-    for (with_vn, normals) in [(false, "normals = \"smooth\""), (true, "normals = \"file\"")] {
+    for (with_vn, normals) in [
+        (false, "normals = \"smooth\""),
+        (true, "normals = \"file\""),
+    ] {
         let name = format!("tet{}.obj", with_vn as u8);
         tetrahedron(dir.path(), &name, with_vn);
         let out = refshade(
             dir.path(),
             &["render", &name, "-o", "a.png", "--json", "a.json"],
         );
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let a = json(&dir.path().join("a.json"));
-        let toml = a["scene"]["generated_toml"].as_str().expect("the scene is recorded");
+        let toml = a["scene"]["generated_toml"]
+            .as_str()
+            .expect("the scene is recorded");
         assert!(toml.contains(normals), "{toml}");
         // the framing rule: the box's centre is looked at, from 30° right of +z, 20° up
         let target: Vec<f64> = serde_json::from_value(a["camera"]["target"].clone()).unwrap();
@@ -46,16 +55,27 @@ fn a_bare_obj_renders_and_its_recorded_scene_renders_the_same_image() {
         assert!((d[1] / len - 20f64.to_radians().sin()).abs() < 1e-12);
         assert!((d[0].atan2(d[2]) - 30f64.to_radians()).abs() < 1e-12);
         // something is drawn, and the recorded scene draws exactly it
-        assert!(a["counts"]["hit_pixels"].as_u64().unwrap() > 1000, "{}", a["counts"]);
+        assert!(
+            a["counts"]["hit_pixels"].as_u64().unwrap() > 1000,
+            "{}",
+            a["counts"]
+        );
         std::fs::write(dir.path().join("made.toml"), toml).unwrap();
         let out = refshade(
             dir.path(),
             &["render", "made.toml", "-o", "b.png", "--json", "b.json"],
         );
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let b = json(&dir.path().join("b.json"));
         assert_eq!(a["image_sha256"], b["image_sha256"]);
-        assert_eq!(a["scene"]["sha256"], b["scene"]["sha256"], "the hash is the text's");
+        assert_eq!(
+            a["scene"]["sha256"], b["scene"]["sha256"],
+            "the hash is the text's"
+        );
     }
 }
 
@@ -64,23 +84,38 @@ fn check_prints_the_scene_made_for_a_bare_mesh() {
     let dir = tempfile::tempdir().unwrap();
     tetrahedron(dir.path(), "T.OBJ", false);
     let out = refshade(dir.path(), &["check", "T.OBJ"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("a bare mesh, framed and lit"), "{text}");
     assert!(text.contains("kind = \"directional\""), "{text}");
     // the raster path takes it too
     let out = refshade(dir.path(), &["raster", "T.OBJ", "-o", "r.png"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
 fn a_broken_bare_mesh_is_an_error_naming_its_line() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n").unwrap();
+    std::fs::write(
+        dir.path().join("bad.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n",
+    )
+    .unwrap();
     let out = refshade(dir.path(), &["render", "bad.obj", "-o", "x.png"]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.obj:4"), "{err}");
-    assert!(!err.contains("mesh of object"), "no generated-scene context: {err}");
+    assert!(
+        !err.contains("mesh of object"),
+        "no generated-scene context: {err}"
+    );
     assert!(!dir.path().join("x.png").exists());
 }

@@ -315,7 +315,10 @@ pub(super) fn run_frame(
         }
         pending.extend(io::pending_aovs(dir, aovs));
     }
-    let written: Vec<String> = pending.iter().map(|p| p.path().display().to_string()).collect();
+    let written: Vec<String> = pending
+        .iter()
+        .map(|p| p.path().display().to_string())
+        .collect();
     // the files are encoded and written on the run's workers (--threads holds for them too)
     if let Err(e) = pool.install(|| outputs.commit_with(pending)) {
         if let Some(d) = created_dir {

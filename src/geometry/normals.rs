@@ -451,7 +451,9 @@ mod tests {
         let mut soup = SourceMesh::default();
         let mut x = 12345u64;
         let mut r = || {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((x >> 33) % 7) as f64 * 0.25 - 0.75
         };
         for _ in 0..60 {
@@ -523,7 +525,9 @@ mod tests {
         }
         .mesh();
         let mut src = src;
-        src.material_ids = (0..src.triangles.len() as u32).map(|t| (t / 5) % 2).collect();
+        src.material_ids = (0..src.triangles.len() as u32)
+            .map(|t| (t / 5) % 2)
+            .collect();
         for (source, crease) in [
             (NormalSource::Smooth, 45.0),
             (NormalSource::Smooth, 180.0),
@@ -547,7 +551,10 @@ mod tests {
                 NormalSource::Faceted => unit_face.iter().map(|n| [*n; 3]).collect(),
                 NormalSource::File => {
                     let ns = src.normals.as_ref().unwrap();
-                    src.triangles.iter().map(|t| t.map(|i| ns[i as usize])).collect()
+                    src.triangles
+                        .iter()
+                        .map(|t| t.map(|i| ns[i as usize]))
+                        .collect()
                 }
             };
             let mut map = std::collections::HashMap::new();

@@ -156,9 +156,15 @@ fn convert(
     // sized once: on a 5M-triangle mesh, growing by doubling faulted in fresh pages for
     // every copy
     let total = |f: fn(&tobj::Mesh) -> usize| models.iter().map(|m| f(&m.mesh) / 3).sum();
-    data.mesh.positions.reserve_exact(total(|m| m.positions.len()));
-    data.mesh.triangles.reserve_exact(total(|m| m.indices.len()));
-    data.mesh.material_ids.reserve_exact(total(|m| m.indices.len()));
+    data.mesh
+        .positions
+        .reserve_exact(total(|m| m.positions.len()));
+    data.mesh
+        .triangles
+        .reserve_exact(total(|m| m.indices.len()));
+    data.mesh
+        .material_ids
+        .reserve_exact(total(|m| m.indices.len()));
     normals.reserve_exact(total(|m| m.normals.len()));
     normal_triangles.reserve_exact(total(|m| m.normal_indices.len()));
     for model in models {

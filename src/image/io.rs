@@ -350,7 +350,11 @@ impl OutputSet {
                 return Err(ferr(&p.path, "is named twice as an output"));
             }
         }
-        jobs.extend(pending.into_iter().map(|p| (p.path, Source::Encode(p.encode))));
+        jobs.extend(
+            pending
+                .into_iter()
+                .map(|p| (p.path, Source::Encode(p.encode))),
+        );
         let written: Vec<Result<PathBuf, FileError>> = jobs
             .par_iter_mut()
             .map(|(path, source)| write_temp(path, source.take()))

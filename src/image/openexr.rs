@@ -153,7 +153,11 @@ pub fn write(
     for c in &sorted {
         assert!(c.len() >= w * h, "EXR channel {} is too short", c.name);
         if let Samples::F32 { stride, offset, .. } = c.samples {
-            assert!(offset < stride, "EXR channel {}: offset beyond the stride", c.name);
+            assert!(
+                offset < stride,
+                "EXR channel {}: offset beyond the stride",
+                c.name
+            );
         }
     }
     let descriptions = sorted
@@ -168,28 +172,33 @@ pub fn write(
         )
         .with_attributes(LayerAttributes::default());
     let count = h.div_ceil(LINES_PER_BLOCK);
-    exr::block::write(out, Headers::from_vec(vec![header]), true, |_meta, writer| {
-        for batch in (0..count).step_by(BLOCKS_PER_BATCH) {
-            let blocks: Vec<Vec<u8>> = (batch..(batch + BLOCKS_PER_BATCH).min(count))
-                .into_par_iter()
-                .map(|b| {
-                    let rows = b * LINES_PER_BLOCK..((b + 1) * LINES_PER_BLOCK).min(h);
-                    compress_block(&sorted, w, rows)
-                })
-                .collect();
-            for (i, bytes) in (batch..).zip(blocks) {
-                let chunk = Chunk {
-                    layer_index: 0,
-                    compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
-                        y_coordinate: (i * LINES_PER_BLOCK) as i32,
-                        compressed_pixels_le: bytes,
-                    }),
-                };
-                writer.write_chunk(i, chunk)?;
+    exr::block::write(
+        out,
+        Headers::from_vec(vec![header]),
+        true,
+        |_meta, writer| {
+            for batch in (0..count).step_by(BLOCKS_PER_BATCH) {
+                let blocks: Vec<Vec<u8>> = (batch..(batch + BLOCKS_PER_BATCH).min(count))
+                    .into_par_iter()
+                    .map(|b| {
+                        let rows = b * LINES_PER_BLOCK..((b + 1) * LINES_PER_BLOCK).min(h);
+                        compress_block(&sorted, w, rows)
+                    })
+                    .collect();
+                for (i, bytes) in (batch..).zip(blocks) {
+                    let chunk = Chunk {
+                        layer_index: 0,
+                        compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
+                            y_coordinate: (i * LINES_PER_BLOCK) as i32,
+                            compressed_pixels_le: bytes,
+                        }),
+                    };
+                    writer.write_chunk(i, chunk)?;
+                }
             }
-        }
-        Ok(())
-    })
+            Ok(())
+        },
+    )
     .map_err(|e| match e {
         exr::error::Error::Io(e) => e,
         other => std::io::Error::other(other.to_string()),
@@ -277,8 +286,12 @@ mod tests {
     #[test]
     fn predictor_is_openexrs() {
         let (w, h) = (7usize, 3usize);
-        let rgb: Vec<f32> = (0..w * h * 3).map(|i| (i as f32 * 0.37).sin() * 1e3).collect();
-        let ids: Vec<u32> = (0..w * h).map(|i| (i as u32).wrapping_mul(2_654_435_761)).collect();
+        let rgb: Vec<f32> = (0..w * h * 3)
+            .map(|i| (i as f32 * 0.37).sin() * 1e3)
+            .collect();
+        let ids: Vec<u32> = (0..w * h)
+            .map(|i| (i as u32).wrapping_mul(2_654_435_761))
+            .collect();
         let chans = [
             Channel {
                 name: "B",
@@ -315,7 +328,9 @@ mod tests {
         assert_eq!(raw[4 * w..4 * w + 4], ids[0].to_le_bytes());
     }
 
-    fn read_back(bytes: Vec<u8>) -> exr::image::Layer<exr::image::AnyChannels<exr::image::FlatSamples>> {
+    fn read_back(
+        bytes: Vec<u8>,
+    ) -> exr::image::Layer<exr::image::AnyChannels<exr::image::FlatSamples>> {
         use exr::prelude::{ReadChannels, ReadLayers};
         exr::prelude::read()
             .no_deep_data()
@@ -374,14 +389,24 @@ mod tests {
                 rgb(0),
                 rgb(1),
             ];
-            let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-            let four = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
+            let one = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap();
+            let four = rayon::ThreadPoolBuilder::new()
+                .num_threads(4)
+                .build()
+                .unwrap();
             let bytes = one.install(|| encode(w as u32, h as u32, &chans));
             assert_eq!(bytes, four.install(|| encode(w as u32, h as u32, &chans)));
             let layer = read_back(bytes);
             assert_eq!((layer.size.width(), layer.size.height()), (w, h));
-            let names: Vec<String> =
-                layer.channel_data.list.iter().map(|c| c.name.to_string()).collect();
+            let names: Vec<String> = layer
+                .channel_data
+                .list
+                .iter()
+                .map(|c| c.name.to_string())
+                .collect();
             assert_eq!(names, ["B", "G", "R", "Z", "id"]);
             for c in &layer.channel_data.list {
                 match (&c.sample_data, c.name.to_string().as_str()) {
@@ -391,7 +416,12 @@ mod tests {
                             "Z" => specials.iter().map(|v| v.to_bits()).collect(),
                             _ => {
                                 let k = ["R", "G", "B"].iter().position(|c| *c == name).unwrap();
-                                smooth.iter().skip(k).step_by(3).map(|v| v.to_bits()).collect()
+                                smooth
+                                    .iter()
+                                    .skip(k)
+                                    .step_by(3)
+                                    .map(|v| v.to_bits())
+                                    .collect()
                             }
                         };
                         let got: Vec<u32> = v.iter().map(|v| v.to_bits()).collect();

@@ -48,12 +48,18 @@ impl Scene {
             message: format!("cannot resolve the path: {e}"),
         })?;
         let has_vn = std::fs::read(&abs)
-            .map(|b| b.split(|&c| c == b'\n').any(|l| l.trim_ascii_start().starts_with(b"vn ")))
+            .map(|b| {
+                b.split(|&c| c == b'\n')
+                    .any(|l| l.trim_ascii_start().starts_with(b"vn "))
+            })
             .unwrap_or(false);
         let object = object_toml(&abs, has_vn);
         // the mesh is read once: the camera and light come from its bounds, the final text
         // is parsed with a stand-in object (the same loader checks every value)
-        let probe = format!("{}\n{object}", scene_toml(&placeholder_camera(), DVec3::NEG_Z));
+        let probe = format!(
+            "{}\n{object}",
+            scene_toml(&placeholder_camera(), DVec3::NEG_Z)
+        );
         let mut scene = Scene::parse(&probe, &display, Path::new(".")).map_err(|mut e| {
             // the error is the OBJ's (file and line): the generated text's place in it
             // ("mesh of object[0].mesh in …, line …") means nothing to the user
@@ -66,7 +72,10 @@ impl Scene {
         let (centre, radius) = bounding_sphere(positions);
         let aspect = scene.render.width as f64 / scene.render.height as f64;
         let camera = framing(centre, radius, aspect);
-        let text = format!("{}\n{object}", scene_toml(&camera, light_direction(&camera)));
+        let text = format!(
+            "{}\n{object}",
+            scene_toml(&camera, light_direction(&camera))
+        );
         let stand_in = format!(
             "{}\n[[object]]\nshape = \"cube\"\n",
             scene_toml(&camera, light_direction(&camera))
@@ -96,7 +105,10 @@ pub fn bounding_sphere(points: &[DVec3]) -> (DVec3, f64) {
 /// The camera of the rules: the sphere `(centre, radius)` fills the narrower field of view
 /// of an image of this aspect (width / height).
 pub fn framing(centre: DVec3, radius: f64, aspect: f64) -> Camera {
-    let (az, el) = (VIEW_AZIMUTH_DEG.to_radians(), VIEW_ELEVATION_DEG.to_radians());
+    let (az, el) = (
+        VIEW_AZIMUTH_DEG.to_radians(),
+        VIEW_ELEVATION_DEG.to_radians(),
+    );
     let dir = DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
     let fov_y = FOV_Y_DEG.to_radians();
     let fov_x = 2.0 * ((fov_y / 2.0).tan() * aspect).atan();
