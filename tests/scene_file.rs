@@ -115,6 +115,9 @@ fn invalid_values_name_their_line_and_field() {
         ("[[object]]\nshape = \"torus\"\nminor_radius = 0.0\n".into(), 3, "object[0].minor_radius"),
         ("[[object]]\nshape = \"cube\"\n[object.transform]\nscale = [1.0, nan, 1.0]\n".into(), 4, "object[0].transform.scale"),
         ("[[object]]\nshape = \"cube\"\ncrease_deg = 200.0\n".into(), 3, "object[0].crease_deg"),
+        ("[[object]]\nshape = \"cube\"\n[object.transform]\nmatrix = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.5, 1.0]]\n".into(), 4, "object[0].transform.matrix"),
+        ("[[object]]\nshape = \"cube\"\n[object.transform]\nmatrix = [[1.0, 0.0, 0.0, nan], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]\n".into(), 4, "object[0].transform.matrix"),
+        ("[[object]]\nshape = \"cube\"\n[object.transform]\nmatrix = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]\nscale = [2.0, 2.0, 2.0]\n".into(), 5, "object[0].transform.scale"),
         ("[[object]]\nmesh = \"missing.obj\"\n".into(), 2, "missing.obj"),
         ("[render\nwidth = 3\n".into(), 1, ""),
     ];
@@ -134,6 +137,34 @@ fn invalid_values_name_their_line_and_field() {
             );
         }
     }
+}
+
+/// `transform.matrix` (an addition) is `M` row by row: the same matrix as the TRS fields
+/// give, so the same image bit for bit.
+#[test]
+fn a_transform_matrix_equals_its_trs() {
+    let (s, r, t) = ([1.5, 0.5, 2.0], [10.0, 20.0, 30.0], [0.25, -0.5, 1.0]);
+    let m = refshade::geometry::model_matrix(s.into(), r.into(), t.into());
+    let rows = m.transpose().to_cols_array_2d();
+    let row = |x: [f64; 4]| format!("[{:?}, {:?}, {:?}, {:?}]", x[0], x[1], x[2], x[3]);
+    let base = "[render]\nwidth = 64\nheight = 48\n[[light]]\nkind = \"point\"\nposition = [2.0, 3.0, 4.0]\nintensity = [1.0, 1.0, 1.0]\n[[object]]\nshape = \"torus\"\n[object.transform]\n";
+    let trs = format!("{base}scale = {s:?}\nrotate_deg = {r:?}\ntranslate = {t:?}\n");
+    let mat = format!(
+        "{base}matrix = [{}, {}, {}, {}]\n",
+        row(rows[0]),
+        row(rows[1]),
+        row(rows[2]),
+        row(rows[3])
+    );
+    let (a, b) = (crate::common::scene(&trs), crate::common::scene(&mat));
+    assert_eq!(
+        a.objects[0].world_from_object,
+        b.objects[0].world_from_object
+    );
+    assert_eq!(
+        crate::common::render(&a).image.checksum(),
+        crate::common::render(&b).image.checksum()
+    );
 }
 
 /// OBJ + MTL: polygons split as fans (0, k, k+1) in face order, negative indices, materials

@@ -14,6 +14,8 @@ mod compare;
 mod experiments;
 /// Numerical stability at the extremes, through every path.
 mod extremes;
+/// glTF 2.0 scenes: containers, accessors, hierarchy, cameras, lights, materials, errors.
+mod gltf;
 /// `refshade references` and `verify`: the golden-image workflow end to end.
 mod golden;
 /// The GPU path: WGSL against Rust, the frame against the reference and `raster`.

@@ -18,8 +18,12 @@ use crate::summary::{self, RenderSummary, SceneInfo, Timings};
 /// What every frame command writes, and how big.
 #[derive(Args, Debug)]
 pub(super) struct FrameArgs {
-    /// The scene file (default: the built-in scene).
+    /// The scene file (default: the built-in scene); an OBJ or glTF file is a scene too.
     pub(super) scene: Option<PathBuf>,
+    /// glTF scenes: the camera (its index, its or its node's name, or `frame` for
+    /// refshade's framing rule; default: the first perspective camera).
+    #[arg(long)]
+    pub(super) camera: Option<String>,
     /// 8-bit PNG after tone mapping (default when no output is named: SCENE.png, or
     /// refshade.png for the built-in scene).
     #[arg(short, long)]
@@ -262,7 +266,7 @@ pub(super) fn run_frame(
     path: impl FnOnce(&Scene) -> summary::Path,
 ) -> Result<ExitCode> {
     let t_load = Instant::now();
-    let mut scene = load(a.scene.as_deref())?;
+    let mut scene = load(a.scene.as_deref(), a.camera.as_deref())?;
     let load_s = t_load.elapsed().as_secs_f64();
     override_size(&mut scene, a.width, a.height)?;
     let warned = scene.warnings.len();

@@ -38,8 +38,8 @@ fn scene_words(v: &impl serde::Serialize) -> String {
     }
 }
 
-pub(super) fn check(path: &Path) -> Result<ExitCode> {
-    let scene = load(Some(path))?;
+pub(super) fn check(path: &Path, camera: Option<&str>) -> Result<ExitCode> {
+    let scene = load(Some(path), camera)?;
     let r = &scene.render;
     println!(
         "scene {} (sha256 {})",
@@ -57,7 +57,11 @@ pub(super) fn check(path: &Path) -> Result<ExitCode> {
         r.two_sided
     );
     if let Some(text) = &scene.generated {
-        println!("a bare mesh, framed and lit by refshade's rules; as a scene file:");
+        if crate::scene::gltf::is_gltf(scene.path.as_deref().unwrap_or(Path::new(""))) {
+            println!("a glTF file, converted by refshade's rules (docs/gltf.md); as a scene file:");
+        } else {
+            println!("a bare mesh, framed and lit by refshade's rules; as a scene file:");
+        }
         for line in text.lines() {
             println!("  {line}");
         }
@@ -71,6 +75,11 @@ pub(super) fn check(path: &Path) -> Result<ExitCode> {
         let src = match &o.source {
             crate::scene::ObjectSource::Shape(s) => scene_words(s),
             crate::scene::ObjectSource::File(p) => format!("mesh = {:?}", p.display().to_string()),
+            crate::scene::ObjectSource::Gltf {
+                path,
+                mesh,
+                primitive,
+            } => format!("{} /meshes/{mesh}/primitives/{primitive}", path.display()),
         };
         let n = &o.normals;
         let normals = match n.source {
@@ -104,7 +113,7 @@ pub(super) fn check(path: &Path) -> Result<ExitCode> {
 }
 
 pub(super) fn mesh(path: &Path, index: usize, output: &Path) -> Result<ExitCode> {
-    let scene = load(Some(path))?;
+    let scene = load(Some(path), None)?;
     let o = scene.objects.get(index).ok_or_else(|| {
         anyhow!(
             "--object {index}: the scene has {} object(s)",
@@ -131,6 +140,63 @@ pub(super) fn mesh(path: &Path, index: usize, output: &Path) -> Result<ExitCode>
         "wrote {} ({} triangles)",
         output.display(),
         world.triangle_count()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `refshade convert`: a glTF scene as the scene format's TOML plus its meshes as OBJ, all
+/// written together (nothing is written if any part fails).
+pub(super) fn convert(path: &Path, output: &Path, camera: Option<&str>) -> Result<ExitCode> {
+    use crate::scene::gltf::{self, CameraChoice};
+    if !gltf::is_gltf(path) {
+        anyhow::bail!(
+            "{}: convert reads a glTF file (.gltf or .glb)",
+            path.display()
+        );
+    }
+    let mut out = OutputSet::new(vec![path.to_path_buf()]);
+    out.check(output)?;
+    let choice = camera.map(CameraChoice::parse).unwrap_or_default();
+    let prefix = gltf::mesh_prefix(output);
+    let c = gltf::convert(path, &choice, &prefix)?;
+    for w in &c.warnings {
+        eprintln!("warning: {w}");
+    }
+    let dir = output
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir.join(&prefix)).map_err(|e| {
+        anyhow!(
+            "{}: cannot create the folder: {e}",
+            dir.join(&prefix).display()
+        )
+    })?;
+    let mut keys: Vec<&String> = c.meshes.keys().collect();
+    keys.sort();
+    for key in &keys {
+        let (src, origin) = &c.meshes[*key];
+        let comment = match origin {
+            crate::scene::ObjectSource::Gltf {
+                mesh, primitive, ..
+            } => format!(
+                "refshade convert: {} /meshes/{mesh}/primitives/{primitive}",
+                path.display()
+            ),
+            _ => String::new(),
+        };
+        out.add(
+            &dir.join(key),
+            crate::geometry::obj::write_source(src, &comment).into_bytes(),
+        )?;
+    }
+    out.add(output, c.toml.into_bytes())?;
+    out.commit()?;
+    eprintln!(
+        "wrote {} and {} mesh(es) in {}",
+        output.display(),
+        keys.len(),
+        dir.join(&prefix).display()
     );
     Ok(ExitCode::SUCCESS)
 }

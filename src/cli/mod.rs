@@ -68,8 +68,24 @@ enum Command {
     Verify(golden::VerifyArgs),
     /// Load and validate a scene and print what would be evaluated, without rendering.
     Check {
-        /// The scene file.
+        /// The scene file (an OBJ or glTF file is a scene too).
         scene: PathBuf,
+        /// glTF scenes: the camera (its index, its or its node's name, or `frame`).
+        #[arg(long)]
+        camera: Option<String>,
+    },
+    /// Write a glTF file's scene as the scene format (the TOML, and its meshes as OBJ in
+    /// OUTPUT-STEM-meshes/ beside it) by the rules of docs/gltf.md; rendering what is written
+    /// gives the glTF's image bit for bit.
+    Convert {
+        /// The glTF file (.gltf or .glb).
+        scene: PathBuf,
+        /// The scene file to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// The camera (its index, its or its node's name, or `frame`).
+        #[arg(long)]
+        camera: Option<String>,
     },
     /// Write one object's final triangles (world space, with the normals in use) as OBJ.
     Mesh {
@@ -102,6 +118,7 @@ impl Command {
             | Command::Raster(_)
             | Command::Gpu(_)
             | Command::Check { .. }
+            | Command::Convert { .. }
             | Command::Mesh { .. } => false,
         }
     }
@@ -140,7 +157,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Experiments(a) => experiments::experiments(&a),
         Command::References(a) => golden::references(&a),
         Command::Verify(a) => golden::verify(&a),
-        Command::Check { scene } => inspect::check(&scene),
+        Command::Check { scene, camera } => inspect::check(&scene, camera.as_deref()),
+        Command::Convert {
+            scene,
+            output,
+            camera,
+        } => inspect::convert(&scene, &output, camera.as_deref()),
         Command::Mesh {
             scene,
             object,
@@ -149,8 +171,17 @@ fn run(cli: Cli) -> Result<ExitCode> {
     }
 }
 
-fn load(path: Option<&Path>) -> Result<Scene> {
+/// The scene SCENE names: a scene file, a bare OBJ, or a glTF file seen through `camera`
+/// (`--camera`, which only a glTF scene takes).
+fn load(path: Option<&Path>, camera: Option<&str>) -> Result<Scene> {
+    use crate::scene::gltf::{CameraChoice, is_gltf};
+    if let (Some(c), false) = (camera, path.is_some_and(is_gltf)) {
+        bail!("--camera {c}: only a glTF scene (.gltf, .glb) chooses among cameras");
+    }
     let scene = match path {
+        Some(p) if is_gltf(p) => {
+            Scene::from_gltf(p, &camera.map(CameraChoice::parse).unwrap_or_default())?
+        }
         Some(p) if crate::scene::bare::is_bare_mesh(p) => Scene::from_bare_mesh(p)?,
         Some(p) => Scene::load(p)?,
         None => Scene::default_scene(),
@@ -164,9 +195,13 @@ fn load(path: Option<&Path>) -> Result<Scene> {
 fn inputs_of(scene: &Scene) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = scene.path.iter().cloned().collect();
     for o in &scene.objects {
-        if let crate::scene::ObjectSource::File(p) = &o.source {
-            v.push(p.clone());
-            v.push(p.with_extension("mtl"));
+        match &o.source {
+            crate::scene::ObjectSource::File(p) => {
+                v.push(p.clone());
+                v.push(p.with_extension("mtl"));
+            }
+            crate::scene::ObjectSource::Gltf { path, .. } => v.push(path.clone()),
+            crate::scene::ObjectSource::Shape(_) => {}
         }
     }
     v
@@ -183,6 +218,18 @@ fn override_size(scene: &mut Scene, width: Option<u32>, height: Option<u32>) -> 
                 bail!("{flag} {v} is outside 1..={}", crate::scene::load::MAX_SIDE);
             }
             *field = v;
+        }
+    }
+    let r = &scene.render;
+    if let Some(aspect) = scene.camera_aspect {
+        // the height nearest to width / aspect is the camera's own image
+        if (r.width as f64 / aspect).round() as u32 != r.height {
+            eprintln!(
+                "warning: the image is {}x{} (aspect {:.4}) but the camera was made for aspect                  {aspect:.4}: the vertical field of view is kept, the horizontal one differs",
+                r.width,
+                r.height,
+                r.width as f64 / r.height as f64
+            );
         }
     }
     Ok(())

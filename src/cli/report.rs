@@ -11,8 +11,11 @@ use crate::image::io::OutputSet;
 
 #[derive(Args, Debug)]
 pub(super) struct ReportArgs {
-    /// The scene file (default: the built-in scene).
+    /// The scene file (default: the built-in scene); an OBJ or glTF file is a scene too.
     pub(super) scene: Option<PathBuf>,
+    /// glTF scenes: the camera (its index, its or its node's name, or `frame`).
+    #[arg(long)]
+    pub(super) camera: Option<String>,
     /// The folder to write (created if missing; existing report files are replaced).
     #[arg(short, long)]
     pub(super) output: PathBuf,
@@ -34,10 +37,7 @@ pub(super) struct ReportArgs {
 
 pub(super) fn report(a: &ReportArgs) -> Result<ExitCode> {
     positive("--ppd", a.ppd)?;
-    let mut scene = load(a.scene.as_deref())?;
-    for w in &scene.warnings {
-        eprintln!("warning: {w}");
-    }
+    let mut scene = load(a.scene.as_deref(), a.camera.as_deref())?;
     override_size(&mut scene, a.width, a.height)?;
     let dir = &a.output;
     check_folder("--output", dir)?;

@@ -1,5 +1,6 @@
 //! Triangle meshes: procedural shapes, OBJ files, vertex normals, transforms.
 
+pub mod gltf;
 pub mod mesh;
 pub mod normals;
 pub mod obj;

@@ -144,16 +144,28 @@ fn scene_toml(c: &Camera, light: DVec3) -> String {
     format!(
         "# A bare mesh framed by refshade's rules (src/scene/bare.rs; README, \"A bare mesh\").\n\
          [render]\nmodel = \"phong\"\n\n\
-         [camera]\neye = {}\ntarget = {}\nup = {}\nfov_y_deg = {:?}\nnear = {:?}\nfar = {:?}\n\n\
-         [ambient]\nintensity = [0.1, 0.1, 0.1]\n\n\
-         [[light]]\nkind = \"directional\"\ndirection = {}\nintensity = [1.0, 1.0, 1.0]\n",
+         [camera]\neye = {}\ntarget = {}\nup = {}\nfov_y_deg = {:?}\nnear = {:?}\nfar = {:?}\n\n{}",
         v3(c.eye),
         v3(c.target),
         v3(c.up),
         FOV_Y_DEG,
         c.near,
         c.far,
-        v3(light)
+        light_toml(light)
+    )
+}
+
+/// The rule's `[ambient]` and light for a scene seen by the camera `c` (also a glTF scene's
+/// when it has no lights).
+pub fn default_light_toml(c: &Camera) -> String {
+    light_toml(light_direction(c))
+}
+
+fn light_toml(direction: DVec3) -> String {
+    format!(
+        "[ambient]\nintensity = [0.1, 0.1, 0.1]\n\n\
+         [[light]]\nkind = \"directional\"\ndirection = {}\nintensity = [1.0, 1.0, 1.0]\n",
+        v3(direction)
     )
 }
 

@@ -125,6 +125,10 @@ pub enum ShapeKind {
 pub struct ObjectFile {
     pub name: S<String>,
     pub mesh: S<String>,
+    /// Added to the format: with a glTF `mesh`, the node (and its descendants) to take.
+    pub node: S<String>,
+    /// Added to the format: with a glTF `mesh`, the mesh (index into `meshes`) to take.
+    pub mesh_index: S<u32>,
     pub shape: S<ShapeKind>,
     pub subdivisions: S<u32>,
     pub segments: S<u32>,
@@ -147,6 +151,10 @@ pub struct ObjectFile {
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]
 pub struct TransformFile {
+    /// Added to the format: the whole affine `M` as four rows (`M·p`, `p` a column), the
+    /// last `[0, 0, 0, 1]`; instead of `scale`/`rotate_deg`/`translate` (a glTF node's
+    /// matrix, which Euler angles would round).
+    pub matrix: S<[[f64; 4]; 4]>,
     pub scale: S<[f64; 3]>,
     pub rotate_deg: S<[f64; 3]>,
     pub translate: S<[f64; 3]>,

@@ -39,7 +39,13 @@ struct Ctx<'a> {
     file: String,
     text: &'a str,
     dir: PathBuf,
+    /// Meshes already in memory, by the `mesh` string that names them (a glTF scene's).
+    meshes: Option<&'a MeshMap>,
 }
+
+/// Meshes in memory for [`Scene::parse_with_meshes`]: an object whose `mesh` is a key takes
+/// the mesh and source from here instead of reading the file.
+pub type MeshMap = std::collections::HashMap<String, (geometry::SourceMesh, ObjectSource)>;
 
 impl Ctx<'_> {
     fn line_of(&self, offset: usize) -> usize {
@@ -127,11 +133,28 @@ impl Scene {
         Ok(scene)
     }
 
+    /// [`Scene::parse`], with the objects whose `mesh` names a key of `meshes` taking their
+    /// triangles from it (every other field, and every check, as for a file).
+    pub fn parse_with_meshes(text: &str, name: &str, dir: &Path, meshes: &MeshMap) -> R<Scene> {
+        Scene::parse_in(text, name, dir, None, Some(meshes))
+    }
+
     fn parse_with(text: &str, name: &str, dir: &Path, mesh: Option<&Path>) -> R<Scene> {
+        Scene::parse_in(text, name, dir, mesh, None)
+    }
+
+    fn parse_in(
+        text: &str,
+        name: &str,
+        dir: &Path,
+        mesh: Option<&Path>,
+        meshes: Option<&MeshMap>,
+    ) -> R<Scene> {
         let cx = Ctx {
             file: name.to_string(),
             text,
             dir: dir.to_path_buf(),
+            meshes,
         };
         let mut f: file::SceneFile = toml::from_str(text).map_err(|e| {
             let span = e.span();
@@ -214,6 +237,7 @@ impl Scene {
             objects,
             warnings,
             generated: None,
+            camera_aspect: None,
         })
     }
 }
@@ -704,9 +728,53 @@ type Source = (
     String,
 );
 
+/// `mesh = "x.glb"`: the glTF's meshes as one object ([`super::gltf::mesh_object`]): all of
+/// the scene's, a `node`'s subtree, or one `mesh_index`.
+fn gltf_mesh_source(
+    cx: &Ctx,
+    o: &file::ObjectFile,
+    m: &Spanned<String>,
+    path: PathBuf,
+    i: usize,
+    warnings: &mut Vec<String>,
+) -> R<Source> {
+    use super::gltf::MeshPick;
+    let pick = match (&o.node, &o.mesh_index) {
+        (Some(n), Some(_)) => {
+            return Err(cx.at(
+                n,
+                &format!("object[{i}].node"),
+                "give either `node` or `mesh_index`, not both",
+            ));
+        }
+        (Some(n), None) => MeshPick::Node(n.get_ref()),
+        (None, Some(k)) => MeshPick::Mesh(*k.get_ref() as usize),
+        (None, None) => MeshPick::Scene,
+    };
+    let (mesh, materials, w) = super::gltf::mesh_object(&path, &pick).map_err(|e| SceneError {
+        file: e.path.display().to_string(),
+        line: e.line,
+        field: (!e.pointer.is_empty()).then_some(e.pointer.clone()),
+        message: format!(
+            "{} (mesh of object[{i}].mesh in {}, line {})",
+            e.message,
+            cx.file,
+            cx.line_of(m.span().start)
+        ),
+    })?;
+    warnings.extend(w);
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let materials = materials.into_iter().map(Some).collect();
+    Ok((mesh, ObjectSource::File(path), materials, stem))
+}
+
 /// `mesh = "…"`: the OBJ (and its MTL) read, no shape parameter allowed.
 fn mesh_source(
     cx: &Ctx,
+    o: &file::ObjectFile,
     m: &Spanned<String>,
     params: &ShapeParams,
     i: usize,
@@ -720,7 +788,29 @@ fn mesh_source(
             format!("`{p}` is a shape parameter; it does not apply to a mesh"),
         ));
     }
+    if let Some((mesh, source)) = cx.meshes.and_then(|map| map.get(m.get_ref())) {
+        let stem = Path::new(m.get_ref())
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        return Ok((mesh.clone(), source.clone(), vec![None], stem));
+    }
     let path = cx.dir.join(m.get_ref());
+    if super::gltf::is_gltf(&path) {
+        return gltf_mesh_source(cx, o, m, path, i, warnings);
+    }
+    for (f, s) in [
+        ("node", o.node.as_ref().map(|s| s.span())),
+        ("mesh_index", o.mesh_index.as_ref().map(|s| s.span())),
+    ] {
+        if let Some(s) = s {
+            return Err(cx.err(
+                Some(s),
+                &name(f),
+                format!("`{f}` picks from a glTF mesh (.gltf, .glb); this mesh is an OBJ"),
+            ));
+        }
+    }
     let data = geometry::obj::load(&path).map_err(|e| SceneError {
         file: e.path.display().to_string(),
         line: e.line,
@@ -852,6 +942,9 @@ fn transform(cx: &Ctx, o: &file::ObjectFile, i: usize) -> R<glam::DMat4> {
         return Ok(glam::DMat4::IDENTITY);
     };
     let t = t.get_ref();
+    if let Some(m) = &t.matrix {
+        return matrix(cx, t, m, i);
+    }
     let get = |v: &S<[f64; 3]>, f: &str, d: DVec3| -> R<DVec3> {
         v.as_ref()
             .map(|s| vec3(cx, s, &format!("object[{i}].transform.{f}")))
@@ -863,6 +956,44 @@ fn transform(cx: &Ctx, o: &file::ObjectFile, i: usize) -> R<glam::DMat4> {
         get(&t.rotate_deg, "rotate_deg", DVec3::ZERO)?,
         get(&t.translate, "translate", DVec3::ZERO)?,
     ))
+}
+
+/// `transform.matrix`: finite, affine (last row `[0, 0, 0, 1]`), alone in its table.
+fn matrix(
+    cx: &Ctx,
+    t: &file::TransformFile,
+    m: &Spanned<[[f64; 4]; 4]>,
+    i: usize,
+) -> R<glam::DMat4> {
+    let name = format!("object[{i}].transform.matrix");
+    for (f, s) in [
+        ("scale", t.scale.as_ref().map(|s| s.span())),
+        ("rotate_deg", t.rotate_deg.as_ref().map(|s| s.span())),
+        ("translate", t.translate.as_ref().map(|s| s.span())),
+    ] {
+        if let Some(s) = s {
+            return Err(cx.err(
+                Some(s),
+                &format!("object[{i}].transform.{f}"),
+                "give either `matrix` or scale/rotate_deg/translate, not both",
+            ));
+        }
+    }
+    let rows = *m.get_ref();
+    if rows.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(cx.at(m, &name, "every entry must be finite"));
+    }
+    if rows[3] != [0.0, 0.0, 0.0, 1.0] {
+        return Err(cx.at(
+            m,
+            &name,
+            format!(
+                "the last row is {:?}; an affine matrix has [0, 0, 0, 1]",
+                rows[3]
+            ),
+        ));
+    }
+    Ok(glam::DMat4::from_cols_array_2d(&rows).transpose())
 }
 
 fn object(
@@ -886,8 +1017,22 @@ fn object(
                 "an object needs `mesh` (an OBJ file) or `shape`",
             ));
         }
-        (Some(m), None) => mesh_source(cx, m, &params, i, warnings)?,
-        (None, Some(k)) => shape_source(cx, o, k, &params, &span, i)?,
+        (Some(m), None) => mesh_source(cx, o, m, &params, i, warnings)?,
+        (None, Some(k)) => {
+            if let Some(n) = o
+                .node
+                .as_ref()
+                .map(|n| n.span())
+                .or(o.mesh_index.as_ref().map(|k| k.span()))
+            {
+                return Err(cx.err(
+                    Some(n),
+                    &name("node"),
+                    "`node` and `mesh_index` pick from a glTF mesh, not a shape",
+                ));
+            }
+            shape_source(cx, o, k, &params, &span, i)?
+        }
     };
     let normal_options = normal_options(cx, o, i)?;
     let mesh = geometry::normals::build(&src, &normal_options).map_err(|e| {

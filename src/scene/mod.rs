@@ -7,6 +7,7 @@
 pub mod bare;
 pub mod camera;
 pub mod file;
+pub mod gltf;
 pub mod load;
 
 pub use camera::Camera;
@@ -132,6 +133,15 @@ pub enum ObjectSource {
     Shape(Shape),
     /// An OBJ file (the resolved path).
     File(PathBuf),
+    /// A glTF file's mesh primitive.
+    Gltf {
+        /// The glTF file.
+        path: PathBuf,
+        /// The index into its `meshes`.
+        mesh: usize,
+        /// The index into that mesh's `primitives`.
+        primitive: usize,
+    },
 }
 
 /// One `[[object]]`: its triangles in object space, transform and materials.
@@ -185,6 +195,9 @@ pub struct Scene {
     /// For a scene refshade made (a bare mesh, [`bare`]): its text as a scene file, which
     /// renders the same image.
     pub generated: Option<String>,
+    /// The aspect (width / height) the scene's camera was made for, where it states one (a
+    /// glTF camera's `aspectRatio`): a frame of another aspect gets a warning.
+    pub camera_aspect: Option<f64>,
 }
 
 /// The built-in default scene (`refshade render` with no arguments).
