@@ -946,3 +946,72 @@ fn a_blender_export_renders_and_reports() {
     );
     assert!(dir.path().join("report/index.html").exists());
 }
+
+/// What is not modelled is said once: textures (naming each material's), an extension used
+/// but not read, a blended material; and an image size whose aspect is not the camera's.
+#[test]
+fn what_is_not_modelled_is_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut g = full_scene();
+    let mut png = Vec::new();
+    image::RgbImage::new(1, 1)
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .unwrap();
+    let view = g.view(&png, None, None);
+    // the textured primitive has the texture coordinates a texture needs
+    let uv: Vec<u8> = (0..12).flat_map(|_| 0.5f32.to_le_bytes()).collect();
+    let uvv = g.view(&uv, Some(8), Some(34962));
+    let uva = g.push(
+        "accessors",
+        json!({"bufferView": uvv, "componentType": 5126, "count": 6, "type": "VEC2"}),
+    );
+    g.root["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = json!(uva);
+    g.root["images"] = json!([{"bufferView": view, "mimeType": "image/png"}]);
+    g.root["textures"] = json!([{"source": 0}]);
+    g.root["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": 0});
+    g.root["materials"][0]["normalTexture"] = json!({"index": 0});
+    g.root["materials"][1]["alphaMode"] = json!("BLEND");
+    g.root["extensionsUsed"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!("KHR_materials_clearcoat"));
+    g.root["materials"][3]["extensions"]["KHR_materials_clearcoat"] =
+        json!({"clearcoatFactor": 1.0});
+    let path = g.write_glb(&dir.path().join("w.glb"));
+    validated(&path);
+    let out = refshade(
+        dir.path(),
+        &[
+            "render", "w.glb", "-o", "w.png", "--width", "100", "--height", "100",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    for needle in [
+        "textures ignored (refshade shades constant coefficients): material \"clay\": baseColorTexture, normalTexture",
+        "extensions ignored (not read by refshade): KHR_materials_clearcoat",
+        "alphaMode ignored (drawn opaque): material \"shiny\"",
+        "the camera was made for aspect 1.5000",
+    ] {
+        assert!(err.contains(needle), "{needle:?} not in {err}");
+    }
+    // --camera belongs to glTF scenes
+    std::fs::write(dir.path().join("s.toml"), "[[object]]\nshape = \"cube\"\n").unwrap();
+    let out = refshade(dir.path(), &["render", "s.toml", "--camera", "main"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("only a glTF scene"));
+}
+
+/// `references` takes glTF scenes as it takes scene files.
+#[test]
+fn a_reference_set_takes_a_gltf_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    full_scene().write_glb(&dir.path().join("s.glb"));
+    let out = refshade(dir.path(), &["references", "s.glb", "-o", "refs"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(dir.path().join("refs/s/reference.exr").exists());
+}

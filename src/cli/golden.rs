@@ -100,7 +100,7 @@ fn up_to_date(dir: &Path, entry: &Entry, scene: &Path) -> bool {
 /// Renders one scene's reference into `dir/name/`; its manifest entry.
 fn render_one(dir: &Path, name: &str, path: &Path, threads: usize) -> Result<Entry> {
     let t_load = Instant::now();
-    let scene = crate::scene::Scene::load(path)?;
+    let scene = crate::scene::Scene::open(path, &Default::default())?;
     let load_s = t_load.elapsed().as_secs_f64();
     let opt = crate::raycast::RayCastOptions {
         aovs: true,

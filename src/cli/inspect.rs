@@ -175,7 +175,8 @@ pub(super) fn convert(path: &Path, output: &Path, camera: Option<&str>) -> Resul
     let mut keys: Vec<&String> = c.meshes.keys().collect();
     keys.sort();
     for key in &keys {
-        let (src, origin) = &c.meshes[*key];
+        let m = &c.meshes[*key];
+        let (src, origin) = (&m.mesh, &m.source);
         let comment = match origin {
             crate::scene::ObjectSource::Gltf {
                 mesh, primitive, ..

@@ -179,11 +179,7 @@ fn load(path: Option<&Path>, camera: Option<&str>) -> Result<Scene> {
         bail!("--camera {c}: only a glTF scene (.gltf, .glb) chooses among cameras");
     }
     let scene = match path {
-        Some(p) if is_gltf(p) => {
-            Scene::from_gltf(p, &camera.map(CameraChoice::parse).unwrap_or_default())?
-        }
-        Some(p) if crate::scene::bare::is_bare_mesh(p) => Scene::from_bare_mesh(p)?,
-        Some(p) => Scene::load(p)?,
+        Some(p) => Scene::open(p, &camera.map(CameraChoice::parse).unwrap_or_default())?,
         None => Scene::default_scene(),
     };
     for w in &scene.warnings {
@@ -225,7 +221,8 @@ fn override_size(scene: &mut Scene, width: Option<u32>, height: Option<u32>) -> 
         // the height nearest to width / aspect is the camera's own image
         if (r.width as f64 / aspect).round() as u32 != r.height {
             eprintln!(
-                "warning: the image is {}x{} (aspect {:.4}) but the camera was made for aspect                  {aspect:.4}: the vertical field of view is kept, the horizontal one differs",
+                "warning: the image is {}x{} (aspect {:.4}) but the camera was made for aspect \
+                 {aspect:.4}: the vertical field of view is kept, the horizontal one differs",
                 r.width,
                 r.height,
                 r.width as f64 / r.height as f64

@@ -2,7 +2,7 @@
 //! camera and lights it with a stated light, so a new user's first try renders.
 //!
 //! The rules (also in the README):
-//! - **Normals**: the OBJ's `vn` when it has any (`normals = "file"`), else smooth uniform
+//! - **Normals**: the OBJ's `vn` when every face corner has one (`normals = "file"`), else smooth uniform
 //!   normals, welded (`normals = "smooth"`); the material is the MTL's, else the format's
 //!   defaults.
 //! - **Bounding sphere**: the centre of the vertices' axis-aligned box, radius half its
@@ -47,27 +47,31 @@ impl Scene {
             field: None,
             message: format!("cannot resolve the path: {e}"),
         })?;
-        let has_vn = std::fs::read(&abs)
-            .map(|b| {
-                b.split(|&c| c == b'\n')
-                    .any(|l| l.trim_ascii_start().starts_with(b"vn "))
-            })
-            .unwrap_or(false);
-        let object = object_toml(&abs, has_vn);
         // the mesh is read once: the camera and light come from its bounds, the final text
-        // is parsed with a stand-in object (the same loader checks every value)
+        // is parsed with the mesh in memory and a stand-in camera (the same loader checks
+        // every value)
+        let data = crate::geometry::obj::load(&abs).map_err(|e| SceneError {
+            file: e.path.display().to_string(),
+            line: e.line,
+            field: None,
+            message: e.message,
+        })?;
+        let object = object_toml(&abs, data.mesh.normals.is_some());
+        let mut meshes = super::load::MeshMap::new();
+        meshes.insert(
+            abs.display().to_string(),
+            super::load::MemoryMesh {
+                mesh: data.mesh,
+                source: super::ObjectSource::File(abs.clone()),
+                materials: data.materials,
+            },
+        );
         let probe = format!(
             "{}\n{object}",
             scene_toml(&placeholder_camera(), DVec3::NEG_Z)
         );
-        let mut scene = Scene::parse(&probe, &display, Path::new(".")).map_err(|mut e| {
-            // the error is the OBJ's (file and line): the generated text's place in it
-            // ("mesh of object[0].mesh in …, line …") means nothing to the user
-            if let Some((msg, _)) = e.message.rsplit_once(" (mesh of object[0].mesh in ") {
-                e.message = msg.to_string();
-            }
-            e
-        })?;
+        let mut scene = Scene::parse_with_meshes(&probe, &display, Path::new("."), &meshes)?;
+        scene.warnings.splice(0..0, data.warnings);
         let positions = &scene.objects[0].mesh.positions;
         let (centre, radius) = bounding_sphere(positions);
         let aspect = scene.render.width as f64 / scene.render.height as f64;

@@ -39,7 +39,7 @@ use std::path::Path;
 
 use glam::{DMat3, DMat4, DVec3};
 
-use super::load::{MeshMap, SceneError};
+use super::load::{MemoryMesh, MeshMap, SceneError};
 use super::{ObjectSource, Scene, bare};
 use crate::geometry::SourceMesh;
 use crate::geometry::gltf::{Document, GltfError, Placed};
@@ -242,9 +242,16 @@ fn objects(doc: &mut Document, placed: &[Placed], prefix: &str) -> Result<Object
                     mesh: m,
                     primitive: p,
                 };
-                meshes.insert(key.clone(), (src, origin));
+                meshes.insert(
+                    key.clone(),
+                    MemoryMesh {
+                        mesh: src,
+                        source: origin,
+                        materials: vec![None],
+                    },
+                );
             }
-            let src = &meshes[&key].0;
+            let src = &meshes[&key].mesh;
             let has_normals = src.normals.is_some();
             if !src.positions.is_empty() {
                 let (lo, hi) = src.positions.iter().fold(
@@ -937,7 +944,7 @@ mod tests {
     /// both are 1 on the axis.
     #[test]
     fn the_spot_exponent_meets_gltf_halfway() {
-        for (inner, outer) in [(0.0, 0.7854), (0.3, 0.5), (0.1, 1.5)] {
+        for (inner, outer) in [(0.0, std::f64::consts::FRAC_PI_4), (0.3, 0.5), (0.1, 1.5)] {
             let e = spot_exponent(inner, outer);
             let mid = 0.5 * (f64::cos(inner) + f64::cos(outer));
             assert!((mid.powf(e) - 0.25).abs() < 1e-12);

@@ -44,8 +44,19 @@ struct Ctx<'a> {
 }
 
 /// Meshes in memory for [`Scene::parse_with_meshes`]: an object whose `mesh` is a key takes
-/// the mesh and source from here instead of reading the file.
-pub type MeshMap = std::collections::HashMap<String, (geometry::SourceMesh, ObjectSource)>;
+/// its triangles from here instead of reading the file.
+pub type MeshMap = std::collections::HashMap<String, MemoryMesh>;
+
+/// A mesh already read (or converted), as a file would give it.
+#[derive(Clone, Debug)]
+pub struct MemoryMesh {
+    /// The triangles.
+    pub mesh: geometry::SourceMesh,
+    /// Where they came from.
+    pub source: ObjectSource,
+    /// The materials `mesh.material_ids` index into (`None`: the format's defaults).
+    pub materials: Vec<Option<geometry::obj::MtlMaterial>>,
+}
 
 impl Ctx<'_> {
     fn line_of(&self, offset: usize) -> usize {
@@ -788,12 +799,17 @@ fn mesh_source(
             format!("`{p}` is a shape parameter; it does not apply to a mesh"),
         ));
     }
-    if let Some((mesh, source)) = cx.meshes.and_then(|map| map.get(m.get_ref())) {
+    if let Some(mem) = cx.meshes.and_then(|map| map.get(m.get_ref())) {
         let stem = Path::new(m.get_ref())
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        return Ok((mesh.clone(), source.clone(), vec![None], stem));
+        return Ok((
+            mem.mesh.clone(),
+            mem.source.clone(),
+            mem.materials.clone(),
+            stem,
+        ));
     }
     let path = cx.dir.join(m.get_ref());
     if super::gltf::is_gltf(&path) {

@@ -204,6 +204,18 @@ pub struct Scene {
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/default.toml");
 
 impl Scene {
+    /// The scene a path names, by its extension: a glTF file (`.gltf`, `.glb`, seen
+    /// through `camera`: [`gltf`]), a bare OBJ mesh ([`bare`]), else a scene file.
+    pub fn open(path: &std::path::Path, camera: &gltf::CameraChoice) -> Result<Scene, SceneError> {
+        if gltf::is_gltf(path) {
+            Scene::from_gltf(path, camera)
+        } else if bare::is_bare_mesh(path) {
+            Scene::from_bare_mesh(path)
+        } else {
+            Scene::load(path)
+        }
+    }
+
     /// Total number of triangles.
     pub fn triangle_count(&self) -> usize {
         self.objects.iter().map(|o| o.mesh.triangle_count()).sum()
