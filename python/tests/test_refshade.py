@@ -160,3 +160,165 @@ def test_gltf_and_obj_files_are_scenes(tmp_path):
     s = refshade.Scene.load(tmp_path / "tet.obj")
     assert s.triangle_count == 4 and "[camera]" in s.generated_toml
     assert refshade.render(s, width=64, height=48).counts["hit_pixels"] > 100
+
+
+LIT = {
+    "render": {"width": 96, "height": 72},
+    "camera": {"eye": [0.5, 1.0, 3.0], "target": [0.3, 0.3, 0.3]},
+    "light": [{"kind": "point", "position": [2.0, 3.0, 4.0], "intensity": [1.0, 1.0, 1.0]}],
+}
+TET_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=np.float64)
+TET_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+TET_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+
+
+def test_a_dict_is_the_same_scene_as_its_toml():
+    d = dict(LIT, object=[{"shape": "torus", "material": {"ks": [0.4, 0.4, 0.4], "n": 20.0}}])
+    text = """
+[render]
+width = 96
+height = 72
+[camera]
+eye = [0.5, 1.0, 3.0]
+target = [0.3, 0.3, 0.3]
+[[light]]
+kind = "point"
+position = [2.0, 3.0, 4.0]
+intensity = [1.0, 1.0, 1.0]
+[[object]]
+shape = "torus"
+[object.material]
+ks = [0.4, 0.4, 0.4]
+n = 20.0
+"""
+    a = refshade.render(refshade.Scene.from_dict(d))
+    b = refshade.render(refshade.Scene.from_toml(text))
+    assert a.image_sha256 == b.image_sha256
+
+
+@pytest.mark.parametrize("normals", ["faceted", "smooth", "file"])
+def test_a_mesh_from_arrays_is_the_same_mesh_as_from_an_obj(tmp_path, normals):
+    obj = TET_OBJ
+    o = {"vertices": TET_V, "faces": TET_F, "normals": normals}
+    if normals == "file":
+        # vertex normals given as an array, and as vn lines
+        vn = TET_V - 0.25
+        vn /= np.linalg.norm(vn, axis=1, keepdims=True)
+        o["normals"] = vn
+        obj = "".join(f"v {a} {b} {c}\n" for a, b, c in TET_V)
+        obj += "".join(f"vn {float(a)!r} {float(b)!r} {float(c)!r}\n" for a, b, c in vn)
+        obj += "".join(f"f {a}//{a} {b}//{b} {c}//{c}\n" for a, b, c in TET_F + 1)
+    (tmp_path / "tet.obj").write_text(obj)
+    arrays = refshade.Scene.from_dict(dict(LIT, object=[o]))
+    from_obj = dict(LIT, object=[{"mesh": "tet.obj", "normals": "file" if normals == "file" else normals}])
+    file_scene = refshade.Scene.from_dict(from_obj, directory=tmp_path)
+    assert refshade.render(arrays).image_sha256 == refshade.render(file_scene).image_sha256
+
+
+def test_a_python_built_scene_renders_from_the_cli(tmp_path):
+    s = refshade.Scene.from_dict(dict(LIT, object=[{"vertices": TET_V, "faces": TET_F, "normals": "smooth"}]))
+    with pytest.raises(ValueError, match="give a path"):
+        s.to_toml()
+    s.to_toml(tmp_path / "built.toml")
+    assert (tmp_path / "built-meshes" / "array0.obj").exists()
+    cli("render", tmp_path / "built.toml", "--json", tmp_path / "b.json", "-o", tmp_path / "b.png")
+    record = json.loads((tmp_path / "b.json").read_text())
+    assert record["image_sha256"] == refshade.render(s).image_sha256
+    # a scene from text is its own text
+    t = refshade.Scene.from_toml(DEFAULT.read_text(), directory=DEFAULT.parent)
+    assert t.to_toml() == DEFAULT.read_text()
+
+
+def test_bad_dicts_and_arrays_name_the_field():
+    with pytest.raises(refshade.SceneError, match=r"^<dict>: render.width: 0 is outside"):
+        refshade.Scene.from_dict({"render": {"width": 0}})
+    with pytest.raises(refshade.SceneError, match=r"object\[0\]: face 1 has vertex 9"):
+        refshade.Scene.from_dict({"object": [{"vertices": TET_V, "faces": [[0, 1, 2], [0, 1, 9]]}]})
+    with pytest.raises(refshade.SceneError, match=r"object\[0\].faces: integers"):
+        refshade.Scene.from_dict({"object": [{"vertices": TET_V, "faces": TET_F * 1.0}]})
+    bad = TET_V.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(refshade.SceneError, match="vertices row 2 is not finite"):
+        refshade.Scene.from_dict({"object": [{"vertices": bad, "faces": TET_F, "normals": "faceted"}]})
+    with pytest.raises(refshade.SceneError, match="no vertex normals"):
+        refshade.Scene.from_dict({"object": [{"vertices": TET_V, "faces": TET_F}]})
+
+
+def test_ctrl_c_interrupts_a_long_render_within_a_second(tmp_path):
+    # a child process renders a frame of several seconds and sends itself SIGINT after 0.5 s
+    script = f"""
+import os, signal, threading, time, refshade
+s = refshade.Scene.load({str(DEFAULT)!r})
+sent = []
+def interrupt():
+    time.sleep(0.5)
+    sent.append(time.perf_counter())
+    os.kill(os.getpid(), signal.SIGINT)
+threading.Thread(target=interrupt, daemon=True).start()
+try:
+    refshade.render(s, width=4096, height=4096, spp=4)
+    print("finished")
+except KeyboardInterrupt:
+    print("interrupted", time.perf_counter() - sent[0])
+"""
+    out = subprocess.run([os.sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    words = out.stdout.split()
+    assert words and words[0] == "interrupted", out.stdout + out.stderr
+    assert float(words[1]) < 1.0, words
+
+
+def test_the_summary_is_the_clis_record(scene, tmp_path):
+    cli("render", DEFAULT, "--json", tmp_path / "c.json", "-o", tmp_path / "c.png")
+    want = json.loads((tmp_path / "c.json").read_text())
+    got = refshade.render(scene).summary
+    assert set(got) == set(want)
+    for k in ("renderer", "render", "camera", "precision", "image_size", "objects", "lights",
+              "light_samples", "plan", "counts", "image_sha256", "warnings"):
+        assert got[k] == want[k], k
+    assert got["scene"]["sha256"] == want["scene"]["sha256"]
+
+
+def test_compare_with_aovs_gives_the_clis_mach_and_highlight_figures(scene, tmp_path):
+    ref = refshade.render(scene)
+    g = refshade.raster(scene, shading="gouraud")
+    ref.save(exr=tmp_path / "ref.exr", aov_dir=tmp_path / "ref_aov")
+    g.save(exr=tmp_path / "g.exr", aov_dir=tmp_path / "g_aov")
+    # the AOV files are the CLI's, byte for byte
+    cli("render", DEFAULT, "--aov", tmp_path / "cli_aov")
+    for f in sorted((tmp_path / "cli_aov").iterdir()):
+        assert (tmp_path / "ref_aov" / f.name).read_bytes() == f.read_bytes(), f.name
+    cli("compare", tmp_path / "g.exr", tmp_path / "ref.exr", "--test-aov", tmp_path / "g_aov",
+        "--ref-aov", tmp_path / "ref_aov", "--json", tmp_path / "c.json",
+        "--heatmap", tmp_path / "h.png")
+    want = json.loads((tmp_path / "c.json").read_text())["comparison"]
+    got = refshade.compare(g, ref)
+    assert got["mach"] is not None and got["specular"] is not None
+    assert got == want
+    picture = refshade.heatmap(g, ref)
+    png = (tmp_path / "h.png").read_bytes()
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    assert picture.shape == (height, width, 3) and picture.dtype == np.uint8
+    assert picture.max() > picture.min()
+
+
+def test_images_in_float64_on_request(scene):
+    f = refshade.render(scene, width=32, height=24, dtype=np.float64)
+    assert f.image.dtype == np.float64
+    g = refshade.render(scene, width=32, height=24)
+    assert np.array_equal(f.image, g.image.astype(np.float64))
+    with pytest.raises(ValueError, match="dtype"):
+        refshade.render(scene, width=8, height=8, dtype=np.int32)
+
+
+def test_gpu_gives_the_clis_bits(scene, tmp_path):
+    try:
+        f = refshade.gpu(scene, shading="phong", width=160, height=120)
+    except RuntimeError as e:
+        if os.environ.get("CI"):
+            raise
+        pytest.skip(f"no GPU adapter: {e}")
+    cli("gpu", DEFAULT, "--shading", "phong", "--width", 160, "--height", 120,
+        "--json", tmp_path / "g.json")
+    record = json.loads((tmp_path / "g.json").read_text())
+    assert f.image_sha256 == record["image_sha256"]
+    assert f.adapter["name"] == record["adapter"]["name"]

@@ -24,64 +24,145 @@ import numpy as np
 from . import _refshade
 from ._refshade import Scene, SceneError, __version__
 
-__all__ = ["Scene", "SceneError", "Frame", "render", "raster", "compare", "__version__"]
+
+def _json_default(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"{type(x).__name__} is not a scene value")
+
+
+def _from_dict(d: dict, directory: Union[str, Path] = ".") -> Scene:
+    """A scene from the scene format's tables as Python dicts and lists (validated exactly
+    like a file; errors name the field's path). An `object` may give `vertices` (N x 3),
+    `faces` (M x 3 integers) and optionally `normals` (N x 3) arrays instead of `mesh` or
+    `shape`, with the same normal options as a mesh file (`normals = "smooth"` etc.: a
+    string is the option, an array the vertex normals, which `"file"`, the default, uses)."""
+    d = dict(d)
+    meshes = []
+    objects = d.get("object")
+    if isinstance(objects, list):
+        out = []
+        for k, o in enumerate(objects):
+            if isinstance(o, dict) and ("vertices" in o or "faces" in o):
+                o = dict(o)
+                if "vertices" not in o or "faces" not in o:
+                    raise SceneError(f"<dict>: object[{k}]: vertices and faces go together")
+                v = np.ascontiguousarray(o.pop("vertices"), dtype=np.float64)
+                f = np.asarray(o.pop("faces"))
+                if not np.issubdtype(f.dtype, np.integer):
+                    raise SceneError(f"<dict>: object[{k}].faces: integers, not {f.dtype}")
+                f = np.ascontiguousarray(f, dtype=np.int64)
+                # `normals` is an array of vertex normals, or the format's option ("file",
+                # "smooth", "faceted"), which then applies to the arrays' mesh
+                n = o.get("normals")
+                if n is None or isinstance(n, str):
+                    n = None
+                else:
+                    del o["normals"]
+                    n = np.ascontiguousarray(n, dtype=np.float64)
+                if v.ndim != 2 or f.ndim != 2 or (n is not None and n.ndim != 2):
+                    raise SceneError(f"<dict>: object[{k}]: vertices, faces and normals are 2-D arrays")
+                o["mesh"] = f"<array {len(meshes)}>"
+                meshes.append((f"object[{k}]", v, f, n))
+            out.append(o)
+        d["object"] = out
+    return Scene._from_json(json.dumps(d, default=_json_default), meshes, str(directory))
+
+
+Scene.from_dict = staticmethod(_from_dict)
+
+__all__ = ["Scene", "SceneError", "Frame", "render", "raster", "gpu", "compare", "heatmap",
+           "__version__"]
 
 
 @dataclass
 class Frame:
-    """One computed frame: `image` (H x W x 3 float32, linear I), `aov` (the terms
-    emissive/ambient/diffuse/specular/background and normal as H x W x 3, triangle_id and
-    object_id as H x W uint32 with 2**32 - 1 where nothing was hit, depth as H x W float32;
-    None when not asked for), `counts` and `timings` (as `refshade render --json` names
-    them), `image_sha256` (the CLI's checksum of the float image)."""
+    """One computed frame: `image` (H x W x 3 linear I, float32 or, with dtype=, float64),
+    `aov` (the terms emissive/ambient/diffuse/specular/background and normal as H x W x 3
+    float32, triangle_id and object_id as H x W uint32 with 2**32 - 1 where nothing was hit,
+    depth as H x W float32; None when not asked for), and `summary`, the record
+    `refshade render --json` writes (`counts`, `timings` and `image_sha256` are its
+    fields)."""
 
     image: np.ndarray
     aov: Optional[Dict[str, np.ndarray]]
-    counts: Dict[str, Any]
-    timings: Dict[str, float]
-    image_sha256: str
-    renderer: str
-    warnings: list = field(default_factory=list)
+    summary: Dict[str, Any]
+    adapter: Optional[Dict[str, Any]] = None
     _tone: str = "{\"tone\": \"clamp\"}"
 
-    def save(self, png: Union[str, Path, None] = None, exr: Union[str, Path, None] = None) -> None:
-        """Writes the image as the CLI does: `png` 8-bit after the scene's tone mapping,
-        `exr` linear float RGB (both together, atomically)."""
-        _refshade.save(np.ascontiguousarray(self.image, dtype=np.float32), self._tone,
-                       png=None if png is None else str(png),
-                       exr=None if exr is None else str(exr))
+    @property
+    def counts(self) -> Dict[str, Any]:
+        return self.summary["counts"]
+
+    @property
+    def timings(self) -> Dict[str, float]:
+        return self.summary["timings"]
+
+    @property
+    def image_sha256(self) -> str:
+        """The CLI's checksum of the float32 image as rendered."""
+        return self.summary["image_sha256"]
+
+    @property
+    def warnings(self) -> list:
+        return self.summary["warnings"]
+
+    def save(self, png: Union[str, Path, None] = None, exr: Union[str, Path, None] = None,
+             aov_dir: Union[str, Path, None] = None) -> None:
+        """Writes the files `refshade render` writes: `png` (8-bit after the scene's tone
+        mapping), `exr` (linear float RGB), `aov_dir` (the AOV EXRs), each atomically."""
+        im = np.ascontiguousarray(self.image, dtype=np.float32)
+        if png is not None or exr is not None:
+            _refshade.save(im, self._tone, png=None if png is None else str(png),
+                           exr=None if exr is None else str(exr))
+        if aov_dir is not None:
+            if self.aov is None:
+                raise ValueError("this frame has no AOVs (rendered with aov=False)")
+            h, w = im.shape[:2]
+            _refshade.save_aovs(self.aov, w, h, str(aov_dir))
 
 
-def _frame(d: dict) -> Frame:
-    return Frame(
-        image=d["image"],
-        aov=d["aov"],
-        counts=json.loads(d["counts"]),
-        timings=json.loads(d["timings"]),
-        image_sha256=d["image_sha256"],
-        renderer=d["renderer"],
-        warnings=list(d["warnings"]),
-        _tone=d["tone"],
-    )
+def _frame(d: dict, dtype) -> Frame:
+    image = d["image"]
+    if np.dtype(dtype) == np.float64:
+        image = image.astype(np.float64)
+    elif np.dtype(dtype) != np.float32:
+        raise ValueError(f"dtype {dtype}: float32 or float64")
+    return Frame(image=image, aov=d["aov"], summary=json.loads(d["summary"]), _tone=d["tone"])
 
 
 def render(scene: Scene, width: Optional[int] = None, height: Optional[int] = None,
            spp: Optional[int] = None, precision: str = "f64", truth: str = "mesh",
-           threads: Optional[int] = None, aov: bool = True) -> Frame:
+           threads: Optional[int] = None, aov: bool = True, dtype=np.float32) -> Frame:
     """The reference: a ray through every pixel's centre (spp x spp samples), the visible
     surface's interpolated normal, the illumination model evaluated in view space in
     `precision` ("f64" or "f32"); `truth="analytic"` shades the procedural shapes' true
     surfaces. The same bits as `refshade render` for any `threads`."""
-    return _frame(_refshade.render(scene, width, height, spp, precision, truth, threads, aov))
+    return _frame(_refshade.render(scene, width, height, spp, precision, truth, threads, aov), dtype)
 
 
 def raster(scene: Scene, shading: Optional[str] = None, interpolation: Optional[str] = None,
            width: Optional[int] = None, height: Optional[int] = None,
-           threads: Optional[int] = None, aov: bool = True) -> Frame:
+           threads: Optional[int] = None, aov: bool = True, dtype=np.float32) -> Frame:
     """The rasterizer: `shading` "flat" | "gouraud" | "phong" (default: the scene's),
     `interpolation` "perspective" | "screen", in f32, through the same illumination code as
     the reference. The same bits as `refshade raster`."""
-    return _frame(_refshade.raster(scene, shading, interpolation, width, height, threads, aov))
+    return _frame(_refshade.raster(scene, shading, interpolation, width, height, threads, aov), dtype)
+
+
+def gpu(scene: Scene, shading: Optional[str] = None, interpolation: Optional[str] = None,
+        width: Optional[int] = None, height: Optional[int] = None,
+        adapter: Optional[str] = None, backend: Optional[str] = None, aov: bool = True,
+        dtype=np.float32) -> Frame:
+    """The same shading models through the GPU's own pipeline (wgpu: `backend` "vulkan" |
+    "gl" | "metal" | "dx12"; `adapter` a substring of its name); the bits of `refshade gpu`.
+    The frame's `adapter` names what drew it. RuntimeError when no adapter is found."""
+    d = _refshade.gpu(scene, shading, interpolation, width, height, adapter, backend, aov)
+    f = _frame(d, dtype)
+    f.adapter = json.loads(d["adapter"])
+    return f
 
 
 def _image(x: Union[Frame, np.ndarray], encoding: str) -> np.ndarray:
@@ -103,12 +184,34 @@ def _image(x: Union[Frame, np.ndarray], encoding: str) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
+def _aov(x, given):
+    if given is not None:
+        return given
+    return x.aov if isinstance(x, Frame) else None
+
+
 def compare(test: Union[Frame, np.ndarray], reference: Union[Frame, np.ndarray],
+            test_aov: Optional[Dict[str, np.ndarray]] = None,
+            ref_aov: Optional[Dict[str, np.ndarray]] = None,
             ppd: float = 67.0, exposure: float = 1.0, encoding: str = "linear",
             reference_encoding: str = "linear") -> Dict[str, Any]:
-    """The figures of `refshade compare --json`'s `comparison` (pixel statistics, SSIM,
-    FLIP at `ppd` pixels per degree after multiplying by `exposure`) for two images: Frames
-    or arrays (float linear, or uint8 with `encoding` "linear" or "srgb")."""
-    t = _image(test, encoding)
-    r = _image(reference, reference_encoding)
-    return json.loads(_refshade.compare(t, r, ppd, exposure))
+    """The figures of `refshade compare --json`'s `comparison`: pixel statistics, SSIM and
+    FLIP (at `ppd` pixels per degree, after multiplying by `exposure`), and with AOVs (a
+    Frame's own, or `test_aov`/`ref_aov` dicts) the Mach band and highlight measures. Images
+    are Frames or arrays (float linear, or uint8 with `encoding` "linear" or "srgb")."""
+    t, r = _image(test, encoding), _image(reference, reference_encoding)
+    c, _ = _refshade.compare(t, r, _aov(test, test_aov), _aov(reference, ref_aov), ppd, exposure)
+    return json.loads(c)
+
+
+def heatmap(test: Union[Frame, np.ndarray], reference: Union[Frame, np.ndarray],
+            test_aov: Optional[Dict[str, np.ndarray]] = None,
+            ref_aov: Optional[Dict[str, np.ndarray]] = None,
+            ppd: float = 67.0, exposure: float = 1.0, encoding: str = "linear",
+            reference_encoding: str = "linear") -> np.ndarray:
+    """The picture `refshade compare --heatmap` writes (the signed luminance difference, the
+    absolute error and FLIP maps side by side with their colour bars), as H x W x 3 uint8."""
+    t, r = _image(test, encoding), _image(reference, reference_encoding)
+    _, picture = _refshade.compare(t, r, _aov(test, test_aov), _aov(reference, ref_aov), ppd,
+                                   exposure, True)
+    return picture

@@ -5,44 +5,89 @@ import numpy as np
 
 __version__: str
 
+ImageLike = Union["Frame", np.ndarray]
+
 class SceneError(ValueError):
     """A scene that cannot be loaded; the message names the file, line and field."""
 
 class Scene:
     """A loaded, validated scene (the scene format, a bare OBJ, or a glTF file)."""
     @staticmethod
-    def load(path: Union[str, Path], camera: Optional[str] = None) -> Scene: ...
+    def load(path: Union[str, Path], camera: Optional[str] = None) -> Scene:
+        """A scene file, an OBJ (a bare mesh) or a glTF file (`camera`: an index, a camera's
+        or its node's name, or "frame")."""
     @staticmethod
-    def from_toml(text: str, directory: Union[str, Path] = ..., name: str = ...) -> Scene: ...
+    def from_toml(text: str, directory: Union[str, Path] = ..., name: str = ...) -> Scene:
+        """A scene file's text; mesh paths relative to `directory`."""
+    @staticmethod
+    def from_dict(d: Dict[str, Any], directory: Union[str, Path] = ".") -> Scene:
+        """The scene format's tables as dicts and lists; an object may give `vertices`
+        (N x 3), `faces` (M x 3 integers) and `normals` (N x 3, or the format's option)."""
+    def to_toml(self, path: Union[str, Path, None] = None) -> str:
+        """The scene file's text; with meshes from arrays, written to `path` with the
+        meshes as OBJ files in STEM-meshes/ beside it."""
     @property
-    def generated_toml(self) -> Optional[str]: ...
+    def generated_toml(self) -> Optional[str]:
+        """The scene refshade made (a bare mesh, a glTF file), as a scene file."""
     @property
-    def warnings(self) -> List[str]: ...
+    def warnings(self) -> List[str]:
+        """Non-fatal problems found while loading."""
     @property
-    def size(self) -> Tuple[int, int]: ...
+    def size(self) -> Tuple[int, int]:
+        """[render]'s width and height."""
     @property
-    def triangle_count(self) -> int: ...
+    def triangle_count(self) -> int:
+        """All objects' triangles."""
     @property
-    def object_names(self) -> List[str]: ...
+    def object_names(self) -> List[str]:
+        """The objects' names, in file order (triangle ids count through them)."""
     @property
-    def content_hash(self) -> str: ...
+    def content_hash(self) -> str:
+        """The SHA-256 of the scene's file or text."""
 
 class Frame:
+    """A computed frame: `image` H x W x 3 (linear I), `aov` (a dict of arrays, or None),
+    `summary` (the record `refshade render --json` writes)."""
     image: np.ndarray
     aov: Optional[Dict[str, np.ndarray]]
-    counts: Dict[str, Any]
-    timings: Dict[str, float]
-    image_sha256: str
-    renderer: str
-    warnings: List[str]
-    def save(self, png: Union[str, Path, None] = None, exr: Union[str, Path, None] = None) -> None: ...
+    summary: Dict[str, Any]
+    adapter: Optional[Dict[str, Any]]  # gpu() frames: the adapter that drew it
+    @property
+    def counts(self) -> Dict[str, Any]: ...
+    @property
+    def timings(self) -> Dict[str, float]: ...
+    @property
+    def image_sha256(self) -> str: ...
+    @property
+    def warnings(self) -> List[str]: ...
+    def save(self, png: Union[str, Path, None] = None, exr: Union[str, Path, None] = None,
+             aov_dir: Union[str, Path, None] = None) -> None:
+        """The files `refshade render` writes: PNG (after the scene's tone mapping), EXR,
+        the AOV folder; each atomically."""
 
 def render(scene: Scene, width: Optional[int] = None, height: Optional[int] = None,
            spp: Optional[int] = None, precision: str = "f64", truth: str = "mesh",
-           threads: Optional[int] = None, aov: bool = True) -> Frame: ...
+           threads: Optional[int] = None, aov: bool = True, dtype: Any = ...) -> Frame:
+    """The ray-cast reference, the bits of `refshade render`."""
 def raster(scene: Scene, shading: Optional[str] = None, interpolation: Optional[str] = None,
            width: Optional[int] = None, height: Optional[int] = None,
-           threads: Optional[int] = None, aov: bool = True) -> Frame: ...
-def compare(test: Union[Frame, np.ndarray], reference: Union[Frame, np.ndarray],
+           threads: Optional[int] = None, aov: bool = True, dtype: Any = ...) -> Frame:
+    """The rasterizer (flat, Gouraud, Phong; f32), the bits of `refshade raster`."""
+def gpu(scene: Scene, shading: Optional[str] = None, interpolation: Optional[str] = None,
+        width: Optional[int] = None, height: Optional[int] = None,
+        adapter: Optional[str] = None, backend: Optional[str] = None, aov: bool = True,
+        dtype: Any = ...) -> Frame:
+    """The GPU's own pipeline (wgpu), the bits of `refshade gpu`."""
+def compare(test: ImageLike, reference: ImageLike,
+            test_aov: Optional[Dict[str, np.ndarray]] = None,
+            ref_aov: Optional[Dict[str, np.ndarray]] = None,
             ppd: float = 67.0, exposure: float = 1.0, encoding: str = "linear",
-            reference_encoding: str = "linear") -> Dict[str, Any]: ...
+            reference_encoding: str = "linear") -> Dict[str, Any]:
+    """`refshade compare --json`'s `comparison`: pixel statistics, SSIM, FLIP, and with
+    AOVs the Mach band and highlight measures."""
+def heatmap(test: ImageLike, reference: ImageLike,
+            test_aov: Optional[Dict[str, np.ndarray]] = None,
+            ref_aov: Optional[Dict[str, np.ndarray]] = None,
+            ppd: float = 67.0, exposure: float = 1.0, encoding: str = "linear",
+            reference_encoding: str = "linear") -> np.ndarray:
+    """The picture `refshade compare --heatmap` writes, H x W x 3 uint8."""
