@@ -49,17 +49,25 @@ class Frame:
     """A computed frame: `image` H x W x 3 (linear I), `aov` (a dict of arrays, or None),
     `summary` (the record `refshade render --json` writes)."""
     image: np.ndarray
+    """H x W x 3, linear I, row 0 at the top (float32, or float64 with dtype=)."""
     aov: Optional[Dict[str, np.ndarray]]
+    """emissive, ambient, diffuse, specular, background, normal: H x W x 3 float32;
+    triangle_id, object_id: H x W uint32 (2**32 - 1: nothing hit); depth: H x W float32."""
     summary: Dict[str, Any]
+    """The record `refshade render --json` writes."""
     adapter: Optional[Dict[str, Any]]  # gpu() frames: the adapter that drew it
     @property
-    def counts(self) -> Dict[str, Any]: ...
+    def counts(self) -> Dict[str, Any]:
+        """What the renderer counted (rays or fragments, illumination evaluations, ...)."""
     @property
-    def timings(self) -> Dict[str, float]: ...
+    def timings(self) -> Dict[str, float]:
+        """build_s and render_s, seconds (load_s and write_s: 0, the call does neither)."""
     @property
-    def image_sha256(self) -> str: ...
+    def image_sha256(self) -> str:
+        """The CLI's SHA-256 of the float32 image as rendered."""
     @property
-    def warnings(self) -> List[str]: ...
+    def warnings(self) -> List[str]:
+        """The scene's warnings."""
     def save(self, png: Union[str, Path, None] = None, exr: Union[str, Path, None] = None,
              aov_dir: Union[str, Path, None] = None) -> None:
         """The files `refshade render` writes: PNG (after the scene's tone mapping), EXR,
