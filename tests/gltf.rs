@@ -364,6 +364,21 @@ fn every_container_gives_the_same_image_as_the_converted_toml() {
         validated(f);
     }
     let want = checksum(&load(&files[0], &CameraChoice::First));
+    // The scene's content hash is the file's (the JSON of a .gltf, the whole .glb).
+    for f in &files {
+        use sha2::Digest;
+        let bytes = std::fs::read(f).unwrap();
+        let hex: String = sha2::Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(
+            load(f, &CameraChoice::First).content_hash,
+            hex,
+            "{}",
+            f.display()
+        );
+    }
     for f in &files[1..] {
         assert_eq!(
             checksum(&load(f, &CameraChoice::First)),

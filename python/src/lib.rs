@@ -487,32 +487,15 @@ fn interpolated(
     shading: Option<&str>,
     interpolation: Option<&str>,
 ) -> PyResult<std::sync::Arc<Scene>> {
-    use refshade::scene::{Interpolation, ShadingMode};
+    use refshade::scene::{Interpolation, ShadingMode, keyword};
     if let Some(m) = shading {
-        let m = match m {
-            "flat" => ShadingMode::Flat,
-            "gouraud" => ShadingMode::Gouraud,
-            "phong" => ShadingMode::Phong,
-            m => {
-                return Err(value_error(format!(
-                    "shading {m:?}: \"flat\", \"gouraud\" or \"phong\""
-                )));
-            }
-        };
+        let m: ShadingMode = keyword("shading", m).map_err(value_error)?;
         if m != s.render.shading {
             std::sync::Arc::make_mut(&mut s).render.shading = m;
         }
     }
     if let Some(i) = interpolation {
-        let i = match i {
-            "perspective" => Interpolation::Perspective,
-            "screen" => Interpolation::Screen,
-            i => {
-                return Err(value_error(format!(
-                    "interpolation {i:?}: \"perspective\" or \"screen\""
-                )));
-            }
-        };
+        let i: Interpolation = keyword("interpolation", i).map_err(value_error)?;
         if i != s.render.interpolation {
             std::sync::Arc::make_mut(&mut s).render.interpolation = i;
         }

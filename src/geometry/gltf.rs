@@ -50,6 +50,9 @@ pub struct Document {
     /// The document model.
     pub gltf: gltf::Document,
     buffers: Vec<Vec<u8>>,
+    /// SHA-256 of the file's bytes, lower-case hex (the scene's `content_hash`; computed
+    /// here because the bytes are in hand only while the file is read).
+    pub sha256: String,
     /// Non-fatal problems (extensions used but not read, primitives skipped, …).
     pub warnings: Vec<String>,
 }
@@ -93,6 +96,7 @@ impl Document {
             },
             e => err("", format!("not a glTF file: {e}")),
         })?;
+        let sha256 = crate::scene::load::sha256_hex(&bytes);
         let gltf::Gltf { document, blob } = parsed;
         let mut warnings = Vec::new();
         validate(&document, path)?;
@@ -106,6 +110,7 @@ impl Document {
             path: path.to_path_buf(),
             gltf: document,
             buffers,
+            sha256,
             warnings,
         })
     }

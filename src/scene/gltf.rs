@@ -87,6 +87,8 @@ pub struct Conversion {
     pub warnings: Vec<String>,
     /// The camera's `aspectRatio`, where it has one.
     pub aspect: Option<f64>,
+    /// SHA-256 of the glTF file (the `.gltf`'s JSON or the `.glb`), lower-case hex.
+    pub sha256: String,
 }
 
 fn scene_error(e: GltfError) -> SceneError {
@@ -112,8 +114,7 @@ impl Scene {
         let display = path.display().to_string();
         let dir = path.parent().unwrap_or(Path::new(""));
         let mut scene = Scene::parse_with_meshes(&c.toml, &display, dir, &c.meshes)?;
-        let bytes = std::fs::read(path).unwrap_or_default();
-        scene.content_hash = super::load::sha256_hex(&bytes);
+        scene.content_hash = c.sha256;
         scene.path = Some(path.to_path_buf());
         scene.warnings.splice(0..0, c.warnings);
         scene.camera_aspect = c.aspect;
@@ -187,6 +188,7 @@ pub fn convert(path: &Path, camera: &CameraChoice, prefix: &str) -> Result<Conve
         meshes,
         warnings: doc.warnings,
         aspect,
+        sha256: doc.sha256,
     })
 }
 

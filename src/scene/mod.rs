@@ -71,6 +71,20 @@ pub enum Viewer {
     Infinite,
 }
 
+/// One of a keyword enum's values by its scene-format word (`"gouraud"`, `"screen"`, ...),
+/// or a message naming the `field`, the word given and the words allowed — the same words
+/// the scene file and the command line take (both go through `clap::ValueEnum`).
+pub fn keyword<T: clap::ValueEnum>(field: &str, word: &str) -> Result<T, String> {
+    T::from_str(word, false).map_err(|_| {
+        let allowed: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value())
+            .map(|v| format!("{:?}", v.get_name()))
+            .collect();
+        format!("{field} {word:?}: one of {}", allowed.join(", "))
+    })
+}
+
 /// The spelling of `render.tone`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -237,5 +251,28 @@ impl Scene {
             self.ambient,
             &self.lights,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keyword_takes_the_format_words_and_names_the_field_otherwise() {
+        assert_eq!(
+            keyword::<ShadingMode>("shading", "gouraud"),
+            Ok(ShadingMode::Gouraud)
+        );
+        assert_eq!(
+            keyword::<FlatAt>("flat_at", "first-vertex"),
+            Ok(FlatAt::FirstVertex)
+        );
+        assert_eq!(
+            keyword::<Interpolation>("interpolation", "linear"),
+            Err(r#"interpolation "linear": one of "perspective", "screen""#.to_string())
+        );
+        // Case matters, as in the scene file.
+        assert!(keyword::<ShadingMode>("shading", "Phong").is_err());
     }
 }
