@@ -55,6 +55,11 @@ pub struct Timings {
     /// Moving geometry to the render space and building the BVH (reference) or to view
     /// and clip space (rasterizer).
     pub build_s: f64,
+    /// The reference: the BVH's own build within `build_s` (the triangles' boxes, obvhs'
+    /// binary tree and its collapse into the 8-wide tree), the figure to set beside
+    /// another ray caster's BVH build.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bvh_build_s: Option<f64>,
     /// Casting rays and shading (reference); lighting, setup, rasterizing and shading
     /// (rasterizer).
     pub render_s: f64,

@@ -73,6 +73,9 @@ fn render_writes_every_output_and_a_consistent_json() {
     for k in ["load_s", "build_s", "render_s", "write_s"] {
         assert!(j["timings"][k].as_f64().unwrap() >= 0.0, "{k}");
     }
+    // the BVH's own build is a part of build_s
+    let bvh = j["timings"]["bvh_build_s"].as_f64().unwrap();
+    assert!(bvh > 0.0 && bvh <= j["timings"]["build_s"].as_f64().unwrap());
     assert_eq!(j["plan"]["specular"], "phong");
     // the EXR holds the same floats as the JSON checksum describes, and the AOV terms plus
     // the background add up to it

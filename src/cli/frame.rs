@@ -96,6 +96,8 @@ pub(super) struct Frame {
     /// `"f64"` or `"f32"`: the illumination model's precision.
     pub(super) precision: &'static str,
     pub(super) build_s: f64,
+    /// The reference's BVH build within `build_s`.
+    pub(super) bvh_build_s: Option<f64>,
     pub(super) render_s: f64,
     /// The GPU path: its adapter and its own timings.
     pub(super) adapter: Option<crate::gpu::AdapterSummary>,
@@ -150,6 +152,7 @@ pub(super) fn raycast_frame(
             Precision::F32 => "f32",
         },
         build_s: out.build_s,
+        bvh_build_s: Some(out.bvh_build_s),
         render_s: out.render_s,
         adapter: None,
         gpu_timings: None,
@@ -245,6 +248,7 @@ pub(super) fn raster(a: RasterArgs) -> Result<ExitCode> {
                 counts: summary::Counts::Raster(out.counts),
                 precision: "f32",
                 build_s: out.build_s,
+                bvh_build_s: None,
                 render_s: out.render_s,
                 adapter: None,
                 gpu_timings: None,
@@ -335,6 +339,7 @@ pub(super) fn run_frame(
         let t = Timings {
             load_s,
             build_s: out.build_s,
+            bvh_build_s: out.bvh_build_s,
             render_s: out.render_s,
             write_s,
             gpu: out.gpu_timings.clone(),

@@ -136,6 +136,7 @@ fn render_one(dir: &Path, name: &str, path: &Path, threads: usize) -> Result<Ent
     let timings = crate::summary::Timings {
         load_s,
         build_s: frame.build_s,
+        bvh_build_s: frame.bvh_build_s,
         render_s: frame.render_s,
         write_s: t_write.elapsed().as_secs_f64(),
         gpu: None,

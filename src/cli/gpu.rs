@@ -133,6 +133,7 @@ pub(super) fn gpu(a: GpuArgs) -> Result<ExitCode> {
                 counts: summary::Counts::Gpu(out.counts),
                 precision: "f32",
                 build_s: out.build_s,
+                bvh_build_s: None,
                 render_s: out.render_s,
                 adapter: Some(device.adapter.clone()),
                 gpu_timings: Some(timings),

@@ -5,7 +5,7 @@ pub mod input;
 pub mod io;
 pub mod openexr;
 
-pub use aov::{Aovs, FrameSlices, split_frame};
+pub use aov::{Aovs, FrameSlices, frame_buffers_beside, split_frame};
 
 mod aov {
     use super::Image;
@@ -40,19 +40,55 @@ mod aov {
         /// Buffers for a `width × height` image, initialized to the background values (black,
         /// no id, infinite depth, zero normal).
         pub fn new(width: u32, height: u32) -> Self {
+            Self::with_images(width, height, Image::new)
+        }
+
+        /// [`Aovs::new`] with every page written once (see [`Image::prefaulted`]).
+        pub fn prefaulted(width: u32, height: u32) -> Self {
+            Self::with_images(width, height, Image::prefaulted)
+        }
+
+        /// The buffers, the images made by `image` (the id and depth buffers are filled
+        /// with non-zero values, so their pages are written in any case).
+        fn with_images(width: u32, height: u32, image: fn(u32, u32) -> Image) -> Self {
             let n = width as usize * height as usize;
             Aovs {
-                emissive: Image::new(width, height),
-                ambient: Image::new(width, height),
-                diffuse: Image::new(width, height),
-                specular: Image::new(width, height),
-                background: Image::new(width, height),
+                emissive: image(width, height),
+                ambient: image(width, height),
+                diffuse: image(width, height),
+                specular: image(width, height),
+                background: image(width, height),
                 triangle_id: vec![u32::MAX; n],
                 object_id: vec![u32::MAX; n],
                 depth: vec![f32::INFINITY; n],
-                normal: Image::new(width, height),
+                normal: image(width, height),
             }
         }
+    }
+
+    /// Runs `prepare` on the calling thread while a thread of its own allocates the beauty
+    /// image and (when `aovs`) the AOV buffers of a `width × height` frame and writes each
+    /// of their pages once ([`Image::prefaulted`]), and returns both when both are done.
+    /// The buffers are the same as [`Image::new`] and [`Aovs::new`] give; only when the
+    /// kernel's first-write cost is paid changes: beside the preparation instead of in the
+    /// first pass over the pixels.
+    pub fn frame_buffers_beside<T: Send>(
+        width: u32,
+        height: u32,
+        aovs: bool,
+        prepare: impl FnOnce() -> T,
+    ) -> (T, Image, Option<Aovs>) {
+        std::thread::scope(|s| {
+            let buffers = s.spawn(move || {
+                (
+                    Image::prefaulted(width, height),
+                    aovs.then(|| Aovs::prefaulted(width, height)),
+                )
+            });
+            let t = prepare();
+            let (image, aovs) = buffers.join().expect("allocating the frame buffers");
+            (t, image, aovs)
+        })
     }
 
     /// A run of rows of the beauty image and of every AOV buffer (the AOV slices are empty
@@ -149,6 +185,23 @@ impl Image {
         }
     }
 
+    /// A black image whose every memory page has been written once. A zeroed allocation
+    /// of this size is fresh memory from the OS, and the kernel zeroes each page on its
+    /// first write — in a one-shot process on a virtual machine that was a third of the
+    /// reference's `render_s` on a 1080p frame. [`frame_buffers_beside`] does it on a
+    /// thread of its own while the scene is prepared.
+    pub fn prefaulted(width: u32, height: u32) -> Self {
+        let mut image = Image::new(width, height);
+        let stride = 4096 / std::mem::size_of::<[f32; 3]>();
+        for p in image.pixels.iter_mut().step_by(stride) {
+            // a volatile store of the value already there: the compiler may not drop it
+            // as a no-op, and the pixel stays black
+            // SAFETY: `p` is a valid, aligned, exclusive reference.
+            unsafe { std::ptr::write_volatile(p, [0.0; 3]) };
+        }
+        image
+    }
+
     /// The pixel at column `x`, row `y`.
     pub fn get(&self, x: u32, y: u32) -> [f32; 3] {
         self.pixels[y as usize * self.width as usize + x as usize]
@@ -229,6 +282,28 @@ pub fn to_byte(v: f32) -> u8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn prefaulted_buffers_are_the_ordinary_ones() {
+        // an odd size, so the last page is partly used
+        let (w, h) = (997, 13);
+        let image = Image::prefaulted(w, h);
+        assert_eq!(image.pixels, Image::new(w, h).pixels);
+        let (value, beauty, aovs) = frame_buffers_beside(w, h, true, || 42);
+        assert_eq!(value, 42);
+        assert_eq!(beauty.pixels, image.pixels);
+        let (a, b) = (aovs.unwrap(), Aovs::new(w, h));
+        for (x, y) in [
+            (&a.emissive, &b.emissive),
+            (&a.specular, &b.specular),
+            (&a.normal, &b.normal),
+        ] {
+            assert_eq!(x.pixels, y.pixels);
+        }
+        assert_eq!(a.triangle_id, b.triangle_id);
+        assert_eq!(a.depth, b.depth);
+        assert!(frame_buffers_beside(w, h, false, || ()).2.is_none());
+    }
 
     #[test]
     fn tone_mapping() {

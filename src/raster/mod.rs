@@ -22,7 +22,7 @@ use std::time::Instant;
 use glam::DVec4;
 use rayon::prelude::*;
 
-use crate::image::{Aovs, FrameSlices, Image, split_frame};
+use crate::image::{Aovs, FrameSlices, Image, frame_buffers_beside, split_frame};
 use crate::math::{Rgb, V3};
 use crate::progress::Progress;
 use crate::scene::{FlatAt, Interpolation, Scene, ShadingMode, Viewer};
@@ -215,12 +215,13 @@ impl Shader<'_> {
 
 /// Renders `scene` with the rasterizer.
 pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
-    let t0 = Instant::now();
-    let prep = prepare(scene);
-    let build_s = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
     let rs = &scene.render;
     let (w, h) = (rs.width, rs.height);
+    let t0 = Instant::now();
+    let (prep, mut image, mut aovs) = frame_buffers_beside(w, h, opt.aovs, || prepare(scene));
+    // the preparation and the frame's buffers, whichever took longer
+    let build_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
     let plan = scene.plan();
     let shader = Shader {
         plan: &plan,
@@ -257,8 +258,6 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
         rs.background[1] as f32,
         rs.background[2] as f32,
     );
-    let mut image = Image::new(w, h);
-    let mut aovs = opt.aovs.then(|| Aovs::new(w, h));
     let progress = Progress::new(bands as u64, "rasterizing", opt.progress);
     let ctx = BandContext {
         prep: &prep,

@@ -435,8 +435,13 @@ impl Accel {
             })
             .collect();
         let mut core = Duration::ZERO;
+        // obvhs's fast preset (PLOC with a short search, a little reinsertion, none after
+        // its collapse): measured in one process, alternated, it built the 1.3M- and
+        // 5.2M-triangle icospheres 5–30% faster than the medium preset and the renders took
+        // the same time within noise (docs/benchmarks.md). The tree cannot change an image:
+        // the nearest hit wins and ties go to the smaller triangle id.
         let bvh: Bvh2 =
-            obvhs::bvh2::builder::build_bvh2(&aabbs, BvhBuildParams::medium_build(), &mut core);
+            obvhs::bvh2::builder::build_bvh2(&aabbs, BvhBuildParams::fast_build(), &mut core);
         let mut nodes = Vec::with_capacity(bvh.nodes.len() / 4 + 1);
         let mut blocks = Vec::with_capacity(bvh.nodes.len() / 2 + 1);
         let mut leaf_order = Vec::with_capacity(keep.len());

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 
 use super::accel::{Accel, Hit, PACKET, Ray};
 use super::triangle::barycentric_f64;
-use crate::image::{Aovs, FrameSlices, Image, split_frame};
+use crate::image::{Aovs, FrameSlices, Image, frame_buffers_beside, split_frame};
 use crate::math::{AsV3, Rgb, V3};
 use crate::progress::Progress;
 use crate::scene::{Scene, Viewer};
@@ -114,6 +114,8 @@ pub struct RenderOutput {
     pub plan: Plan,
     /// Seconds spent building the BVH (including moving the geometry into the render space).
     pub build_s: f64,
+    /// Seconds of `build_s` spent building the BVH itself ([`Accel::build`]).
+    pub bvh_build_s: f64,
     /// Seconds spent casting rays and shading.
     pub render_s: f64,
 }
@@ -143,6 +145,8 @@ struct Prepared {
     materials32: Vec<Material<f32>>,
     lights32: Vec<Light<f32>>,
     accel: Accel,
+    /// [`Accel::build`]'s own time.
+    bvh_build: std::time::Duration,
     /// The true surfaces, with `--truth analytic` (then `accel` is not used).
     analytic: Option<super::analytic::AnalyticScene>,
     eye: DVec3,
@@ -176,6 +180,7 @@ fn prepare(
         materials32: Vec::new(),
         lights32: Vec::new(),
         accel: Accel::build(&[]).0,
+        bvh_build: std::time::Duration::ZERO,
         analytic: None,
         triangle_count: 0,
         eye: frame_from_world.transform_point3(scene.camera.eye),
@@ -217,7 +222,7 @@ fn prepare(
         .par_iter()
         .map(|t| t.map(|i| p.positions[i as usize].as_vec3()))
         .collect();
-    p.accel = Accel::build(&f32_tris).0;
+    (p.accel, p.bvh_build) = Accel::build(&f32_tris);
     drop(f32_tris);
     p.triangle_count = p.triangles.len();
     p.degenerate = (p.triangle_count - p.accel.len()) as u64;
@@ -632,10 +637,16 @@ pub fn render_truth(
     opt: &RayCastOptions,
     truth: Truth,
 ) -> Result<RenderOutput, super::analytic::NoAnalyticSurface> {
-    let reference = Reference::with_truth(scene, opt.space, opt.precision, truth)?;
-    let t1 = Instant::now();
     let rs = &scene.render;
     let (w, h) = (rs.width, rs.height);
+    let t0 = Instant::now();
+    let (reference, mut image, mut aovs) = frame_buffers_beside(w, h, opt.aovs, || {
+        Reference::with_truth(scene, opt.space, opt.precision, truth)
+    });
+    let reference = reference?;
+    // the preparation and the frame's buffers, whichever took longer
+    let build_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
     let n = rs.spp;
     let inv_count = 1.0 / (n * n) as f64;
     let background = Rgb::<f64>::from_array(rs.background);
@@ -643,9 +654,6 @@ pub fn render_truth(
     let progress = Progress::new(h as u64, "ray casting", opt.progress);
 
     let f = |c: Rgb<f64>| c.to_f64_array().map(|v| v as f32);
-    let mut image = Image::new(w, h);
-    let mut aovs = opt.aovs.then(|| Aovs::new(w, h));
-
     let rows = split_frame(&mut image, aovs.as_mut(), w as usize);
 
     // pixels per packet group: all their samples traced together (at least one pixel)
@@ -739,7 +747,8 @@ pub fn render_truth(
         aovs,
         counts,
         plan: reference.plan.clone(),
-        build_s: reference.build_s,
+        build_s,
+        bvh_build_s: prep.bvh_build.as_secs_f64(),
         render_s: t1.elapsed().as_secs_f64(),
     })
 }
