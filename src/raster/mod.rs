@@ -247,9 +247,9 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     // Binning into bands, in piece order.
     let bands = h.div_ceil(BAND) as usize;
     let mut bins: Vec<Vec<u32>> = vec![Vec::new(); bands];
-    for (i, s) in pieces.iter().enumerate() {
+    for (i, s) in pieces.iter() {
         for b in (s.bbox[1] / BAND)..=(s.bbox[3] / BAND) {
-            bins[b as usize].push(i as u32);
+            bins[b as usize].push(i);
         }
     }
 
@@ -300,18 +300,59 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     }
 }
 
+/// Triangles per chunk of [`setup_pieces`]' parallel loop.
+const SETUP_CHUNK: usize = 4096;
+/// Bits of a piece's index within its chunk: a triangle clipped by the six planes is at
+/// most a 9-gon, 7 pieces, so a chunk holds at most 4096 · 7 < 2¹⁶ pieces.
+const LOCAL_BITS: u32 = 16;
+
+/// Every triangle's screen pieces, in triangle order, kept in the chunks they were set up
+/// in: joining them into one array copied every piece (≈ 190 bytes) into fresh memory,
+/// 236 MB on a 1.3M-triangle mesh, whose first touch cost more than setting them up. A
+/// piece's index is `chunk << 16 | place in the chunk`: it increases in triangle order as
+/// one running count would, which is all the depth test's ties ask of it.
+struct Pieces {
+    chunks: Vec<Vec<Setup>>,
+}
+
+impl Pieces {
+    /// The piece with index `i`.
+    #[inline(always)]
+    fn get(&self, i: u32) -> &Setup {
+        &self.chunks[(i >> LOCAL_BITS) as usize][(i & ((1 << LOCAL_BITS) - 1)) as usize]
+    }
+
+    /// The pieces with their indices, in order.
+    fn iter(&self) -> impl Iterator<Item = (u32, &Setup)> {
+        self.chunks.iter().enumerate().flat_map(|(c, chunk)| {
+            chunk
+                .iter()
+                .enumerate()
+                .map(move |(k, s)| (((c as u32) << LOCAL_BITS) | k as u32, s))
+        })
+    }
+
+    fn len(&self) -> usize {
+        self.chunks.iter().map(Vec::len).sum()
+    }
+}
+
 /// Every triangle's screen pieces (clipped, snapped), set up in parallel over chunks of
-/// triangles and concatenated in triangle order; the clip, cull and degenerate counts.
-fn setup_pieces(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) -> Vec<Setup> {
+/// triangles.
+fn setup_pieces(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) -> Pieces {
+    assert!(
+        prep.triangles.len().div_ceil(SETUP_CHUNK) <= 1 << (32 - LOCAL_BITS),
+        "the rasterizer takes at most 2^28 triangles"
+    );
     let chunks: Vec<(Vec<Setup>, SetupCounts)> = prep
         .triangles
-        .par_chunks(4096)
+        .par_chunks(SETUP_CHUNK)
         .enumerate()
         .map(|(ci, chunk)| {
             let mut out = Vec::with_capacity(chunk.len());
             let mut c = SetupCounts::default();
             for (k, tri) in chunk.iter().enumerate() {
-                let t = ci * 4096 + k;
+                let t = ci * SETUP_CHUNK + k;
                 if !prep.valid[t] {
                     c.degenerate += 1;
                     continue;
@@ -324,9 +365,11 @@ fn setup_pieces(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) -> 
             (out, c)
         })
         .collect();
-    let mut pieces = Vec::with_capacity(prep.triangles.len());
+    let mut pieces = Pieces {
+        chunks: Vec::with_capacity(chunks.len()),
+    };
     for (s, c) in chunks {
-        pieces.extend(s);
+        pieces.chunks.push(s);
         counts.clipped_triangles += c.clipped;
         counts.culled_triangles += c.culled;
         counts.degenerate_triangles += c.degenerate;
@@ -337,9 +380,9 @@ fn setup_pieces(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) -> 
 
 /// Which triangles have a piece on the pixel grid (only those are lit before
 /// rasterization); the drawn triangle and vertex counts.
-fn mark_drawn(prep: &Prepared, pieces: &[Setup], counts: &mut RasterCounts) -> Vec<bool> {
+fn mark_drawn(prep: &Prepared, pieces: &Pieces, counts: &mut RasterCounts) -> Vec<bool> {
     let mut drawn = vec![false; prep.triangles.len()];
-    for s in pieces {
+    for (_, s) in pieces.iter() {
         drawn[s.triangle as usize] = true;
     }
     let mut used = vec![false; prep.pos.len()];
@@ -467,7 +510,7 @@ impl Lit {
 
 struct BandContext<'a> {
     prep: &'a Prepared,
-    pieces: &'a [Setup],
+    pieces: &'a Pieces,
     shader: &'a Shader<'a>,
     lit: &'a Lit,
     opt: &'a RasterOptions,
@@ -628,7 +671,7 @@ impl BandContext<'_> {
         keys.resize(n, u64::MAX);
         let mut fragments = 0u64;
         for &pi in bin {
-            let s = &self.pieces[pi as usize];
+            let s = self.pieces.get(pi);
             let y_end = y_base + rows as u32 - 1;
             for_each_fragment(s, y_base, y_end, |x, y, e| {
                 fragments += 1;
@@ -671,7 +714,7 @@ impl BandContext<'_> {
                 continue;
             }
             covered += 1;
-            let s = &self.pieces[pi as usize];
+            let s = self.pieces.get(pi);
             let (x, y) = (col as u32, y_base + row as u32);
             if self.opt.shading == ShadingMode::Flat && !self.opt.aovs {
                 // one colour per triangle: no interpolation needed
