@@ -156,10 +156,10 @@ impl Slab {
 /// all leaves). Each wide node takes its binary node's children, then repeatedly
 /// opens the inner child with the largest surface area until it has eight children or only
 /// leaves.
-fn collapse(
+fn collapse<F: Fn(usize) -> [Vec3; 3]>(
     bvh: &Bvh2,
     n2: usize,
-    tris: &[[Vec3; 3]],
+    tris: &F,
     keep: &[u32],
     out: &mut Vec<Node8>,
     blocks: &mut Vec<TriBlock>,
@@ -211,7 +211,7 @@ fn collapse(
             let mut id = [u32::MAX; WIDTH];
             for lane in 0..b.prim_count as usize {
                 let prim = keep[bvh.primitive_indices[b.first_index as usize + lane] as usize];
-                for (k, p) in tris[prim as usize].iter().enumerate() {
+                for (k, p) in tris(prim as usize).iter().enumerate() {
                     for axis in 0..3 {
                         corner[k][axis][lane] = p[axis];
                     }
@@ -407,10 +407,18 @@ impl Accel {
     /// Builds the BVH over `triangles` (corner positions; index = scene-global id).
     /// Degenerate triangles (zero area in f32) are left out: no ray can hit them.
     pub fn build(triangles: &[[Vec3; 3]]) -> (Accel, Duration) {
+        Self::build_with(triangles.len(), |i| triangles[i])
+    }
+
+    /// [`Accel::build`] over the `count` triangles whose corners `triangle(i)` gives: the
+    /// same tree, without an array of corners beside the mesh (36 bytes a triangle of
+    /// memory written once and read twice; on a 5.2M-triangle mesh, 189 MB whose first
+    /// touch costs more than computing the corners again).
+    pub fn build_with<F: Fn(usize) -> [Vec3; 3]>(count: usize, triangle: F) -> (Accel, Duration) {
         let start = std::time::Instant::now();
-        let keep: Vec<u32> = (0..triangles.len() as u32)
+        let keep: Vec<u32> = (0..count as u32)
             .filter(|&i| {
-                let [a, b, c] = triangles[i as usize];
+                let [a, b, c] = triangle(i as usize);
                 let n = (b - a).cross(c - a);
                 n.length_squared() > 0.0 && n.is_finite()
             })
@@ -430,7 +438,7 @@ impl Accel {
         let aabbs: Vec<Aabb> = keep
             .iter()
             .map(|&i| {
-                let [a, b, c] = triangles[i as usize];
+                let [a, b, c] = triangle(i as usize);
                 Aabb::new(a.min(b).min(c).into(), a.max(b).max(c).into())
             })
             .collect();
@@ -448,7 +456,7 @@ impl Accel {
         let (_, depth) = collapse(
             &bvh,
             0,
-            triangles,
+            &triangle,
             &keep,
             &mut nodes,
             &mut blocks,

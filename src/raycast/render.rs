@@ -217,13 +217,9 @@ fn prepare(
     p.object_start.push(p.triangles.len() as u32);
     p.materials32 = p.materials.iter().map(|m| m.cast()).collect();
     p.lights32 = p.lights.iter().map(|l| l.cast()).collect();
-    let f32_tris: Vec<[Vec3; 3]> = p
-        .triangles
-        .par_iter()
-        .map(|t| t.map(|i| p.positions[i as usize].as_vec3()))
-        .collect();
-    (p.accel, p.bvh_build) = Accel::build(&f32_tris);
-    drop(f32_tris);
+    (p.accel, p.bvh_build) = Accel::build_with(p.triangles.len(), |t| {
+        p.triangles[t].map(|i| p.positions[i as usize].as_vec3())
+    });
     p.triangle_count = p.triangles.len();
     p.degenerate = (p.triangle_count - p.accel.len()) as u64;
     lay_out_in_leaf_order(&mut p);
