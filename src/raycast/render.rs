@@ -169,7 +169,7 @@ fn prepare(
         positions: Vec::new(),
         normals: Vec::new(),
         triangles: Vec::with_capacity(scene.triangle_count()),
-        material_of: Vec::with_capacity(scene.triangle_count()),
+        material_of: Vec::new(),
         object_start: Vec::new(),
         materials: Vec::new(),
         lights: scene
@@ -190,28 +190,20 @@ fn prepare(
     let mut material_base = Vec::new();
     let vertex_count: usize = scene.objects.iter().map(|o| o.mesh.positions.len()).sum();
     p.positions.reserve_exact(vertex_count);
-    p.normals.reserve_exact(vertex_count);
+    // What the BVH needs first (positions and triangles); the normals and materials are
+    // joined after it is built, so that they are not held through obvhs's build, where the
+    // memory peaks.
     for o in &scene.objects {
         // moved into the frame straight into the joined arrays (what `Object::mesh_in`
         // computes, without its copy of the mesh)
         let m = frame_from_world * o.world_from_object;
-        let cof = crate::geometry::cofactor(glam::DMat3::from_mat4(m));
         let base = p.positions.len() as u32;
-        let mat_base = p.materials.len() as u32;
-        material_base.push(mat_base);
+        material_base.push(p.materials.len() as u32);
         p.object_start.push(p.triangles.len() as u32);
         p.positions
             .par_extend(o.mesh.positions.par_iter().map(|x| m.transform_point3(*x)));
-        p.normals.par_extend(
-            o.mesh
-                .normals
-                .par_iter()
-                .map(|n| crate::geometry::transform_normal(&cof, *n)),
-        );
         p.triangles
             .extend(o.mesh.triangles.iter().map(|t| t.map(|i| i + base)));
-        p.material_of
-            .extend(o.mesh.material_ids.iter().map(|&i| i + mat_base));
         p.materials.extend_from_slice(&o.materials);
     }
     p.object_start.push(p.triangles.len() as u32);
@@ -220,6 +212,20 @@ fn prepare(
     (p.accel, p.bvh_build) = Accel::build_with(p.triangles.len(), |t| {
         p.triangles[t].map(|i| p.positions[i as usize].as_vec3())
     });
+    p.normals.reserve_exact(vertex_count);
+    p.material_of.reserve_exact(p.triangles.len());
+    for (o, &mat_base) in scene.objects.iter().zip(&material_base) {
+        let m = frame_from_world * o.world_from_object;
+        let cof = crate::geometry::cofactor(glam::DMat3::from_mat4(m));
+        p.normals.par_extend(
+            o.mesh
+                .normals
+                .par_iter()
+                .map(|n| crate::geometry::transform_normal(&cof, *n)),
+        );
+        p.material_of
+            .extend(o.mesh.material_ids.iter().map(|&i| i + mat_base));
+    }
     p.triangle_count = p.triangles.len();
     p.degenerate = (p.triangle_count - p.accel.len()) as u64;
     lay_out_in_leaf_order(&mut p);
