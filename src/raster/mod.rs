@@ -476,7 +476,10 @@ impl Lit {
                         mat[v as usize] = prep.material_of[t];
                     }
                 }
-                let lit: Vec<(Terms<f32>, Terms<f32>)> = (0..nv)
+                // the four arrays collected at once (a vector of pairs unzipped afterwards
+                // wrote every vertex's terms twice into fresh memory)
+                type Side = (Vec<Terms<f32>>, Vec<Rgb<f32>>);
+                let ((front, front_total), (back, back_total)): (Side, Side) = (0..nv)
                     .into_par_iter()
                     .map(|v| {
                         let m = &prep.materials[mat[v] as usize];
@@ -491,14 +494,13 @@ impl Lit {
                         } else {
                             Terms::zero()
                         };
-                        (f, b)
+                        ((f, f.total()), (b, b.total()))
                     })
-                    .collect();
+                    .unzip();
                 let evaluations = need.iter().map(|&n| n.count_ones() as u64).sum();
-                let (front, back): (Vec<Terms<f32>>, Vec<Terms<f32>>) = lit.into_iter().unzip();
                 Lit {
-                    front_total: front.iter().map(|t| t.total()).collect(),
-                    back_total: back.iter().map(|t| t.total()).collect(),
+                    front_total,
+                    back_total,
                     front,
                     back,
                     evaluations,
