@@ -31,6 +31,7 @@ fn bench(c: &mut Criterion) {
     );
     let inputs = CompareInputs {
         test_aovs: Some(ta),
+        test_lambert: None,
         reference_aovs: Some(ra),
         display_scale: 1.0,
         ppd: flip::DEFAULT_PPD,
