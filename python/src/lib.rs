@@ -353,6 +353,8 @@ struct Made {
     precision: &'static str,
     threads: usize,
     build_s: f64,
+    /// The reference's BVH build within `build_s` (the CLI's `timings.bvh_build_s`).
+    bvh_build_s: Option<f64>,
     render_s: f64,
     plan: refshade::shading::Plan,
 }
@@ -386,6 +388,7 @@ fn frame_dict<'py>(
         counts: made.counts,
         timings: Timings {
             build_s: made.build_s,
+            bvh_build_s: made.bvh_build_s,
             render_s: made.render_s,
             ..Timings::default()
         },
@@ -568,6 +571,7 @@ fn render<'py>(
         },
         threads,
         build_s: out.build_s,
+        bvh_build_s: Some(out.bvh_build_s),
         render_s: out.render_s,
         plan: out.plan,
     };
@@ -609,6 +613,7 @@ fn raster<'py>(
         precision: "f32",
         threads,
         build_s: out.build_s,
+        bvh_build_s: None,
         render_s: out.render_s,
         plan: out.plan,
     };
@@ -669,6 +674,7 @@ fn gpu<'py>(
         precision: "f32",
         threads: rayon::current_num_threads(),
         build_s: out.build_s,
+        bvh_build_s: None,
         render_s: out.render_s,
         plan: out.plan,
     };
