@@ -16,7 +16,7 @@ use refshade::scene::{Interpolation, Scene, ShadingMode};
 
 // the allocator of the binary (src/main.rs), so the figures are what the CLI does
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: refshade::alloc::Allocator = refshade::alloc::Allocator;
 
 fn scene(subdivisions: u32, width: u32, height: u32) -> Scene {
     let text = format!(

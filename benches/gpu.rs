@@ -14,7 +14,7 @@
 use std::time::Duration;
 
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: refshade::alloc::Allocator = refshade::alloc::Allocator;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use refshade::gpu::{self, AdapterFilter, Gpu, GpuOptions};

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 // the allocator of the binary (src/main.rs), so the figures are what the CLI does
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: refshade::alloc::Allocator = refshade::alloc::Allocator;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use refshade::image::Image;

@@ -10,7 +10,7 @@ use std::time::Duration;
 
 // the allocator of the binary (src/main.rs), so the figures are what the CLI does
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: refshade::alloc::Allocator = refshade::alloc::Allocator;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use refshade::raster::{self, RasterOptions};

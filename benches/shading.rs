@@ -19,7 +19,7 @@ use refshade::shading::{self, Emitter, Light, Material, Model, Plan, SurfacePoin
 
 // the allocator of the binary (src/main.rs), so the figures are what the CLI does
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: refshade::alloc::Allocator = refshade::alloc::Allocator;
 
 const POINTS: usize = 65_536;
 

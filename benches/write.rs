@@ -23,7 +23,7 @@ use refshade::scene::Scene;
 
 // the allocator of the binary (src/main.rs), so the figures are what the CLI does
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: refshade::alloc::Allocator = refshade::alloc::Allocator;
 
 /// The `exr` crate's own writer at its `SMALL_LOSSLESS` encoding (ZIP16, level 4).
 fn exr_crate(w: u32, h: u32, channels: Vec<(&str, x::FlatSamples)>) -> Vec<u8> {

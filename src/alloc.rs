@@ -1,5 +1,147 @@
-//! The allocator's settings, shared by the binary and the benchmarks (both make mimalloc
-//! their global allocator).
+//! The allocator, shared by the binary, the benchmarks and the Python module: mimalloc,
+//! except that the largest blocks are mapped from the kernel directly, so that a vector
+//! growing by doubling moves its pages instead of copying them (`mremap`).
+//!
+//! Why: a one-shot render spends most of its time in the kernel zeroing pages it writes for
+//! the first time (`perf`: 47–82% of the samples in `clear_page_erms` on this kind of VM,
+//! docs/benchmarks.md, "Stop 24"). A vector that grows to S bytes by doubling through an
+//! allocator that copies writes about 2S bytes of fresh memory — every old buffer is copied
+//! into a new one twice its size; moving the pages writes S. The OBJ loader's vectors, the
+//! BVH builder's and every `collect` of unknown length grow that way. A block mapped
+//! directly is also zero without a `memset` (`alloc_zeroed`), and goes back to the kernel
+//! when freed.
+
+use std::alloc::{GlobalAlloc, Layout};
+use std::ffi::c_void;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use mimalloc::MiMalloc;
+
+/// Blocks of at least this many bytes are mapped directly. Large enough that the system
+/// call and the page faults on 4 KiB pages are nothing next to writing the block (16 MiB is
+/// 4096 pages; the block's first writes cost milliseconds), small enough to catch a frame's
+/// buffers and a large mesh's arrays.
+const MAPPED: usize = 16 << 20;
+
+/// The page size the mapped path assumes for alignment; larger alignments go to mimalloc.
+const PAGE: usize = 4096;
+
+/// Whether new large blocks are mapped (false once [`keep_freed_memory`] asks mimalloc to
+/// keep everything it frees for reuse).
+static MAP_LARGE: AtomicBool = AtomicBool::new(true);
+
+/// mimalloc, with blocks of [`MAPPED`] bytes or more mapped from the kernel (`mmap`,
+/// grown and shrunk with `mremap`, `munmap` on free). Which of the two owns a block is
+/// asked of mimalloc (`mi_is_in_heap_region`), so a block is freed by whoever made it
+/// whatever [`keep_freed_memory`] was when it was made.
+pub struct Allocator;
+
+fn mapped_size(size: usize) -> usize {
+    size.div_ceil(PAGE) * PAGE
+}
+
+/// Whether a block of this layout, made now, would be mapped.
+fn wants_map(size: usize, align: usize) -> bool {
+    size >= MAPPED && align <= PAGE && MAP_LARGE.load(Ordering::Relaxed)
+}
+
+/// Whether the block at `ptr` of `size` bytes was mapped (mimalloc knows its own blocks).
+fn is_mapped(ptr: *mut u8, size: usize) -> bool {
+    // SAFETY: a lookup in mimalloc's page map, valid for any address
+    size >= MAPPED && !unsafe { libmimalloc_sys::mi_is_in_heap_region(ptr as *const c_void) }
+}
+
+fn map(size: usize) -> *mut u8 {
+    let len = mapped_size(size);
+    // SAFETY: an anonymous private mapping; no existing memory is touched
+    let p = unsafe {
+        libc::mmap(
+            std::ptr::null_mut(),
+            len,
+            libc::PROT_READ | libc::PROT_WRITE,
+            libc::MAP_PRIVATE | libc::MAP_ANONYMOUS,
+            -1,
+            0,
+        )
+    };
+    if p == libc::MAP_FAILED {
+        return std::ptr::null_mut();
+    }
+    // huge pages where the kernel allows them only on request (THP "madvise"): 512 times
+    // fewer faults; a refusal changes nothing but speed
+    // SAFETY: advice on the mapping just made
+    unsafe { libc::madvise(p, len, libc::MADV_HUGEPAGE) };
+    p as *mut u8
+}
+
+unsafe impl GlobalAlloc for Allocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if wants_map(layout.size(), layout.align()) {
+            map(layout.size())
+        } else {
+            // SAFETY: the caller's contract, passed on
+            unsafe { MiMalloc.alloc(layout) }
+        }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if wants_map(layout.size(), layout.align()) {
+            // a fresh mapping reads as zeros: no pass over the block
+            map(layout.size())
+        } else {
+            // SAFETY: the caller's contract, passed on
+            unsafe { MiMalloc.alloc_zeroed(layout) }
+        }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        if is_mapped(ptr, layout.size()) {
+            // SAFETY: `ptr` is a mapping of this length made by `map` (or moved by `mremap`)
+            unsafe { libc::munmap(ptr as *mut c_void, mapped_size(layout.size())) };
+        } else {
+            // SAFETY: the caller's contract, passed on
+            unsafe { MiMalloc.dealloc(ptr, layout) }
+        }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let old_mapped = is_mapped(ptr, layout.size());
+        let new_mapped = wants_map(new_size, layout.align()) || (old_mapped && new_size >= MAPPED);
+        match (old_mapped, new_mapped) {
+            (true, true) => {
+                // SAFETY: `ptr` is a mapping of the old length; the kernel moves its pages
+                let p = unsafe {
+                    libc::mremap(
+                        ptr as *mut c_void,
+                        mapped_size(layout.size()),
+                        mapped_size(new_size),
+                        libc::MREMAP_MAYMOVE,
+                    )
+                };
+                if p == libc::MAP_FAILED {
+                    std::ptr::null_mut()
+                } else {
+                    p as *mut u8
+                }
+            }
+            // SAFETY: the caller's contract, passed on
+            (false, false) => unsafe { MiMalloc.realloc(ptr, layout, new_size) },
+            _ => {
+                // SAFETY: the new layout has the old alignment and a non-zero size (the
+                // caller's contract); the copy is of the bytes both blocks have
+                unsafe {
+                    let new_layout = Layout::from_size_align_unchecked(new_size, layout.align());
+                    let p = self.alloc(new_layout);
+                    if !p.is_null() {
+                        std::ptr::copy_nonoverlapping(ptr, p, layout.size().min(new_size));
+                        self.dealloc(ptr, layout);
+                    }
+                    p
+                }
+            }
+        }
+    }
+}
 
 /// mimalloc v3's `mi_option_purge_delay` (its position in `mi_option_e`, mimalloc.h;
 /// libmimalloc-sys names no constant for it).
@@ -14,7 +156,11 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 /// this). The price is that the process keeps its peak memory until it exits, and freed
 /// blocks not reused add to the peak; so only the commands that compare set it
 /// (`cli::Command::reuses_frame_buffers`).
+///
+/// Large blocks made after the call come from mimalloc too (mapped blocks would go back to
+/// the kernel when freed).
 pub fn keep_freed_memory() {
+    MAP_LARGE.store(false, Ordering::Relaxed);
     // SAFETY: setting an option is a plain store mimalloc allows at any time, from any
     // thread; an allocator other than mimalloc is not affected.
     unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
@@ -22,14 +168,97 @@ pub fn keep_freed_memory() {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    /// `keep_freed_memory` changes where new large blocks come from, for the whole process:
+    /// the tests that look at it run one at a time.
+    static SERIAL: Mutex<()> = Mutex::new(());
+
+    /// Fills `len` bytes at `p` with a pattern that depends on the position and `seed`.
+    fn fill(p: *mut u8, len: usize, seed: u8) {
+        for i in (0..len).step_by(4093) {
+            unsafe { *p.add(i) = (i as u8).wrapping_mul(31).wrapping_add(seed) };
+        }
+        unsafe { *p.add(len - 1) = seed };
+    }
+
+    fn holds(p: *mut u8, len: usize, seed: u8) -> bool {
+        (0..len)
+            .step_by(4093)
+            .all(|i| unsafe { *p.add(i) } == (i as u8).wrapping_mul(31).wrapping_add(seed))
+    }
+
+    #[test]
+    fn blocks_keep_their_bytes_across_every_kind_of_realloc() {
+        // small → large (mimalloc → mapped), large → larger (mremap), larger → smaller but
+        // still large (mremap), large → small (mapped → mimalloc): the first bytes survive
+        // each move, and the last block is freed by whoever made it
+        let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let a = Allocator;
+        let small = 1 << 20;
+        let large = MAPPED + 12345;
+        let larger = 3 * MAPPED + 7;
+        unsafe {
+            let layout = Layout::from_size_align(small, 8).unwrap();
+            let p = a.alloc(layout);
+            assert!(!p.is_null() && !is_mapped(p, small));
+            fill(p, small, 1);
+            let p = a.realloc(p, layout, large);
+            assert!(is_mapped(p, large), "a large block is mapped");
+            assert!(holds(p, small, 1));
+            fill(p, large, 2);
+            let layout = Layout::from_size_align(large, 8).unwrap();
+            let p = a.realloc(p, layout, larger);
+            assert!(is_mapped(p, larger) && holds(p, large - 1, 2));
+            fill(p, larger, 3);
+            let layout = Layout::from_size_align(larger, 8).unwrap();
+            let p = a.realloc(p, layout, large);
+            assert!(is_mapped(p, large) && holds(p, large - 1, 3));
+            let layout = Layout::from_size_align(large, 8).unwrap();
+            let p = a.realloc(p, layout, small);
+            assert!(!is_mapped(p, small) && holds(p, small - 1, 3));
+            a.dealloc(p, Layout::from_size_align(small, 8).unwrap());
+        }
+    }
+
+    #[test]
+    fn a_zeroed_large_block_reads_as_zeros_and_odd_alignments_go_to_mimalloc() {
+        let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let a = Allocator;
+        unsafe {
+            let layout = Layout::from_size_align(MAPPED + 1, 64).unwrap();
+            let p = a.alloc_zeroed(layout);
+            assert!(is_mapped(p, layout.size()) && p as usize % 64 == 0);
+            assert!((0..layout.size()).step_by(997).all(|i| *p.add(i) == 0));
+            assert_eq!(*p.add(layout.size() - 1), 0);
+            a.dealloc(p, layout);
+            // page-crossing alignments are mimalloc's to honour
+            let layout = Layout::from_size_align(MAPPED, 2 * PAGE).unwrap();
+            let p = a.alloc(layout);
+            assert!(!p.is_null() && !is_mapped(p, MAPPED) && p as usize % (2 * PAGE) == 0);
+            a.dealloc(p, layout);
+        }
+    }
+
     #[test]
     fn the_option_number_is_the_purge_delay() {
         // v3's default purge delay is 1000 ms; reading option 15 gives it, and after the call
         // it reads −1 (a wrong position would read some other option's value)
+        let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
         let before = unsafe { libmimalloc_sys::mi_option_get(super::MI_OPTION_PURGE_DELAY) };
         super::keep_freed_memory();
         let after = unsafe { libmimalloc_sys::mi_option_get(super::MI_OPTION_PURGE_DELAY) };
         assert!(before == 1000 || before == -1, "option 15 read {before}");
         assert_eq!(after, -1);
+        // and a large block made now is mimalloc's, kept when freed
+        let a = Allocator;
+        let layout = Layout::from_size_align(MAPPED, 8).unwrap();
+        unsafe {
+            let p = a.alloc(layout);
+            assert!(!is_mapped(p, MAPPED));
+            a.dealloc(p, layout);
+        }
+        MAP_LARGE.store(true, Ordering::Relaxed);
     }
 }

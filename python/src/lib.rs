@@ -17,7 +17,7 @@ use refshade::scene::gltf::CameraChoice;
 
 // the same allocator as the command line, so that a call costs what the CLI's render does
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: refshade::alloc::Allocator = refshade::alloc::Allocator;
 
 create_exception!(
     _refshade,
