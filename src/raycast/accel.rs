@@ -8,7 +8,11 @@
 use std::time::Duration;
 
 use glam::Vec3;
-use obvhs::{BvhBuildParams, aabb::Aabb, bvh2::Bvh2};
+
+use obvhs::aabb::Aabb;
+use obvhs::bvh2::{Bvh2, node::Bvh2Node, reinsertion::ReinsertionOptimizer};
+use obvhs::ploc::{PlocBuilder, SortPrecision};
+use rayon::prelude::*;
 use wide::f32x8;
 
 use super::triangle::{Shear, dominant_axis};
@@ -181,9 +185,9 @@ fn collapse<F: Fn(usize) -> [Vec3; 3]>(
             .filter(|&(_, &k)| nodes[k].prim_count == 0)
             .max_by(|a, b| {
                 nodes[*a.1]
-                    .aabb
+                    .aabb()
                     .half_area()
-                    .total_cmp(&nodes[*b.1].aabb.half_area())
+                    .total_cmp(&nodes[*b.1].aabb().half_area())
             })
             .map(|(slot, _)| slot);
         let Some(slot) = widest else { break };
@@ -198,8 +202,8 @@ fn collapse<F: Fn(usize) -> [Vec3; 3]>(
     for (slot, &k) in kids.iter().enumerate() {
         let b = &nodes[k];
         for axis in 0..3 {
-            bounds[axis][slot] = b.aabb.min[axis];
-            bounds[axis + 3][slot] = b.aabb.max[axis];
+            bounds[axis][slot] = b.aabb().min[axis];
+            bounds[axis + 3][slot] = b.aabb().max[axis];
         }
         if b.prim_count > 0 {
             assert!(
@@ -403,6 +407,44 @@ impl Beam {
     }
 }
 
+/// obvhs's binary tree over the triangles `keep` names (`primitive_indices` index `keep`),
+/// built as its `build_bvh2` with the fast preset builds it — PLOC with a search distance of
+/// 6 (1 for the first two levels), 64-bit Morton codes, reinsertion of 2% of the nodes,
+/// leaves collapsed to at most 8 triangles at a traversal cost of 3 — but with the leaves
+/// made straight from the triangles, so that no array of boxes (32 bytes a triangle) is
+/// held through the build, where the memory peaks.
+///
+/// Why the fast preset: measured in one process, alternated, it built the 1.3M- and
+/// 5.2M-triangle icospheres 5–30% faster than the medium preset and the renders took the
+/// same time within noise (docs/benchmarks.md). The tree cannot change an image: the
+/// nearest hit wins and ties go to the smaller triangle id.
+fn binary_tree<F: Fn(usize) -> [Vec3; 3] + Sync>(keep: &[u32], triangle: &F) -> Bvh2 {
+    let n = keep.len();
+    let mut ploc = PlocBuilder::with_capacity(n);
+    let mut bvh = Bvh2::zeroed(n);
+    bvh.reset_for_reuse(n, Some((0..n as u32).collect()));
+    // the leaves and their total box, as obvhs's `build_ploc` makes them from boxes (min and
+    // max are exact, so the chunks' order does not matter)
+    let total = ploc
+        .current_nodes
+        .par_iter_mut()
+        .enumerate()
+        .fold(Aabb::empty, |mut total, (i, node)| {
+            let [a, b, c] = triangle(keep[i] as usize);
+            let aabb = Aabb::new(a.min(b).min(c).into(), a.max(b).max(c).into());
+            total.extend(aabb.min);
+            total.extend(aabb.max);
+            *node = Bvh2Node::new(aabb, 1, i as u32);
+            total
+        })
+        .reduce(Aabb::empty, |a, b| a.union(&b));
+    ploc.build_ploc_from_leaves::<6, false>(&mut bvh, total, SortPrecision::U64, 2);
+    drop(ploc);
+    ReinsertionOptimizer::default().run(&mut bvh, 0.02, None);
+    obvhs::bvh2::leaf_collapser::collapse(&mut bvh, WIDTH as u32, 3.0);
+    bvh
+}
+
 impl Accel {
     /// Builds the BVH over `triangles` (corner positions; index = scene-global id).
     /// Degenerate triangles (zero area in f32) are left out: no ray can hit them.
@@ -414,9 +456,13 @@ impl Accel {
     /// same tree, without an array of corners beside the mesh (36 bytes a triangle of
     /// memory written once and read twice; on a 5.2M-triangle mesh, 189 MB whose first
     /// touch costs more than computing the corners again).
-    pub fn build_with<F: Fn(usize) -> [Vec3; 3]>(count: usize, triangle: F) -> (Accel, Duration) {
+    pub fn build_with<F: Fn(usize) -> [Vec3; 3] + Sync>(
+        count: usize,
+        triangle: F,
+    ) -> (Accel, Duration) {
         let start = std::time::Instant::now();
         let keep: Vec<u32> = (0..count as u32)
+            .into_par_iter()
             .filter(|&i| {
                 let [a, b, c] = triangle(i as usize);
                 let n = (b - a).cross(c - a);
@@ -435,21 +481,7 @@ impl Accel {
                 start.elapsed(),
             );
         }
-        let aabbs: Vec<Aabb> = keep
-            .iter()
-            .map(|&i| {
-                let [a, b, c] = triangle(i as usize);
-                Aabb::new(a.min(b).min(c).into(), a.max(b).max(c).into())
-            })
-            .collect();
-        let mut core = Duration::ZERO;
-        // obvhs's fast preset (PLOC with a short search, a little reinsertion, none after
-        // its collapse): measured in one process, alternated, it built the 1.3M- and
-        // 5.2M-triangle icospheres 5–30% faster than the medium preset and the renders took
-        // the same time within noise (docs/benchmarks.md). The tree cannot change an image:
-        // the nearest hit wins and ties go to the smaller triangle id.
-        let bvh: Bvh2 =
-            obvhs::bvh2::builder::build_bvh2(&aabbs, BvhBuildParams::fast_build(), &mut core);
+        let bvh = binary_tree(&keep, &triangle);
         let mut nodes = Vec::with_capacity(bvh.nodes.len() / 4 + 1);
         let mut blocks = Vec::with_capacity(bvh.nodes.len() / 2 + 1);
         let mut leaf_order = Vec::with_capacity(keep.len());
@@ -462,9 +494,10 @@ impl Accel {
             &mut blocks,
             &mut leaf_order,
         );
+        let root = bvh.nodes[0].aabb();
         let accel = Accel {
             stack_size: (WIDTH - 1) * depth + 1,
-            root: bvh.nodes[0].aabb,
+            root: Aabb::new(root.min, root.max),
             nodes,
             blocks,
             leaf_order,
@@ -737,6 +770,42 @@ mod tests {
             }
         }
         best
+    }
+
+    #[test]
+    fn the_binary_tree_is_obvhs_fast_build_over_the_boxes() {
+        // `binary_tree` makes obvhs's leaves itself instead of handing it an array of boxes:
+        // the tree must be node for node the one `build_bvh2` builds with the fast preset
+        let mut rng = StdRng::seed_from_u64(17);
+        let tris = soup(&mut rng, 20_000);
+        let keep: Vec<u32> = (0..tris.len() as u32)
+            .filter(|&i| {
+                let [a, b, c] = tris[i as usize];
+                (b - a).cross(c - a).length_squared() > 0.0
+            })
+            .collect();
+        let aabbs: Vec<Aabb> = keep
+            .iter()
+            .map(|&i| {
+                let [a, b, c] = tris[i as usize];
+                Aabb::new(a.min(b).min(c).into(), a.max(b).max(c).into())
+            })
+            .collect();
+        let mut core = Duration::ZERO;
+        let theirs = obvhs::bvh2::builder::build_bvh2(
+            &aabbs,
+            obvhs::BvhBuildParams::fast_build(),
+            &mut core,
+        );
+        let ours = binary_tree(&keep, &|i| tris[i]);
+        assert_eq!(ours.primitive_indices, theirs.primitive_indices);
+        assert_eq!(ours.nodes.len(), theirs.nodes.len());
+        for (a, b) in ours.nodes.iter().zip(&theirs.nodes) {
+            assert_eq!(
+                (a.aabb().min, a.aabb().max, a.prim_count, a.first_index),
+                (b.aabb().min, b.aabb().max, b.prim_count, b.first_index)
+            );
+        }
     }
 
     #[test]
