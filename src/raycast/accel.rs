@@ -8,7 +8,6 @@
 use std::time::Duration;
 
 use glam::Vec3;
-
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, node::Bvh2Node, reinsertion::ReinsertionOptimizer};
 use obvhs::ploc::{PlocBuilder, SortPrecision};
@@ -16,6 +15,8 @@ use rayon::prelude::*;
 use wide::f32x8;
 
 use super::triangle::{Shear, dominant_axis};
+
+mod collapse;
 
 /// A closest hit.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,16 +46,6 @@ struct Node8 {
     bounds: [f32x8; 6],
     /// Inner child: its node index. Leaf: `LEAF | block index`.
     child: [u32; WIDTH],
-}
-
-impl Node8 {
-    fn empty() -> Node8 {
-        let (inf, ninf) = (f32x8::splat(f32::INFINITY), f32x8::splat(f32::NEG_INFINITY));
-        Node8 {
-            bounds: [inf, inf, inf, ninf, ninf, ninf],
-            child: [0; WIDTH],
-        }
-    }
 }
 
 /// The triangles of one leaf (obvhs leaves hold 1 to 8), one lane each, so that a leaf is
@@ -152,95 +143,6 @@ impl Slab {
         let far = (far * f32x8::splat(SLAB_GROW)).fast_min(f32x8::splat(t_max));
         (near.simd_le(far).to_bitmask(), near.to_array())
     }
-}
-
-/// Collapses the obvhs binary subtree at `n2` into wide nodes appended to `out` (depth
-/// first, so that a subtree is contiguous in memory), its leaves into `blocks`; returns the
-/// index of its root node and the depth of the wide subtree (1 for a node whose children are
-/// all leaves). Each wide node takes its binary node's children, then repeatedly
-/// opens the inner child with the largest surface area until it has eight children or only
-/// leaves.
-fn collapse<F: Fn(usize) -> [Vec3; 3]>(
-    bvh: &Bvh2,
-    n2: usize,
-    tris: &F,
-    keep: &[u32],
-    out: &mut Vec<Node8>,
-    blocks: &mut Vec<TriBlock>,
-    leaf_order: &mut Vec<u32>,
-) -> (u32, usize) {
-    let nodes = &bvh.nodes;
-    let index = out.len();
-    out.push(Node8::empty());
-    let node = &nodes[n2];
-    let mut kids: Vec<usize> = if node.prim_count > 0 {
-        vec![n2]
-    } else {
-        vec![node.first_index as usize, node.first_index as usize + 1]
-    };
-    while kids.len() < WIDTH {
-        let widest = kids
-            .iter()
-            .enumerate()
-            .filter(|&(_, &k)| nodes[k].prim_count == 0)
-            .max_by(|a, b| {
-                nodes[*a.1]
-                    .aabb()
-                    .half_area()
-                    .total_cmp(&nodes[*b.1].aabb().half_area())
-            })
-            .map(|(slot, _)| slot);
-        let Some(slot) = widest else { break };
-        let k = kids.swap_remove(slot);
-        kids.push(nodes[k].first_index as usize);
-        kids.push(nodes[k].first_index as usize + 1);
-    }
-    let mut bounds = [[f32::INFINITY; WIDTH]; 6];
-    bounds[3..].fill([f32::NEG_INFINITY; WIDTH]);
-    let mut child = [0u32; WIDTH];
-    let mut depth = 1;
-    for (slot, &k) in kids.iter().enumerate() {
-        let b = &nodes[k];
-        for axis in 0..3 {
-            bounds[axis][slot] = b.aabb().min[axis];
-            bounds[axis + 3][slot] = b.aabb().max[axis];
-        }
-        if b.prim_count > 0 {
-            assert!(
-                (1..=WIDTH as u32).contains(&b.prim_count),
-                "obvhs leaves hold 1 to 8"
-            );
-            child[slot] = LEAF | blocks.len() as u32;
-            let mut corner = [[[0.0f32; WIDTH]; 3]; 3];
-            let mut id = [u32::MAX; WIDTH];
-            for lane in 0..b.prim_count as usize {
-                let prim = keep[bvh.primitive_indices[b.first_index as usize + lane] as usize];
-                for (k, p) in tris(prim as usize).iter().enumerate() {
-                    for axis in 0..3 {
-                        corner[k][axis][lane] = p[axis];
-                    }
-                }
-                id[lane] = prim;
-            }
-            blocks.push(TriBlock {
-                corner: corner.map(|c| c.map(f32x8::new)),
-                id,
-                valid: (1u32 << b.prim_count) - 1,
-                first_slot: leaf_order.len() as u32,
-            });
-            leaf_order.extend_from_slice(&id[..b.prim_count as usize]);
-            assert!(blocks.len() <= LEAF as usize, "more than 2^31 leaves");
-        } else {
-            let (c, d) = collapse(bvh, k, tris, keep, out, blocks, leaf_order);
-            child[slot] = c;
-            depth = depth.max(d + 1);
-        }
-    }
-    out[index] = Node8 {
-        bounds: bounds.map(f32x8::new),
-        child,
-    };
-    (index as u32, depth)
 }
 
 /// The ray's shear for the 8-wide watertight test (see [`Shear`]); `KZ` is the dominant
@@ -482,25 +384,19 @@ impl Accel {
             );
         }
         let bvh = binary_tree(&keep, &triangle);
-        let mut nodes = Vec::with_capacity(bvh.nodes.len() / 4 + 1);
-        let mut blocks = Vec::with_capacity(bvh.nodes.len() / 2 + 1);
-        let mut leaf_order = Vec::with_capacity(keep.len());
-        let (_, depth) = collapse(
-            &bvh,
-            0,
-            &triangle,
-            &keep,
-            &mut nodes,
-            &mut blocks,
-            &mut leaf_order,
-        );
+        let wide = collapse::Binary {
+            bvh: &bvh,
+            keep: &keep,
+            tris: &triangle,
+        }
+        .wide();
         let root = bvh.nodes[0].aabb();
         let accel = Accel {
-            stack_size: (WIDTH - 1) * depth + 1,
+            stack_size: (WIDTH - 1) * wide.depth + 1,
             root: Aabb::new(root.min, root.max),
-            nodes,
-            blocks,
-            leaf_order,
+            nodes: wide.nodes,
+            blocks: wide.blocks,
+            leaf_order: wide.leaf_order,
         };
         (accel, start.elapsed())
     }
