@@ -4,7 +4,8 @@
 //!
 //! Pipeline: vertices to view space (`M = View·Model`, normals by the cofactor matrix, as in
 //! the reference) and clip space (gluPerspective with `camera.near`/`far`); clipping and
-//! fixed-point setup ([`setup`]); triangles binned into horizontal bands of [`BAND`] rows;
+//! fixed-point setup ([`setup`]); triangles binned into horizontal bands of [`BAND`] rows
+//! (set up once to bin them, and again in each band they reach, so no piece is stored);
 //! per band (in parallel) a visibility pass — edge functions with the top-left rule at pixel
 //! centres, a less-than depth test on −1/w (a "w-buffer": unlike NDC z its f32 precision does
 //! not depend on the near plane) with ties to the smaller triangle id — then
@@ -239,19 +240,12 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
         ..Default::default()
     };
 
-    let pieces = setup_pieces(&prep, &Screen::new(w, h), &mut counts);
-    let drawn = mark_drawn(&prep, &pieces, &mut counts);
-    let lit = Lit::compute(opt.shading, rs.flat_at, &prep, &shader, &drawn);
+    let screen = Screen::new(w, h);
+    let binned = bin_triangles(&prep, &screen, &mut counts);
+    count_drawn(&prep, &binned.drawn, &mut counts);
+    let lit = Lit::compute(opt, rs.flat_at, &prep, &shader, &binned.drawn);
     counts.illumination_evaluations += lit.evaluations;
-
-    // Binning into bands, in piece order.
-    let bands = h.div_ceil(BAND) as usize;
-    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); bands];
-    for (i, s) in pieces.iter() {
-        for b in (s.bbox[1] / BAND)..=(s.bbox[3] / BAND) {
-            bins[b as usize].push(i);
-        }
-    }
+    let bands = binned.bins.len();
 
     let background = Rgb::new(
         rs.background[0] as f32,
@@ -261,7 +255,7 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     let progress = Progress::new(bands as u64, "rasterizing", opt.progress);
     let ctx = BandContext {
         prep: &prep,
-        pieces: &pieces,
+        screen: &screen,
         shader: &shader,
         lit: &lit,
         opt,
@@ -272,17 +266,14 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     let outs = split_frame(&mut image, aovs.as_mut(), band_len);
     let band_counts: Vec<(u64, u64, u64)> = outs
         .into_par_iter()
-        // one key and one id buffer per worker, reused band after band (allocating them
+        // one piece, key and id buffer per worker, reused band after band (allocating them
         // per band cost a page fault per 4 KiB each time)
-        .map_init(
-            || (Vec::new(), Vec::new()),
-            |(depth, winner), out| {
-                let b = out.index;
-                let c = ctx.band(b as u32, &bins[b], out, depth, winner);
-                progress.inc(1);
-                c
-            },
-        )
+        .map_init(BandBuffers::default, |buffers, out| {
+            let b = out.index;
+            let c = ctx.band(b as u32, &binned.bins[b], out, buffers);
+            progress.inc(1);
+            c
+        })
         .collect();
     progress.finish();
     for (fragments, covered, evals) in band_counts {
@@ -300,91 +291,74 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     }
 }
 
-/// Triangles per chunk of [`setup_pieces`]' parallel loop.
+/// Triangles per chunk of [`bin_triangles`]' parallel loop.
 const SETUP_CHUNK: usize = 4096;
-/// Bits of a piece's index within its chunk: a triangle clipped by the six planes is at
-/// most a 9-gon, 7 pieces, so a chunk holds at most 4096 · 7 < 2¹⁶ pieces.
-const LOCAL_BITS: u32 = 16;
 
-/// Every triangle's screen pieces, in triangle order, kept in the chunks they were set up
-/// in: joining them into one array copied every piece (≈ 190 bytes) into fresh memory,
-/// 236 MB on a 1.3M-triangle mesh, whose first touch cost more than setting them up. A
-/// piece's index is `chunk << 16 | place in the chunk`: it increases in triangle order as
-/// one running count would, which is all the depth test's ties ask of it.
-struct Pieces {
-    chunks: Vec<Vec<Setup>>,
+/// The triangles of each band, in triangle order, and which triangles have a piece on the
+/// pixel grid.
+///
+/// No piece is kept between binning and rasterizing: each band sets its triangles up again
+/// into a buffer its worker reuses. Keeping every piece (≈ 190 bytes) cost 250 MB of fresh
+/// memory on a 1.3M-triangle mesh, whose first touch took longer than the setup it saved.
+struct Binned {
+    bins: Vec<Vec<u32>>,
+    drawn: Vec<bool>,
 }
 
-impl Pieces {
-    /// The piece with index `i`.
-    #[inline(always)]
-    fn get(&self, i: u32) -> &Setup {
-        &self.chunks[(i >> LOCAL_BITS) as usize][(i & ((1 << LOCAL_BITS) - 1)) as usize]
-    }
-
-    /// The pieces with their indices, in order.
-    fn iter(&self) -> impl Iterator<Item = (u32, &Setup)> {
-        self.chunks.iter().enumerate().flat_map(|(c, chunk)| {
-            chunk
-                .iter()
-                .enumerate()
-                .map(move |(k, s)| (((c as u32) << LOCAL_BITS) | k as u32, s))
-        })
-    }
-
-    fn len(&self) -> usize {
-        self.chunks.iter().map(Vec::len).sum()
-    }
-}
-
-/// Every triangle's screen pieces (clipped, snapped), set up in parallel over chunks of
-/// triangles.
-fn setup_pieces(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) -> Pieces {
-    assert!(
-        prep.triangles.len().div_ceil(SETUP_CHUNK) <= 1 << (32 - LOCAL_BITS),
-        "the rasterizer takes at most 2^28 triangles"
-    );
-    let chunks: Vec<(Vec<Setup>, SetupCounts)> = prep
-        .triangles
-        .par_chunks(SETUP_CHUNK)
+/// Bins every triangle into the bands its screen pieces (clipped, snapped) cover, setting
+/// them up in parallel over chunks of triangles; counts clipped, culled and degenerate
+/// triangles and the pieces.
+fn bin_triangles(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) -> Binned {
+    let n = prep.triangles.len();
+    // per triangle, its first and last band (first > last: no piece)
+    let mut span = vec![[1u32, 0u32]; n];
+    let chunk_counts: Vec<(SetupCounts, u64)> = span
+        .par_chunks_mut(SETUP_CHUNK)
         .enumerate()
-        .map(|(ci, chunk)| {
-            let mut out = Vec::with_capacity(chunk.len());
+        .map(|(ci, spans)| {
+            let mut pieces = Vec::new();
             let mut c = SetupCounts::default();
-            for (k, tri) in chunk.iter().enumerate() {
+            let mut total = 0u64;
+            for (k, span) in spans.iter_mut().enumerate() {
                 let t = ci * SETUP_CHUNK + k;
                 if !prep.valid[t] {
                     c.degenerate += 1;
                     continue;
                 }
-                let s = screen.setup(t as u32, tri.map(|i| prep.clip[i as usize]), &mut out);
+                pieces.clear();
+                let tri = prep.triangles[t];
+                let s = screen.setup(t as u32, tri.map(|i| prep.clip[i as usize]), &mut pieces);
                 c.clipped += s.clipped;
                 c.culled += s.culled;
                 c.degenerate += s.degenerate;
+                total += pieces.len() as u64;
+                if let Some(y0) = pieces.iter().map(|p| p.bbox[1]).min() {
+                    let y1 = pieces.iter().map(|p| p.bbox[3]).max().unwrap_or(y0);
+                    *span = [y0 / BAND, y1 / BAND];
+                }
             }
-            (out, c)
+            (c, total)
         })
         .collect();
-    let mut pieces = Pieces {
-        chunks: Vec::with_capacity(chunks.len()),
-    };
-    for (s, c) in chunks {
-        pieces.chunks.push(s);
+    for (c, pieces) in chunk_counts {
         counts.clipped_triangles += c.clipped;
         counts.culled_triangles += c.culled;
         counts.degenerate_triangles += c.degenerate;
+        counts.pieces += pieces;
     }
-    counts.pieces = pieces.len() as u64;
-    pieces
+    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); screen.height.div_ceil(BAND) as usize];
+    let mut drawn = vec![false; n];
+    for (t, &[b0, b1]) in span.iter().enumerate() {
+        drawn[t] = b0 <= b1;
+        for bin in &mut bins[b0 as usize..=b1 as usize] {
+            bin.push(t as u32);
+        }
+    }
+    Binned { bins, drawn }
 }
 
-/// Which triangles have a piece on the pixel grid (only those are lit before
-/// rasterization); the drawn triangle and vertex counts.
-fn mark_drawn(prep: &Prepared, pieces: &Pieces, counts: &mut RasterCounts) -> Vec<bool> {
-    let mut drawn = vec![false; prep.triangles.len()];
-    for (_, s) in pieces.iter() {
-        drawn[s.triangle as usize] = true;
-    }
+/// The drawn triangle and vertex counts.
+fn count_drawn(prep: &Prepared, drawn: &[bool], counts: &mut RasterCounts) {
     let mut used = vec![false; prep.pos.len()];
     for (t, tri) in prep.triangles.iter().enumerate() {
         if drawn[t] {
@@ -395,17 +369,18 @@ fn mark_drawn(prep: &Prepared, pieces: &Pieces, counts: &mut RasterCounts) -> Ve
         }
     }
     counts.drawn_vertices = used.iter().filter(|&&u| u).count() as u64;
-    drawn
 }
 
 /// Terms computed before rasterization.
 struct Lit {
-    /// Flat: per triangle. Gouraud: per vertex, front side.
+    /// Flat: per triangle. Gouraud with AOVs: per vertex, front side (without AOVs only the
+    /// totals are kept).
     front: Vec<Terms<f32>>,
-    /// Gouraud with `two_sided`: per vertex, lit with the flipped normal (zero where no
-    /// back-facing triangle uses the vertex).
+    /// Gouraud with `two_sided` and AOVs: per vertex, lit with the flipped normal (zero where
+    /// no back-facing triangle uses the vertex; empty where none does).
     back: Vec<Terms<f32>>,
-    /// Gouraud: `front` and `back` summed per vertex. The beauty image interpolates these
+    /// Gouraud: `front` and `back` summed per vertex (`back_total` empty when no drawn
+    /// triangle is seen from the back). The beauty image interpolates these
     /// (the sum of interpolated terms is the interpolated sum; one colour instead of four
     /// per corner), with or without AOVs, so the image does not depend on `--aov`.
     front_total: Vec<Rgb<f32>>,
@@ -415,13 +390,13 @@ struct Lit {
 
 impl Lit {
     fn compute(
-        mode: ShadingMode,
+        opt: &RasterOptions,
         flat_at: FlatAt,
         prep: &Prepared,
         shader: &Shader,
         drawn: &[bool],
     ) -> Lit {
-        match mode {
+        match opt.shading {
             ShadingMode::Phong => Lit {
                 front: Vec::new(),
                 back: Vec::new(),
@@ -476,27 +451,36 @@ impl Lit {
                         mat[v as usize] = prep.material_of[t];
                     }
                 }
-                // the four arrays collected at once (a vector of pairs unzipped afterwards
-                // wrote every vertex's terms twice into fresh memory)
-                type Side = (Vec<Terms<f32>>, Vec<Rgb<f32>>);
-                let ((front, front_total), (back, back_total)): (Side, Side) = (0..nv)
-                    .into_par_iter()
-                    .map(|v| {
+                let side = |bit: u8| {
+                    // one side's terms of every vertex (zero where not needed); with no AOVs
+                    // only their totals are kept, and a side no vertex needs is not made
+                    let eval = |v: usize| {
+                        if need[v] & bit == 0 {
+                            return Terms::zero();
+                        }
                         let m = &prep.materials[mat[v] as usize];
-                        let (p, n) = (prep.pos[v], prep.nrm[v]);
-                        let f = if need[v] & 1 != 0 {
-                            shader.eval(m, p, n)
-                        } else {
-                            Terms::zero()
-                        };
-                        let b = if need[v] & 2 != 0 {
-                            shader.eval(m, p, -n)
-                        } else {
-                            Terms::zero()
-                        };
-                        ((f, f.total()), (b, b.total()))
-                    })
-                    .unzip();
+                        let n = if bit == 1 { prep.nrm[v] } else { -prep.nrm[v] };
+                        shader.eval(m, prep.pos[v], n)
+                    };
+                    if !need.par_iter().any(|&n| n & bit != 0) {
+                        (Vec::new(), Vec::new())
+                    } else if opt.aovs {
+                        // both arrays collected at once (a vector of pairs unzipped
+                        // afterwards wrote every vertex's terms twice into fresh memory)
+                        (0..nv)
+                            .into_par_iter()
+                            .map(|v| {
+                                let t = eval(v);
+                                (t, t.total())
+                            })
+                            .unzip()
+                    } else {
+                        let totals = (0..nv).into_par_iter().map(|v| eval(v).total());
+                        (Vec::new(), totals.collect())
+                    }
+                };
+                let (front, front_total) = side(1);
+                let (back, back_total) = side(2);
                 let evaluations = need.iter().map(|&n| n.count_ones() as u64).sum();
                 Lit {
                     front_total,
@@ -512,7 +496,7 @@ impl Lit {
 
 struct BandContext<'a> {
     prep: &'a Prepared,
-    pieces: &'a Pieces,
+    screen: &'a Screen,
     shader: &'a Shader<'a>,
     lit: &'a Lit,
     opt: &'a RasterOptions,
@@ -652,28 +636,45 @@ pub fn coverage(scene: &Scene) -> Vec<u32> {
     count
 }
 
+/// A worker's buffers, reused band after band.
+#[derive(Default)]
+struct BandBuffers {
+    /// The band's pieces, in triangle order.
+    pieces: Vec<Setup>,
+    /// Per pixel: the depth test's key.
+    keys: Vec<u64>,
+    /// Per pixel: the visible piece, or `u32::MAX`.
+    winner: Vec<u32>,
+}
+
 impl BandContext<'_> {
-    /// Visibility then shading of band `b`; returns (fragments, covered pixels, evaluations).
+    /// Visibility then shading of band `b` (its triangles `bin`, in triangle order); returns
+    /// (fragments, covered pixels, evaluations).
     fn band(
         &self,
         b: u32,
         bin: &[u32],
         out: FrameSlices,
-        keys: &mut Vec<u64>,
-        winner: &mut Vec<u32>,
+        buf: &mut BandBuffers,
     ) -> (u64, u64, u64) {
         let w = self.width as usize;
         let y_base = b * BAND;
         let rows = out.beauty.len() / w;
         let n = rows * w;
+        let prep = self.prep;
+        buf.pieces.clear();
+        for &t in bin {
+            let tri = prep.triangles[t as usize].map(|i| prep.clip[i as usize]);
+            self.screen.setup(t, tri, &mut buf.pieces);
+        }
         // The depth test as one integer minimum: key = (−1/w as ordered bits) << 32 | piece.
-        // Pieces are numbered in triangle order, so equal depths go to the smaller
+        // The band's pieces are in triangle order, so equal depths go to the smaller
         // triangle id, whatever order the pieces are drawn in.
+        let keys = &mut buf.keys;
         keys.clear();
         keys.resize(n, u64::MAX);
         let mut fragments = 0u64;
-        for &pi in bin {
-            let s = self.pieces.get(pi);
+        for (pi, s) in buf.pieces.iter().enumerate() {
             let y_end = y_base + rows as u32 - 1;
             for_each_fragment(s, y_base, y_end, |x, y, e| {
                 fragments += 1;
@@ -691,14 +692,20 @@ impl BandContext<'_> {
                 }
             });
         }
-        winner.clear();
-        winner.extend(keys.iter().map(|&k| k as u32));
-        let (covered, evals) = self.resolve(y_base, winner, out);
+        buf.winner.clear();
+        buf.winner.extend(keys.iter().map(|&k| k as u32));
+        let (covered, evals) = self.resolve(y_base, &buf.pieces, &buf.winner, out);
         (fragments, covered, evals)
     }
 
     /// Shades every pixel of the band once, from its visible piece.
-    fn resolve(&self, y_base: u32, winner: &[u32], out: FrameSlices) -> (u64, u64) {
+    fn resolve(
+        &self,
+        y_base: u32,
+        pieces: &[Setup],
+        winner: &[u32],
+        out: FrameSlices,
+    ) -> (u64, u64) {
         let w = self.width as usize;
         let prep = self.prep;
         let (mut covered, mut evals) = (0u64, 0u64);
@@ -716,7 +723,7 @@ impl BandContext<'_> {
                 continue;
             }
             covered += 1;
-            let s = self.pieces.get(pi);
+            let s = &pieces[pi as usize];
             let (x, y) = (col as u32, y_base + row as u32);
             if self.opt.shading == ShadingMode::Flat && !self.opt.aovs {
                 // one colour per triangle: no interpolation needed
