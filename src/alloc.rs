@@ -51,6 +51,11 @@ fn is_mapped(ptr: *mut u8, size: usize) -> bool {
     size >= MAPPED && !unsafe { libmimalloc_sys::mi_is_in_heap_region(ptr as *const c_void) }
 }
 
+/// Maps `size` bytes, with no advice on page size: the kernel's transparent huge page
+/// policy stands. Asking for huge pages (`MADV_HUGEPAGE`) was measured and dropped: on this
+/// kind of VM a 2 MiB page the host has not backed costs milliseconds to fault in, and
+/// touching 1 GiB took 0.15–7.0 s with huge pages against 0.39–0.50 s with 4 KiB pages (a
+/// C loop, alternated); the 1.3M-triangle OBJ loaded in 0.89–3.7 s against 0.76–0.93 s.
 fn map(size: usize) -> *mut u8 {
     let len = mapped_size(size);
     // SAFETY: an anonymous private mapping; no existing memory is touched
@@ -67,10 +72,6 @@ fn map(size: usize) -> *mut u8 {
     if p == libc::MAP_FAILED {
         return std::ptr::null_mut();
     }
-    // huge pages where the kernel allows them only on request (THP "madvise"): 512 times
-    // fewer faults; a refusal changes nothing but speed
-    // SAFETY: advice on the mapping just made
-    unsafe { libc::madvise(p, len, libc::MADV_HUGEPAGE) };
     p as *mut u8
 }
 
