@@ -303,13 +303,9 @@ pub(super) fn run_frame(
     let out = pool.install(|| compute(&scene, a.aov.is_some()))?;
 
     let t_write = Instant::now();
-    let (w, h) = (scene.render.width, scene.render.height);
     let mut pending = Vec::new();
     if let Some(p) = &png {
-        let (image, tone) = (&out.image, scene.render.tone);
-        pending.push(io::Pending::new(p, move || {
-            io::encode_png(w, h, &image.to_8bit(tone))
-        }));
+        pending.push(io::pending_png(p, &out.image, scene.render.tone));
     }
     if let Some(p) = &a.exr {
         pending.push(io::pending_rgb_exr(p, &out.image));

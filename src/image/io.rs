@@ -42,6 +42,40 @@ pub fn encode_png(width: u32, height: u32, pixels: &[[u8; 3]]) -> Vec<u8> {
     out
 }
 
+/// Rows of an image converted to bytes at a time by [`write_png`].
+const PNG_ROWS_PER_BAND: usize = 64;
+
+/// Writes `im` as an 8-bit RGB PNG after [`Image::to_8bit`]'s tone map, to `out` as it is
+/// encoded, the same compression and filter as [`encode_png`]. Rows are converted a band
+/// at a time into one small buffer: the whole 8-bit image (38 MB at 4096×3072, twice over
+/// with the encoder's flat copy) is never held, whose fresh pages cost more than encoding.
+pub fn write_png(out: impl Write, im: &Image, tone: super::Tone) -> std::io::Result<()> {
+    let scale = im.tone_scale(tone);
+    let mut enc = png::Encoder::new(out, im.width, im.height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
+    enc.set_filter(png::Filter::Adaptive);
+    let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+    let mut stream = writer
+        .stream_writer_with_size(1 << 16)
+        .map_err(std::io::Error::other)?;
+    let row = im.width as usize;
+    let mut bytes = Vec::with_capacity(PNG_ROWS_PER_BAND * row * 3);
+    for band in im.pixels.chunks(PNG_ROWS_PER_BAND * row.max(1)) {
+        bytes.clear();
+        bytes.extend(band.iter().flatten().map(|&v| super::to_byte(v * scale)));
+        stream.write_all(&bytes)?;
+    }
+    stream.finish().map_err(std::io::Error::other)
+}
+
+/// The 8-bit PNG of `im` (see [`write_png`]) at `path`, encoded as it is written when the
+/// [`OutputSet`] is committed.
+pub fn pending_png<'a>(path: &Path, im: &'a Image, tone: super::Tone) -> Pending<'a> {
+    Pending::streamed(path, move |out| write_png(out, im, tone))
+}
+
 pub use super::openexr::{Channel, Samples};
 
 /// Encodes a single-part EXR (OpenEXR's ZIP compression, blocks compressed in parallel; see
@@ -464,5 +498,50 @@ fn parent_dir(path: &Path) -> PathBuf {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
         _ => PathBuf::from("."),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Tone;
+
+    /// The streamed PNG decodes to exactly [`Image::to_8bit`]'s bytes, for every tone map,
+    /// on an image whose height is not a multiple of the band and whose values cover
+    /// below 0, within, above 1, and non-finite.
+    #[test]
+    fn streamed_png_decodes_to_the_8bit_image() {
+        let (w, h) = (37u32, 2 * PNG_ROWS_PER_BAND as u32 + 5);
+        let pixels = (0..w * h)
+            .map(|i| {
+                let t = i as f32 * 0.013;
+                match i % 97 {
+                    0 => [f32::NAN, f32::INFINITY, -1.0],
+                    _ => [t.sin() * 1.4, (t * 0.7).cos(), (i % 7) as f32 * 0.2 - 0.1],
+                }
+            })
+            .collect();
+        let im = Image {
+            width: w,
+            height: h,
+            pixels,
+        };
+        for tone in [
+            Tone::Clamp,
+            Tone::Normalize,
+            Tone::Exposure { exposure: 0.6 },
+        ] {
+            let mut bytes = Vec::new();
+            write_png(&mut bytes, &im, tone).expect("in memory");
+            let decoded = image::load_from_memory(&bytes).expect("a PNG").to_rgb8();
+            assert_eq!((decoded.width(), decoded.height()), (w, h));
+            let want: Vec<u8> = im.to_8bit(tone).into_iter().flatten().collect();
+            assert_eq!(decoded.as_raw(), &want, "{tone:?}");
+            // the same pixels as the whole-image encoder
+            let whole = image::load_from_memory(&encode_png(w, h, &im.to_8bit(tone)))
+                .expect("a PNG")
+                .to_rgb8();
+            assert_eq!(decoded, whole);
+        }
     }
 }

@@ -236,7 +236,17 @@ impl Image {
     /// `T(I) = I` (clamp), `I/max` (normalize; black stays black when `max = 0`), or
     /// `I·exposure` (exposure).
     pub fn to_8bit(&self, tone: Tone) -> Vec<[u8; 3]> {
-        let scale = match tone {
+        let scale = self.tone_scale(tone);
+        self.pixels
+            .iter()
+            .map(|p| p.map(|v| to_byte(v * scale)))
+            .collect()
+    }
+
+    /// The factor `s` of [`Image::to_8bit`]'s tone map `T(I) = s·I`: 1 (clamp), `1/max`
+    /// (normalize: 1 when `max = 0`, 0 when it is infinite), or the exposure.
+    pub fn tone_scale(&self, tone: Tone) -> f32 {
+        match tone {
             Tone::Clamp => 1.0,
             Tone::Normalize => {
                 let m = self.max_channel();
@@ -249,11 +259,7 @@ impl Image {
                 }
             }
             Tone::Exposure { exposure } => exposure as f32,
-        };
-        self.pixels
-            .iter()
-            .map(|p| p.map(|v| to_byte(v * scale)))
-            .collect()
+        }
     }
 
     /// A checksum of the float data (SHA-256 of the little-endian bytes, hex): equal
