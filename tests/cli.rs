@@ -65,6 +65,9 @@ fn render_writes_every_output_and_a_consistent_json() {
         serde_json::from_slice(&std::fs::read(d.path().join("a.json")).unwrap()).unwrap();
     assert_eq!(j["image_size"], serde_json::json!([40, 30]));
     assert_eq!(j["counts"]["triangles"], 320);
+    // counted before the render released the scene's meshes
+    assert_eq!(j["objects"][0]["triangles"], 320);
+    assert!(j["objects"][0]["vertices"].as_u64().unwrap() > 0);
     assert_eq!(j["counts"]["primary_rays"], 1200);
     assert_eq!(
         j["counts"]["illumination_evaluations"],

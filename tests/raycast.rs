@@ -280,6 +280,39 @@ fn images_are_bit_identical_for_any_thread_count() {
     }
 }
 
+/// Releasing the meshes once the reference holds them in the BVH's order changes no bit of
+/// the image or the AOVs, and leaves the scene without triangles but with everything else.
+#[test]
+fn releasing_the_meshes_changes_nothing_in_the_frame() {
+    let opt = refshade::raycast::RayCastOptions {
+        aovs: true,
+        ..Default::default()
+    };
+    let kept = busy_scene();
+    let want = refshade::raycast::render(&kept, &opt);
+    let mut s = busy_scene();
+    let got = refshade::raycast::render_truth_releasing_meshes(
+        &mut s,
+        &opt,
+        refshade::raycast::Truth::Mesh,
+    )
+    .expect("a mesh");
+    assert_eq!(got.image, want.image);
+    assert_eq!(got.counts, want.counts);
+    let (a, b) = (got.aovs.unwrap(), want.aovs.unwrap());
+    assert_eq!(a.diffuse, b.diffuse);
+    assert_eq!(a.specular, b.specular);
+    assert_eq!(a.triangle_id, b.triangle_id);
+    assert_eq!(a.normal, b.normal);
+    assert!(kept.objects.iter().all(|o| o.mesh.triangle_count() > 0));
+    for (o, k) in s.objects.iter().zip(&kept.objects) {
+        assert_eq!(o.mesh.triangle_count(), 0, "{}", o.name);
+        assert!(o.mesh.positions.is_empty() && o.mesh.normals.is_empty());
+        assert_eq!((&o.name, &o.materials), (&k.name, &k.materials));
+    }
+    assert_eq!(s.lights.len(), kept.lights.len());
+}
+
 /// Evaluating in world space instead of view space changes nothing beyond f64 rounding:
 /// the view transform is rigid. Compared where both found the same triangle (they may
 /// differ only where a ray passes within f32 rounding of an edge).

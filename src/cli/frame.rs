@@ -107,6 +107,7 @@ pub(super) struct Frame {
 /// The JSON record of a computed frame.
 pub(super) fn summary_of(
     scene: &Scene,
+    objects: Vec<summary::ObjectInfo>,
     out: &Frame,
     path: summary::Path,
     threads: usize,
@@ -123,7 +124,7 @@ pub(super) fn summary_of(
         adapter: out.adapter.clone(),
         threads,
         image_size: [scene.render.width, scene.render.height],
-        objects: summary::objects(scene),
+        objects,
         lights: scene.lights.len(),
         light_samples: scene.lights.iter().map(|l| l.sample_count()).sum(),
         plan: out.plan.clone(),
@@ -141,8 +142,26 @@ pub(super) fn raycast_frame(
     opt: &RayCastOptions,
     truth: crate::raycast::Truth,
 ) -> Result<Frame> {
-    let out = raycast::render_truth(scene, opt, truth)?;
-    Ok(Frame {
+    Ok(raycast_frame_of(
+        raycast::render_truth(scene, opt, truth)?,
+        opt,
+    ))
+}
+
+/// [`raycast_frame`] for a one-shot render: the scene's meshes are released once the
+/// reference holds its own copy in the BVH's order
+/// ([`raycast::render_truth_releasing_meshes`]).
+pub(super) fn raycast_frame_releasing_meshes(
+    scene: &mut Scene,
+    opt: &RayCastOptions,
+    truth: crate::raycast::Truth,
+) -> Result<Frame> {
+    let out = raycast::render_truth_releasing_meshes(scene, opt, truth)?;
+    Ok(raycast_frame_of(out, opt))
+}
+
+fn raycast_frame_of(out: raycast::RenderOutput, opt: &RayCastOptions) -> Frame {
+    Frame {
         image: out.image,
         aovs: out.aovs,
         plan: out.plan,
@@ -156,7 +175,7 @@ pub(super) fn raycast_frame(
         render_s: out.render_s,
         adapter: None,
         gpu_timings: None,
-    })
+    }
 }
 
 pub(super) fn render(a: RenderArgs) -> Result<ExitCode> {
@@ -193,7 +212,7 @@ pub(super) fn render(a: RenderArgs) -> Result<ExitCode> {
                 progress: true,
                 precision,
             };
-            raycast_frame(scene, &opt, truth)
+            raycast_frame_releasing_meshes(scene, &opt, truth)
         },
         |_| summary::Path::RayCast { space, truth },
     )
@@ -266,7 +285,7 @@ pub(super) fn raster(a: RasterArgs) -> Result<ExitCode> {
 pub(super) fn run_frame(
     a: &FrameArgs,
     adjust: impl FnOnce(&mut Scene) -> Result<()>,
-    compute: impl FnOnce(&Scene, bool) -> Result<Frame> + Send,
+    compute: impl FnOnce(&mut Scene, bool) -> Result<Frame> + Send,
     path: impl FnOnce(&Scene) -> summary::Path,
 ) -> Result<ExitCode> {
     let t_load = Instant::now();
@@ -300,7 +319,9 @@ pub(super) fn run_frame(
         check_folder("--aov", dir)?;
     }
     let (pool, threads) = worker_pool(a.threads)?;
-    let out = pool.install(|| compute(&scene, a.aov.is_some()))?;
+    // what the JSON says of the objects, before `compute` may release their meshes
+    let objects = summary::objects(&scene);
+    let out = pool.install(|| compute(&mut scene, a.aov.is_some()))?;
 
     let t_write = Instant::now();
     let mut pending = Vec::new();
@@ -340,7 +361,7 @@ pub(super) fn run_frame(
             write_s,
             gpu: out.gpu_timings.clone(),
         };
-        let s = summary_of(&scene, &out, path, threads, t, written.clone());
+        let s = summary_of(&scene, objects, &out, path, threads, t, written.clone());
         let mut set = OutputSet::new(inputs_of(&scene));
         set.add(p, serde_json::to_vec_pretty(&s).expect("serializable"))?;
         set.commit()?;

@@ -145,7 +145,16 @@ fn render_one(dir: &Path, name: &str, path: &Path, threads: usize) -> Result<Ent
         space: crate::raycast::Space::View,
         truth: crate::raycast::Truth::Mesh,
     };
-    let summary = super::summary_of(&scene, &frame, path_kind, threads, timings, names.clone());
+    let objects = crate::summary::objects(&scene);
+    let summary = super::summary_of(
+        &scene,
+        objects,
+        &frame,
+        path_kind,
+        threads,
+        timings,
+        names.clone(),
+    );
     files.push((
         format!("{name}/render.json"),
         serde_json::to_vec_pretty(&summary).expect("serializable"),

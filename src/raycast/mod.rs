@@ -10,5 +10,5 @@ pub use crate::image::Aovs;
 pub use accel::{Accel, Hit};
 pub use render::{
     ANALYTIC_TRIANGLE, Counts, Precision, RayCastOptions, Reference, RenderOutput, Sample, Space,
-    Truth, render, render_truth,
+    Truth, render, render_truth, render_truth_releasing_meshes,
 };

@@ -443,8 +443,11 @@ pub struct Sample {
 
 /// The reference renderer for one scene: geometry moved to the render space, the BVH, the
 /// shading plan. [`Reference::sample`] shades one ray; [`render`] shades every pixel.
-pub struct Reference<'a> {
-    scene: &'a Scene,
+pub struct Reference {
+    /// The scene's `[render]` settings.
+    render: crate::scene::RenderSettings,
+    /// The scene's ambient light `I_a`.
+    ambient: Rgb<f64>,
     prep: Prepared,
     plan: Plan,
     precision: Precision,
@@ -454,21 +457,21 @@ pub struct Reference<'a> {
     pub build_s: f64,
 }
 
-impl<'a> Reference<'a> {
+impl Reference {
     /// Prepares `scene` for ray casting in `space`, shading in f64.
-    pub fn new(scene: &'a Scene, space: Space) -> Self {
+    pub fn new(scene: &Scene, space: Space) -> Self {
         Self::with_precision(scene, space, Precision::F64)
     }
 
     /// Prepares `scene` for ray casting in `space`, shading in `precision`.
-    pub fn with_precision(scene: &'a Scene, space: Space, precision: Precision) -> Self {
+    pub fn with_precision(scene: &Scene, space: Space, precision: Precision) -> Self {
         Self::with_truth(scene, space, precision, Truth::Mesh).expect("a mesh always exists")
     }
 
     /// [`Reference::with_precision`] on the surface `truth` (an error when a true surface
     /// is asked for a mesh file).
     pub fn with_truth(
-        scene: &'a Scene,
+        scene: &Scene,
         space: Space,
         precision: Precision,
         truth: Truth,
@@ -480,7 +483,8 @@ impl<'a> Reference<'a> {
             .camera
             .pixel_grid(scene.render.width, scene.render.height);
         Ok(Reference {
-            scene,
+            render: scene.render,
+            ambient: scene.ambient,
             prep,
             plan: scene.plan(),
             precision,
@@ -543,7 +547,7 @@ impl<'a> Reference<'a> {
 
     /// Shades the refined hit of the primary ray along `dir`.
     fn shade(&self, dir: DVec3, hit: &SurfaceHit, counts: &mut Counts) -> Sample {
-        let rs = &self.scene.render;
+        let rs = &self.render;
         let front = hit.ng.dot(-dir) >= 0.0;
         let n = shading::orient_normal(hit.n.v3(), front, rs.two_sided);
         let v = match rs.viewer {
@@ -572,7 +576,7 @@ impl<'a> Reference<'a> {
                     &self.plan,
                     &self.prep.materials[mi],
                     &point,
-                    self.scene.ambient,
+                    self.ambient,
                     &self.prep.lights,
                     &mut visible,
                 ),
@@ -587,7 +591,7 @@ impl<'a> Reference<'a> {
                     n: shading::orient_normal(n32, front, rs.two_sided),
                     v: v32(point.v),
                 };
-                let a = self.scene.ambient;
+                let a = self.ambient;
                 let t = shading::illuminate(
                     &self.plan,
                     &self.prep.materials32[mi],
@@ -639,15 +643,61 @@ pub fn render_truth(
     opt: &RayCastOptions,
     truth: Truth,
 ) -> Result<RenderOutput, super::analytic::NoAnalyticSurface> {
-    let rs = &scene.render;
-    let (w, h) = (rs.width, rs.height);
+    let frame = prepare_frame(scene, opt, truth)?;
+    Ok(trace_frame(frame, opt))
+}
+
+/// [`render_truth`], releasing every object's mesh ([`Scene::release_meshes`]) once the
+/// reference has laid its triangles into the BVH's leaf order: while the frame is traced,
+/// that copy is the only one held. The scene keeps everything else (camera, lights,
+/// materials, settings, names).
+pub fn render_truth_releasing_meshes(
+    scene: &mut Scene,
+    opt: &RayCastOptions,
+    truth: Truth,
+) -> Result<RenderOutput, super::analytic::NoAnalyticSurface> {
+    let frame = prepare_frame(scene, opt, truth)?;
+    scene.release_meshes();
+    Ok(trace_frame(frame, opt))
+}
+
+/// A frame ready to trace: the reference and its (prefaulted) buffers.
+struct PreparedFrame {
+    reference: Reference,
+    image: Image,
+    aovs: Option<Aovs>,
+    /// The preparation and the frame's buffers, whichever took longer.
+    build_s: f64,
+}
+
+fn prepare_frame(
+    scene: &Scene,
+    opt: &RayCastOptions,
+    truth: Truth,
+) -> Result<PreparedFrame, super::analytic::NoAnalyticSurface> {
     let t0 = Instant::now();
-    let (reference, mut image, mut aovs) = frame_buffers_beside(w, h, opt.aovs, || {
+    let (w, h) = (scene.render.width, scene.render.height);
+    let (reference, image, aovs) = frame_buffers_beside(w, h, opt.aovs, || {
         Reference::with_truth(scene, opt.space, opt.precision, truth)
     });
-    let reference = reference?;
-    // the preparation and the frame's buffers, whichever took longer
-    let build_s = t0.elapsed().as_secs_f64();
+    Ok(PreparedFrame {
+        reference: reference?,
+        image,
+        aovs,
+        build_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Traces and shades every pixel of a prepared frame.
+fn trace_frame(frame: PreparedFrame, opt: &RayCastOptions) -> RenderOutput {
+    let PreparedFrame {
+        reference,
+        mut image,
+        mut aovs,
+        build_s,
+    } = frame;
+    let rs = &reference.render;
+    let (w, h) = (rs.width, rs.height);
     let t1 = Instant::now();
     let n = rs.spp;
     let inv_count = 1.0 / (n * n) as f64;
@@ -744,7 +794,7 @@ pub fn render_truth(
     let prep = &reference.prep;
     counts.triangles = prep.triangle_count as u64;
     counts.degenerate_triangles = prep.degenerate;
-    Ok(RenderOutput {
+    RenderOutput {
         image,
         aovs,
         counts,
@@ -752,5 +802,5 @@ pub fn render_truth(
         build_s,
         bvh_build_s: prep.bvh_build.as_secs_f64(),
         render_s: t1.elapsed().as_secs_f64(),
-    })
+    }
 }

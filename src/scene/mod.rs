@@ -218,6 +218,15 @@ pub struct Scene {
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/default.toml");
 
 impl Scene {
+    /// Drops every object's triangles and vertices (`objects[i].mesh` becomes empty),
+    /// keeping everything else. For a one-shot render whose renderer holds its own copy in
+    /// the order it needs (the reference's BVH leaf order): the triangles are then held once.
+    pub fn release_meshes(&mut self) {
+        for o in &mut self.objects {
+            o.mesh = crate::geometry::Mesh::default();
+        }
+    }
+
     /// The scene a path names, by its extension: a glTF file (`.gltf`, `.glb`, seen
     /// through `camera`: [`gltf`]), a bare OBJ mesh ([`bare`]), else a scene file.
     pub fn open(path: &std::path::Path, camera: &gltf::CameraChoice) -> Result<Scene, SceneError> {
