@@ -167,6 +167,9 @@ fn plot(
             .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
         chart
             .configure_mesh()
+            // 1, 2 and 5 times powers of ten, as 1e4 rather than 10000.0
+            .x_label_formatter(&|v| refshade::sweep::plots::log_tick(*v))
+            .y_label_formatter(&|v| refshade::sweep::plots::log_tick(*v))
             .x_desc(xlabel)
             .y_desc("seconds (median)")
             .draw()?;

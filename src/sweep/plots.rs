@@ -91,7 +91,7 @@ fn tick(v: f64) -> String {
 
 /// A log axis label only at 1, 2 and 5 times a power of ten (plotters offers a key at
 /// every 1…9, which crowds the axis).
-fn log_tick(v: f64) -> String {
+pub fn log_tick(v: f64) -> String {
     let m = v / 10f64.powf(v.log10().floor());
     if [1.0, 2.0, 5.0, 10.0]
         .iter()
