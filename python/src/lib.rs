@@ -855,16 +855,15 @@ fn save(
     let tone = tone_of(tone)?;
     py.detach(|| {
         let mut out = refshade::image::io::OutputSet::new(Vec::new());
-        if let Some(p) = &png {
-            out.add(
-                p,
-                refshade::image::io::encode_png(im.width, im.height, &im.to_8bit(tone)),
-            )?;
-        }
         if let Some(p) = &exr {
             out.add(p, refshade::image::io::encode_rgb_exr(&im))?;
         }
-        out.commit()
+        // the CLI's PNG writer, so the same frame gives the same bytes
+        let pending = png
+            .iter()
+            .map(|p| refshade::image::io::pending_png(p, &im, tone))
+            .collect();
+        out.commit_with(pending)
     })
     .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))
 }
