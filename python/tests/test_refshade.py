@@ -21,6 +21,13 @@ DEFAULT = ROOT / "scenes" / "default.toml"
 BIN = Path(os.environ.get("REFSHADE_BIN", ROOT / "target" / "release" / "refshade"))
 
 
+def same_file(a, b):
+    """Whether two files hold the same bytes. Compared here rather than in the assert: pytest
+    explains a failed `==` of two byte strings with a diff, which for a megabyte-sized image
+    ran for tens of minutes instead of failing."""
+    return Path(a).read_bytes() == Path(b).read_bytes()
+
+
 def cli(*args, cwd=None):
     out = subprocess.run([str(BIN), *map(str, args)], cwd=cwd, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
@@ -41,8 +48,8 @@ def test_render_gives_the_clis_bits(scene, tmp_path):
     assert frame.image_sha256 == record["image_sha256"]
     assert frame.counts == record["counts"]
     frame.save(png=tmp_path / "p.png", exr=tmp_path / "p.exr")
-    assert (tmp_path / "p.exr").read_bytes() == (tmp_path / "c.exr").read_bytes()
-    assert (tmp_path / "p.png").read_bytes() == (tmp_path / "c.png").read_bytes()
+    assert same_file(tmp_path / "p.exr", tmp_path / "c.exr")
+    assert same_file(tmp_path / "p.png", tmp_path / "c.png")
 
 
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
@@ -286,7 +293,7 @@ def test_compare_with_aovs_gives_the_clis_mach_and_highlight_figures(scene, tmp_
     # the AOV files are the CLI's, byte for byte
     cli("render", DEFAULT, "--aov", tmp_path / "cli_aov")
     for f in sorted((tmp_path / "cli_aov").iterdir()):
-        assert (tmp_path / "ref_aov" / f.name).read_bytes() == f.read_bytes(), f.name
+        assert same_file(tmp_path / "ref_aov" / f.name, f), f.name
     cli("compare", tmp_path / "g.exr", tmp_path / "ref.exr", "--test-aov", tmp_path / "g_aov",
         "--ref-aov", tmp_path / "ref_aov", "--json", tmp_path / "c.json",
         "--heatmap", tmp_path / "h.png")
