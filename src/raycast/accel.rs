@@ -12,7 +12,7 @@ use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, node::Bvh2Node, reinsertion::ReinsertionOptimizer};
 use obvhs::ploc::{PlocBuilder, SortPrecision};
 use rayon::prelude::*;
-use wide::f32x8;
+use wide::{f32x8, f32x16};
 
 use super::triangle::{Shear, dominant_axis};
 
@@ -309,6 +309,55 @@ impl Beam {
     }
 }
 
+/// The packet's rays one per lane, for the slab test of one box against every ray at once:
+/// which rays of the packet a leaf's box admits.
+struct RayLanes {
+    org: [f32; 3],
+    /// `1/d` per axis, per ray (lanes past the packet's rays hold 1 and are masked off).
+    inv: [f32x16; 3],
+    /// Per axis, whether the rays' component is negative (one sign per packet).
+    negative: [bool; 3],
+    /// Bit r set for the packet's rays.
+    all: u32,
+}
+
+impl RayLanes {
+    fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
+        let inv = |k: usize| {
+            let mut lanes = [1.0f32; PACKET];
+            for (lane, d) in lanes.iter_mut().zip(dirs) {
+                *lane = 1.0 / d[k];
+            }
+            f32x16::from(lanes)
+        };
+        RayLanes {
+            org: origin.to_array(),
+            inv: [0, 1, 2].map(inv),
+            negative: [0, 1, 2].map(|k| dirs[0][k] < 0.0),
+            all: (1u32 << dirs.len()) - 1,
+        }
+    }
+
+    /// The rays that enter the box `lane` of `n` within `[0, limit[r]]`: per ray,
+    /// [`Slab::enter8`]'s test (the same operations), so it is as conservative — no ray is
+    /// denied a box it touches.
+    #[inline(always)]
+    fn enter(&self, n: &Node8, lane: usize, limit: &[f32; PACKET]) -> u32 {
+        let bound = |row: usize| n.bounds[row].as_array()[lane];
+        let mut near = f32x16::ZERO;
+        let mut far = f32x16::splat(f32::INFINITY);
+        for k in 0..3 {
+            let (near_row, far_row) = if self.negative[k] { (k + 3, k) } else { (k, k + 3) };
+            let tn = f32x16::splat(bound(near_row) - self.org[k]) * self.inv[k];
+            let tf = f32x16::splat(bound(far_row) - self.org[k]) * self.inv[k];
+            near = near.max(tn);
+            far = far.min(tf);
+        }
+        let far = (far * f32x16::splat(SLAB_GROW)).fast_min(f32x16::from(*limit));
+        near.simd_le(far).to_bitmask() & self.all
+    }
+}
+
 /// obvhs's binary tree over the triangles `keep` names (`primitive_indices` index `keep`),
 /// built as its `build_bvh2` with the fast preset builds it — PLOC with a search distance of
 /// 6 (1 for the first two levels), 64-bit Morton codes, reinsertion of 2% of the nodes,
@@ -454,8 +503,8 @@ impl Accel {
     ///
     /// The rays traverse the tree together: a node's boxes are tested once against the
     /// *beam* of the packet (interval arithmetic over the rays' reciprocal directions, see
-    /// [`Beam`]) instead of once per ray, and a leaf the beam enters is tested with every
-    /// ray. Coherent rays share most of their nodes, so this does far fewer node visits.
+    /// [`Beam`]) instead of once per ray, and a leaf the beam enters is tested with the
+    /// rays that enter its own box ([`RayLanes::enter`]). Coherent rays share most of their nodes, so this does far fewer node visits.
     /// Rays whose direction components change sign across the packet, or are zero, or whose
     /// dominant axes differ, go one at a time.
     pub fn intersect_packet(&self, origin: Vec3, dirs: &[Vec3], t_max: f32) -> Vec<Option<Hit>> {
@@ -491,19 +540,30 @@ impl Accel {
         let mut best: [Option<Hit>; PACKET] = [None; PACKET];
         let mut limit = [t_max; PACKET];
         let beam = Beam::new(origin, dirs);
+        let rays = RayLanes::new(origin, dirs);
         // the packet's bound: a box entered beyond every ray's current closest hit is skipped
         let mut t_bound = t_max;
-        let mut stack = vec![(0u32, 0f32); self.stack_size.max(1)];
+        // (child entry, the beam's entry distance, parent node · WIDTH + slot)
+        let mut stack = vec![(0u32, 0f32, 0u32); self.stack_size.max(1)];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
-            let (entry, t_enter) = stack[sp];
+            let (entry, t_enter, parent) = stack[sp];
             if t_enter > t_bound {
                 continue;
             }
             if entry & LEAF != 0 {
+                // only the rays that enter the leaf's own box test its triangles: the beam
+                // enters many leaves that most of its rays pass by
+                let node = &self.nodes[parent as usize / WIDTH];
+                let mut admitted = rays.enter(node, parent as usize % WIDTH, &limit);
+                if admitted == 0 {
+                    continue;
+                }
                 let b = &self.blocks[(entry & !LEAF) as usize];
-                for r in 0..n {
+                while admitted != 0 {
+                    let r = admitted.trailing_zeros() as usize;
+                    admitted &= admitted - 1;
                     sheared[r].closest_in(b, &mut limit[r], &mut best[r]);
                 }
                 t_bound = limit[..n].iter().fold(0.0f32, |a, &b| a.max(b));
@@ -520,7 +580,7 @@ impl Accel {
                     stack[j] = stack[j - 1];
                     j -= 1;
                 }
-                stack[j] = (node.child[i], t[i]);
+                stack[j] = (node.child[i], t[i], entry * WIDTH as u32 + i as u32);
                 sp += 1;
             }
         }
