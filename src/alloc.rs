@@ -75,8 +75,31 @@ fn map(size: usize) -> *mut u8 {
     p as *mut u8
 }
 
+/// mimalloc v3's `mi_option_allow_thp` (its position in `mi_option_e`, mimalloc.h).
+const MI_OPTION_ALLOW_THP: libmimalloc_sys::mi_option_t = 43;
+
+/// Whether mimalloc has been told to leave the page size to the kernel.
+static THP_SETTLED: AtomicBool = AtomicBool::new(false);
+
+/// Before the first block: mimalloc advises huge pages on the arenas it maps
+/// (`MADV_HUGEPAGE`, its `allow_thp` option, on by default), which is the advice [`map`]
+/// does not give, for the reason given there. Measured on the 1.3M-triangle OBJ, alternated,
+/// four runs each: load 1.26–2.0 s and BVH build 0.80–1.05 s with mimalloc's advice, 0.83–0.86
+/// and 0.53–0.62 s without; render and peak unchanged within noise. It must be set before
+/// mimalloc maps its first arena (that mapping is advised once, when made), hence here.
+#[inline(always)]
+fn settle_page_advice() {
+    if !THP_SETTLED.load(Ordering::Relaxed) {
+        // SAFETY: setting an option is a plain store mimalloc allows at any time, from any
+        // thread; two threads racing here store the same value
+        unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_ALLOW_THP, 0) };
+        THP_SETTLED.store(true, Ordering::Relaxed);
+    }
+}
+
 unsafe impl GlobalAlloc for Allocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        settle_page_advice();
         if wants_map(layout.size(), layout.align()) {
             map(layout.size())
         } else {
@@ -86,6 +109,7 @@ unsafe impl GlobalAlloc for Allocator {
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        settle_page_advice();
         if wants_map(layout.size(), layout.align()) {
             // a fresh mapping reads as zeros: no pass over the block
             map(layout.size())
@@ -152,7 +176,7 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 ///
 /// Why: a comparison allocates and frees some thirty frame-sized buffers, and a report or a
 /// sweep runs many comparisons. With the default delay mimalloc hands them back, and every
-/// reuse faults the pages in again: the kernel zeroing 2 MiB huge pages was ~15% of a 1080p
+/// reuse faults the pages in again: the kernel zeroing pages (2 MiB huge pages then) was ~15% of a 1080p
 /// comparison (73,575 page faults in one `cargo bench --bench metrics` check, 650 with
 /// this). The price is that the process keeps its peak memory until it exits, and freed
 /// blocks not reused add to the peak; so only the commands that compare set it
@@ -240,6 +264,34 @@ mod tests {
             assert!(!p.is_null() && !is_mapped(p, MAPPED) && p as usize % (2 * PAGE) == 0);
             a.dealloc(p, layout);
         }
+    }
+
+    #[test]
+    fn the_option_number_is_allow_thp_and_the_first_block_turns_it_off() {
+        // v3's defaults around it (options.c): page_cross_thread_max_reclaim (42) is 32,
+        // arena_max_object_size (45) 2 GiB in KiB, and allow_thp (43) 1 on Linux unless an
+        // earlier block turned it off
+        let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let get = |o| unsafe { libmimalloc_sys::mi_option_get(o) };
+        assert_eq!(
+            get(MI_OPTION_ALLOW_THP - 1),
+            32,
+            "the option before allow_thp"
+        );
+        assert_eq!(
+            get(MI_OPTION_ALLOW_THP + 2),
+            2 << 20,
+            "two options after allow_thp"
+        );
+        let before = get(MI_OPTION_ALLOW_THP);
+        assert!(
+            before == 1 || THP_SETTLED.load(Ordering::Relaxed),
+            "allow_thp read {before}"
+        );
+        let a = Allocator;
+        let layout = Layout::from_size_align(64, 8).unwrap();
+        unsafe { a.dealloc(a.alloc(layout), layout) };
+        assert_eq!(get(MI_OPTION_ALLOW_THP), 0);
     }
 
     #[test]
