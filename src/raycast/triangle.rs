@@ -138,13 +138,26 @@ pub fn barycentric_f64(
     c: DVec3,
 ) -> Option<([f64; 3], f64)> {
     let d = dir.abs();
-    let kz = if d.x >= d.y && d.x >= d.z {
-        0
+    if d.x >= d.y && d.x >= d.z {
+        barycentric_along::<0>(org, dir, a, b, c)
     } else if d.y >= d.z {
-        1
+        barycentric_along::<1>(org, dir, a, b, c)
     } else {
-        2
-    };
+        barycentric_along::<2>(org, dir, a, b, c)
+    }
+}
+
+/// [`barycentric_f64`] with the dominant axis `KZ` fixed (so every component index is a
+/// constant).
+#[inline(always)]
+fn barycentric_along<const KZ: usize>(
+    org: DVec3,
+    dir: DVec3,
+    a: DVec3,
+    b: DVec3,
+    c: DVec3,
+) -> Option<([f64; 3], f64)> {
+    let kz = KZ;
     let kx = (kz + 1) % 3;
     let ky = (kx + 1) % 3;
     // two divisions instead of seven: the shear by 1/d_kz and the normalization by 1/det
