@@ -147,6 +147,7 @@ impl Slab {
 
 /// The ray's shear for the 8-wide watertight test (see [`Shear`]); `KZ` is the dominant
 /// axis.
+#[derive(Clone, Copy)]
 struct Shear8<const KZ: usize> {
     scalar: Shear<KZ>,
     org: [f32x8; 3],
@@ -347,7 +348,11 @@ impl RayLanes {
         let mut near = f32x16::ZERO;
         let mut far = f32x16::splat(f32::INFINITY);
         for k in 0..3 {
-            let (near_row, far_row) = if self.negative[k] { (k + 3, k) } else { (k, k + 3) };
+            let (near_row, far_row) = if self.negative[k] {
+                (k + 3, k)
+            } else {
+                (k, k + 3)
+            };
             let tn = f32x16::splat(bound(near_row) - self.org[k]) * self.inv[k];
             let tf = f32x16::splat(bound(far_row) - self.org[k]) * self.inv[k];
             near = near.max(tn);
@@ -504,14 +509,22 @@ impl Accel {
     /// The rays traverse the tree together: a node's boxes are tested once against the
     /// *beam* of the packet (interval arithmetic over the rays' reciprocal directions, see
     /// [`Beam`]) instead of once per ray, and a leaf the beam enters is tested with the
-    /// rays that enter its own box ([`RayLanes::enter`]). Coherent rays share most of their nodes, so this does far fewer node visits.
-    /// Rays whose direction components change sign across the packet, or are zero, or whose
-    /// dominant axes differ, go one at a time.
-    pub fn intersect_packet(&self, origin: Vec3, dirs: &[Vec3], t_max: f32) -> Vec<Option<Hit>> {
+    /// rays that enter its own box ([`RayLanes::enter`]). Coherent rays share most of their
+    /// nodes, so this does far fewer node visits. Rays whose direction components change
+    /// sign across the packet, or are zero, or whose dominant axes differ, go one at a time.
+    ///
+    /// Entry `i` is ray `i`'s hit; entries past `dirs.len()` are `None`.
+    pub fn intersect_packet(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        t_max: f32,
+    ) -> [Option<Hit>; PACKET] {
         assert!(dirs.len() <= PACKET, "at most {PACKET} rays per packet");
         let single = |d: &Vec3| self.intersect(&Ray { origin, dir: *d }, t_max);
+        let mut out = [None; PACKET];
         let Some(first) = dirs.first() else {
-            return Vec::new();
+            return out;
         };
         let axis = dominant_axis(*first);
         let coherent = dirs.len() > 1
@@ -520,7 +533,10 @@ impl Accel {
                     && (0..3).all(|k| d[k] != 0.0 && (d[k] < 0.0) == (first[k] < 0.0))
             });
         if !coherent || self.nodes.is_empty() {
-            return dirs.iter().map(single).collect();
+            for (o, d) in out.iter_mut().zip(dirs) {
+                *o = single(d);
+            }
+            return out;
         }
         match axis {
             0 => self.closest_packet::<0>(origin, dirs, t_max),
@@ -534,9 +550,13 @@ impl Accel {
         origin: Vec3,
         dirs: &[Vec3],
         t_max: f32,
-    ) -> Vec<Option<Hit>> {
+    ) -> [Option<Hit>; PACKET] {
         let n = dirs.len();
-        let sheared: Vec<Shear8<K>> = dirs.iter().map(|d| Shear8::new(origin, *d)).collect();
+        // lanes past the packet's rays repeat the first (never tested)
+        let mut sheared = [Shear8::<K>::new(origin, dirs[0]); PACKET];
+        for (s, d) in sheared.iter_mut().zip(dirs).skip(1) {
+            *s = Shear8::new(origin, *d);
+        }
         let mut best: [Option<Hit>; PACKET] = [None; PACKET];
         let mut limit = [t_max; PACKET];
         let beam = Beam::new(origin, dirs);
@@ -544,7 +564,14 @@ impl Accel {
         // the packet's bound: a box entered beyond every ray's current closest hit is skipped
         let mut t_bound = t_max;
         // (child entry, the beam's entry distance, parent node · WIDTH + slot)
-        let mut stack = vec![(0u32, 0f32, 0u32); self.stack_size.max(1)];
+        let mut small = [(0u32, 0f32, 0u32); 128];
+        let mut big = Vec::new();
+        let stack: &mut [(u32, f32, u32)] = if self.stack_size <= small.len() {
+            &mut small
+        } else {
+            big.resize(self.stack_size, (0, 0.0, 0));
+            &mut big
+        };
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
@@ -584,7 +611,7 @@ impl Accel {
                 sp += 1;
             }
         }
-        best[..n].to_vec()
+        best
     }
 
     #[inline(always)]

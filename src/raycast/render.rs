@@ -531,13 +531,17 @@ impl Reference {
             return;
         }
         let origin = self.prep.eye.as_vec3();
+        let (mut dirs, mut f32_dirs) = ([DVec3::ZERO; PACKET], [Vec3::ZERO; PACKET]);
         for chunk in points.chunks(PACKET) {
-            let dirs: Vec<DVec3> = chunk.iter().map(|&(x, y)| self.ray_dir(x, y)).collect();
-            let f32_dirs: Vec<Vec3> = dirs.iter().map(|d| d.as_vec3()).collect();
-            let hits = self
-                .prep
-                .accel
-                .intersect_packet(origin, &f32_dirs, f32::INFINITY);
+            let dirs = &mut dirs[..chunk.len()];
+            for ((d, f), &(x, y)) in dirs.iter_mut().zip(&mut f32_dirs).zip(chunk) {
+                *d = self.ray_dir(x, y);
+                *f = d.as_vec3();
+            }
+            let hits =
+                self.prep
+                    .accel
+                    .intersect_packet(origin, &f32_dirs[..chunk.len()], f32::INFINITY);
             counts.primary_rays += chunk.len() as u64;
             for (dir, hit) in dirs.iter().zip(hits) {
                 out.push(hit.map(|h| self.shade(*dir, &self.prep.refine(*dir, h), counts)));
