@@ -552,11 +552,9 @@ impl Accel {
         t_max: f32,
     ) -> [Option<Hit>; PACKET] {
         let n = dirs.len();
-        // lanes past the packet's rays repeat the first (never tested)
-        let mut sheared = [Shear8::<K>::new(origin, dirs[0]); PACKET];
-        for (s, d) in sheared.iter_mut().zip(dirs).skip(1) {
-            *s = Shear8::new(origin, *d);
-        }
+        // lanes past the packet's rays repeat the last (never tested)
+        let sheared: [Shear8<K>; PACKET] =
+            std::array::from_fn(|r| Shear8::new(origin, dirs[r.min(n - 1)]));
         let mut best: [Option<Hit>; PACKET] = [None; PACKET];
         let mut limit = [t_max; PACKET];
         let beam = Beam::new(origin, dirs);
