@@ -365,10 +365,11 @@ impl RayLanes {
 
 /// obvhs's binary tree over the triangles `keep` names (`primitive_indices` index `keep`),
 /// built as its `build_bvh2` with the fast preset builds it — PLOC with a search distance of
-/// 6 (1 for the first two levels), 64-bit Morton codes, reinsertion of 2% of the nodes,
-/// leaves collapsed to at most 8 triangles at a traversal cost of 3 — but with the leaves
-/// made straight from the triangles, so that no array of boxes (32 bytes a triangle) is
-/// held through the build, where the memory peaks.
+/// 6 (1 for the first two levels), 64-bit Morton codes, reinsertion of 2% of the nodes — but
+/// with the leaves made straight from the triangles, so that no array of boxes (32 bytes a
+/// triangle) is held through the build, where the memory peaks. The preset's last step, its
+/// leaf collapse (at most 8 triangles, traversal cost 3), is [`leaf_sizes`], applied by the
+/// wide collapse.
 ///
 /// Why the fast preset: measured in one process, alternated, it built the 1.3M- and
 /// 5.2M-triangle icospheres 5–30% faster than the medium preset and the renders took the
@@ -397,8 +398,13 @@ fn binary_tree<F: Fn(usize) -> [Vec3; 3] + Sync>(keep: &[u32], triangle: &F) -> 
     ploc.build_ploc_from_leaves::<6, false>(&mut bvh, total, SortPrecision::U64, 2);
     drop(ploc);
     ReinsertionOptimizer::default().run(&mut bvh, 0.02, None);
-    obvhs::bvh2::leaf_collapser::collapse(&mut bvh, WIDTH as u32, 3.0);
     bvh
+}
+
+/// The leaf collapse of obvhs's fast preset: leaves of at most [`WIDTH`] triangles, at a
+/// traversal cost of 3 (see [`collapse::leaf_sizes`]).
+fn leaf_sizes(bvh: &Bvh2) -> Vec<u8> {
+    collapse::leaf_sizes(bvh, WIDTH as u32, 3.0)
 }
 
 impl Accel {
@@ -438,18 +444,21 @@ impl Accel {
             );
         }
         let bvh = binary_tree(&keep, &triangle);
+        let sizes = leaf_sizes(&bvh);
         let wide = collapse::Binary {
             bvh: &bvh,
+            sizes: &sizes,
             keep: &keep,
-            tris: &triangle,
         }
         .wide();
         let root = bvh.nodes[0].aabb();
+        let root = Aabb::new(root.min, root.max);
+        drop((bvh, sizes, keep));
         let accel = Accel {
             stack_size: (WIDTH - 1) * wide.depth + 1,
-            root: Aabb::new(root.min, root.max),
+            root,
             nodes: wide.nodes,
-            blocks: wide.blocks,
+            blocks: collapse::blocks(&wide.spans, &wide.leaf_order, &triangle),
             leaf_order: wide.leaf_order,
         };
         (accel, start.elapsed())
@@ -778,7 +787,9 @@ mod tests {
             obvhs::BvhBuildParams::fast_build(),
             &mut core,
         );
-        let ours = binary_tree(&keep, &|i| tris[i]);
+        // obvhs's preset ends with its leaf collapse, which the build leaves to `leaf_sizes`
+        let mut ours = binary_tree(&keep, &|i| tris[i]);
+        obvhs::bvh2::leaf_collapser::collapse(&mut ours, WIDTH as u32, 3.0);
         assert_eq!(ours.primitive_indices, theirs.primitive_indices);
         assert_eq!(ours.nodes.len(), theirs.nodes.len());
         for (a, b) in ours.nodes.iter().zip(&theirs.nodes) {
@@ -786,6 +797,66 @@ mod tests {
                 (a.aabb().min, a.aabb().max, a.prim_count, a.first_index),
                 (b.aabb().min, b.aabb().max, b.prim_count, b.first_index)
             );
+        }
+    }
+
+    /// Every array of the wide tree, compared.
+    fn same_wide(a: &collapse::Wide, b: &collapse::Wide) {
+        assert_eq!(a.leaf_order, b.leaf_order);
+        assert_eq!(a.depth, b.depth);
+        assert_eq!(a.nodes.len(), b.nodes.len());
+        for (x, y) in a.nodes.iter().zip(&b.nodes) {
+            assert_eq!(x.child, y.child);
+            assert_eq!(
+                x.bounds.map(|v| v.to_array()),
+                y.bounds.map(|v| v.to_array())
+            );
+        }
+        assert_eq!(a.spans, b.spans);
+    }
+
+    #[test]
+    fn leaf_sizes_give_the_wide_tree_of_obvhs_collapsed_tree() {
+        // the wide collapse over the uncollapsed tree with `leaf_sizes` must lay out, array
+        // for array, what it lays out over the tree obvhs's `collapse` rewrote (whose leaves
+        // are its nodes with primitives); sizes from a few triangles (no collapse) up
+        let mut rng = StdRng::seed_from_u64(23);
+        for n in [3, 17, 40, 500, 20_000] {
+            let tris = soup(&mut rng, n);
+            let keep: Vec<u32> = (0..tris.len() as u32)
+                .filter(|&i| {
+                    let [a, b, c] = tris[i as usize];
+                    (b - a).cross(c - a).length_squared() > 0.0
+                })
+                .collect();
+            let triangle = |i: usize| tris[i];
+            let bvh = binary_tree(&keep, &triangle);
+            let sizes = leaf_sizes(&bvh);
+            let ours = collapse::Binary {
+                bvh: &bvh,
+                sizes: &sizes,
+                keep: &keep,
+            }
+            .wide();
+            let mut collapsed = bvh.clone();
+            obvhs::bvh2::leaf_collapser::collapse(&mut collapsed, WIDTH as u32, 3.0);
+            let leaves: Vec<u8> = collapsed.nodes.iter().map(|n| n.prim_count as u8).collect();
+            let theirs = collapse::Binary {
+                bvh: &collapsed,
+                sizes: &leaves,
+                keep: &keep,
+            }
+            .wide();
+            same_wide(&ours, &theirs);
+            if n == 20_000 {
+                // and the collapse did merge leaves (the rule is exercised)
+                let binary_leaves = bvh.nodes.iter().filter(|n| n.is_leaf()).count();
+                assert!(
+                    ours.spans.len() < binary_leaves / 2,
+                    "{} blocks",
+                    ours.spans.len()
+                );
+            }
         }
     }
 

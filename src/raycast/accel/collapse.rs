@@ -7,8 +7,14 @@
 //! contiguous too), and the same for any thread count: each of the root's subtrees is first
 //! counted (wide nodes, blocks, triangles), then collapsed into its own range of the arrays,
 //! the ranges in the order a sequential depth-first collapse would fill them.
+//!
+//! Which binary subtrees become leaves is obvhs's SAH leaf collapse ([`leaf_sizes`]), decided
+//! here rather than by rewriting the tree. The collapse writes each leaf's triangle ids and
+//! their span; the 8-lane blocks of corners ([`blocks`]) are made after the binary tree is
+//! dropped.
 
 use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicU8, Ordering};
 
 use glam::Vec3;
 use obvhs::bvh2::Bvh2;
@@ -20,20 +26,29 @@ use super::{LEAF, Node8, TriBlock, WIDTH};
 /// The wide tree, laid out.
 pub(super) struct Wide {
     pub nodes: Vec<Node8>,
-    pub blocks: Vec<TriBlock>,
+    /// Each leaf block's triangles in [`Wide::leaf_order`] (the blocks themselves are made
+    /// by [`blocks`]).
+    pub spans: Vec<Span>,
     /// Scene-global ids of the triangles, in leaf order.
     pub leaf_order: Vec<u32>,
     /// Levels of wide nodes (1 for a root whose children are all leaves).
     pub depth: usize,
 }
 
+/// A leaf block's triangles: `leaf_order[first .. first + count]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Span {
+    pub first: u32,
+    pub count: u32,
+}
+
 /// The binary children that the wide node made from binary node `n2` takes (a leaf `n2`
 /// takes itself), in slot order.
-fn kids(bvh: &Bvh2, n2: usize) -> ([usize; WIDTH], usize) {
+fn kids(bvh: &Bvh2, sizes: &[u8], n2: usize) -> ([usize; WIDTH], usize) {
     let nodes = &bvh.nodes;
     let mut kids = [0usize; WIDTH];
     let node = &nodes[n2];
-    let mut count = if node.prim_count > 0 {
+    let mut count = if sizes[n2] > 0 {
         kids[0] = n2;
         1
     } else {
@@ -44,7 +59,7 @@ fn kids(bvh: &Bvh2, n2: usize) -> ([usize; WIDTH], usize) {
     while count < WIDTH {
         // the last of the widest inner children (ties by slot order, as `max_by` breaks them)
         let widest = (0..count)
-            .filter(|&slot| nodes[kids[slot]].prim_count == 0)
+            .filter(|&slot| sizes[kids[slot]] == 0)
             .max_by(|&a, &b| {
                 nodes[kids[a]]
                     .aabb()
@@ -71,22 +86,21 @@ struct Counts {
 }
 
 impl Counts {
-    fn of(bvh: &Bvh2, n2: usize) -> Counts {
-        let node = &bvh.nodes[n2];
-        if node.prim_count > 0 {
+    fn of(bvh: &Bvh2, sizes: &[u8], n2: usize) -> Counts {
+        if sizes[n2] > 0 {
             return Counts {
                 nodes: 0,
                 blocks: 1,
-                triangles: node.prim_count as usize,
+                triangles: sizes[n2] as usize,
             };
         }
-        let (kids, count) = kids(bvh, n2);
+        let (kids, count) = kids(bvh, sizes, n2);
         kids[..count].iter().fold(
             Counts {
                 nodes: 1,
                 ..Counts::default()
             },
-            |c, &k| c.add(Counts::of(bvh, k)),
+            |c, &k| c.add(Counts::of(bvh, sizes, k)),
         )
     }
 
@@ -138,7 +152,7 @@ impl<'a, T> Slots<'a, T> {
 /// A subtree's ranges of the three arrays.
 struct Out<'a> {
     nodes: Slots<'a, Node8>,
-    blocks: Slots<'a, TriBlock>,
+    blocks: Slots<'a, Span>,
     triangles: Slots<'a, u32>,
 }
 
@@ -156,21 +170,96 @@ impl<'a> Out<'a> {
     }
 }
 
-/// What the collapse reads: the binary tree, the scene-global id of each of its
-/// primitives, and the triangles' corners.
-pub(super) struct Binary<'a, F> {
-    pub bvh: &'a Bvh2,
-    pub keep: &'a [u32],
-    pub tris: &'a F,
+/// Subtrees below this depth of the binary tree are sized in parallel.
+const PARALLEL_DEPTH: usize = 6;
+
+/// The leaves of obvhs's SAH leaf collapse (`bvh2::leaf_collapser::collapse`, after
+/// madmann91's `bvh`), decided without rewriting the tree: per binary node, the number of
+/// primitives of the leaf it is or becomes, 0 for a node that stays inner (or is inside a
+/// collapsed one). The rule, bottom up: two sibling leaves merge into their parent when the
+/// parent's `half_area · (count − traversal_cost)` is at most the children's
+/// `Σ half_area · count` and the count is at most `max_prims`.
+///
+/// Why here: obvhs's pass copies the whole tree and its primitive indices into new arrays
+/// (with parent links and prefix sums to place them) — a quarter of the build on the
+/// 1.3M-triangle icosphere — while the wide collapse reads the tree once anyway and can
+/// gather a collapsed leaf's primitives from its subtree, in the same order obvhs would.
+pub(super) fn leaf_sizes(bvh: &Bvh2, max_prims: u32, traversal_cost: f32) -> Vec<u8> {
+    let sizes: Vec<AtomicU8> = bvh.nodes.iter().map(|_| AtomicU8::new(0)).collect();
+    // obvhs leaves small trees as they are
+    let collapse = max_prims > 1
+        && bvh.nodes.len() as u32 > max_prims * 2 + 1
+        && bvh.primitive_indices.len() as u32 > max_prims
+        && !bvh.nodes[0].is_leaf();
+    fn size(bvh: &Bvh2, i: usize, depth: usize, rule: Option<(u32, f32)>, out: &[AtomicU8]) -> u32 {
+        let node = &bvh.nodes[i];
+        let s = if node.is_leaf() {
+            node.prim_count
+        } else {
+            let l = node.first_index as usize;
+            let (a, b) = if depth < PARALLEL_DEPTH {
+                rayon::join(
+                    || size(bvh, l, depth + 1, rule, out),
+                    || size(bvh, l + 1, depth + 1, rule, out),
+                )
+            } else {
+                (
+                    size(bvh, l, depth + 1, rule, out),
+                    size(bvh, l + 1, depth + 1, rule, out),
+                )
+            };
+            match rule {
+                Some((max_prims, cost)) if a > 0 && b > 0 && a + b <= max_prims => {
+                    // obvhs's arithmetic, operation for operation
+                    let (left, right) = (&bvh.nodes[l], &bvh.nodes[l + 1]);
+                    let total = a + b;
+                    let collapse_cost = node.aabb().half_area() * (total as f32 - cost);
+                    let base_cost =
+                        left.aabb().half_area() * a as f32 + right.aabb().half_area() * b as f32;
+                    let same_prim = left.first_index == right.first_index && total == 2;
+                    if collapse_cost <= base_cost || same_prim {
+                        total
+                    } else {
+                        0
+                    }
+                }
+                _ => 0,
+            }
+        };
+        assert!(s <= u8::MAX as u32, "a leaf of more than 255 primitives");
+        out[i].store(s as u8, Ordering::Relaxed);
+        s
+    }
+    if !bvh.nodes.is_empty() {
+        size(
+            bvh,
+            0,
+            0,
+            collapse.then_some((max_prims, traversal_cost)),
+            &sizes,
+        );
+    }
+    sizes.into_iter().map(AtomicU8::into_inner).collect()
 }
 
-impl<F: Fn(usize) -> [Vec3; 3] + Sync> Binary<'_, F> {
+/// What the collapse reads: the binary tree, its leaves ([`leaf_sizes`]) and the
+/// scene-global id of each of its primitives.
+pub(super) struct Binary<'a> {
+    pub bvh: &'a Bvh2,
+    pub sizes: &'a [u8],
+    pub keep: &'a [u32],
+}
+
+impl Binary<'_> {
     /// The wide tree: the root's node, then its subtrees collapsed in parallel into their
     /// own ranges.
     pub fn wide(&self) -> Wide {
-        let (kids, count) = kids(self.bvh, 0);
+        let (kids, count) = kids(self.bvh, self.sizes, 0);
         let kids = &kids[..count];
-        let counts: Vec<Counts> = kids.par_iter().map(|&k| Counts::of(self.bvh, k)).collect();
+        let counts: Vec<Counts> = kids
+            .par_iter()
+            .map(|&k| Counts::of(self.bvh, self.sizes, k))
+            .collect();
         let total = counts.iter().fold(
             Counts {
                 nodes: 1,
@@ -179,11 +268,11 @@ impl<F: Fn(usize) -> [Vec3; 3] + Sync> Binary<'_, F> {
             |a, &c| a.add(c),
         );
         let mut nodes = Vec::with_capacity(total.nodes);
-        let mut blocks = Vec::with_capacity(total.blocks);
+        let mut spans = Vec::with_capacity(total.blocks);
         let mut leaf_order = Vec::with_capacity(total.triangles);
         let mut out = Out {
             nodes: Slots::new(&mut nodes),
-            blocks: Slots::new(&mut blocks),
+            blocks: Slots::new(&mut spans),
             triangles: Slots::new(&mut leaf_order),
         };
         let mut root = out.nodes.take(1);
@@ -196,7 +285,7 @@ impl<F: Fn(usize) -> [Vec3; 3] + Sync> Binary<'_, F> {
         let children: Vec<(u32, usize)> = parts
             .into_par_iter()
             .map(|(k, mut part)| {
-                let r = if self.bvh.nodes[k].prim_count > 0 {
+                let r = if self.sizes[k] > 0 {
                     (LEAF | self.leaf(k, &mut part), 0)
                 } else {
                     self.collapse(k, &mut part)
@@ -213,12 +302,12 @@ impl<F: Fn(usize) -> [Vec3; 3] + Sync> Binary<'_, F> {
         // (the `Slots` ranges partition it, and each was checked full)
         unsafe {
             nodes.set_len(total.nodes);
-            blocks.set_len(total.blocks);
+            spans.set_len(total.blocks);
             leaf_order.set_len(total.triangles);
         }
         Wide {
             nodes,
-            blocks,
+            spans,
             leaf_order,
             depth,
         }
@@ -228,12 +317,12 @@ impl<F: Fn(usize) -> [Vec3; 3] + Sync> Binary<'_, F> {
     /// returns the wide node's index and the subtree's depth.
     fn collapse(&self, n2: usize, out: &mut Out) -> (u32, usize) {
         let mut me = out.nodes.take(1);
-        let (kids, count) = kids(self.bvh, n2);
+        let (kids, count) = kids(self.bvh, self.sizes, n2);
         let kids = &kids[..count];
         let mut depth = 1;
         let mut child = [0u32; WIDTH];
         for (slot, &k) in kids.iter().enumerate() {
-            child[slot] = if self.bvh.nodes[k].prim_count > 0 {
+            child[slot] = if self.sizes[k] > 0 {
                 LEAF | self.leaf(k, out)
             } else {
                 let (c, d) = self.collapse(k, out);
@@ -264,37 +353,75 @@ impl<F: Fn(usize) -> [Vec3; 3] + Sync> Binary<'_, F> {
         }
     }
 
-    /// Writes the block of binary leaf `k` (its triangles' corners lane by lane) and its
-    /// triangles' ids; returns the block's index.
+    /// The primitives of the leaf that binary node `k` is or becomes, left subtree first
+    /// (the order obvhs's collapse gives them), into `prims`; returns their number.
+    fn gather(&self, k: usize, prims: &mut [u32; WIDTH], n: usize) -> usize {
+        let node = &self.bvh.nodes[k];
+        if node.is_leaf() {
+            let first = node.first_index as usize;
+            let count = node.prim_count as usize;
+            prims[n..n + count].copy_from_slice(&self.bvh.primitive_indices[first..first + count]);
+            n + count
+        } else {
+            let n = self.gather(node.first_index as usize, prims, n);
+            self.gather(node.first_index as usize + 1, prims, n)
+        }
+    }
+
+    /// Writes the triangles' ids of the leaf binary node `k` is or becomes into the leaf
+    /// order, and the span they take as its block; returns the block's index.
     fn leaf(&self, k: usize, out: &mut Out) -> u32 {
-        let b = &self.bvh.nodes[k];
-        let n = b.prim_count as usize;
-        assert!((1..=WIDTH).contains(&n), "obvhs leaves hold 1 to 8");
-        let mut corner = [[[0.0f32; WIDTH]; 3]; 3];
-        let mut id = [u32::MAX; WIDTH];
-        let first = b.first_index as usize;
-        for lane in 0..n {
-            let prim = self.keep[self.bvh.primitive_indices[first + lane] as usize];
-            for (c, p) in (self.tris)(prim as usize).iter().enumerate() {
-                for axis in 0..3 {
-                    corner[c][axis][lane] = p[axis];
-                }
-            }
-            id[lane] = prim;
+        let n = self.sizes[k] as usize;
+        assert!((1..=WIDTH).contains(&n), "leaves hold 1 to 8 triangles");
+        let mut prims = [0u32; WIDTH];
+        assert_eq!(
+            self.gather(k, &mut prims, 0),
+            n,
+            "a leaf holds what it was sized"
+        );
+        let first = out.triangles.base as u32;
+        for &p in &prims[..n] {
+            out.triangles.push(self.keep[p as usize]);
         }
-        let first_slot = out.triangles.base as u32;
-        for &i in &id[..n] {
-            out.triangles.push(i);
-        }
-        let index = out.blocks.push(TriBlock {
-            corner: corner.map(|c| c.map(f32x8::new)),
-            id,
-            valid: (1u32 << n) - 1,
-            first_slot,
+        let index = out.blocks.push(Span {
+            first,
+            count: n as u32,
         });
         assert!(index < LEAF as usize, "more than 2^31 leaves");
         index as u32
     }
+}
+
+/// The blocks of `spans`, each its triangles' corners lane by lane (made once the binary
+/// tree is gone, so that the two are never held together: on the 5.2M-triangle mesh they are
+/// 335 and 410 MB).
+pub(super) fn blocks<F: Fn(usize) -> [Vec3; 3] + Sync>(
+    spans: &[Span],
+    leaf_order: &[u32],
+    tris: &F,
+) -> Vec<TriBlock> {
+    spans
+        .par_iter()
+        .map(|s| {
+            let ids = &leaf_order[s.first as usize..][..s.count as usize];
+            let mut corner = [[[0.0f32; WIDTH]; 3]; 3];
+            let mut id = [u32::MAX; WIDTH];
+            for (lane, &prim) in ids.iter().enumerate() {
+                for (c, p) in tris(prim as usize).iter().enumerate() {
+                    for axis in 0..3 {
+                        corner[c][axis][lane] = p[axis];
+                    }
+                }
+                id[lane] = prim;
+            }
+            TriBlock {
+                corner: corner.map(|c| c.map(f32x8::new)),
+                id,
+                valid: (1u32 << ids.len()) - 1,
+                first_slot: s.first,
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
