@@ -714,6 +714,19 @@ fn enters(b: &Aabb, ray: &Ray, t_max: f32) -> bool {
     near <= (far * SLAB_GROW).min(t_max)
 }
 
+/// Two wide trees' nodes are the same, child links and bounds (for the tests).
+#[cfg(test)]
+fn assert_same_nodes(a: &[Node8], b: &[Node8]) {
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!(x.child, y.child);
+        assert_eq!(
+            x.bounds.map(|v| v.to_array()),
+            y.bounds.map(|v| v.to_array())
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -804,14 +817,7 @@ mod tests {
     fn same_wide(a: &collapse::Wide, b: &collapse::Wide) {
         assert_eq!(a.leaf_order, b.leaf_order);
         assert_eq!(a.depth, b.depth);
-        assert_eq!(a.nodes.len(), b.nodes.len());
-        for (x, y) in a.nodes.iter().zip(&b.nodes) {
-            assert_eq!(x.child, y.child);
-            assert_eq!(
-                x.bounds.map(|v| v.to_array()),
-                y.bounds.map(|v| v.to_array())
-            );
-        }
+        assert_same_nodes(&a.nodes, &b.nodes);
         assert_eq!(a.spans, b.spans);
     }
 

@@ -457,14 +457,7 @@ mod tests {
             let other = build(threads);
             assert_eq!(one.leaf_order, other.leaf_order);
             assert_eq!(one.stack_size, other.stack_size);
-            assert_eq!(one.nodes.len(), other.nodes.len());
-            for (a, b) in one.nodes.iter().zip(&other.nodes) {
-                assert_eq!(a.child, b.child);
-                assert_eq!(
-                    a.bounds.map(|v| v.to_array()),
-                    b.bounds.map(|v| v.to_array())
-                );
-            }
+            super::super::assert_same_nodes(&one.nodes, &other.nodes);
             for (a, b) in one.blocks.iter().zip(&other.blocks) {
                 assert_eq!((a.id, a.valid, a.first_slot), (b.id, b.valid, b.first_slot));
             }
