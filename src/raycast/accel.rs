@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use glam::Vec3;
 use obvhs::aabb::Aabb;
-use obvhs::bvh2::{Bvh2, node::Bvh2Node, reinsertion::ReinsertionOptimizer};
+use obvhs::bvh2::{Bvh2, node::Bvh2Node};
 use obvhs::ploc::{PlocBuilder, SortPrecision};
 use rayon::prelude::*;
 use wide::{f32x8, f32x16};
@@ -65,7 +65,7 @@ struct TriBlock {
 
 /// The BVH and the triangles in traversal order.
 ///
-/// obvhs builds a binary tree (PLOC, reinsertion, leaves of up to 8 triangles); we collapse
+/// obvhs builds a binary tree (PLOC, leaves of up to 8 triangles); we collapse
 /// it into an 8-wide tree, as Embree does on AVX2 machines, and store each leaf's triangles
 /// as one 8-lane block: a node visit tests eight boxes at once and a leaf visit eight
 /// triangles at once. The results are those of the scalar tests, lane by lane (the same
@@ -365,15 +365,18 @@ impl RayLanes {
 
 /// obvhs's binary tree over the triangles `keep` names (`primitive_indices` index `keep`),
 /// built as its `build_bvh2` with the fast preset builds it — PLOC with a search distance of
-/// 6 (1 for the first two levels), 64-bit Morton codes, reinsertion of 2% of the nodes — but
-/// with the leaves made straight from the triangles, so that no array of boxes (32 bytes a
-/// triangle) is held through the build, where the memory peaks. The preset's last step, its
-/// leaf collapse (at most 8 triangles, traversal cost 3), is [`leaf_sizes`], applied by the
-/// wide collapse.
+/// 6 (1 for the first two levels), 64-bit Morton codes — without the preset's reinsertion,
+/// and with the leaves made straight from the triangles, so that no array of boxes (32 bytes
+/// a triangle) is held through the build, where the memory peaks. The preset's last step,
+/// its leaf collapse (at most 8 triangles, traversal cost 3), is [`leaf_sizes`], applied by
+/// the wide collapse.
 ///
 /// Why the fast preset: measured in one process, alternated, it built the 1.3M- and
 /// 5.2M-triangle icospheres 5–30% faster than the medium preset and the renders took the
-/// same time within noise (docs/benchmarks.md). The tree cannot change an image: the
+/// same time within noise (docs/benchmarks.md). Why no reinsertion (2% of the nodes in the
+/// preset): it was a tenth of the 1.3M-triangle build (41 ms of 0.38 s), and the warm trace
+/// of the bunny, the 1.3M icosphere and the area-lit Suzanne took the same time without it
+/// within noise (docs/benchmarks.md, "Stop 28"). The tree cannot change an image: the
 /// nearest hit wins and ties go to the smaller triangle id.
 fn binary_tree<F: Fn(usize) -> [Vec3; 3] + Sync>(keep: &[u32], triangle: &F) -> Bvh2 {
     let n = keep.len();
@@ -397,7 +400,6 @@ fn binary_tree<F: Fn(usize) -> [Vec3; 3] + Sync>(keep: &[u32], triangle: &F) -> 
         .reduce(Aabb::empty, |a, b| a.union(&b));
     ploc.build_ploc_from_leaves::<6, false>(&mut bvh, total, SortPrecision::U64, 2);
     drop(ploc);
-    ReinsertionOptimizer::default().run(&mut bvh, 0.02, None);
     bvh
 }
 
@@ -779,6 +781,7 @@ mod tests {
     fn the_binary_tree_is_obvhs_fast_build_over_the_boxes() {
         // `binary_tree` makes obvhs's leaves itself instead of handing it an array of boxes:
         // the tree must be node for node the one `build_bvh2` builds with the fast preset
+        // (less its reinsertion)
         let mut rng = StdRng::seed_from_u64(17);
         let tris = soup(&mut rng, 20_000);
         let keep: Vec<u32> = (0..tris.len() as u32)
@@ -797,7 +800,10 @@ mod tests {
         let mut core = Duration::ZERO;
         let theirs = obvhs::bvh2::builder::build_bvh2(
             &aabbs,
-            obvhs::BvhBuildParams::fast_build(),
+            obvhs::BvhBuildParams {
+                reinsertion_batch_ratio: 0.0,
+                ..obvhs::BvhBuildParams::fast_build()
+            },
             &mut core,
         );
         // obvhs's preset ends with its leaf collapse, which the build leaves to `leaf_sizes`
