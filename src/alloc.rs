@@ -8,11 +8,13 @@
 //! allocator that copies writes about 2S bytes of fresh memory — every old buffer is copied
 //! into a new one twice its size; moving the pages writes S. The OBJ loader's vectors, the
 //! BVH builder's and every `collect` of unknown length grow that way. A block mapped
-//! directly is also zero without a `memset` (`alloc_zeroed`), and goes back to the kernel
-//! when freed.
+//! directly is also zero without a `memset` (`alloc_zeroed`). When freed, up to four such
+//! blocks (256 MiB in all) keep their pages for the next large blocks, which then fault
+//! nothing; the rest go back to the kernel.
 
 use std::alloc::{GlobalAlloc, Layout};
 use std::ffi::c_void;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use mimalloc::MiMalloc;
@@ -31,7 +33,7 @@ const PAGE: usize = 4096;
 static MAP_LARGE: AtomicBool = AtomicBool::new(true);
 
 /// mimalloc, with blocks of [`MAPPED`] bytes or more mapped from the kernel (`mmap`,
-/// grown and shrunk with `mremap`, `munmap` on free). Which of the two owns a block is
+/// grown and shrunk with `mremap`; on free kept for reuse or unmapped). Which of the two owns a block is
 /// asked of mimalloc (`mi_is_in_heap_region`), so a block is freed by whoever made it
 /// whatever [`keep_freed_memory`] was when it was made.
 pub struct Allocator;
@@ -49,6 +51,126 @@ fn wants_map(size: usize, align: usize) -> bool {
 fn is_mapped(ptr: *mut u8, size: usize) -> bool {
     // SAFETY: a lookup in mimalloc's page map, valid for any address
     size >= MAPPED && !unsafe { libmimalloc_sys::mi_is_in_heap_region(ptr as *const c_void) }
+}
+
+/// Freed mapped blocks kept with their pages for the next large block.
+///
+/// Why: the kernel zeroes every page a process touches for the first time, and on this kind
+/// of VM that costs 0.1–8 GB/s (docs/benchmarks.md, "Stop 24"). A one-shot run frees large
+/// blocks and soon makes others of like size (obvhs's build arrays, then the wide tree and
+/// the leaf blocks): a freed block handed on keeps its pages, and the next block's first
+/// writes fault nothing.
+static SPARE: Mutex<Spares> = Mutex::new(Spares([(0, 0); SPARES]));
+
+/// How many freed blocks are kept.
+const SPARES: usize = 4;
+
+/// At most this many bytes are kept: what kept blocks may add to the peak before they are
+/// reused or the process ends (measured: docs/benchmarks.md, "Stop 28").
+const SPARE_BYTES: usize = 256 << 20;
+
+/// The kept blocks as (address, mapped length), `(0, 0)` for an empty slot; bookkeeping
+/// only (the caller maps and unmaps).
+struct Spares([(usize, usize); SPARES]);
+
+impl Spares {
+    /// A kept block for `len` mapped bytes, taken out of the list: the smallest of at least
+    /// `len` (least to unmap), else the largest (most pages kept).
+    fn take(&mut self, len: usize) -> Option<(usize, usize)> {
+        let kept = |i: &usize| self.0[*i].1 > 0;
+        let fits = (0..SPARES)
+            .filter(|&i| self.0[i].1 >= len)
+            .min_by_key(|&i| self.0[i].1);
+        let i = fits.or_else(|| (0..SPARES).filter(kept).max_by_key(|&i| self.0[i].1))?;
+        Some(std::mem::take(&mut self.0[i]))
+    }
+
+    /// Keeps the freed block `(ptr, len)`; returns the blocks to unmap: it, if larger than
+    /// [`SPARE_BYTES`] or smaller than every kept one in a full list, else the kept ones it
+    /// displaces (the smallest first) to stay within the bound.
+    fn keep(&mut self, block: (usize, usize)) -> [(usize, usize); SPARES + 1] {
+        let mut out = [(0, 0); SPARES + 1];
+        if block.1 > SPARE_BYTES {
+            out[0] = block;
+            return out;
+        }
+        let smallest = (0..SPARES).min_by_key(|&i| self.0[i].1).expect("slots");
+        out[0] = if self.0[smallest].1 < block.1 {
+            std::mem::replace(&mut self.0[smallest], block)
+        } else {
+            block
+        };
+        let mut n = 1;
+        while self.0.iter().map(|s| s.1).sum::<usize>() > SPARE_BYTES {
+            let j = (0..SPARES)
+                .filter(|&j| self.0[j].1 > 0)
+                .min_by_key(|&j| self.0[j].1)
+                .expect("a kept block");
+            out[n] = std::mem::take(&mut self.0[j]);
+            n += 1;
+        }
+        out
+    }
+
+    /// Every kept block, the list emptied.
+    fn drain(&mut self) -> [(usize, usize); SPARES] {
+        std::mem::replace(&mut self.0, [(0, 0); SPARES])
+    }
+}
+
+fn unmap_all(blocks: &[(usize, usize)]) {
+    for &(p, l) in blocks {
+        if l > 0 {
+            // SAFETY: a freed or kept mapping of this length that nothing uses
+            unsafe { libc::munmap(p as *mut c_void, l) };
+        }
+    }
+}
+
+fn spares() -> std::sync::MutexGuard<'static, Spares> {
+    // the bookkeeping cannot panic half-way, so a poisoned lock still holds a valid list
+    SPARE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Keeps the freed mapping `(ptr, len)` for reuse (or unmaps it, or what it displaces).
+fn keep_spare(ptr: *mut u8, len: usize) {
+    let out = spares().keep((ptr as usize, len));
+    unmap_all(&out);
+}
+
+/// Unmaps every kept block.
+fn drop_spares() {
+    let kept = spares().drain();
+    unmap_all(&kept);
+}
+
+/// `size` bytes from a kept block (shrunk or grown to fit; its first `min(kept, size)` bytes
+/// zeroed if `zeroed`, the grown tail being fresh pages), or freshly mapped.
+fn map_or_reuse(size: usize, zeroed: bool) -> *mut u8 {
+    let len = mapped_size(size);
+    let Some((p, kept)) = spares().take(len) else {
+        return map(size);
+    };
+    // SAFETY: `p` is a mapping of `kept` bytes nothing uses; shrinking is done in place,
+    // growing may move it
+    let q = unsafe {
+        libc::mremap(
+            p as *mut c_void,
+            kept,
+            len,
+            if kept >= len { 0 } else { libc::MREMAP_MAYMOVE },
+        )
+    };
+    if q == libc::MAP_FAILED {
+        // SAFETY: the mapping is still the one kept
+        unsafe { libc::munmap(p as *mut c_void, kept) };
+        return map(size);
+    }
+    if zeroed {
+        // SAFETY: the first `min(kept, len)` bytes are the kept pages, now ours
+        unsafe { std::ptr::write_bytes(q as *mut u8, 0, kept.min(len)) };
+    }
+    q as *mut u8
 }
 
 /// Maps `size` bytes, with no advice on page size: the kernel's transparent huge page
@@ -101,7 +223,7 @@ unsafe impl GlobalAlloc for Allocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         settle_page_advice();
         if wants_map(layout.size(), layout.align()) {
-            map(layout.size())
+            map_or_reuse(layout.size(), false)
         } else {
             // SAFETY: the caller's contract, passed on
             unsafe { MiMalloc.alloc(layout) }
@@ -111,8 +233,8 @@ unsafe impl GlobalAlloc for Allocator {
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         settle_page_advice();
         if wants_map(layout.size(), layout.align()) {
-            // a fresh mapping reads as zeros: no pass over the block
-            map(layout.size())
+            // a fresh mapping reads as zeros: no pass over the block (a kept one is cleared)
+            map_or_reuse(layout.size(), true)
         } else {
             // SAFETY: the caller's contract, passed on
             unsafe { MiMalloc.alloc_zeroed(layout) }
@@ -121,8 +243,8 @@ unsafe impl GlobalAlloc for Allocator {
 
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         if is_mapped(ptr, layout.size()) {
-            // SAFETY: `ptr` is a mapping of this length made by `map` (or moved by `mremap`)
-            unsafe { libc::munmap(ptr as *mut c_void, mapped_size(layout.size())) };
+            // `ptr` is a mapping of this length made by `map` (or moved by `mremap`)
+            keep_spare(ptr, mapped_size(layout.size()));
         } else {
             // SAFETY: the caller's contract, passed on
             unsafe { MiMalloc.dealloc(ptr, layout) }
@@ -186,6 +308,7 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 /// the kernel when freed).
 pub fn keep_freed_memory() {
     MAP_LARGE.store(false, Ordering::Relaxed);
+    drop_spares();
     // SAFETY: setting an option is a plain store mimalloc allows at any time, from any
     // thread; an allocator other than mimalloc is not affected.
     unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
@@ -244,6 +367,69 @@ mod tests {
             let p = a.realloc(p, layout, small);
             assert!(!is_mapped(p, small) && holds(p, small - 1, 3));
             a.dealloc(p, Layout::from_size_align(small, 8).unwrap());
+        }
+    }
+
+    #[test]
+    fn the_kept_blocks_fit_best_and_stay_within_the_bound() {
+        // bookkeeping only (made-up addresses): best fit, else the largest; a full list
+        // displaces its smallest; the total never exceeds the bound
+        let mib = 1 << 20;
+        let mut s = Spares([(0, 0); SPARES]);
+        assert_eq!(s.take(mib), None, "nothing kept");
+        let none = [(0, 0); SPARES + 1];
+        for (i, len) in [40, 20, 60, 30].into_iter().enumerate() {
+            assert_eq!(s.keep((0x1000 * (i + 1), len * mib)), none);
+        }
+        assert_eq!(
+            s.take(25 * mib),
+            Some((0x4000, 30 * mib)),
+            "the smallest that fits"
+        );
+        assert_eq!(
+            s.take(100 * mib),
+            Some((0x3000, 60 * mib)),
+            "none fits: the largest"
+        );
+        // full again, then a smaller block than every kept one is handed back to unmap
+        assert_eq!(s.keep((0x5000, 50 * mib)), none);
+        assert_eq!(s.keep((0x6000, 45 * mib)), none);
+        assert_eq!(s.keep((0x7000, 10 * mib))[0], (0x7000, 10 * mib));
+        // a larger one displaces the smallest (20), and the bound displaces more
+        let out = s.keep((0x8000, 200 * mib));
+        assert_eq!(out[0], (0x2000, 20 * mib));
+        let kept: usize = s.0.iter().map(|b| b.1).sum();
+        assert!(kept <= SPARE_BYTES, "{kept}");
+        assert_eq!(&out[1..3], &[(0x1000, 40 * mib), (0x6000, 45 * mib)]);
+        // over the bound on its own: never kept
+        let huge = (0x9000, SPARE_BYTES + PAGE);
+        assert_eq!(s.keep(huge)[0], huge);
+        let mut left: Vec<_> = s.drain().into_iter().filter(|b| b.1 > 0).collect();
+        left.sort_unstable();
+        assert_eq!(left, vec![(0x5000, 50 * mib), (0x8000, 200 * mib)]);
+    }
+
+    #[test]
+    fn a_large_block_made_from_a_freed_one_reads_as_zeros_when_zeroed() {
+        // whichever block it gets (other tests free large blocks too), a zeroed block is
+        // zero and a plain one holds what is written to it, smaller or larger than the freed
+        let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let a = Allocator;
+        for (first, second) in [(3 * MAPPED, MAPPED + 5), (MAPPED + 5, 3 * MAPPED)] {
+            unsafe {
+                let l1 = Layout::from_size_align(first, 8).unwrap();
+                let p = a.alloc(l1);
+                std::ptr::write_bytes(p, 0xab, first);
+                a.dealloc(p, l1);
+                let l2 = Layout::from_size_align(second, 8).unwrap();
+                let q = a.alloc_zeroed(l2);
+                assert!(is_mapped(q, second));
+                assert!((0..second).step_by(509).all(|i| *q.add(i) == 0));
+                assert_eq!(*q.add(second - 1), 0);
+                fill(q, second, 9);
+                assert!(holds(q, second, 9));
+                a.dealloc(q, l2);
+            }
         }
     }
 
