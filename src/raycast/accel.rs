@@ -363,6 +363,84 @@ impl RayLanes {
     }
 }
 
+/// Scenes of at least this many triangles are cut in two for obvhs, and the halves built at
+/// the same time. Why: a third of obvhs's PLOC runs on one thread (its merge loop), 78 of 183
+/// ms on the 1.3M-triangle icosphere on two cores (288 ms on one); two builds at once keep
+/// both cores busy. Smaller scenes build in a few milliseconds either way.
+const HALVES_FROM: usize = 1 << 17;
+
+/// Triangles per chunk of the passes over the mesh (fixed, so that what the chunks give does
+/// not depend on the thread count).
+const CHUNK: usize = 1 << 14;
+
+/// The ids of the triangles a ray can hit (non-zero, finite area in f32), in id order, and
+/// the bounds of their box centres (times two: `min + max`).
+fn kept<F: Fn(usize) -> [Vec3; 3] + Sync>(count: usize, triangle: &F) -> (Vec<u32>, Aabb) {
+    let chunks: Vec<(Vec<u32>, Aabb)> = (0..count.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let ids = c * CHUNK..((c + 1) * CHUNK).min(count);
+            let mut keep = Vec::with_capacity(ids.len());
+            let mut centres = Aabb::empty();
+            for i in ids {
+                let [a, b, c] = triangle(i);
+                let n = (b - a).cross(c - a);
+                if n.length_squared() > 0.0 && n.is_finite() {
+                    keep.push(i as u32);
+                    centres.extend((a.min(b).min(c) + a.max(b).max(c)).into());
+                }
+            }
+            (keep, centres)
+        })
+        .collect();
+    let mut keep = Vec::with_capacity(chunks.iter().map(|c| c.0.len()).sum());
+    let mut centres = Aabb::empty();
+    for (k, c) in chunks {
+        keep.extend_from_slice(&k);
+        centres = centres.union(&c);
+    }
+    (keep, centres)
+}
+
+/// `keep` as one part, or, from [`HALVES_FROM`] triangles, as two: the triangles whose box
+/// centre is below the middle of `centres`' longest axis, and the others (each in id order).
+/// One part when a half would be empty (every centre in one plane across that axis).
+fn halves<F: Fn(usize) -> [Vec3; 3] + Sync>(
+    keep: Vec<u32>,
+    centres: &Aabb,
+    triangle: &F,
+) -> Vec<Vec<u32>> {
+    if keep.len() < HALVES_FROM {
+        return vec![keep];
+    }
+    let extent = centres.diagonal();
+    let axis = if extent.x >= extent.y && extent.x >= extent.z {
+        0
+    } else if extent.y >= extent.z {
+        1
+    } else {
+        2
+    };
+    let mid = (centres.min[axis] + centres.max[axis]) * 0.5;
+    let below = |i: u32| {
+        let [a, b, c] = triangle(i as usize);
+        a.min(b).min(c)[axis] + a.max(b).max(c)[axis] < mid
+    };
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = keep
+        .par_chunks(CHUNK)
+        .map(|ids| ids.iter().copied().partition(|&i| below(i)))
+        .collect();
+    let (low, high): (Vec<u32>, Vec<u32>) = (
+        chunks.iter().flat_map(|c| c.0.iter().copied()).collect(),
+        chunks.iter().flat_map(|c| c.1.iter().copied()).collect(),
+    );
+    if low.is_empty() || high.is_empty() {
+        vec![keep]
+    } else {
+        vec![low, high]
+    }
+}
+
 /// obvhs's binary tree over the triangles `keep` names (`primitive_indices` index `keep`),
 /// built as its `build_bvh2` with the fast preset builds it — PLOC with a search distance of
 /// 6 (1 for the first two levels), 64-bit Morton codes — without the preset's reinsertion,
@@ -425,14 +503,7 @@ impl Accel {
         triangle: F,
     ) -> (Accel, Duration) {
         let start = std::time::Instant::now();
-        let keep: Vec<u32> = (0..count as u32)
-            .into_par_iter()
-            .filter(|&i| {
-                let [a, b, c] = triangle(i as usize);
-                let n = (b - a).cross(c - a);
-                n.length_squared() > 0.0 && n.is_finite()
-            })
-            .collect();
+        let (keep, centres) = kept(count, &triangle);
         if keep.is_empty() {
             return (
                 Accel {
@@ -445,17 +516,25 @@ impl Accel {
                 start.elapsed(),
             );
         }
-        let bvh = binary_tree(&keep, &triangle);
-        let sizes = leaf_sizes(&bvh);
-        let wide = collapse::Binary {
-            bvh: &bvh,
-            sizes: &sizes,
-            keep: &keep,
-        }
-        .wide();
-        let root = bvh.nodes[0].aabb();
-        let root = Aabb::new(root.min, root.max);
-        drop((bvh, sizes, keep));
+        let parts = halves(keep, &centres, &triangle);
+        let trees: Vec<Bvh2> = parts
+            .par_iter()
+            .map(|k| binary_tree(k, &triangle))
+            .collect();
+        let sizes: Vec<Vec<u8>> = trees.par_iter().map(leaf_sizes).collect();
+        let binaries: Vec<collapse::Binary> = (0..parts.len())
+            .map(|p| collapse::Binary {
+                bvh: &trees[p],
+                sizes: &sizes[p],
+                keep: &parts[p],
+            })
+            .collect();
+        let wide = collapse::wide(&binaries);
+        let root = trees
+            .iter()
+            .fold(Aabb::empty(), |r, t| r.union(t.nodes[0].aabb()));
+        drop(binaries);
+        drop((trees, sizes, parts));
         let accel = Accel {
             stack_size: (WIDTH - 1) * wide.depth + 1,
             root,
@@ -716,6 +795,16 @@ fn enters(b: &Aabb, ray: &Ray, t_max: f32) -> bool {
     near <= (far * SLAB_GROW).min(t_max)
 }
 
+/// The tree over `tris` built on a pool of `threads` threads (for the tests).
+#[cfg(test)]
+fn build_on(threads: usize, tris: &[[Vec3; 3]]) -> Accel {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| Accel::build(tris).0)
+}
+
 /// Two wide trees' nodes are the same, child links and bounds (for the tests).
 #[cfg(test)]
 fn assert_same_nodes(a: &[Node8], b: &[Node8]) {
@@ -753,6 +842,16 @@ mod tests {
             tris.push(t);
         }
         tris
+    }
+
+    /// A ray from the cube [−3, 3]³ through the cube [−1, 1]³ (inside the soup's [−2, 2]³).
+    fn random_ray(rng: &mut StdRng) -> Ray {
+        let origin = Vec3::new(rng.random(), rng.random(), rng.random()) * 6.0 - 3.0;
+        let target = Vec3::new(rng.random(), rng.random(), rng.random()) * 2.0 - 1.0;
+        Ray {
+            origin,
+            dir: target - origin,
+        }
     }
 
     /// The closest hit by testing every triangle (the scalar watertight test), ties by id.
@@ -844,21 +943,19 @@ mod tests {
             let triangle = |i: usize| tris[i];
             let bvh = binary_tree(&keep, &triangle);
             let sizes = leaf_sizes(&bvh);
-            let ours = collapse::Binary {
+            let ours = collapse::wide(&[collapse::Binary {
                 bvh: &bvh,
                 sizes: &sizes,
                 keep: &keep,
-            }
-            .wide();
+            }]);
             let mut collapsed = bvh.clone();
             obvhs::bvh2::leaf_collapser::collapse(&mut collapsed, WIDTH as u32, 3.0);
             let leaves: Vec<u8> = collapsed.nodes.iter().map(|n| n.prim_count as u8).collect();
-            let theirs = collapse::Binary {
+            let theirs = collapse::wide(&[collapse::Binary {
                 bvh: &collapsed,
                 sizes: &leaves,
                 keep: &keep,
-            }
-            .wide();
+            }]);
             same_wide(&ours, &theirs);
             if n == 20_000 {
                 // and the collapse did merge leaves (the rule is exercised)
@@ -873,18 +970,46 @@ mod tests {
     }
 
     #[test]
+    fn large_scenes_are_built_in_halves_that_hit_as_brute_force_for_any_thread_count() {
+        // from `HALVES_FROM` triangles obvhs builds two halves at once and the wide root
+        // joins them: the halves must partition the kept triangles, the tree must not depend
+        // on the pool, and rays must find the closest hit brute force finds
+        let mut rng = StdRng::seed_from_u64(29);
+        // a seventh of the soup is degenerate, left out
+        let tris = soup(&mut rng, HALVES_FROM * 5 / 4);
+        let triangle = |i: usize| tris[i];
+        let (keep, centres) = kept(tris.len(), &triangle);
+        let parts = halves(keep.clone(), &centres, &triangle);
+        assert_eq!(parts.len(), 2);
+        assert!(parts.iter().all(|p| p.windows(2).all(|w| w[0] < w[1])));
+        let mut all = parts.concat();
+        all.sort_unstable();
+        assert_eq!(all, keep);
+        let one = build_on(1, &tris);
+        assert_eq!(one.len(), keep.len());
+        for threads in [2, 3] {
+            let other = build_on(threads, &tris);
+            assert_eq!(one.leaf_order, other.leaf_order);
+            assert_eq!(one.stack_size, other.stack_size);
+            assert_same_nodes(&one.nodes, &other.nodes);
+        }
+        for _ in 0..200 {
+            let ray = random_ray(&mut rng);
+            let got = one
+                .intersect(&ray, f32::INFINITY)
+                .map(|h| Hit { slot: 0, ..h });
+            assert_eq!(got, brute_closest(&tris, &ray), "ray {ray:?}");
+        }
+    }
+
+    #[test]
     fn wide_traversal_equals_brute_force() {
         let mut rng = StdRng::seed_from_u64(7);
         for n in [1, 5, 9, 64, 700] {
             let tris = soup(&mut rng, n);
             let (accel, _) = Accel::build(&tris);
             for _ in 0..3000 {
-                let origin = Vec3::new(rng.random(), rng.random(), rng.random()) * 6.0 - 3.0;
-                let target = Vec3::new(rng.random(), rng.random(), rng.random()) * 2.0 - 1.0;
-                let ray = Ray {
-                    origin,
-                    dir: target - origin,
-                };
+                let ray = random_ray(&mut rng);
                 let want = brute_closest(&tris, &ray);
                 let got = accel.intersect(&ray, f32::INFINITY);
                 if let Some(h) = got {

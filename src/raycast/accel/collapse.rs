@@ -14,7 +14,6 @@
 //! dropped.
 
 use std::mem::MaybeUninit;
-use std::sync::atomic::{AtomicU8, Ordering};
 
 use glam::Vec3;
 use obvhs::bvh2::Bvh2;
@@ -75,6 +74,31 @@ fn kids(bvh: &Bvh2, sizes: &[u8], n2: usize) -> ([usize; WIDTH], usize) {
         count += 1;
     }
     (kids, count)
+}
+
+/// The root's children when the tree is a forest of binary trees (obvhs's builds of the
+/// scene's parts, [`Binary`] each): `(part, binary node)` pairs, starting from the parts'
+/// roots and opening the widest inner one, as [`kids`] does below the root, until there are
+/// eight or only leaves. With one part this is `kids(bvh, sizes, 0)`.
+fn root_kids(parts: &[Binary]) -> Vec<(usize, usize)> {
+    assert!((1..=WIDTH).contains(&parts.len()), "1 to 8 parts");
+    let mut kids: Vec<(usize, usize)> = (0..parts.len()).map(|p| (p, 0)).collect();
+    let area = |(p, n): (usize, usize)| parts[p].bvh.nodes[n].aabb().half_area();
+    while kids.len() < WIDTH {
+        // the last of the widest inner children (ties by slot order, as `max_by` breaks them)
+        let widest = (0..kids.len())
+            .filter(|&slot| parts[kids[slot].0].sizes[kids[slot].1] == 0)
+            .max_by(|&a, &b| area(kids[a]).total_cmp(&area(kids[b])));
+        let Some(slot) = widest else { break };
+        // the last child moves into the opened one's slot, and its two children go last
+        let (p, n) = kids[slot];
+        let first = parts[p].bvh.nodes[n].first_index as usize;
+        let last = kids.len() - 1;
+        kids[slot] = kids[last];
+        kids[last] = (p, first);
+        kids.push((p, first + 1));
+    }
+    kids
 }
 
 /// What a binary subtree becomes in the wide tree.
@@ -170,76 +194,62 @@ impl<'a> Out<'a> {
     }
 }
 
-/// Subtrees below this depth of the binary tree are sized in parallel.
-const PARALLEL_DEPTH: usize = 6;
-
 /// The leaves of obvhs's SAH leaf collapse (`bvh2::leaf_collapser::collapse`, after
 /// madmann91's `bvh`), decided without rewriting the tree: per binary node, the number of
-/// primitives of the leaf it is or becomes, 0 for a node that stays inner (or is inside a
-/// collapsed one). The rule, bottom up: two sibling leaves merge into their parent when the
-/// parent's `half_area · (count − traversal_cost)` is at most the children's
-/// `Σ half_area · count` and the count is at most `max_prims`.
+/// primitives of the leaf it is or becomes, 0 for a node that stays inner. The rule, bottom
+/// up: two sibling leaves merge into their parent when the parent's
+/// `half_area · (count − traversal_cost)` is at most the children's `Σ half_area · count` and
+/// the count is at most `max_prims`.
 ///
 /// Why here: obvhs's pass copies the whole tree and its primitive indices into new arrays
 /// (with parent links and prefix sums to place them) — a quarter of the build on the
 /// 1.3M-triangle icosphere — while the wide collapse reads the tree once anyway and can
 /// gather a collapsed leaf's primitives from its subtree, in the same order obvhs would.
+///
+/// One sweep from the last node to the root: PLOC writes a node's children after it (the
+/// tree's `children_are_ordered_after_parents`), so the sweep meets children first and reads
+/// the array front to back in reverse, where a walk down the tree takes a cache miss a node
+/// (22–30 ms on the 1.3M-triangle icosphere in parallel; the sweep, one thread, a third).
 pub(super) fn leaf_sizes(bvh: &Bvh2, max_prims: u32, traversal_cost: f32) -> Vec<u8> {
-    let sizes: Vec<AtomicU8> = bvh.nodes.iter().map(|_| AtomicU8::new(0)).collect();
+    assert!(
+        bvh.children_are_ordered_after_parents,
+        "a PLOC tree from leaves, children after parents"
+    );
     // obvhs leaves small trees as they are
     let collapse = max_prims > 1
         && bvh.nodes.len() as u32 > max_prims * 2 + 1
         && bvh.primitive_indices.len() as u32 > max_prims
         && !bvh.nodes[0].is_leaf();
-    fn size(bvh: &Bvh2, i: usize, depth: usize, rule: Option<(u32, f32)>, out: &[AtomicU8]) -> u32 {
+    let mut sizes = vec![0u8; bvh.nodes.len()];
+    for i in (0..bvh.nodes.len()).rev() {
         let node = &bvh.nodes[i];
         let s = if node.is_leaf() {
             node.prim_count
         } else {
             let l = node.first_index as usize;
-            let (a, b) = if depth < PARALLEL_DEPTH {
-                rayon::join(
-                    || size(bvh, l, depth + 1, rule, out),
-                    || size(bvh, l + 1, depth + 1, rule, out),
-                )
-            } else {
-                (
-                    size(bvh, l, depth + 1, rule, out),
-                    size(bvh, l + 1, depth + 1, rule, out),
-                )
-            };
-            match rule {
-                Some((max_prims, cost)) if a > 0 && b > 0 && a + b <= max_prims => {
-                    // obvhs's arithmetic, operation for operation
-                    let (left, right) = (&bvh.nodes[l], &bvh.nodes[l + 1]);
-                    let total = a + b;
-                    let collapse_cost = node.aabb().half_area() * (total as f32 - cost);
-                    let base_cost =
-                        left.aabb().half_area() * a as f32 + right.aabb().half_area() * b as f32;
-                    let same_prim = left.first_index == right.first_index && total == 2;
-                    if collapse_cost <= base_cost || same_prim {
-                        total
-                    } else {
-                        0
-                    }
+            assert!(l > i, "children after their parent");
+            let (a, b) = (sizes[l] as u32, sizes[l + 1] as u32);
+            if collapse && a > 0 && b > 0 && a + b <= max_prims {
+                // obvhs's arithmetic, operation for operation
+                let (left, right) = (&bvh.nodes[l], &bvh.nodes[l + 1]);
+                let total = a + b;
+                let collapse_cost = node.aabb().half_area() * (total as f32 - traversal_cost);
+                let base_cost =
+                    left.aabb().half_area() * a as f32 + right.aabb().half_area() * b as f32;
+                let same_prim = left.first_index == right.first_index && total == 2;
+                if collapse_cost <= base_cost || same_prim {
+                    total
+                } else {
+                    0
                 }
-                _ => 0,
+            } else {
+                0
             }
         };
         assert!(s <= u8::MAX as u32, "a leaf of more than 255 primitives");
-        out[i].store(s as u8, Ordering::Relaxed);
-        s
+        sizes[i] = s as u8;
     }
-    if !bvh.nodes.is_empty() {
-        size(
-            bvh,
-            0,
-            0,
-            collapse.then_some((max_prims, traversal_cost)),
-            &sizes,
-        );
-    }
-    sizes.into_iter().map(AtomicU8::into_inner).collect()
+    sizes
 }
 
 /// What the collapse reads: the binary tree, its leaves ([`leaf_sizes`]) and the
@@ -250,69 +260,91 @@ pub(super) struct Binary<'a> {
     pub keep: &'a [u32],
 }
 
-impl Binary<'_> {
-    /// The wide tree: the root's node, then its subtrees collapsed in parallel into their
-    /// own ranges.
-    pub fn wide(&self) -> Wide {
-        let (kids, count) = kids(self.bvh, self.sizes, 0);
-        let kids = &kids[..count];
-        let counts: Vec<Counts> = kids
-            .par_iter()
-            .map(|&k| Counts::of(self.bvh, self.sizes, k))
-            .collect();
-        let total = counts.iter().fold(
-            Counts {
-                nodes: 1,
-                ..Counts::default()
-            },
-            |a, &c| a.add(c),
-        );
-        let mut nodes = Vec::with_capacity(total.nodes);
-        let mut spans = Vec::with_capacity(total.blocks);
-        let mut leaf_order = Vec::with_capacity(total.triangles);
-        let mut out = Out {
-            nodes: Slots::new(&mut nodes),
-            blocks: Slots::new(&mut spans),
-            triangles: Slots::new(&mut leaf_order),
-        };
-        let mut root = out.nodes.take(1);
-        let parts: Vec<(usize, Out)> = kids
-            .iter()
-            .zip(&counts)
-            .map(|(&k, &c)| (k, out.take(c)))
-            .collect();
-        assert!(out.is_full(), "the counts cover the tree");
-        let children: Vec<(u32, usize)> = parts
-            .into_par_iter()
-            .map(|(k, mut part)| {
-                let r = if self.sizes[k] > 0 {
-                    (LEAF | self.leaf(k, &mut part), 0)
-                } else {
-                    self.collapse(k, &mut part)
-                };
-                assert!(part.is_full(), "a subtree fills what it was counted");
-                r
-            })
-            .collect();
-        let depth = children.iter().map(|&(_, d)| d + 1).max().unwrap_or(1);
-        root.push(self.node(kids, children.iter().map(|&(c, _)| c)));
-        drop(out);
-        drop(root);
-        // SAFETY: every slot of the three arrays' counted capacity was written exactly once
-        // (the `Slots` ranges partition it, and each was checked full)
-        unsafe {
-            nodes.set_len(total.nodes);
-            spans.set_len(total.blocks);
-            leaf_order.set_len(total.triangles);
-        }
-        Wide {
-            nodes,
-            spans,
-            leaf_order,
-            depth,
-        }
+/// The wide tree over the scene's parts: the root's node, then its subtrees collapsed in
+/// parallel into their own ranges.
+pub(super) fn wide(parts: &[Binary]) -> Wide {
+    let kids = root_kids(parts);
+    let counts: Vec<Counts> = kids
+        .par_iter()
+        .map(|&(p, k)| Counts::of(parts[p].bvh, parts[p].sizes, k))
+        .collect();
+    let total = counts.iter().fold(
+        Counts {
+            nodes: 1,
+            ..Counts::default()
+        },
+        |a, &c| a.add(c),
+    );
+    let mut nodes = Vec::with_capacity(total.nodes);
+    let mut spans = Vec::with_capacity(total.blocks);
+    let mut leaf_order = Vec::with_capacity(total.triangles);
+    let mut out = Out {
+        nodes: Slots::new(&mut nodes),
+        blocks: Slots::new(&mut spans),
+        triangles: Slots::new(&mut leaf_order),
+    };
+    let mut root = out.nodes.take(1);
+    let ranges: Vec<((usize, usize), Out)> = kids
+        .iter()
+        .zip(&counts)
+        .map(|(&k, &c)| (k, out.take(c)))
+        .collect();
+    assert!(out.is_full(), "the counts cover the tree");
+    let children: Vec<(u32, usize)> = ranges
+        .into_par_iter()
+        .map(|((p, k), mut range)| {
+            let part = &parts[p];
+            let r = if part.sizes[k] > 0 {
+                (LEAF | part.leaf(k, &mut range), 0)
+            } else {
+                part.collapse(k, &mut range)
+            };
+            assert!(range.is_full(), "a subtree fills what it was counted");
+            r
+        })
+        .collect();
+    let depth = children.iter().map(|&(_, d)| d + 1).max().unwrap_or(1);
+    let boxes = kids.iter().map(|&(p, k)| parts[p].bvh.nodes[k].aabb());
+    root.push(node(boxes, children.iter().map(|&(c, _)| c)));
+    drop(out);
+    drop(root);
+    // SAFETY: every slot of the three arrays' counted capacity was written exactly once
+    // (the `Slots` ranges partition it, and each was checked full)
+    unsafe {
+        nodes.set_len(total.nodes);
+        spans.set_len(total.blocks);
+        leaf_order.set_len(total.triangles);
     }
+    Wide {
+        nodes,
+        spans,
+        leaf_order,
+        depth,
+    }
+}
 
+/// The wide node over the binary nodes whose boxes are `boxes`, with child links `child`.
+fn node<'a>(
+    boxes: impl Iterator<Item = &'a obvhs::aabb::Aabb>,
+    child: impl Iterator<Item = u32>,
+) -> Node8 {
+    let mut bounds = [[f32::INFINITY; WIDTH]; 6];
+    bounds[3..].fill([f32::NEG_INFINITY; WIDTH]);
+    let mut links = [0u32; WIDTH];
+    for (slot, (b, c)) in boxes.zip(child).enumerate() {
+        for axis in 0..3 {
+            bounds[axis][slot] = b.min[axis];
+            bounds[axis + 3][slot] = b.max[axis];
+        }
+        links[slot] = c;
+    }
+    Node8 {
+        bounds: bounds.map(f32x8::new),
+        child: links,
+    }
+}
+
+impl Binary<'_> {
     /// Collapses the binary subtree at inner node `n2` into `out` (its wide node first);
     /// returns the wide node's index and the subtree's depth.
     fn collapse(&self, n2: usize, out: &mut Out) -> (u32, usize) {
@@ -330,27 +362,9 @@ impl Binary<'_> {
                 c
             };
         }
-        let index = me.push(self.node(kids, child[..count].iter().copied()));
+        let boxes = kids.iter().map(|&k| self.bvh.nodes[k].aabb());
+        let index = me.push(node(boxes, child[..count].iter().copied()));
         (index as u32, depth)
-    }
-
-    /// The wide node over `kids` (binary nodes) whose child links are `child`.
-    fn node(&self, kids: &[usize], child: impl Iterator<Item = u32>) -> Node8 {
-        let mut bounds = [[f32::INFINITY; WIDTH]; 6];
-        bounds[3..].fill([f32::NEG_INFINITY; WIDTH]);
-        let mut links = [0u32; WIDTH];
-        for (slot, (&k, c)) in kids.iter().zip(child).enumerate() {
-            let b = self.bvh.nodes[k].aabb();
-            for axis in 0..3 {
-                bounds[axis][slot] = b.min[axis];
-                bounds[axis + 3][slot] = b.max[axis];
-            }
-            links[slot] = c;
-        }
-        Node8 {
-            bounds: bounds.map(f32x8::new),
-            child: links,
-        }
     }
 
     /// The primitives of the leaf that binary node `k` is or becomes, left subtree first
@@ -426,9 +440,35 @@ pub(super) fn blocks<F: Fn(usize) -> [Vec3; 3] + Sync>(
 
 #[cfg(test)]
 mod tests {
-    use super::super::{Accel, Ray};
+    use super::super::Ray;
     use glam::Vec3;
     use rand::{Rng, SeedableRng, rngs::StdRng};
+
+    #[test]
+    fn one_part_gives_the_root_the_kids_of_its_tree_root() {
+        // the forest's root opening, over one tree, is `kids` of that tree's root: a scene
+        // below `HALVES_FROM` triangles gets the tree it got before the halves
+        let mut rng = StdRng::seed_from_u64(31);
+        for n in [1usize, 2, 9, 300, 5000] {
+            let tris: Vec<[Vec3; 3]> = (0..n)
+                .map(|_| {
+                    let a = Vec3::new(rng.random(), rng.random(), rng.random()) * 8.0;
+                    [a, a + Vec3::X, a + Vec3::Y]
+                })
+                .collect();
+            let keep: Vec<u32> = (0..n as u32).collect();
+            let bvh = super::super::binary_tree(&keep, &|i| tris[i]);
+            let sizes = super::super::leaf_sizes(&bvh);
+            let part = super::Binary {
+                bvh: &bvh,
+                sizes: &sizes,
+                keep: &keep,
+            };
+            let (kids, count) = super::kids(&bvh, &sizes, 0);
+            let want: Vec<(usize, usize)> = kids[..count].iter().map(|&k| (0, k)).collect();
+            assert_eq!(super::root_kids(&[part]), want, "n = {n}");
+        }
+    }
 
     #[test]
     fn the_wide_tree_is_the_same_for_any_thread_count() {
@@ -445,16 +485,9 @@ mod tests {
                 ]
             })
             .collect();
-        let build = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| Accel::build(&tris).0)
-        };
-        let one = build(1);
+        let one = super::super::build_on(1, &tris);
         for threads in [2, 3] {
-            let other = build(threads);
+            let other = super::super::build_on(threads, &tris);
             assert_eq!(one.leaf_order, other.leaf_order);
             assert_eq!(one.stack_size, other.stack_size);
             super::super::assert_same_nodes(&one.nodes, &other.nodes);
