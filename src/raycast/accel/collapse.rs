@@ -208,8 +208,9 @@ impl<'a> Out<'a> {
 ///
 /// One sweep from the last node to the root: PLOC writes a node's children after it (the
 /// tree's `children_are_ordered_after_parents`), so the sweep meets children first and reads
-/// the array front to back in reverse, where a walk down the tree takes a cache miss a node
-/// (22–30 ms on the 1.3M-triangle icosphere in parallel; the sweep, one thread, a third).
+/// the array in reverse order where a walk down the tree jumps about it (on the
+/// 1.3M-triangle icosphere the walk took 22–30 ms on two threads; the sweeps of both halves,
+/// one thread each, 14–19 ms).
 pub(super) fn leaf_sizes(bvh: &Bvh2, max_prims: u32, traversal_cost: f32) -> Vec<u8> {
     assert!(
         bvh.children_are_ordered_after_parents,
