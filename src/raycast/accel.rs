@@ -364,9 +364,12 @@ impl RayLanes {
 }
 
 /// Scenes of at least this many triangles are cut in two for obvhs, and the halves built at
-/// the same time. Why: a third of obvhs's PLOC runs on one thread (its merge loop), 78 of 183
-/// ms on the 1.3M-triangle icosphere on two cores (288 ms on one); two builds at once keep
-/// both cores busy. Smaller scenes build in a few milliseconds either way.
+/// the same time. Why: part of obvhs's PLOC runs on one thread (its merge loop): on the
+/// 1.3M-triangle icosphere it took 288 ms on one thread and 183 ms on two, so about 78 ms of
+/// it is serial; two builds at once keep both cores busy. The price is a top split that is a
+/// plain cut, not PLOC's: the 5.2M icosphere's trace took 4% longer (docs/benchmarks.md,
+/// "Stop 28"), against a build 5–10 times that shorter. Smaller scenes (the bunny's 69K
+/// triangles build in about 25 ms) keep the one tree.
 const HALVES_FROM: usize = 1 << 17;
 
 /// Triangles per chunk of the passes over the mesh (fixed, so that what the chunks give does
