@@ -368,8 +368,8 @@ impl RayLanes {
 /// 1.3M-triangle icosphere it took 288 ms on one thread and 183 ms on two, so about 78 ms of
 /// it is serial; two builds at once keep both cores busy. The price is a top split that is a
 /// plain cut, not PLOC's: the 5.2M icosphere's trace took 4% longer (docs/benchmarks.md,
-/// "Stop 28"), and its build saved 5–10 times what its render lost. Smaller scenes (the bunny's 69K
-/// triangles build in about 25 ms) keep the one tree.
+/// "Stop 28"), and its build saved 5–10 times what its render lost. Smaller scenes (the
+/// bunny's 69K triangles build in about 25 ms) keep the one tree.
 const HALVES_FROM: usize = 1 << 17;
 
 /// Triangles per chunk of the passes over the mesh (fixed, so that what the chunks give does
