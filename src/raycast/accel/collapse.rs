@@ -41,64 +41,83 @@ pub(super) struct Span {
     pub count: u32,
 }
 
+/// Opens the widest inner child of `kids[..count]` — the last of the widest, ties by slot
+/// order, as `max_by` breaks them — until there are eight or only leaves; returns the count.
+/// The opened child's slot takes the last child, and its two children go last. `children`
+/// gives an inner child's two children (`None` for a leaf), `area` its half area.
+fn open_widest<K: Copy>(
+    kids: &mut [K; WIDTH],
+    mut count: usize,
+    area: impl Fn(K) -> f32,
+    children: impl Fn(K) -> Option<(K, K)>,
+) -> usize {
+    while count < WIDTH {
+        let widest = (0..count)
+            .filter(|&slot| children(kids[slot]).is_some())
+            .max_by(|&a, &b| area(kids[a]).total_cmp(&area(kids[b])));
+        let Some((first, second)) = widest.and_then(|slot| {
+            let c = children(kids[slot]);
+            kids[slot] = kids[count - 1];
+            c
+        }) else {
+            break;
+        };
+        kids[count - 1] = first;
+        kids[count] = second;
+        count += 1;
+    }
+    count
+}
+
 /// The binary children that the wide node made from binary node `n2` takes (a leaf `n2`
 /// takes itself), in slot order.
 fn kids(bvh: &Bvh2, sizes: &[u8], n2: usize) -> ([usize; WIDTH], usize) {
     let nodes = &bvh.nodes;
     let mut kids = [0usize; WIDTH];
-    let node = &nodes[n2];
-    let mut count = if sizes[n2] > 0 {
+    let count = if sizes[n2] > 0 {
         kids[0] = n2;
         1
     } else {
-        kids[0] = node.first_index as usize;
-        kids[1] = node.first_index as usize + 1;
+        kids[0] = nodes[n2].first_index as usize;
+        kids[1] = nodes[n2].first_index as usize + 1;
         2
     };
-    while count < WIDTH {
-        // the last of the widest inner children (ties by slot order, as `max_by` breaks them)
-        let widest = (0..count)
-            .filter(|&slot| sizes[kids[slot]] == 0)
-            .max_by(|&a, &b| {
-                nodes[kids[a]]
-                    .aabb()
-                    .half_area()
-                    .total_cmp(&nodes[kids[b]].aabb().half_area())
-            });
-        let Some(slot) = widest else { break };
-        // the last child moves into the opened one's slot, and its two children go last
-        let first = nodes[kids[slot]].first_index as usize;
-        kids[slot] = kids[count - 1];
-        kids[count - 1] = first;
-        kids[count] = first + 1;
-        count += 1;
-    }
+    let count = open_widest(
+        &mut kids,
+        count,
+        |k| nodes[k].aabb().half_area(),
+        |k| {
+            (sizes[k] == 0).then(|| {
+                (
+                    nodes[k].first_index as usize,
+                    nodes[k].first_index as usize + 1,
+                )
+            })
+        },
+    );
     (kids, count)
 }
 
 /// The root's children when the tree is a forest of binary trees (obvhs's builds of the
 /// scene's parts, [`Binary`] each): `(part, binary node)` pairs, starting from the parts'
-/// roots and opening the widest inner one, as [`kids`] does below the root, until there are
-/// eight or only leaves. With one part this is `kids(bvh, sizes, 0)`.
+/// roots and opening the widest inner one, as [`kids`] does below the root. With one part
+/// this is `kids(bvh, sizes, 0)`.
 fn root_kids(parts: &[Binary]) -> Vec<(usize, usize)> {
     assert!((1..=WIDTH).contains(&parts.len()), "1 to 8 parts");
-    let mut kids: Vec<(usize, usize)> = (0..parts.len()).map(|p| (p, 0)).collect();
-    let area = |(p, n): (usize, usize)| parts[p].bvh.nodes[n].aabb().half_area();
-    while kids.len() < WIDTH {
-        // the last of the widest inner children (ties by slot order, as `max_by` breaks them)
-        let widest = (0..kids.len())
-            .filter(|&slot| parts[kids[slot].0].sizes[kids[slot].1] == 0)
-            .max_by(|&a, &b| area(kids[a]).total_cmp(&area(kids[b])));
-        let Some(slot) = widest else { break };
-        // the last child moves into the opened one's slot, and its two children go last
-        let (p, n) = kids[slot];
-        let first = parts[p].bvh.nodes[n].first_index as usize;
-        let last = kids.len() - 1;
-        kids[slot] = kids[last];
-        kids[last] = (p, first);
-        kids.push((p, first + 1));
+    let mut kids = [(0usize, 0usize); WIDTH];
+    for (p, k) in kids.iter_mut().zip(0..parts.len()) {
+        *p = (k, 0);
     }
-    kids
+    let count = open_widest(
+        &mut kids,
+        parts.len(),
+        |(p, n)| parts[p].bvh.nodes[n].aabb().half_area(),
+        |(p, n)| {
+            let first = parts[p].bvh.nodes[n].first_index as usize;
+            (parts[p].sizes[n] == 0).then_some(((p, first), (p, first + 1)))
+        },
+    );
+    kids[..count].to_vec()
 }
 
 /// What a binary subtree becomes in the wide tree.
