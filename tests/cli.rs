@@ -122,6 +122,71 @@ fn render_writes_every_output_and_a_consistent_json() {
     );
 }
 
+/// `--exr-compression none` writes the same samples as the default ZIP, uncompressed
+/// (the header says so, and the file holds 4 bytes a sample); an unknown compression is a
+/// usage error that writes nothing.
+#[test]
+fn exr_compression_none_writes_the_same_samples_uncompressed() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), SMALL).unwrap();
+    for (exr, aov, extra) in [
+        ("z.exr", "z", &[][..]),
+        ("n.exr", "n", &["--exr-compression", "none"][..]),
+    ] {
+        let mut args = vec!["render", "s.toml", "--exr", exr, "--aov", aov];
+        args.extend_from_slice(extra);
+        let o = refshade(d.path(), &args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let mut files = vec![("z.exr".to_string(), "n.exr".to_string(), 3)];
+    for f in refshade::image::io::AOV_FILES {
+        let channels = if f.ends_with("id.exr") || f == "depth.exr" {
+            1
+        } else {
+            3
+        };
+        files.push((format!("z/{f}"), format!("n/{f}"), channels));
+    }
+    for (zip, none, channels) in files {
+        let (zip, none) = (d.path().join(zip), d.path().join(none));
+        let (a, b) = (
+            refshade::image::io::read_exr(&zip).unwrap(),
+            refshade::image::io::read_exr(&none).unwrap(),
+        );
+        let bits = |x: &refshade::image::io::ExrData| -> Vec<(String, Vec<u32>)> {
+            let mut v: Vec<_> = x
+                .floats
+                .iter()
+                .map(|(n, s)| (n.clone(), s.iter().map(|f| f.to_bits()).collect()))
+                .chain(x.u32s.iter().cloned())
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(bits(&a), bits(&b), "{}", none.display());
+        let meta = exr::meta::MetaData::read_from_file(&none, false).unwrap();
+        assert_eq!(
+            meta.headers[0].compression,
+            exr::compression::Compression::Uncompressed
+        );
+        let samples = 40 * 30 * channels;
+        assert!(std::fs::metadata(&none).unwrap().len() >= 4 * samples as u64);
+    }
+    let o = refshade(
+        d.path(),
+        &[
+            "render",
+            "s.toml",
+            "--exr",
+            "r.exr",
+            "--exr-compression",
+            "rle",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!d.path().join("r.exr").exists());
+}
+
 #[test]
 fn render_with_no_arguments_writes_the_default_scene() {
     let d = tempfile::tempdir().unwrap();

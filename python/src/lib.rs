@@ -817,16 +817,19 @@ fn compare<'py>(
 }
 
 /// Writes a frame's AOVs as `refshade render --aov DIR` does (the folder created if
-/// missing; every file written atomically).
+/// missing; every file written atomically), compressed as `--exr-compression` says.
 #[pyfunction]
+#[pyo3(signature = (aov, width, height, dir, compression="zip"))]
 fn save_aovs(
     py: Python<'_>,
     aov: Bound<'_, PyDict>,
     width: u32,
     height: u32,
     dir: PathBuf,
+    compression: &str,
 ) -> PyResult<()> {
     let a = aovs_of(&aov, width, height)?;
+    let compression = compression_of(compression)?;
     py.detach(|| {
         if !dir.is_dir() {
             std::fs::create_dir_all(&dir).map_err(|e| refshade::image::io::FileError {
@@ -835,7 +838,7 @@ fn save_aovs(
             })?;
         }
         let out = refshade::image::io::OutputSet::new(Vec::new());
-        out.commit_with(refshade::image::io::pending_aovs(&dir, &a))
+        out.commit_with(refshade::image::io::pending_aovs(&dir, &a, compression))
     })
     .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))
 }
@@ -843,29 +846,46 @@ fn save_aovs(
 /// Writes a float image as refshade's PNG (8-bit after `tone`, JSON as in a frame) and/or
 /// EXR, atomically (nothing is left half-written).
 #[pyfunction]
-#[pyo3(signature = (image, tone, png=None, exr=None))]
+#[pyo3(signature = (image, tone, png=None, exr=None, compression="zip"))]
 fn save(
     py: Python<'_>,
     image: PyReadonlyArray3<f32>,
     tone: &str,
     png: Option<PathBuf>,
     exr: Option<PathBuf>,
+    compression: &str,
 ) -> PyResult<()> {
     let im = image_of(&image)?;
     let tone = tone_of(tone)?;
+    let compression = compression_of(compression)?;
     py.detach(|| {
-        let mut out = refshade::image::io::OutputSet::new(Vec::new());
-        if let Some(p) = &exr {
-            out.add(p, refshade::image::io::encode_rgb_exr(&im))?;
-        }
-        // the CLI's PNG writer, so the same frame gives the same bytes
-        let pending = png
+        let out = refshade::image::io::OutputSet::new(Vec::new());
+        // the CLI's writers, so the same frame gives the same bytes
+        let mut pending: Vec<_> = png
             .iter()
             .map(|p| refshade::image::io::pending_png(p, &im, tone))
             .collect();
+        pending.extend(
+            exr.iter()
+                .map(|p| refshade::image::io::pending_rgb_exr(p, &im, compression)),
+        );
         out.commit_with(pending)
     })
     .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))
+}
+
+/// `"zip"` or `"none"`, the words of the CLI's `--exr-compression`.
+fn compression_of(name: &str) -> PyResult<refshade::image::io::ExrCompression> {
+    use refshade::image::io::ExrCompression;
+    Ok(match name {
+        "zip" => ExrCompression::Zip,
+        "none" => ExrCompression::None,
+        _ => {
+            return Err(value_error(format!(
+                "compression {name:?}: expected \"zip\" or \"none\""
+            )));
+        }
+    })
 }
 
 fn tone_of(json: &str) -> PyResult<refshade::scene::Tone> {

@@ -52,6 +52,19 @@ def test_render_gives_the_clis_bits(scene, tmp_path):
     assert same_file(tmp_path / "p.png", tmp_path / "c.png")
 
 
+def test_save_takes_the_clis_exr_compression(scene, tmp_path):
+    cli("render", DEFAULT, "--exr", tmp_path / "c.exr", "--aov", tmp_path / "c_aov",
+        "--exr-compression", "none")
+    frame = refshade.render(scene)
+    frame.save(exr=tmp_path / "p.exr", aov_dir=tmp_path / "p_aov", compression="none")
+    assert same_file(tmp_path / "p.exr", tmp_path / "c.exr")
+    for f in sorted((tmp_path / "c_aov").iterdir()):
+        assert same_file(tmp_path / "p_aov" / f.name, f), f.name
+    with pytest.raises(ValueError, match="compression"):
+        frame.save(exr=tmp_path / "bad.exr", compression="piz")
+    assert not (tmp_path / "bad.exr").exists()
+
+
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_raster_gives_the_clis_bits(scene, tmp_path, shading):
     cli("raster", DEFAULT, "--shading", shading, "--json", tmp_path / "r.json")

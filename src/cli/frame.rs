@@ -46,6 +46,10 @@ pub(super) struct FrameArgs {
     /// Worker threads (default: all cores). The image does not depend on it.
     #[arg(long)]
     pub(super) threads: Option<usize>,
+    /// How the EXR files (`--exr`, `--aov`) are compressed, both lossless: zip (OpenEXR's
+    /// ZIP, the smaller files) or none (4 bytes a sample; no deflate to write or to read).
+    #[arg(long, value_enum, default_value = "zip")]
+    pub(super) exr_compression: io::ExrCompression,
 }
 
 #[derive(Args, Debug)]
@@ -329,7 +333,7 @@ pub(super) fn run_frame(
         pending.push(io::pending_png(p, &out.image, scene.render.tone));
     }
     if let Some(p) = &a.exr {
-        pending.push(io::pending_rgb_exr(p, &out.image));
+        pending.push(io::pending_rgb_exr(p, &out.image, a.exr_compression));
     }
     let mut created_dir = None;
     if let (Some(dir), Some(aovs)) = (&a.aov, &out.aovs) {
@@ -338,7 +342,7 @@ pub(super) fn run_frame(
                 .with_context(|| format!("cannot create --aov folder {}", dir.display()))?;
             created_dir = Some(dir.clone());
         }
-        pending.extend(io::pending_aovs(dir, aovs));
+        pending.extend(io::pending_aovs(dir, aovs, a.exr_compression));
     }
     let written: Vec<String> = pending
         .iter()

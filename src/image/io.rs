@@ -76,7 +76,7 @@ pub fn pending_png<'a>(path: &Path, im: &'a Image, tone: super::Tone) -> Pending
     Pending::streamed(path, move |out| write_png(out, im, tone))
 }
 
-pub use super::openexr::{Channel, Samples};
+pub use super::openexr::{Channel, ExrCompression, Samples};
 
 /// Encodes a single-part EXR (OpenEXR's ZIP compression, blocks compressed in parallel; see
 /// [`super::openexr`]) with the given channels, row 0 at the top.
@@ -105,9 +105,9 @@ pub fn encode_rgb_exr(im: &Image) -> Vec<u8> {
 
 /// An RGB float image as a colour EXR file at `path`, encoded as it is written when the
 /// [`OutputSet`] is committed.
-pub fn pending_rgb_exr<'a>(path: &Path, im: &'a Image) -> Pending<'a> {
+pub fn pending_rgb_exr<'a>(path: &Path, im: &'a Image, compression: ExrCompression) -> Pending<'a> {
     Pending::streamed(path, move |out| {
-        super::openexr::write(im.width, im.height, &rgb_channels(im), out)
+        super::openexr::write(im.width, im.height, &rgb_channels(im), compression, out)
     })
 }
 
@@ -217,13 +217,13 @@ pub fn aov_channels(a: &Aovs) -> [(&'static str, Vec<Channel<'_>>); 9] {
 
 /// The AOV files of [`AOV_FILES`] in `dir`, as outputs encoded as they are written when the
 /// [`OutputSet`] is committed.
-pub fn pending_aovs<'a>(dir: &Path, a: &'a Aovs) -> Vec<Pending<'a>> {
+pub fn pending_aovs<'a>(dir: &Path, a: &'a Aovs, compression: ExrCompression) -> Vec<Pending<'a>> {
     let (w, h) = (a.specular.width, a.specular.height);
     aov_channels(a)
         .into_iter()
         .map(|(name, channels)| {
             Pending::streamed(dir.join(name), move |out| {
-                super::openexr::write(w, h, &channels, out)
+                super::openexr::write(w, h, &channels, compression, out)
             })
         })
         .collect()

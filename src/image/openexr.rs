@@ -1,5 +1,6 @@
-//! EXR encoding: single-part scan-line files in OpenEXR's ZIP compression, every block
-//! compressed in parallel, at the fastest deflate level.
+//! EXR encoding: single-part scan-line files in OpenEXR's ZIP compression (or, chosen by
+//! the caller, none: [`ExrCompression`]), every block compressed in parallel, at the
+//! fastest deflate level.
 //!
 //! ZIP is the compression every OpenEXR reader has (the `exr` crate, OpenEXR itself, every
 //! tool built on them): blocks of 16 scan lines, each block's little-endian bytes split into
@@ -20,8 +21,38 @@ use exr::meta::header::{Header, LayerAttributes};
 use exr::meta::{BlockDescription, Headers};
 use rayon::prelude::*;
 
-/// Scan lines per block of OpenEXR's ZIP compression (ZIP16; fixed by the format).
-const LINES_PER_BLOCK: usize = 16;
+/// How an EXR file's blocks are stored. Both are lossless and in every OpenEXR reader; they
+/// trade the file's size against the time to write it and to read it back (measured on a
+/// 4096×3072 frame in `docs/benchmarks.md`, "Writing"). OpenEXR's RLE is not offered: it
+/// pairs bytes as for 16-bit samples, so a 32-bit float image of constant pixels becomes
+/// alternating byte pairs that it cannot shorten (measured there too).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExrCompression {
+    /// OpenEXR's ZIP: blocks of 16 scan lines, the predictor below, then zlib at deflate
+    /// level 1. The smaller files, by 2–190× on a frame's AOVs.
+    #[default]
+    Zip,
+    /// No compression: blocks of one scan line, the samples as they are. The fastest to
+    /// encode; 4 bytes a sample on disk.
+    None,
+}
+
+impl ExrCompression {
+    /// Scan lines per block (fixed by the format for each compression).
+    fn lines_per_block(self) -> usize {
+        match self {
+            ExrCompression::Zip => 16,
+            ExrCompression::None => 1,
+        }
+    }
+
+    fn exr(self) -> exr::compression::Compression {
+        match self {
+            ExrCompression::Zip => exr::compression::Compression::ZIP16,
+            ExrCompression::None => exr::compression::Compression::Uncompressed,
+        }
+    }
+}
 
 /// The deflate level of every block: the fastest (1). Measured on a 4096×3072 frame's files
 /// (`docs/benchmarks.md`, "Writing"): colours, normals and depth have noisy low mantissa
@@ -98,6 +129,37 @@ impl<'a> Channel<'a> {
         }
     }
 
+    /// The bit patterns of samples `start .. start + count`: the channel's own memory where
+    /// its samples are contiguous, else gathered into `gathered`.
+    fn row_bits<'b>(&'b self, start: usize, count: usize, gathered: &'b mut Vec<u32>) -> &'b [u32] {
+        match self.samples {
+            Samples::F32 {
+                data,
+                stride: 1,
+                offset,
+            } => bytemuck::cast_slice(&data[start + offset..][..count]),
+            Samples::U32(data) => &data[start..start + count],
+            Samples::F32 {
+                data,
+                stride: 3,
+                offset,
+            } => {
+                // an RGB image's channel: whole pixels, so the stride is a constant
+                let (pixels, _) = data[3 * start..][..3 * count].as_chunks::<3>();
+                gathered.resize(count, 0);
+                for (g, p) in gathered.iter_mut().zip(pixels) {
+                    *g = p[offset].to_bits();
+                }
+                gathered
+            }
+            Samples::F32 { .. } => {
+                gathered.clear();
+                self.extend_bits(gathered, start, count);
+                gathered
+            }
+        }
+    }
+
     fn sample_type(&self) -> SampleType {
         match self.samples {
             Samples::F32 { .. } => SampleType::F32,
@@ -120,17 +182,28 @@ impl<'a> Channel<'a> {
 /// Encodes a single-part scan-line EXR of `width × height` pixels, ZIP-compressed, into
 /// memory (see [`write`]).
 pub fn encode(width: u32, height: u32, channels: &[Channel]) -> Vec<u8> {
+    encode_with(width, height, channels, ExrCompression::Zip)
+}
+
+/// [`encode`] with the given compression.
+pub fn encode_with(
+    width: u32,
+    height: u32,
+    channels: &[Channel],
+    compression: ExrCompression,
+) -> Vec<u8> {
     let mut buf = Cursor::new(Vec::new());
-    write(width, height, channels, &mut buf)
+    write(width, height, channels, compression, &mut buf)
         .expect("encoding an EXR into memory cannot fail for consistent channels");
     buf.into_inner()
 }
 
-/// Blocks compressed together before they are written: enough to keep every worker busy,
-/// few enough that the compressed blocks waiting to be written stay small (≈ 64 × 16 rows).
-const BLOCKS_PER_BATCH: usize = 64;
+/// Scan lines compressed together before they are written: enough to keep every worker
+/// busy, few enough that the compressed blocks waiting to be written stay small.
+const LINES_PER_BATCH: usize = 1024;
 
-/// Writes a single-part scan-line EXR of `width × height` pixels, ZIP-compressed, to `out` (buffered, seekable: the offset table is filled in at the
+/// Writes a single-part scan-line EXR of `width × height` pixels, compressed as
+/// `compression` says, to `out` (buffered, seekable: the offset table is filled in at the
 /// end). Channels may come in any order (the file stores them sorted by name, as the format
 /// requires). Blocks are compressed in parallel, a batch at a time, and written in order as
 /// each batch is done, so no whole-file buffer is held; the bytes are the same for any
@@ -142,6 +215,7 @@ pub fn write(
     width: u32,
     height: u32,
     channels: &[Channel],
+    compression: ExrCompression,
     out: impl std::io::Write + std::io::Seek,
 ) -> std::io::Result<()> {
     let (w, h) = (width as usize, height as usize);
@@ -166,30 +240,32 @@ pub fn write(
         .collect();
     let header = Header::new("".into(), (w, h), descriptions)
         .with_encoding(
-            exr::compression::Compression::ZIP16,
+            compression.exr(),
             BlockDescription::ScanLines,
             LineOrder::Increasing,
         )
         .with_attributes(LayerAttributes::default());
-    let count = h.div_ceil(LINES_PER_BLOCK);
+    let lines = compression.lines_per_block();
+    let count = h.div_ceil(lines);
+    let per_batch = LINES_PER_BATCH / lines;
     exr::block::write(
         out,
         Headers::from_vec(vec![header]),
         true,
         |_meta, writer| {
-            for batch in (0..count).step_by(BLOCKS_PER_BATCH) {
-                let blocks: Vec<Vec<u8>> = (batch..(batch + BLOCKS_PER_BATCH).min(count))
+            for batch in (0..count).step_by(per_batch) {
+                let blocks: Vec<Vec<u8>> = (batch..(batch + per_batch).min(count))
                     .into_par_iter()
                     .map(|b| {
-                        let rows = b * LINES_PER_BLOCK..((b + 1) * LINES_PER_BLOCK).min(h);
-                        compress_block(&sorted, w, rows)
+                        let rows = b * lines..((b + 1) * lines).min(h);
+                        compress_block(&sorted, w, rows, compression)
                     })
                     .collect();
                 for (i, bytes) in (batch..).zip(blocks) {
                     let chunk = Chunk {
                         layer_index: 0,
                         compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
-                            y_coordinate: (i * LINES_PER_BLOCK) as i32,
+                            y_coordinate: (i * lines) as i32,
                             compressed_pixels_le: bytes,
                         }),
                     };
@@ -205,17 +281,91 @@ pub fn write(
     })
 }
 
-/// One block, compressed: OpenEXR's ZIP predictor (below) then zlib. A block
-/// that would not shrink is stored raw, which readers recognise by its size (as OpenEXR
-/// does).
-fn compress_block(sorted: &[Channel], width: usize, rows: Range<usize>) -> Vec<u8> {
-    let predicted = predicted_block(sorted, width, rows.clone());
-    let z = miniz_oxide::deflate::compress_to_vec_zlib(&predicted, DEFLATE_LEVEL);
-    if z.len() < predicted.len() {
-        z
-    } else {
-        raw_block(sorted, width, rows)
+/// One block, compressed: OpenEXR's predictor (below) then zlib, or the samples as they
+/// are. A ZIP block that would not shrink is stored raw, which readers recognise by its
+/// size (as OpenEXR does).
+fn compress_block(
+    sorted: &[Channel],
+    width: usize,
+    rows: Range<usize>,
+    compression: ExrCompression,
+) -> Vec<u8> {
+    match compression {
+        ExrCompression::None => raw_block(sorted, width, rows),
+        ExrCompression::Zip => {
+            let z = zip_block(sorted, width, rows.clone());
+            if z.len() < 4 * rows.len() * width * sorted.len() {
+                z
+            } else {
+                raw_block(sorted, width, rows)
+            }
+        }
     }
+}
+
+/// What a worker keeps between ZIP blocks, so that a block allocates only its own result:
+/// the predicted bytes, the deflate output, and the compressor (its ≈ 200 KB of tables are
+/// cleared by `reset`, which leaves it as new).
+struct ZipScratch {
+    predicted: Vec<u8>,
+    deflated: Vec<u8>,
+    compressor: miniz_oxide::deflate::core::CompressorOxide,
+}
+
+thread_local! {
+    // boxed: the compressor holds ≈ 150 KB of buffers inline, too large for the static TLS
+    // block of a library loaded at run time (the Python module)
+    static ZIP_SCRATCH: std::cell::RefCell<Option<Box<ZipScratch>>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// One block in OpenEXR's ZIP: the predictor, then zlib at [`DEFLATE_LEVEL`] — the bytes
+/// `miniz_oxide::deflate::compress_to_vec_zlib` gives (a test holds it to that).
+fn zip_block(sorted: &[Channel], width: usize, rows: Range<usize>) -> Vec<u8> {
+    use miniz_oxide::deflate::core::{
+        CompressorOxide, TDEFLFlush, TDEFLStatus, compress, create_comp_flags_from_zip_params,
+    };
+    ZIP_SCRATCH.with_borrow_mut(|scratch| {
+        let z = scratch.get_or_insert_with(|| {
+            Box::new(ZipScratch {
+                predicted: Vec::new(),
+                deflated: Vec::new(),
+                // window bits > 0: the zlib wrapper; strategy 0: the default
+                compressor: CompressorOxide::new(create_comp_flags_from_zip_params(
+                    DEFLATE_LEVEL.into(),
+                    1,
+                    0,
+                )),
+            })
+        });
+        z.compressor.reset();
+        predict_into(sorted, width, rows, &mut z.predicted);
+        // the output room `compress_to_vec_zlib` gives, half the input then doubled when
+        // under 30 bytes are left: miniz_oxide's blocks end where the room runs out, so the
+        // same room gives the same bytes
+        let mut room = (z.predicted.len() / 2).max(2);
+        let (mut input, mut written) = (&z.predicted[..], 0);
+        loop {
+            if z.deflated.len() < room {
+                z.deflated.resize(room, 0);
+            }
+            let (status, read, wrote) = compress(
+                &mut z.compressor,
+                input,
+                &mut z.deflated[written..room],
+                TDEFLFlush::Finish,
+            );
+            written += wrote;
+            input = &input[read..];
+            match status {
+                TDEFLStatus::Done => break,
+                TDEFLStatus::Okay if room - written < 30 => room *= 2,
+                TDEFLStatus::Okay => {}
+                other => panic!("deflate into memory failed: {other:?}"),
+            }
+        }
+        z.deflated[..written].to_vec()
+    })
 }
 
 /// The uncompressed bytes of one block: for each row, for each channel (sorted), the row's
@@ -238,31 +388,23 @@ fn raw_block(sorted: &[Channel], width: usize, rows: Range<usize>) -> Vec<u8> {
 /// Every sample is 4 bytes, so a sample's little-endian bytes b0 b1 b2 b3 land at fixed
 /// places — b0 b2 in the first half, b1 b3 in the second — and each difference is one
 /// between two known bytes of this sample or the one before: one pass over the samples,
-/// with no raw or split copy of the block.
-fn predicted_block(sorted: &[Channel], width: usize, rows: Range<usize>) -> Vec<u8> {
+/// with no raw or split copy of the block. `out` is resized to the block's bytes, and every
+/// byte of it written.
+fn predict_into(sorted: &[Channel], width: usize, rows: Range<usize>, out: &mut Vec<u8>) {
     let n = rows.len() * width * sorted.len();
-    let mut out = vec![0u8; 4 * n];
+    out.resize(4 * n, 0);
     if n == 0 {
-        return out;
+        return;
     }
     let (first, second) = out.split_at_mut(2 * n);
-    let d = |a: u32, b: u32| (a as u8).wrapping_sub(b as u8).wrapping_add(128);
-    let mut bits = Vec::with_capacity(width);
+    let mut gathered = Vec::with_capacity(width);
     let (mut j, mut prev, mut first_sample) = (0, 0u32, None);
     for y in rows {
         for c in sorted {
-            bits.clear();
-            c.extend_bits(&mut bits, y * width, width);
+            let bits = c.row_bits(y * width, width, &mut gathered);
             first_sample.get_or_insert(bits[0]);
-            let f = first[2 * j..2 * (j + width)].chunks_exact_mut(2);
-            let s = second[2 * j..2 * (j + width)].chunks_exact_mut(2);
-            let before = std::iter::once(prev).chain(bits.iter().copied());
-            for (((&v, p), f), s) in bits.iter().zip(before).zip(f).zip(s) {
-                f[0] = d(v, p >> 16);
-                f[1] = d(v >> 16, v);
-                s[0] = d(v >> 8, p >> 24);
-                s[1] = d(v >> 24, v >> 8);
-            }
+            let span = 2 * j..2 * (j + width);
+            predict_run(bits, prev, &mut first[span.clone()], &mut second[span]);
             prev = bits[width - 1];
             j += width;
         }
@@ -272,8 +414,46 @@ fn predicted_block(sorted: &[Channel], width: usize, rows: Range<usize>) -> Vec<
     // the last sample)
     let s0 = first_sample.expect("n > 0");
     first[0] = s0 as u8;
-    second[0] = d(s0 >> 8, prev >> 16);
+    second[0] = difference(s0 >> 8, prev >> 16);
+}
+
+/// [`predict_into`] a new vector.
+#[cfg(test)]
+fn predicted_block(sorted: &[Channel], width: usize, rows: Range<usize>) -> Vec<u8> {
+    let mut out = Vec::new();
+    predict_into(sorted, width, rows, &mut out);
     out
+}
+
+/// The predictor's difference of two bytes (the low 8 bits of `a` and `b`): `a − b + 128`,
+/// wrapping.
+#[inline(always)]
+fn difference(a: u32, b: u32) -> u8 {
+    (a as u8).wrapping_sub(b as u8).wrapping_add(128)
+}
+
+/// The predicted bytes of a run of samples that follows the sample `prev`: two bytes a
+/// sample in each half. Sample `k`'s pairs depend on samples `k` and `k − 1` only, so the
+/// loop over `k ≥ 1` has no carried state (it vectorizes).
+#[inline]
+fn predict_run(bits: &[u32], prev: u32, first: &mut [u8], second: &mut [u8]) {
+    let pair = |v: u32, p: u32| {
+        (
+            [difference(v, p >> 16), difference(v >> 16, v)],
+            [difference(v >> 8, p >> 24), difference(v >> 24, v >> 8)],
+        )
+    };
+    let (f, s) = pair(bits[0], prev);
+    first[..2].copy_from_slice(&f);
+    second[..2].copy_from_slice(&s);
+    let pairs = first[2..]
+        .chunks_exact_mut(2)
+        .zip(second[2..].chunks_exact_mut(2));
+    for ((f, s), (&v, &p)) in pairs.zip(bits[1..].iter().zip(&bits[..bits.len() - 1])) {
+        let (a, b) = pair(v, p);
+        f.copy_from_slice(&a);
+        s.copy_from_slice(&b);
+    }
 }
 
 #[cfg(test)]
@@ -361,7 +541,8 @@ mod tests {
     /// Every sample comes back bit for bit through an independent decoder (the `exr`
     /// crate's reader, zune-inflate), on sizes that leave a partial last block, a one-pixel
     /// image, smooth blocks (compressed) and noise blocks (stored raw), NaN and infinity
-    /// bit patterns included; the bytes are the same with one worker and with four.
+    /// bit patterns included, in ZIP and uncompressed; the bytes are the same with one
+    /// worker and with four.
     #[test]
     fn round_trip_any_size_and_content() {
         for (w, h) in [(1usize, 1usize), (7, 17), (33, 16), (64, 40)] {
@@ -397,38 +578,89 @@ mod tests {
                 .num_threads(4)
                 .build()
                 .unwrap();
-            let bytes = one.install(|| encode(w as u32, h as u32, &chans));
-            assert_eq!(bytes, four.install(|| encode(w as u32, h as u32, &chans)));
-            let layer = read_back(bytes);
-            assert_eq!((layer.size.width(), layer.size.height()), (w, h));
-            let names: Vec<String> = layer
-                .channel_data
-                .list
-                .iter()
-                .map(|c| c.name.to_string())
-                .collect();
-            assert_eq!(names, ["B", "G", "R", "Z", "id"]);
-            for c in &layer.channel_data.list {
-                match (&c.sample_data, c.name.to_string().as_str()) {
-                    (exr::image::FlatSamples::U32(v), "id") => assert_eq!(*v, ids),
-                    (exr::image::FlatSamples::F32(v), name) => {
-                        let want: Vec<u32> = match name {
-                            "Z" => specials.iter().map(|v| v.to_bits()).collect(),
-                            _ => {
-                                let k = ["R", "G", "B"].iter().position(|c| *c == name).unwrap();
-                                smooth
-                                    .iter()
-                                    .skip(k)
-                                    .step_by(3)
-                                    .map(|v| v.to_bits())
-                                    .collect()
-                            }
-                        };
-                        let got: Vec<u32> = v.iter().map(|v| v.to_bits()).collect();
-                        assert_eq!(got, want, "{name} at {w}x{h}");
-                    }
-                    _ => panic!("unexpected channel {}", c.name),
+            for compression in [ExrCompression::Zip, ExrCompression::None] {
+                let encode = || encode_with(w as u32, h as u32, &chans, compression);
+                let bytes = one.install(encode);
+                assert_eq!(bytes, four.install(encode));
+                check_read_back(bytes, (w, h), &smooth, &specials, &ids);
+            }
+        }
+    }
+
+    /// What [`round_trip_any_size_and_content`] reads back: the channels sorted, each
+    /// sample's bits.
+    fn check_read_back(
+        bytes: Vec<u8>,
+        (w, h): (usize, usize),
+        smooth: &[f32],
+        specials: &[f32],
+        ids: &[u32],
+    ) {
+        let layer = read_back(bytes);
+        assert_eq!((layer.size.width(), layer.size.height()), (w, h));
+        let names: Vec<String> = layer
+            .channel_data
+            .list
+            .iter()
+            .map(|c| c.name.to_string())
+            .collect();
+        assert_eq!(names, ["B", "G", "R", "Z", "id"]);
+        for c in &layer.channel_data.list {
+            match (&c.sample_data, c.name.to_string().as_str()) {
+                (exr::image::FlatSamples::U32(v), "id") => assert_eq!(*v, ids),
+                (exr::image::FlatSamples::F32(v), name) => {
+                    let want: Vec<u32> = match name {
+                        "Z" => specials.iter().map(|v| v.to_bits()).collect(),
+                        _ => {
+                            let k = ["R", "G", "B"].iter().position(|c| *c == name).unwrap();
+                            smooth
+                                .iter()
+                                .skip(k)
+                                .step_by(3)
+                                .map(|v| v.to_bits())
+                                .collect()
+                        }
+                    };
+                    let got: Vec<u32> = v.iter().map(|v| v.to_bits()).collect();
+                    assert_eq!(got, want, "{name} at {w}x{h}");
                 }
+                _ => panic!("unexpected channel {}", c.name),
+            }
+        }
+    }
+
+    /// The per-worker compressor and buffers change nothing: every block's bytes are
+    /// `compress_to_vec_zlib`'s, over blocks of different sizes and contents one after
+    /// another on the same thread (smooth, constant, noise, a short last block).
+    #[test]
+    fn zip_blocks_are_miniz_oxides_one_shot_bytes() {
+        let w = 4096usize;
+        let smooth: Vec<f32> = (0..w * 16 * 3).map(|i| (i as f32 * 0.003).sin()).collect();
+        let constant = vec![0.25f32; w * 16];
+        let ids = noise(w * 16, 5);
+        let files: [Vec<Channel>; 3] = [
+            ["R", "G", "B"]
+                .iter()
+                .enumerate()
+                .map(|(offset, name)| Channel {
+                    name,
+                    samples: Samples::F32 {
+                        data: &smooth,
+                        stride: 3,
+                        offset,
+                    },
+                })
+                .collect(),
+            vec![Channel::f32("Z", &constant)],
+            vec![Channel::u32("id", &ids)],
+        ];
+        for rows in [0..16, 0..3, 5..16, 0..16] {
+            for chans in &files {
+                let want = miniz_oxide::deflate::compress_to_vec_zlib(
+                    &predicted_block(chans, w, rows.clone()),
+                    DEFLATE_LEVEL,
+                );
+                assert_eq!(zip_block(chans, w, rows.clone()), want, "rows {rows:?}");
             }
         }
     }
@@ -440,7 +672,7 @@ mod tests {
         let (w, h) = (50usize, 16usize);
         let ids = noise(w * h, 3);
         let chans = [Channel::u32("id", &ids)];
-        let block = compress_block(&chans, w, 0..h);
+        let block = compress_block(&chans, w, 0..h, ExrCompression::Zip);
         assert_eq!(block.len(), 4 * w * h);
         assert_eq!(block, raw_block(&chans, w, 0..h));
         assert_eq!(block[..4], ids[0].to_le_bytes());
