@@ -4,7 +4,8 @@
 //! - **exr crate**: how refshade wrote them before — the `exr` crate's ZIP16 writer (deflate
 //!   level 4, its own block compressor threads), one file after another;
 //! - **refshade**: `image::openexr` — OpenEXR's ZIP16 blocks formed straight from the
-//!   samples and deflated at level 1 on every worker, every file at once.
+//!   samples and deflated at level 1 on every worker, every file at once;
+//! - **uncompressed**: the same writer with `--exr-compression none`.
 //!
 //! Both encode into memory (the disk is not measured here; `write_s` in a render's JSON
 //! includes it). After the criterion runs the medians of five alternating runs are printed
@@ -17,7 +18,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use exr::prelude as x;
 use exr::prelude::WritableImage;
 use rayon::prelude::*;
-use refshade::image::{Aovs, Image, io};
+use refshade::image::{Aovs, Image, io, openexr};
 use refshade::raycast::{self, RayCastOptions};
 use refshade::scene::Scene;
 
@@ -84,6 +85,19 @@ fn new_files(beauty: &Image, a: &Aovs) -> usize {
     b.len() + aovs.par_iter().map(|(_, f)| f.len()).sum::<usize>()
 }
 
+/// Every file uncompressed (`--exr-compression none`), all at once.
+fn uncompressed_files(beauty: &Image, a: &Aovs) -> usize {
+    let (w, h) = (beauty.width, beauty.height);
+    let none = |channels: &[io::Channel]| {
+        openexr::encode_with(w, h, channels, io::ExrCompression::None).len()
+    };
+    let b = none(&io::rgb_channels(beauty));
+    b + io::aov_channels(a)
+        .par_iter()
+        .map(|(_, channels)| none(channels))
+        .sum::<usize>()
+}
+
 fn bench(c: &mut Criterion) {
     let mut scene = Scene::default_scene();
     (scene.render.width, scene.render.height) = (4096, 3072);
@@ -103,11 +117,14 @@ fn bench(c: &mut Criterion) {
     g.bench_function("refshade (level 1, all at once)", |b| {
         b.iter(|| black_box(new_files(&frame.image, aovs)))
     });
+    g.bench_function("refshade --exr-compression none", |b| {
+        b.iter(|| black_box(uncompressed_files(&frame.image, aovs)))
+    });
     g.finish();
 
     // side by side: five alternating runs each, medians
-    let (mut old, mut new) = (Vec::new(), Vec::new());
-    let (mut old_bytes, mut new_bytes) = (0, 0);
+    let (mut old, mut new, mut none) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut old_bytes, mut new_bytes, mut none_bytes) = (0, 0, 0);
     for _ in 0..5 {
         let t = Instant::now();
         old_bytes = black_box(old_files(&frame.image, aovs));
@@ -115,19 +132,26 @@ fn bench(c: &mut Criterion) {
         let t = Instant::now();
         new_bytes = black_box(new_files(&frame.image, aovs));
         new.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        none_bytes = black_box(uncompressed_files(&frame.image, aovs));
+        none.push(t.elapsed().as_secs_f64());
     }
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    let (mo, mn) = (median(&mut old), median(&mut new));
+    let (mo, mn, mu) = (median(&mut old), median(&mut new), median(&mut none));
     println!(
         "write, medians of 5 alternating runs: exr crate {mo:.3} s ({:.1} MB), refshade {mn:.3} s \
-         ({:.1} MB): {:.2}× the time, {:.2}× the bytes",
+         ({:.1} MB): {:.2}× the time, {:.2}× the bytes; uncompressed {mu:.3} s ({:.1} MB): \
+         {:.2}× the time of refshade's ZIP, {:.2}× its bytes",
         old_bytes as f64 / 1e6,
         new_bytes as f64 / 1e6,
         mn / mo,
-        new_bytes as f64 / old_bytes as f64
+        new_bytes as f64 / old_bytes as f64,
+        none_bytes as f64 / 1e6,
+        mu / mn,
+        none_bytes as f64 / new_bytes as f64
     );
 }
 

@@ -29,7 +29,7 @@ use rayon::prelude::*;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum ExrCompression {
     /// OpenEXR's ZIP: blocks of 16 scan lines, the predictor below, then zlib at deflate
-    /// level 1. The smaller files, by 2–190× on a frame's AOVs.
+    /// level 1. The smaller files: 2–216× smaller than `None` on a frame's files.
     #[default]
     Zip,
     /// No compression: blocks of one scan line, the samples as they are. The fastest to
@@ -304,8 +304,8 @@ fn compress_block(
 }
 
 /// What a worker keeps between ZIP blocks, so that a block allocates only its own result:
-/// the predicted bytes, the deflate output, and the compressor (its ≈ 200 KB of tables are
-/// cleared by `reset`, which leaves it as new).
+/// the predicted bytes, the deflate output, and the compressor (its ≈ 300 KB of tables and
+/// buffers are cleared by `reset`, which leaves it as new).
 struct ZipScratch {
     predicted: Vec<u8>,
     deflated: Vec<u8>,
@@ -313,8 +313,8 @@ struct ZipScratch {
 }
 
 thread_local! {
-    // boxed: the compressor holds ≈ 150 KB of buffers inline, too large for the static TLS
-    // block of a library loaded at run time (the Python module)
+    // boxed: the compressor holds a 64 KB buffer inline, too large for the static TLS block
+    // of a library loaded at run time (the Python module)
     static ZIP_SCRATCH: std::cell::RefCell<Option<Box<ZipScratch>>> =
         const { std::cell::RefCell::new(None) };
 }
