@@ -20,6 +20,6 @@ def test_the_tutorials_examples_run(tmp_path):
     out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
-    for f in ("ref.png", "ref.exr", "aov/specular.exr", "built.toml", "built-meshes/array0.obj",
-              "profile.png"):
+    for f in ("ref.png", "ref.exr", "ref-raw.exr", "aov/specular.exr", "built.toml",
+              "built-meshes/array0.obj", "profile.png"):
         assert (tmp_path / f).exists(), f
