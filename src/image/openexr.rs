@@ -28,12 +28,13 @@ use rayon::prelude::*;
 /// alternating byte pairs that it cannot shorten (measured there too).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum ExrCompression {
-    /// OpenEXR's ZIP: blocks of 16 scan lines, the predictor below, then zlib at deflate
-    /// level 1. The smaller files: 2–216× smaller than `None` on a frame's files.
+    /// OpenEXR's ZIP: blocks of 16 scan lines, OpenEXR's byte predictor, then zlib at
+    /// deflate level 1; the smaller files (2–216× smaller than none, file by file, on a
+    /// 4096×3072 frame's beauty and AOVs).
     #[default]
     Zip,
-    /// No compression: blocks of one scan line, the samples as they are. The fastest to
-    /// encode; 4 bytes a sample on disk.
+    /// No compression: blocks of one scan line, 4 bytes a sample; the fastest to write and
+    /// to read.
     None,
 }
 
