@@ -109,27 +109,6 @@ impl<'a> Channel<'a> {
         }
     }
 
-    /// Appends the bit patterns of samples `start .. start + count`.
-    fn extend_bits(&self, out: &mut Vec<u32>, start: usize, count: usize) {
-        match self.samples {
-            Samples::F32 {
-                data,
-                stride: 1,
-                offset,
-            } => out.extend(data[start + offset..][..count].iter().map(|v| v.to_bits())),
-            Samples::F32 {
-                data,
-                stride,
-                offset,
-            } => out.extend(
-                data[start * stride..][..count * stride]
-                    .chunks_exact(stride)
-                    .map(|c| c[offset].to_bits()),
-            ),
-            Samples::U32(data) => out.extend_from_slice(&data[start..start + count]),
-        }
-    }
-
     /// The bit patterns of samples `start .. start + count`: the channel's own memory where
     /// its samples are contiguous, else gathered into `gathered`.
     fn row_bits<'b>(&'b self, start: usize, count: usize, gathered: &'b mut Vec<u32>) -> &'b [u32] {
@@ -142,20 +121,15 @@ impl<'a> Channel<'a> {
             Samples::U32(data) => &data[start..start + count],
             Samples::F32 {
                 data,
-                stride: 3,
+                stride,
                 offset,
             } => {
-                // an RGB image's channel: whole pixels, so the stride is a constant
-                let (pixels, _) = data[3 * start..][..3 * count].as_chunks::<3>();
-                gathered.resize(count, 0);
-                for (g, p) in gathered.iter_mut().zip(pixels) {
-                    *g = p[offset].to_bits();
-                }
-                gathered
-            }
-            Samples::F32 { .. } => {
                 gathered.clear();
-                self.extend_bits(gathered, start, count);
+                gathered.extend(
+                    data[start * stride..][..count * stride]
+                        .chunks_exact(stride)
+                        .map(|c| c[offset].to_bits()),
+                );
                 gathered
             }
         }
@@ -372,12 +346,11 @@ fn zip_block(sorted: &[Channel], width: usize, rows: Range<usize>) -> Vec<u8> {
 /// The uncompressed bytes of one block: for each row, for each channel (sorted), the row's
 /// samples in little-endian order.
 fn raw_block(sorted: &[Channel], width: usize, rows: Range<usize>) -> Vec<u8> {
-    let mut bits = Vec::with_capacity(width);
+    let mut gathered = Vec::with_capacity(width);
     let mut raw = Vec::with_capacity(rows.len() * width * 4 * sorted.len());
     for y in rows {
         for c in sorted {
-            bits.clear();
-            c.extend_bits(&mut bits, y * width, width);
+            let bits = c.row_bits(y * width, width, &mut gathered);
             raw.extend(bits.iter().flat_map(|v| v.to_le_bytes()));
         }
     }
