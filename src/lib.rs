@@ -29,6 +29,7 @@ pub mod geometry;
 pub mod golden;
 pub mod gpu;
 pub mod image;
+pub mod inputs;
 pub mod math;
 pub mod metrics;
 pub mod progress;

@@ -55,6 +55,8 @@ pub struct Document {
     pub sha256: String,
     /// Non-fatal problems (extensions used but not read, primitives skipped, …).
     pub warnings: Vec<String>,
+    /// The files read: the glTF file, then each external buffer.
+    pub inputs: crate::inputs::Inputs,
 }
 
 /// One primitive's triangles in the mesh's space.
@@ -87,8 +89,8 @@ impl Document {
             line: None,
             message,
         };
-        let bytes =
-            std::fs::read(path).map_err(|e| err("", format!("cannot read the glTF file: {e}")))?;
+        let (bytes, read) = crate::inputs::read(path)
+            .map_err(|e| err("", format!("cannot read the glTF file: {e}")))?;
         let parsed = gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| match e {
             gltf::Error::Deserialize(j) => GltfError {
                 line: Some(j.line()),
@@ -96,7 +98,9 @@ impl Document {
             },
             e => err("", format!("not a glTF file: {e}")),
         })?;
-        let sha256 = crate::scene::load::sha256_hex(&bytes);
+        let sha256 = read.sha256.clone();
+        let mut inputs = crate::inputs::Inputs::default();
+        inputs.push(read);
         let gltf::Gltf { document, blob } = parsed;
         let mut warnings = Vec::new();
         validate(&document, path)?;
@@ -104,7 +108,7 @@ impl Document {
         let dir = path.parent().unwrap_or(Path::new(""));
         let buffers = document
             .buffers()
-            .map(|b| buffer(&b, blob.as_deref(), dir, path))
+            .map(|b| buffer(&b, blob.as_deref(), dir, path, &mut inputs))
             .collect::<R<Vec<_>>>()?;
         Ok(Document {
             path: path.to_path_buf(),
@@ -112,6 +116,7 @@ impl Document {
             buffers,
             sha256,
             warnings,
+            inputs,
         })
     }
 
@@ -613,7 +618,13 @@ fn extensions(doc: &gltf::Document, path: &Path, warnings: &mut Vec<String>) -> 
 
 /// A buffer's bytes: the GLB chunk, a `data:` URI or a file beside the glTF (percent-
 /// decoded), at least `byteLength` long.
-fn buffer(b: &gltf::Buffer, blob: Option<&[u8]>, dir: &Path, path: &Path) -> R<Vec<u8>> {
+fn buffer(
+    b: &gltf::Buffer,
+    blob: Option<&[u8]>,
+    dir: &Path,
+    path: &Path,
+    inputs: &mut crate::inputs::Inputs,
+) -> R<Vec<u8>> {
     let ptr = format!("/buffers/{}", b.index());
     let err = |p: String, message: String| GltfError {
         path: path.to_path_buf(),
@@ -644,12 +655,14 @@ fn buffer(b: &gltf::Buffer, blob: Option<&[u8]>, dir: &Path, path: &Path) -> R<V
         }
         gltf::buffer::Source::Uri(uri) => {
             let file = dir.join(percent_decode(uri));
-            std::fs::read(&file).map_err(|e| {
+            let (bytes, read) = crate::inputs::read(&file).map_err(|e| {
                 err(
                     format!("{ptr}/uri"),
                     format!("cannot read {}: {e}", file.display()),
                 )
-            })?
+            })?;
+            inputs.push(read);
+            bytes
         }
     };
     if data.len() < b.length() {

@@ -33,6 +33,8 @@ pub struct ObjData {
     pub materials: Vec<Option<MtlMaterial>>,
     /// Non-fatal problems (a missing MTL, an unknown material name).
     pub warnings: Vec<String>,
+    /// The files read: the OBJ (by [`load`]) and each `mtllib` target that was there.
+    pub inputs: crate::inputs::Inputs,
 }
 
 /// Why an OBJ could not be read.
@@ -49,12 +51,18 @@ pub struct ObjError {
 
 /// Reads an OBJ (and its MTL) with polygons split as fans `(0, k, k+1)`.
 pub fn load(path: &Path) -> Result<ObjData, ObjError> {
-    let bytes = std::fs::read(path).map_err(|e| ObjError {
-        path: path.to_owned(),
-        line: None,
-        message: format!("cannot read the OBJ file: {e}"),
-    })?;
-    parse(&bytes, path)
+    let (data, read) =
+        crate::inputs::read_then(path, |bytes| parse(bytes, path)).map_err(|e| ObjError {
+            path: path.to_owned(),
+            line: None,
+            message: format!("cannot read the OBJ file: {e}"),
+        })?;
+    let mut data = data?;
+    let mut inputs = crate::inputs::Inputs::default();
+    inputs.push(read);
+    inputs.extend(std::mem::take(&mut data.inputs));
+    data.inputs = inputs;
+    Ok(data)
 }
 
 /// [`load`] of an OBJ already in memory, as if read from `path` (which names it in errors
@@ -86,17 +94,25 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let mut warnings = Vec::new();
     let mut reader = std::io::Cursor::new(text.as_bytes());
-    let (models, mtl) = tobj::load_obj_buf(&mut reader, &opts, |p| tobj::load_mtl(dir.join(p)))
-        .map_err(|e| {
-            let line = find_bad_line(&text);
-            err(
-                line.as_ref().map(|(l, _)| *l),
-                match line {
-                    Some((_, why)) => format!("{e}: {why}"),
-                    None => e.to_string(),
-                },
-            )
-        })?;
+    // the MTL read through the record, so that the files hashed are the ones `mtllib` names
+    let mtl_read = std::cell::RefCell::new(crate::inputs::Inputs::default());
+    let load_mtl = |p: &Path| match crate::inputs::read(&dir.join(p)) {
+        Ok((bytes, file)) => {
+            mtl_read.borrow_mut().push(file);
+            tobj::load_mtl_buf(&mut std::io::Cursor::new(bytes))
+        }
+        Err(_) => Err(tobj::LoadError::OpenFileFailed),
+    };
+    let (models, mtl) = tobj::load_obj_buf(&mut reader, &opts, load_mtl).map_err(|e| {
+        let line = find_bad_line(&text);
+        err(
+            line.as_ref().map(|(l, _)| *l),
+            match line {
+                Some((_, why)) => format!("{e}: {why}"),
+                None => e.to_string(),
+            },
+        )
+    })?;
     let mtl = match mtl {
         Ok(m) => m,
         Err(e) => {
@@ -137,6 +153,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
         return Err(err(None, "the OBJ has no faces (an empty mesh)".into()));
     }
     data.warnings = warnings;
+    data.inputs = mtl_read.into_inner();
     Ok(data)
 }
 

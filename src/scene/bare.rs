@@ -57,6 +57,7 @@ impl Scene {
             message: e.message,
         })?;
         let object = object_toml(&abs, data.mesh.normals.is_some());
+        let data_inputs = data.inputs;
         let mut meshes = super::load::MeshMap::new();
         meshes.insert(
             abs.display().to_string(),
@@ -89,7 +90,8 @@ impl Scene {
         scene.lights = settings.lights;
         scene.ambient = settings.ambient;
         scene.path = Some(path.to_path_buf());
-        scene.content_hash = super::load::sha256_hex(text.as_bytes());
+        scene.content_hash = crate::inputs::sha256_hex(text.as_bytes());
+        scene.inputs = data_inputs;
         scene.generated = Some(text);
         Ok(scene)
     }

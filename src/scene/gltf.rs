@@ -89,6 +89,8 @@ pub struct Conversion {
     pub aspect: Option<f64>,
     /// SHA-256 of the glTF file (the `.gltf`'s JSON or the `.glb`), lower-case hex.
     pub sha256: String,
+    /// The files read (the glTF file and its external buffers).
+    pub inputs: crate::inputs::Inputs,
 }
 
 fn scene_error(e: GltfError) -> SceneError {
@@ -115,6 +117,7 @@ impl Scene {
         let dir = path.parent().unwrap_or(Path::new(""));
         let mut scene = Scene::parse_with_meshes(&c.toml, &display, dir, &c.meshes)?;
         scene.content_hash = c.sha256;
+        scene.inputs = c.inputs;
         scene.path = Some(path.to_path_buf());
         scene.warnings.splice(0..0, c.warnings);
         scene.camera_aspect = c.aspect;
@@ -189,6 +192,7 @@ pub fn convert(path: &Path, camera: &CameraChoice, prefix: &str) -> Result<Conve
         warnings: doc.warnings,
         aspect,
         sha256: doc.sha256,
+        inputs: doc.inputs,
     })
 }
 
@@ -821,6 +825,7 @@ pub fn mesh_object(
         SourceMesh,
         Vec<crate::geometry::obj::MtlMaterial>,
         Vec<String>,
+        crate::inputs::Inputs,
     ),
     GltfError,
 > {
@@ -918,7 +923,7 @@ pub fn mesh_object(
         }
     }
     out.normals = normals.filter(|n| n.len() == out.positions.len());
-    Ok((out, materials, warnings))
+    Ok((out, materials, warnings, doc.inputs))
 }
 
 /// Every node below `node` (children, their children, …).

@@ -3,7 +3,6 @@
 use std::path::{Path, PathBuf};
 
 use glam::DVec3;
-use sha2::{Digest, Sha256};
 use toml::Spanned;
 
 use super::file::{self, LightKind, S, ShapeKind};
@@ -41,6 +40,8 @@ struct Ctx<'a> {
     dir: PathBuf,
     /// Meshes already in memory, by the `mesh` string that names them (a glTF scene's).
     meshes: Option<&'a MeshMap>,
+    /// The files the objects' loaders read.
+    inputs: std::cell::RefCell<crate::inputs::Inputs>,
 }
 
 /// Meshes in memory for [`Scene::parse_with_meshes`]: an object whose `mesh` is a key takes
@@ -90,7 +91,7 @@ impl Scene {
     /// Loads and validates a scene file (paths inside it are relative to it).
     pub fn load(path: &Path) -> R<Scene> {
         let display = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| SceneError {
+        let (bytes, read) = crate::inputs::read(path).map_err(|e| SceneError {
             file: display.clone(),
             line: None,
             field: None,
@@ -108,6 +109,7 @@ impl Scene {
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut scene = Scene::parse(&text, &display, &dir)?;
         scene.path = Some(path.to_path_buf());
+        scene.inputs = with_scene_file(read, std::mem::take(&mut scene.inputs));
         Ok(scene)
     }
 
@@ -132,15 +134,25 @@ impl Scene {
     /// the scene has no object from a file or more than one.
     pub fn load_with_mesh(path: &Path, mesh: &Path) -> R<Scene> {
         let display = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        let (bytes, read) = crate::inputs::read(path).map_err(|e| SceneError {
             file: display.clone(),
             line: None,
             field: None,
             message: format!("cannot read the scene file: {e}"),
         })?;
+        let text = String::from_utf8(bytes).map_err(|e| SceneError {
+            file: display.clone(),
+            line: None,
+            field: None,
+            message: format!(
+                "not UTF-8 text (byte {}): is this a scene file?",
+                e.utf8_error().valid_up_to()
+            ),
+        })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut scene = Scene::parse_with(&text, &display, &dir, Some(mesh))?;
         scene.path = Some(path.to_path_buf());
+        scene.inputs = with_scene_file(read, std::mem::take(&mut scene.inputs));
         Ok(scene)
     }
 
@@ -166,6 +178,7 @@ impl Scene {
             text,
             dir: dir.to_path_buf(),
             meshes,
+            inputs: Default::default(),
         };
         let mut f: file::SceneFile = toml::from_str(text).map_err(|e| {
             let span = e.span();
@@ -241,6 +254,7 @@ impl Scene {
             path: None,
             display_name: name.to_string(),
             content_hash: sha256_hex(text.as_bytes()),
+            inputs: cx.inputs.into_inner(),
             render,
             camera,
             ambient,
@@ -258,13 +272,17 @@ fn g<T: Copy>(v: &S<T>) -> Option<T> {
     v.as_ref().map(|s| *s.get_ref())
 }
 
-/// SHA-256 of `bytes`, hex.
-pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
-}
+use crate::inputs::sha256_hex;
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+/// The scene file's record first, then what its objects' loaders read.
+fn with_scene_file(
+    file: crate::inputs::InputFile,
+    rest: crate::inputs::Inputs,
+) -> crate::inputs::Inputs {
+    let mut all = crate::inputs::Inputs::default();
+    all.push(file);
+    all.extend(rest);
+    all
 }
 
 /// The dotted key whose value starts at `offset` (for serde's type errors, which give the
@@ -762,18 +780,20 @@ fn gltf_mesh_source(
         (None, Some(k)) => MeshPick::Mesh(*k.get_ref() as usize),
         (None, None) => MeshPick::Scene,
     };
-    let (mesh, materials, w) = super::gltf::mesh_object(&path, &pick).map_err(|e| SceneError {
-        file: e.path.display().to_string(),
-        line: e.line,
-        field: (!e.pointer.is_empty()).then_some(e.pointer.clone()),
-        message: format!(
-            "{} (mesh of object[{i}].mesh in {}, line {})",
-            e.message,
-            cx.file,
-            cx.line_of(m.span().start)
-        ),
-    })?;
+    let (mesh, materials, w, read) =
+        super::gltf::mesh_object(&path, &pick).map_err(|e| SceneError {
+            file: e.path.display().to_string(),
+            line: e.line,
+            field: (!e.pointer.is_empty()).then_some(e.pointer.clone()),
+            message: format!(
+                "{} (mesh of object[{i}].mesh in {}, line {})",
+                e.message,
+                cx.file,
+                cx.line_of(m.span().start)
+            ),
+        })?;
     warnings.extend(w);
+    cx.inputs.borrow_mut().extend(read);
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -840,6 +860,7 @@ fn mesh_source(
         ),
     })?;
     warnings.extend(data.warnings.iter().cloned());
+    cx.inputs.borrow_mut().extend(data.inputs);
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

@@ -194,6 +194,9 @@ pub struct Scene {
     pub display_name: String,
     /// SHA-256 of the scene file's bytes, hex.
     pub content_hash: String,
+    /// Every file the load read (the scene file, meshes, `mtllib` targets, glTF buffers),
+    /// as the loaders recorded them.
+    pub inputs: crate::inputs::Inputs,
     /// `[render]`.
     pub render: RenderSettings,
     /// `[camera]`.

@@ -1,0 +1,136 @@
+//! The files a scene's render reads, recorded by the loaders as they read them.
+//!
+//! Every loader (the scene file, OBJ and its `mtllib` targets, glTF and its external
+//! buffers) opens its files through [`read`] or [`read_then`], and the scene keeps the
+//! records ([`Inputs`]): the path it opened and the SHA-256 of the bytes it read. That list,
+//! not a second guess of what a scene might read, is what a reference folder's manifest
+//! hashes (`refshade references`), so an edited material or buffer is seen as a change.
+//! It sits below `scene` and `geometry`, which both use it.
+
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+/// SHA-256 of `bytes`, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
+/// Bytes as lower-case hex.
+pub fn hex(bytes: &[u8]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(bytes.len() * 2);
+    for b in bytes {
+        let _ = write!(s, "{b:02x}");
+    }
+    s
+}
+
+/// One file read: the path as the loader opened it, and SHA-256 of the bytes read.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct InputFile {
+    /// The path opened (as the loader resolved it: relative to the working directory, or
+    /// absolute).
+    pub path: PathBuf,
+    /// SHA-256 of the bytes, lower-case hex.
+    pub sha256: String,
+}
+
+/// The files a load read, in the order first read (each path once).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Inputs {
+    files: Vec<InputFile>,
+}
+
+impl Inputs {
+    /// Records a file read (a path already recorded is kept once, with its first hash).
+    pub fn push(&mut self, f: InputFile) {
+        if !self.files.iter().any(|g| g.path == f.path) {
+            self.files.push(f);
+        }
+    }
+
+    /// Records every file of `other`.
+    pub fn extend(&mut self, other: Inputs) {
+        for f in other.files {
+            self.push(f);
+        }
+    }
+
+    /// The files, in the order first read.
+    pub fn files(&self) -> &[InputFile] {
+        &self.files
+    }
+
+    /// No file read (the built-in scene, a scene parsed from text).
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty()
+    }
+}
+
+/// Reads `path` whole: its bytes and the record of them.
+pub fn read(path: &Path) -> std::io::Result<(Vec<u8>, InputFile)> {
+    let bytes = std::fs::read(path)?;
+    let file = InputFile {
+        path: path.to_path_buf(),
+        sha256: sha256_hex(&bytes),
+    };
+    Ok((bytes, file))
+}
+
+/// Reads `path` whole and runs `f` on its bytes while they are hashed on another worker
+/// (a 233 MB OBJ hashes in about the time its parse takes on one core, so the record
+/// costs nothing on two): `f`'s result and the record.
+pub fn read_then<T: Send>(
+    path: &Path,
+    f: impl FnOnce(&[u8]) -> T + Send,
+) -> std::io::Result<(T, InputFile)> {
+    let bytes = std::fs::read(path)?;
+    let (sha256, out) = rayon::join(|| sha256_hex(&bytes), || f(&bytes));
+    Ok((
+        out,
+        InputFile {
+            path: path.to_path_buf(),
+            sha256,
+        },
+    ))
+}
+
+/// SHA-256 of a file's bytes now (`None`: it does not exist), to see whether a recorded
+/// input changed.
+pub fn file_sha256(path: &Path) -> std::io::Result<Option<String>> {
+    match std::fs::read(path) {
+        Ok(b) => Ok(Some(sha256_hex(&b))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_hash_is_sha256_and_a_path_is_recorded_once() {
+        // FIPS 180-2's test vector for "abc"
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("x.obj");
+        std::fs::write(&p, b"abc").unwrap();
+        let (n, f) = read_then(&p, |b| b.len()).unwrap();
+        assert_eq!(n, 3);
+        assert_eq!(f.sha256, sha256_hex(b"abc"));
+        assert_eq!(read(&p).unwrap().1, f);
+        let mut i = Inputs::default();
+        i.push(f.clone());
+        i.push(InputFile {
+            sha256: "other".into(),
+            ..f.clone()
+        });
+        assert_eq!(i.files(), [f]);
+        assert_eq!(file_sha256(&d.path().join("none")).unwrap(), None);
+    }
+}
