@@ -75,8 +75,10 @@ fn references_render_a_suite_and_skip_what_did_not_change() {
         ] {
             assert!(dir.join(f).is_file(), "{name}/{f}");
         }
+        // the scene file first among the inputs, by its path from the manifest's folder
+        assert_eq!(e["inputs"][0]["path"], format!("../suite/{name}.toml"));
         assert_eq!(
-            e["scene_sha256"],
+            e["inputs"][0]["sha256"],
             sha256(&d.join(format!("suite/{name}.toml")))
         );
         for f in e["files"].as_array().unwrap() {
@@ -147,6 +149,12 @@ fn references_render_a_suite_and_skip_what_did_not_change() {
         m["scenes"].as_object().unwrap().keys().collect::<Vec<_>>(),
         ["a"]
     );
+    // and the manifest says the run did not finish, and why
+    assert_eq!(m["complete"], false);
+    assert!(
+        m["failed"]["bad"].as_str().unwrap().contains("width"),
+        "{m}"
+    );
 }
 
 #[test]
@@ -181,7 +189,7 @@ fn shards_split_the_suite_and_merge_into_the_whole_manifest() {
     names.sort();
     let all: Vec<String> = (0..8).map(|i| format!("s{i}")).collect();
     assert_eq!(names, all, "every scene in exactly one shard");
-    // the shards' folders copied into one: verify reads them combined; --merge writes the
+    // the shards' folders copied into one: verify refuses them unmerged; --merge writes the
     // whole manifest, equal to the unsharded run's
     std::fs::create_dir(d.join("merged")).unwrap();
     for k in 1..=3 {
@@ -194,9 +202,12 @@ fn shards_split_the_suite_and_merge_into_the_whole_manifest() {
         assert!(o.success());
     }
     let o = refshade(d, &["verify", "merged", "merged"]);
+    assert_eq!(o.status.code(), Some(2), "unmerged shards");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("merge them first"));
+    ok(&refshade(d, &["references", "--merge", "-o", "merged"]));
+    let o = refshade(d, &["verify", "merged", "merged"]);
     assert_eq!(o.status.code(), Some(1), "no renders: every scene missing");
     assert!(String::from_utf8_lossy(&o.stdout).contains("0 of 8 scenes pass"));
-    ok(&refshade(d, &["references", "--merge", "-o", "merged"]));
     let (mut a, mut b) = (
         json(&d.join("merged/manifest.json")),
         json(&d.join("whole/manifest.json")),
@@ -221,7 +232,9 @@ fn shards_split_the_suite_and_merge_into_the_whole_manifest() {
     }
     let o = refshade(d, &["references", "--merge", "-o", "two"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("missing shard manifests: 2/3"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("shard 2/3 is missing"), "{err}");
+    assert!(err.contains("--shard 2/3"), "the command to run it: {err}");
     assert!(!d.join("two/manifest.json").exists());
 }
 
@@ -283,7 +296,7 @@ fn manifest_is_valid(dir: &Path) -> usize {
 
 #[test]
 fn an_interrupted_or_killed_run_leaves_a_valid_manifest_of_the_scenes_done() {
-    for signal in ["-INT", "-KILL"] {
+    for signal in ["-INT", "-TERM", "-KILL"] {
         let d = tempfile::tempdir().unwrap();
         let d = d.path();
         let mut child = slow_suite(d);
@@ -294,15 +307,23 @@ fn an_interrupted_or_killed_run_leaves_a_valid_manifest_of_the_scenes_done() {
             .unwrap();
         assert!(sent.success());
         let status = child.wait().unwrap();
-        if signal == "-INT" {
-            assert_eq!(
-                status.code(),
-                Some(130),
-                "the exit code of an interrupted run"
-            );
+        match signal {
+            "-INT" => assert_eq!(status.code(), Some(130), "an interrupted run"),
+            "-TERM" => assert_eq!(status.code(), Some(143), "a terminated run"),
+            _ => {}
         }
         let done = manifest_is_valid(&d.join("refs"));
         assert!((1..16).contains(&done), "{signal}: {done} scenes");
+        // not finished, and verify refuses it as such, naming the command that finishes it
+        assert_eq!(json(&d.join("refs/manifest.json"))["complete"], false);
+        std::fs::create_dir(d.join("renders")).unwrap();
+        let o = refshade(d, &["verify", "renders", "refs"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{signal}: {err}");
+        assert!(
+            err.contains("incomplete") && err.contains("refshade references slow -o refs"),
+            "{err}"
+        );
         // and a new run renders only the rest
         let o = refshade(d, &["references", "slow", "-o", "refs"]);
         let err = ok(&o);
@@ -399,14 +420,14 @@ fn verify_writes_junit_json_and_a_page_failures_first() {
         "{stdout}"
     );
     assert!(
-        stdout.contains("MISSING  c") && stdout.contains("EXTRA    stray.png"),
+        stdout.contains("MISSING  c") && stdout.contains("UNMATCHED stray.png"),
         "{stdout}"
     );
     let v = json(&d.join("out/verify.json"));
     assert_eq!(v["summary"]["pass"], 1);
     assert_eq!(v["summary"]["fail"], 1);
     assert_eq!(v["summary"]["missing"], 1);
-    assert_eq!(v["extra"][0], "stray.png");
+    assert_eq!(v["unmatched"][0]["file"], "stray.png");
     let scenes = v["scenes"].as_array().unwrap();
     let (a, b) = (&scenes[0], &scenes[1]);
     // a: [all]'s FLIP and the command line's band threshold; b: its own FLIP, and the

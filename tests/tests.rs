@@ -18,6 +18,8 @@ mod extremes;
 mod gltf;
 /// `refshade references` and `verify`: the golden-image workflow end to end.
 mod golden;
+/// The golden-image workflow's trust: inputs, names, patterns, shards, the default gate.
+mod golden_trust;
 /// The GPU path: WGSL against Rust, the frame against the reference and `raster`.
 mod gpu;
 /// Normals under transforms.

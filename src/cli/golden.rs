@@ -4,22 +4,23 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
-use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 
 use super::compare::{MeasureArgs, ReadArgs};
-use crate::golden::tolerances::{self, Thresholds, Tolerances};
-use crate::golden::{self, Entry, InputHash, Manifest, Shard, Status, Verdict};
+use crate::golden::renders::Pattern;
+use crate::golden::tolerances::{Thresholds, Tolerances};
+use crate::golden::{self, Entry, Manifest, Shard, Status, Verdict};
 use crate::image::io::{self, OutputSet};
-use crate::metrics::named::{self, Needs};
+use crate::metrics::named::Needs;
 
 #[derive(Args, Debug)]
 pub(super) struct ReferencesArgs {
     /// Scene files, or folders searched for *.toml (recursively). A scene's name is its
-    /// file's stem: two with one stem are an error.
+    /// path below the folder given, without the extension (`lights/spot`), or a file's
+    /// stem: two with one name are an error.
     scenes: Vec<PathBuf>,
     /// The reference folder (created if missing).
     #[arg(short, long)]
@@ -32,69 +33,17 @@ pub(super) struct ReferencesArgs {
     #[arg(long, value_name = "K/N")]
     shard: Option<Shard>,
     /// Combine the folder's shard manifests into manifest.json (no scenes: nothing is
-    /// rendered).
-    #[arg(long, conflicts_with_all = ["shard", "force"])]
+    /// rendered). Refused, naming the scenes and the command to run again, when a shard is
+    /// missing, failed or did not finish.
+    #[arg(long, conflicts_with_all = ["shard", "force", "prune"])]
     merge: bool,
+    /// Remove the references (and manifest entries) of scenes no longer in the suite;
+    /// without it they are listed and kept.
+    #[arg(long)]
+    prune: bool,
     /// Worker threads (default: all cores). The images do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
-}
-
-/// The scene files named (folders searched for `*.toml`, sorted).
-fn scene_files(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for a in args {
-        if a.is_dir() {
-            let mut stack = vec![a.clone()];
-            let mut found = Vec::new();
-            while let Some(d) = stack.pop() {
-                let rd = std::fs::read_dir(&d)
-                    .with_context(|| format!("{}: cannot read the folder", d.display()))?;
-                for e in rd {
-                    let p = e?.path();
-                    if p.is_dir() {
-                        stack.push(p);
-                    } else if p.extension().is_some_and(|e| e == "toml") {
-                        found.push(p);
-                    }
-                }
-            }
-            found.sort();
-            out.extend(found);
-        } else if a.is_file() {
-            out.push(a.clone());
-        } else {
-            bail!("{}: no such scene file or folder", a.display());
-        }
-    }
-    Ok(out)
-}
-
-/// The hashes of the files a scene reads besides itself.
-fn input_hashes(scene: &crate::scene::Scene) -> Result<Vec<InputHash>> {
-    super::inputs_of(scene)
-        .into_iter()
-        .filter(|p| Some(p) != scene.path.as_ref())
-        .map(|p| {
-            let sha256 =
-                golden::file_sha256(&p).with_context(|| format!("{}: cannot read", p.display()))?;
-            Ok(InputHash {
-                path: p.display().to_string(),
-                sha256,
-            })
-        })
-        .collect()
-}
-
-/// Whether `entry` still describes `scene` (its file and inputs unchanged, its files there).
-fn up_to_date(dir: &Path, entry: &Entry, scene: &Path) -> bool {
-    let same = |p: &Path, h: &Option<String>| golden::file_sha256(p).ok().as_ref() == Some(h);
-    same(scene, &Some(entry.scene_sha256.clone()))
-        && entry
-            .inputs
-            .iter()
-            .all(|i| same(Path::new(&i.path), &i.sha256))
-        && entry.files.iter().all(|f| dir.join(f).is_file())
 }
 
 /// Renders one scene's reference into `dir/name/`; its manifest entry.
@@ -110,12 +59,9 @@ fn render_one(dir: &Path, name: &str, path: &Path, threads: usize) -> Result<Ent
     };
     let frame = super::raycast_frame(&scene, &opt, crate::raycast::Truth::Mesh)?;
     let t_write = Instant::now();
-    let sub = dir.join(name);
-    for d in [sub.clone(), sub.join("aov")] {
-        if !d.is_dir() {
-            std::fs::create_dir(&d).with_context(|| format!("cannot create {}", d.display()))?;
-        }
-    }
+    let sub = golden::suite::resolve(dir, name);
+    std::fs::create_dir_all(sub.join("aov"))
+        .with_context(|| format!("cannot create {}", sub.join("aov").display()))?;
     let (w, h) = (scene.render.width, scene.render.height);
     let mut files: Vec<(String, Vec<u8>)> = vec![
         (
@@ -161,13 +107,12 @@ fn render_one(dir: &Path, name: &str, path: &Path, threads: usize) -> Result<Ent
     ));
     let mut out = OutputSet::new(super::inputs_of(&scene));
     for (f, bytes) in files {
-        out.add(&dir.join(f), bytes)?;
+        out.add(&golden::suite::resolve(dir, &f), bytes)?;
     }
     out.commit()?;
     Ok(Entry {
-        scene: path.display().to_string(),
-        scene_sha256: scene.content_hash.clone(),
-        inputs: input_hashes(&scene)?,
+        scene: golden::suite::relative(path, dir)?,
+        inputs: Entry::inputs_of(&scene, dir)?,
         image_sha256: frame.image.checksum(),
         size: [w, h],
         files: names,
@@ -184,6 +129,45 @@ fn write_manifest(dir: &Path, m: &Manifest) -> Result<()> {
     Ok(())
 }
 
+fn merge(dir: &Path) -> Result<ExitCode> {
+    let parts = golden::shard_manifests(dir)?;
+    let m = Manifest::merge(dir, &parts)?;
+    write_manifest(dir, &m)?;
+    eprintln!(
+        "wrote {} ({} scenes from {} shards)",
+        dir.join(golden::MANIFEST).display(),
+        m.scenes.len(),
+        parts.len()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Lists (and with `--prune` removes) the scenes of earlier runs no longer in the suite.
+fn handle_stale(a: &ReferencesArgs, plan: &mut golden::Plan) -> Result<()> {
+    if plan.stale.is_empty() {
+        return Ok(());
+    }
+    let names: Vec<&str> = plan.stale.keys().map(String::as_str).collect();
+    if a.prune {
+        let removed = golden::prune(&a.output, &plan.stale)?;
+        eprintln!(
+            "pruned {} scenes no longer in the suite ({} files removed): {}",
+            names.len(),
+            removed.len(),
+            names.join(", ")
+        );
+    } else {
+        eprintln!(
+            "warning: {} scenes of the manifest are no longer in the suite, kept with their \
+             files (--prune removes them): {}",
+            names.len(),
+            names.join(", ")
+        );
+        plan.manifest.stale = std::mem::take(&mut plan.stale);
+    }
+    Ok(())
+}
+
 pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
     let dir = &a.output;
     if a.merge {
@@ -193,73 +177,62 @@ pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
                 dir.display()
             );
         }
-        let parts = golden::shard_manifests(dir)?;
-        let m = Manifest::merge(&parts)?;
-        write_manifest(dir, &m)?;
-        eprintln!(
-            "wrote {} ({} scenes from {} shards)",
-            dir.join(golden::MANIFEST).display(),
-            m.scenes.len(),
-            parts.len()
-        );
-        return Ok(ExitCode::SUCCESS);
+        return merge(dir);
     }
     if a.scenes.is_empty() {
         bail!("no scenes: name scene files or folders of them");
     }
-    let all = golden::names(&scene_files(&a.scenes)?)?;
-    let mine: Vec<(String, PathBuf)> = all
-        .into_iter()
-        .filter(|(n, _)| a.shard.is_none_or(|s| s.holds(n)))
-        .collect();
+    let suite = golden::suite::scenes(&a.scenes)?;
     super::check_folder("--output", dir)?;
     if !dir.is_dir() {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    // what is on disk already: this run's manifest, or the merged suite's
-    let mut known = Manifest::new(a.shard);
-    for p in [dir.join(known.file_name()), dir.join(golden::MANIFEST)] {
-        if let Ok(m) = golden::read_manifest(&p) {
-            if (&m.refshade_version, &m.settings) == (&known.refshade_version, &known.settings) {
-                known.scenes.extend(m.scenes);
-            }
-        }
-    }
-    let mut manifest = Manifest::new(a.shard);
-    let mut todo = Vec::new();
-    for (name, path) in &mine {
-        match known.scenes.get(name) {
-            Some(e) if !a.force && up_to_date(dir, e, path) => {
-                manifest.scenes.insert(name.clone(), e.clone());
-            }
-            _ => todo.push((name.clone(), path.clone())),
-        }
-    }
+    let mut plan = golden::plan(dir, &a.scenes, &suite, a.shard, a.force)?;
+    handle_stale(a, &mut plan)?;
+    let golden::Plan { manifest, todo, .. } = plan;
     let skipped = manifest.scenes.len();
+    let asked = manifest.asked().len();
+    // written before any work: a run killed from here on leaves `complete: false`
     write_manifest(dir, &manifest)?;
     let (pool, threads) = super::worker_pool(a.threads)?;
-    let stop = super::stop_on_ctrl_c("the scenes under way");
+    let stop = super::signals::Stop::on_signals("the scenes under way");
     let progress = crate::progress::Progress::new(todo.len() as u64, "references", true);
     let manifest = Mutex::new(manifest);
-    let errors: Vec<String> = pool.install(|| {
+    let errors: Vec<(String, String)> = pool.install(|| {
         use rayon::prelude::*;
         todo.par_iter()
-            .filter_map(|(name, path)| {
-                if stop.load(Ordering::SeqCst) {
+            .filter_map(|s| {
+                if stop.requested() {
                     return None;
                 }
-                let r = render_one(dir, name, path, threads).and_then(|e| {
-                    let mut m = manifest.lock().expect("not poisoned");
-                    m.scenes.insert(name.clone(), e);
-                    write_manifest(dir, &m)
-                });
+                let r = render_one(dir, &s.name, &s.path, threads);
+                let mut m = manifest.lock().expect("not poisoned");
+                let err = match r {
+                    Ok(e) => {
+                        m.failed.remove(&s.name);
+                        m.scenes.insert(s.name.clone(), e);
+                        None
+                    }
+                    Err(e) => {
+                        m.failed.insert(s.name.clone(), format!("{e:#}"));
+                        Some((s.name.clone(), format!("{e:#}")))
+                    }
+                };
+                let written = write_manifest(dir, &m);
+                drop(m);
                 progress.inc(1);
-                r.err().map(|e| format!("{name}: {e:#}"))
+                match written {
+                    Err(w) => Some((s.name.clone(), format!("{w:#}"))),
+                    Ok(()) => err,
+                }
             })
             .collect()
     });
     progress.finish();
-    let m = manifest.into_inner().expect("not poisoned");
+    let mut m = manifest.into_inner().expect("not poisoned");
+    let stopped = stop.requested();
+    m.complete = errors.is_empty() && !stopped && m.scenes.len() == asked;
+    write_manifest(dir, &m)?;
     let rendered = m.scenes.len() - skipped;
     eprintln!(
         "{}: {} scenes ({} rendered, {} unchanged){}",
@@ -269,44 +242,65 @@ pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
         skipped,
         a.shard
             .map(|s| format!(
-                ", shard {}/{} of {} scenes named",
+                ", shard {}/{} of a suite of {} scenes",
                 s.index,
                 s.count,
-                a.scenes.len()
+                suite.len()
             ))
             .unwrap_or_default()
     );
     if !errors.is_empty() {
-        bail!("{} scenes failed:\n  {}", errors.len(), errors.join("\n  "));
-    }
-    if stop.load(Ordering::SeqCst) {
-        eprintln!(
-            "interrupted: {} of {} scenes done",
-            m.scenes.len(),
-            mine.len()
+        let list: Vec<String> = errors.iter().map(|(n, e)| format!("{n}: {e}")).collect();
+        bail!(
+            "{} scenes failed (the manifest says so: not complete):\n  {}\nrun again: {}",
+            errors.len(),
+            list.join("\n  "),
+            m.rerun_command(dir)
         );
-        return Ok(ExitCode::from(130));
+    }
+    if stopped {
+        eprintln!(
+            "interrupted: {} of {} scenes done; run again to finish: {}",
+            m.scenes.len(),
+            asked,
+            m.rerun_command(dir)
+        );
+        return Ok(ExitCode::from(stop.exit_code()));
     }
     Ok(ExitCode::SUCCESS)
 }
 
 #[derive(Args, Debug)]
 pub(super) struct VerifyArgs {
-    /// The folder of renders: NAME.exr, NAME.png (or .pfm, .hdr) for the reference
-    /// folder's scene NAME.
+    /// The folder of renders: each scene's found by --render-pattern (NAME.exr, NAME.png or
+    /// any format compare reads, extension in any case, by default).
     renders: PathBuf,
-    /// The reference folder (`refshade references -o`).
+    /// The reference folder (`refshade references -o`): merged and finished.
     references: PathBuf,
     /// Write junit.xml, verify.json and index.html (with thumbnails) here.
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Where a scene's render is below the renders folder: {name} (the scene's name,
+    /// `lights/spot`) or {base} (`spot`), ending in an extension or `.*` (any format
+    /// compare reads); e.g. `{name}/beauty.exr`, `{name}_0001.png`.
+    #[arg(long, default_value_t = Pattern::default(), value_name = "PATTERN")]
+    render_pattern: Pattern,
     /// `METRIC=VALUE`: a scene fails when the figure exceeds it (repeatable): the metrics of
     /// `compare` (rmse, mae, max_abs, rel_mse, p95, p99, flip, flip_p99, ssim_loss,
-    /// mach_kink, mach_band, specular_rmse, missed).
+    /// mach_kink, mach_band, specular_rmse, missed). A scene with no fail threshold at all
+    /// gets the default gate: every pixel within its storage's precision of the reference.
     #[arg(long = "fail-above", value_name = "METRIC=VALUE")]
     fail_above: Vec<String>,
+    /// A scene fails when its PSNR (dB, of the displayed images) is below this.
+    #[arg(long, value_name = "DB")]
+    min_psnr: Option<f64>,
+    /// `METRIC=VALUE`: a warning level (repeatable; `min_psnr=DB` too): reported in the
+    /// output and JUnit, the scene still passes (exit 0).
+    #[arg(long = "warn-above", value_name = "METRIC=VALUE")]
+    warn_above: Vec<String>,
     /// A TOML file of thresholds for all scenes ([all]) and per scene ([scenes.NAME]),
-    /// including the golden-image pixel rule `pixels = { channel = …, count | fraction = … }`.
+    /// including the golden-image pixel rule `pixels = { channel = …, count | fraction = … }`,
+    /// `min_psnr` and `warn = { … }`.
     #[arg(long)]
     tolerances: Option<PathBuf>,
     #[command(flatten)]
@@ -318,42 +312,25 @@ pub(super) struct VerifyArgs {
     threads: Option<usize>,
 }
 
-/// The image extensions a render may have, in the order they are listed.
-const RENDER_EXTENSIONS: [&str; 4] = ["exr", "png", "pfm", "hdr"];
-
-/// The renders in `dir` by scene name; two files for one name are an error.
-fn renders_in(dir: &Path) -> Result<std::collections::BTreeMap<String, String>> {
-    let rd = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot read the renders folder", dir.display()))?;
-    let mut out = std::collections::BTreeMap::new();
-    for e in rd {
-        let p = e?.path();
-        let ext = p
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(|e| e.to_ascii_lowercase());
-        let (Some(ext), Some(stem), Some(file)) = (
-            ext,
-            p.file_stem().and_then(|s| s.to_str()),
-            p.file_name().and_then(|s| s.to_str()),
-        ) else {
-            continue;
-        };
-        if !p.is_file() || !RENDER_EXTENSIONS.contains(&ext.as_str()) {
-            continue;
-        }
-        if let Some(other) = out.insert(stem.to_string(), file.to_string()) {
-            let mut two = [other, file.to_string()];
-            two.sort();
-            bail!(
-                "{}: two renders for scene {stem}: {} and {}; keep one",
-                dir.display(),
-                two[0],
-                two[1]
-            );
-        }
+/// The renders below `dir` by scene name (the pattern's), and the files no scene claims;
+/// `skip` (verify's own output folder, if inside) is not searched.
+fn renders_in(
+    dir: &Path,
+    pattern: &Pattern,
+    names: &[&str],
+    skip: Option<&Path>,
+) -> Result<golden::renders::Found> {
+    if !dir.is_dir() {
+        bail!("{}: no such renders folder", dir.display());
     }
-    Ok(out)
+    let mut files = golden::suite::files_below(dir)?;
+    if let Some(out) = skip
+        && let Ok(rel) = golden::suite::relative(out, dir)
+        && !rel.starts_with("..")
+    {
+        files.retain(|f| !(f.starts_with(&format!("{rel}/")) || rel == "."));
+    }
+    Ok(golden::renders::find(pattern, names, &files)?)
 }
 
 /// The command line's and the file's thresholds, checked against the suite.
@@ -363,6 +340,18 @@ fn thresholds(a: &VerifyArgs, suite: &Manifest) -> Result<(Thresholds, Tolerance
         let l = super::compare::parse_limit(f, "--fail-above", Needs::RefAov)?;
         base.set(&l.metric, l.value);
     }
+    base.min_psnr = a.min_psnr;
+    for f in &a.warn_above {
+        let (k, v) = f
+            .split_once('=')
+            .ok_or_else(|| anyhow!("--warn-above {f:?}: expected METRIC=VALUE"))?;
+        let v: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| anyhow!("--warn-above {f:?}: {v:?} is not a number"))?;
+        base.warn.insert(k.trim().to_string(), v);
+    }
+    base.validate("the command line").map_err(|e| anyhow!(e))?;
     let tol = match &a.tolerances {
         None => Tolerances::default(),
         Some(p) => {
@@ -404,30 +393,19 @@ fn verify_one(
     thumbs: bool,
 ) -> (Verdict, Vec<(String, Vec<u8>)>) {
     let t0 = Instant::now();
-    let mut v = Verdict {
-        name: name.to_string(),
-        status: Status::Pass,
-        render: render.cloned(),
-        failures: Vec::new(),
-        figures: Default::default(),
-        pixels: None,
-        thresholds: limits.clone(),
-        reading: None,
-        comparison: None,
-        thumbnails: None,
-        seconds: 0.0,
-    };
+    let mut v = Verdict::new(name, render.cloned(), limits);
     let Some(file) = render else {
         v.status = Status::Missing;
         v.failures.push(format!(
-            "no render: {name}.exr or {name}.png (or .pfm, .hdr) in {}",
+            "no render: {} in {}",
+            a.render_pattern.describe(name),
             a.renders.display()
         ));
         return (v, Vec::new());
     };
-    let ref_dir = a.references.join(name);
+    let ref_dir = golden::suite::resolve(&a.references, name);
     let result = super::compare::read_pair(
-        &a.renders.join(file),
+        &golden::suite::resolve(&a.renders, file),
         &ref_dir.join("reference.exr"),
         None,
         Some(&ref_dir.join("aov")),
@@ -448,34 +426,7 @@ fn verify_one(
             return (v, Vec::new());
         }
     };
-    for (n, _, _) in named::METRICS {
-        v.figures
-            .insert(n, named::value(&c, n).expect("a known name"));
-    }
-    for (n, limit) in limits.metrics() {
-        let f = v.figures[n];
-        if f > limit {
-            v.failures.push(format!("{n} = {f:.6e} > {limit:e}"));
-        }
-    }
-    if let Some(rule) = &limits.pixels {
-        let p = tolerances::pixel_rule(
-            rule,
-            &pair.test.image,
-            &pair.reference.image,
-            a.measures.exposure,
-        );
-        if !p.pass {
-            v.failures.push(format!(
-                "{} pixels differ by more than {} ({:?}), {} allowed",
-                p.above, rule.channel, rule.space, p.allowed
-            ));
-        }
-        v.pixels = Some(p);
-    }
-    if !v.failures.is_empty() {
-        v.status = Status::Fail;
-    }
+    v.judge(&c, &pair.test, &pair.reference.image, a.measures.exposure);
     let mut reading = super::compare::reading_json(&pair);
     // the floor an 8-bit render's storage puts under the Mach figures (best effort: a
     // failure here only leaves it out)
@@ -497,7 +448,9 @@ fn verify_one(
             h,
             crate::image::heatmap::Scale::Flip { max: 1.0 },
         );
-        let names = ["test", "reference", "flip"].map(|k| format!("images/{name}-{k}.png"));
+        // one folder of thumbnails: a name's `/` would need folders below it
+        let flat = name.replace('/', "__");
+        let names = ["test", "reference", "flip"].map(|k| format!("images/{flat}-{k}.png"));
         files.push((names[0].clone(), thumbnail(w, h, shown(&pair.test.image))));
         files.push((
             names[1].clone(),
@@ -517,7 +470,7 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
     let suite = golden::load_suite(&a.references)?;
     let (base, tol) = thresholds(a, &suite)?;
     for name in suite.scenes.keys() {
-        let d = a.references.join(name);
+        let d = golden::suite::resolve(&a.references, name);
         for f in std::iter::once("reference.exr".to_string())
             .chain(io::AOV_FILES.iter().map(|f| format!("aov/{f}")))
         {
@@ -530,11 +483,13 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
             }
         }
     }
-    let renders = renders_in(&a.renders)?;
-    let extra: Vec<String> = renders
+    let names: Vec<&str> = suite.scenes.keys().map(String::as_str).collect();
+    let found = renders_in(&a.renders, &a.render_pattern, &names, a.output.as_deref())?;
+    let renders = &found.by_scene;
+    let extra: Vec<String> = found
+        .unmatched
         .iter()
-        .filter(|(n, _)| !suite.scenes.contains_key(*n))
-        .map(|(_, f)| f.clone())
+        .map(|(f, why)| format!("{f}: {why}"))
         .collect();
     if let Some(out) = &a.output {
         super::check_folder("--output", out)?;
@@ -560,7 +515,7 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
     if let Some(out) = &a.output {
         write_verify_outputs(a, out, &results, &extra)?;
     }
-    let bad = verdicts.iter().filter(|v| v.status != Status::Pass).count();
+    let bad = verdicts.iter().filter(|v| !v.status.passed()).count();
     Ok(if bad == 0 {
         ExitCode::SUCCESS
     } else {
@@ -572,15 +527,38 @@ fn print_verdicts(verdicts: &[Verdict], extra: &[String]) {
     for v in verdicts {
         let status = format!("{:?}", v.status).to_uppercase();
         println!("{status:<8} {}", v.name);
-        for f in &v.failures {
+        for f in v.failures.iter().chain(&v.warnings) {
             println!("         {f}");
+        }
+        for h in &v.hints {
+            println!("         hint: {}", h.message);
         }
     }
     for e in extra {
-        println!("EXTRA    {e} (no reference scene: not verified)");
+        println!("UNMATCHED {e} (not verified)");
     }
-    let pass = verdicts.iter().filter(|v| v.status == Status::Pass).count();
-    println!("{pass} of {} scenes pass", verdicts.len());
+    let pass = verdicts.iter().filter(|v| v.status.passed()).count();
+    let warn = verdicts.iter().filter(|v| v.status == Status::Warn).count();
+    println!(
+        "{pass} of {} scenes pass{}",
+        verdicts.len(),
+        if warn > 0 {
+            format!(" ({warn} with warnings)")
+        } else {
+            String::new()
+        }
+    );
+}
+
+/// The unmatched renders (`file: why`) as JSON objects.
+fn found_unmatched(extra: &[String]) -> Vec<serde_json::Value> {
+    extra
+        .iter()
+        .map(|e| {
+            let (f, why) = e.split_once(": ").unwrap_or((e, ""));
+            serde_json::json!({ "file": f, "reason": why })
+        })
+        .collect()
 }
 
 fn write_verify_outputs(
@@ -607,12 +585,14 @@ fn write_verify_outputs(
         "exposure": a.measures.exposure,
         "summary": {
             "scenes": verdicts.len(),
-            "pass": count(Status::Pass),
+            "pass": count(Status::Pass) + count(Status::Warn),
+            "warn": count(Status::Warn),
             "fail": count(Status::Fail),
             "missing": count(Status::Missing),
             "error": count(Status::Error),
         },
-        "extra": extra,
+        "render_pattern": a.render_pattern.to_string(),
+        "unmatched": found_unmatched(extra),
         "scenes": verdicts,
         "formulas": crate::metrics::FORMULAS.iter().copied().collect::<std::collections::BTreeMap<_, _>>(),
     });

@@ -8,6 +8,7 @@ mod golden;
 mod gpu;
 mod inspect;
 mod report;
+mod signals;
 mod sweep;
 
 use std::path::{Path, PathBuf};
@@ -188,14 +189,14 @@ fn load(path: Option<&Path>, camera: Option<&str>) -> Result<Scene> {
     Ok(scene)
 }
 
+/// The files a run reads, which no output may overwrite: the scene, every file its load
+/// read, every object's mesh.
 fn inputs_of(scene: &Scene) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = scene.path.iter().cloned().collect();
+    v.extend(scene.inputs.files().iter().map(|f| f.path.clone()));
     for o in &scene.objects {
         match &o.source {
-            crate::scene::ObjectSource::File(p) => {
-                v.push(p.clone());
-                v.push(p.with_extension("mtl"));
-            }
+            crate::scene::ObjectSource::File(p) => v.push(p.clone()),
             crate::scene::ObjectSource::Gltf { path, .. } => v.push(path.clone()),
             crate::scene::ObjectSource::Shape(_) => {}
         }
@@ -249,22 +250,6 @@ fn check_folder(flag: &str, dir: &Path) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// First Ctrl-C: the flag is set, and the command finishes `what` (the work under way) and
-/// writes what is done. A second: leave at once (every file on disk is complete, written
-/// atomically).
-fn stop_on_ctrl_c(what: &'static str) -> std::sync::Arc<std::sync::atomic::AtomicBool> {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    let stop = std::sync::Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let _ = ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("\ninterrupted: finishing {what} (Ctrl-C again to quit now)");
-    });
-    stop
 }
 
 /// A finite number > 0.

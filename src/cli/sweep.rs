@@ -3,7 +3,6 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::Ordering;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
@@ -225,7 +224,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     csv.write_all(sweep::csv_header().as_bytes())
         .with_context(|| format!("cannot write {}", csv_path.display()))?;
 
-    let stop = super::stop_on_ctrl_c("the configuration under way");
+    let stop = super::signals::Stop::on_signals("the configuration under way");
     let result = pool.install(|| {
         sweep::run(
             &scene,
@@ -237,7 +236,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
                     .and_then(|_| csv.flush())
                     .with_context(|| format!("cannot write {}", csv_path.display()))
             },
-            || stop.load(Ordering::SeqCst),
+            || stop.requested(),
         )
     });
     let (sweep, written) = result;
@@ -258,7 +257,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     );
     Ok(if sweep.interrupted {
         eprintln!("interrupted: {} of {configs} rows", sweep.rows.len());
-        ExitCode::from(130)
+        ExitCode::from(stop.exit_code())
     } else {
         ExitCode::SUCCESS
     })

@@ -25,8 +25,10 @@ pub fn esc(s: &str) -> String {
     o
 }
 
-/// The document for `verdicts` (in order), naming the suite `suite`; `extra` are renders
-/// without a reference scene, listed in the suite's output.
+/// The document for `verdicts` (in order), naming the suite `suite`; `extra` are the files
+/// of the renders folder no scene claims (`file: why`), listed in the suite's output. A
+/// warning is a passing case with `WARNING …` lines in its output; a failure's body ends
+/// with its hints.
 pub fn xml(suite: &str, verdicts: &[Verdict], extra: &[String]) -> String {
     let count = |s: Status| verdicts.iter().filter(|v| v.status == s).count();
     let failures = count(Status::Fail) + count(Status::Missing);
@@ -51,9 +53,11 @@ pub fn xml(suite: &str, verdicts: &[Verdict], extra: &[String]) -> String {
             esc(&v.name),
             v.seconds
         );
-        let body = v.failures.join("\n");
+        let mut lines = v.failures.clone();
+        lines.extend(v.hints.iter().map(|h| format!("hint: {}", h.message)));
+        let body = lines.join("\n");
         match v.status {
-            Status::Pass => x.push_str(">\n"),
+            Status::Pass | Status::Warn => x.push_str(">\n"),
             Status::Fail | Status::Missing => {
                 let kind = if v.status == Status::Fail {
                     "threshold"
@@ -77,9 +81,10 @@ pub fn xml(suite: &str, verdicts: &[Verdict], extra: &[String]) -> String {
             }
         }
         let figures: Vec<String> = v
-            .figures
+            .warnings
             .iter()
-            .map(|(k, f)| format!("{k} = {f:.6e}"))
+            .map(|w| format!("WARNING {w}"))
+            .chain(v.figures.iter().map(|(k, f)| format!("{k} = {f:.6e}")))
             .collect();
         if !figures.is_empty() {
             let _ = writeln!(
@@ -93,8 +98,8 @@ pub fn xml(suite: &str, verdicts: &[Verdict], extra: &[String]) -> String {
     if !extra.is_empty() {
         let _ = writeln!(
             x,
-            "    <system-out>renders without a reference scene (not verified): {}</system-out>",
-            esc(&extra.join(", "))
+            "    <system-out>files of the renders folder no scene claims (not verified):\n{}</system-out>",
+            esc(&extra.join("\n"))
         );
     }
     x.push_str("  </testsuite>\n</testsuites>\n");
@@ -113,6 +118,9 @@ mod tests {
             failures: failures.iter().map(|s| s.to_string()).collect(),
             figures: [("rmse", 0.5)].into_iter().collect(),
             pixels: None,
+            default_gate: None,
+            warnings: Vec::new(),
+            hints: Vec::new(),
             thresholds: Default::default(),
             reading: None,
             comparison: None,

@@ -3,19 +3,26 @@
 //! folder of renders against it (`refshade verify`): tolerances, JUnit XML, a page.
 //!
 //! **Reference folder.** `DIR/NAME/{reference.exr, reference.png, aov/, render.json}` per
-//! scene (`NAME` = the scene file's stem), and `DIR/manifest.json`: the refshade version,
-//! the settings, and per scene the SHA-256 of the scene file and of each input it reads
-//! (meshes, materials), the image's checksum and the files written.
+//! scene (`NAME` from the suite's layout: [`suite`]), and `DIR/manifest.json`: the refshade
+//! version, the settings, the suite's scene names, and per scene every file its render read
+//! with its SHA-256 (as the loaders recorded them: [`crate::inputs`]), the image's checksum
+//! and the files written; paths relative to `DIR`. A run writes `complete: false` first and
+//! `true` only when every scene it was asked for is done, so a run that failed, was
+//! interrupted or killed is never taken for a finished one.
 //!
 //! **Shards.** `--shard K/N` renders the scenes whose name hashes to `K`:
 //! `K = 1 + (first 8 bytes of SHA-256(NAME), big-endian) mod N`. The hash of the name, not
 //! its position in a list, so a scene stays on its shard when others are added or removed
 //! (its cached reference stays valid). A shard writes `manifest.shard-K-of-N.json`; copying
-//! the shards' folders into one and running `refshade references --merge DIR` combines them
-//! into `manifest.json`, refusing a missing shard, a scene in two, or mixed versions.
+//! the shards' folders into one and running `refshade references --merge -o DIR` combines
+//! them into `manifest.json`, refusing a missing or unfinished shard (with the command that
+//! renders it again), a scene in two, mixed versions or suites.
 
+pub mod gate;
 pub mod junit;
 pub mod page;
+pub mod renders;
+pub mod suite;
 pub mod tolerances;
 
 use std::collections::BTreeMap;
@@ -31,8 +38,17 @@ pub enum Status {
     Error,
     /// A threshold exceeded.
     Fail,
+    /// Every fail threshold met, a warning level passed (a pass: exit 0).
+    Warn,
     /// Every threshold met.
     Pass,
+}
+
+impl Status {
+    /// Whether the scene counts as passed (exit 0): pass or warn.
+    pub fn passed(self) -> bool {
+        matches!(self, Status::Pass | Status::Warn)
+    }
 }
 
 /// The verdict on one scene.
@@ -50,6 +66,12 @@ pub struct Verdict {
     pub figures: BTreeMap<&'static str, f64>,
     /// The golden-image pixel rule's count, when one applies.
     pub pixels: Option<tolerances::PixelVerdict>,
+    /// The default gate's count, when it applied (no fail threshold set for the scene).
+    pub default_gate: Option<gate::DefaultGate>,
+    /// Figures past their warning level.
+    pub warnings: Vec<String>,
+    /// For a failing render: the common mistakes it looks like.
+    pub hints: Vec<gate::Hint>,
     /// The thresholds applied.
     pub thresholds: tolerances::Thresholds,
     /// How the render was read (format, encoding, alpha, warnings).
@@ -145,23 +167,22 @@ impl Settings {
     }
 }
 
-/// One file a scene reads, and its hash.
+/// One file a scene's render reads, and its hash.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct InputHash {
-    /// The path, as the scene resolves it.
+    /// The path, relative to the manifest's folder, `/` between folders.
     pub path: String,
-    /// SHA-256 of its bytes (None: the file does not exist, e.g. an optional `.mtl`).
-    pub sha256: Option<String>,
+    /// SHA-256 of the bytes the loader read.
+    pub sha256: String,
 }
 
 /// One scene of a reference folder.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Entry {
-    /// The scene file, as given.
+    /// The scene file, relative to the manifest's folder.
     pub scene: String,
-    /// SHA-256 of the scene file.
-    pub scene_sha256: String,
-    /// The files it reads besides itself.
+    /// Every file its render read, as the loaders recorded them ([`crate::inputs`]): the
+    /// scene file first, then meshes, `mtllib` targets, glTF buffers.
     pub inputs: Vec<InputHash>,
     /// The image's checksum (SHA-256 of its floats: equal means bit-identical).
     pub image_sha256: String,
@@ -169,6 +190,41 @@ pub struct Entry {
     pub size: [u32; 2],
     /// The files written, relative to the folder.
     pub files: Vec<String>,
+}
+
+impl Entry {
+    /// The entry's inputs from a load's record, stored relative to `dir` (the manifest's
+    /// folder).
+    pub fn inputs_of(
+        scene: &crate::scene::Scene,
+        dir: &Path,
+    ) -> Result<Vec<InputHash>, GoldenError> {
+        scene
+            .inputs
+            .files()
+            .iter()
+            .map(|f| {
+                Ok(InputHash {
+                    path: suite::relative(&f.path, dir)?,
+                    sha256: f.sha256.clone(),
+                })
+            })
+            .collect()
+    }
+
+    /// Whether the entry still describes the scene at `scene` for the folder `dir`: the same
+    /// scene file (as a path from `dir`), every input it read unchanged, every file it wrote
+    /// there.
+    pub fn up_to_date(&self, dir: &Path, scene: &Path) -> bool {
+        let same_file = suite::relative(scene, dir).is_ok_and(|r| r == self.scene);
+        same_file
+            && !self.inputs.is_empty()
+            && self.inputs.iter().all(|i| {
+                crate::inputs::file_sha256(&suite::resolve(dir, &i.path))
+                    .is_ok_and(|h| h.as_deref() == Some(i.sha256.as_str()))
+            })
+            && self.files.iter().all(|f| suite::resolve(dir, f).is_file())
+    }
 }
 
 /// A reference folder's manifest (or one shard's).
@@ -180,18 +236,42 @@ pub struct Manifest {
     pub settings: Settings,
     /// The shard this file covers (None: the whole suite).
     pub shard: Option<Shard>,
-    /// The scenes, by name.
+    /// The scene files and folders the run was given, relative to the manifest's folder
+    /// (to print the command that runs it again).
+    #[serde(default)]
+    pub arguments: Vec<String>,
+    /// The name of every scene of the suite (a shard's manifest too: so that a merge sees
+    /// the shards were cut from one suite).
+    #[serde(default)]
+    pub suite: Vec<String>,
+    /// Whether the run ended with every scene it was asked for rendered. False while it
+    /// runs, and after a failure, an interruption or a kill.
+    #[serde(default)]
+    pub complete: bool,
+    /// The scenes that failed, and why.
+    #[serde(default)]
+    pub failed: BTreeMap<String, String>,
+    /// The scenes done, by name.
     pub scenes: BTreeMap<String, Entry>,
+    /// Scenes of an earlier run no longer in the suite, kept (with their files) until
+    /// `--prune`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub stale: BTreeMap<String, Entry>,
 }
 
 impl Manifest {
-    /// An empty manifest of this refshade.
+    /// An empty manifest of this refshade, not complete.
     pub fn new(shard: Option<Shard>) -> Self {
         Manifest {
             refshade_version: env!("CARGO_PKG_VERSION").to_string(),
             settings: Settings::reference(),
             shard,
+            arguments: Vec::new(),
+            suite: Vec::new(),
+            complete: false,
+            failed: BTreeMap::new(),
             scenes: BTreeMap::new(),
+            stale: BTreeMap::new(),
         }
     }
 
@@ -200,11 +280,47 @@ impl Manifest {
         self.shard.map_or(MANIFEST.to_string(), |s| s.file_name())
     }
 
-    /// Combines shard manifests into the suite's: one version and settings, every shard
-    /// `1..=N` once, no scene in two.
-    pub fn merge(parts: &[(PathBuf, Manifest)]) -> Result<Manifest, GoldenError> {
+    /// The scenes of the suite this manifest is to cover (its shard's, or all).
+    pub fn asked(&self) -> Vec<&str> {
+        self.suite
+            .iter()
+            .filter(|n| self.shard.is_none_or(|s| s.holds(n)))
+            .map(String::as_str)
+            .collect()
+    }
+
+    /// What keeps it from being a finished run: each scene asked for and not done, with
+    /// why (its error, or "not finished"); and a run that never ended. Empty: finished.
+    pub fn unfinished(&self) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .asked()
+            .into_iter()
+            .filter(|n| !self.scenes.contains_key(*n))
+            .map(|n| match self.failed.get(n) {
+                Some(e) => format!("{n} (failed: {e})"),
+                None => format!("{n} (not finished)"),
+            })
+            .collect();
+        if out.is_empty() && !self.complete {
+            out.push("the run did not end (killed or interrupted before it wrote its end)".into());
+        }
+        out
+    }
+
+    /// The command that runs this manifest's part again, for a manifest in `dir`.
+    pub fn rerun_command(&self, dir: &Path) -> String {
+        rerun_command(&self.arguments, dir, self.shard)
+    }
+
+    /// Combines the shard manifests of the folder `dir` into the suite's: one version and
+    /// settings, one suite, every shard `1..=N` once and finished, no scene in two. A
+    /// refusal names the shards and scenes, and the command that renders each again.
+    pub fn merge(dir: &Path, parts: &[(PathBuf, Manifest)]) -> Result<Manifest, GoldenError> {
         let Some((first_path, first)) = parts.first() else {
-            return Err(gerr("no shard manifests to merge"));
+            return Err(gerr(format!(
+                "{}: no shard manifests (manifest.shard-K-of-N.json) to merge",
+                dir.display()
+            )));
         };
         let count = first
             .shard
@@ -214,6 +330,9 @@ impl Manifest {
         let mut out = Manifest::new(None);
         out.refshade_version = first.refshade_version.clone();
         out.settings = first.settings.clone();
+        out.arguments = first.arguments.clone();
+        out.suite = first.suite.clone();
+        let mut unfinished = Vec::new();
         for (path, m) in parts {
             let s = m
                 .shard
@@ -238,6 +357,16 @@ impl Manifest {
                     first.settings
                 )));
             }
+            if m.suite != first.suite {
+                return Err(gerr(format!(
+                    "{}: cut from a suite of {} scenes, but {} from one of {}: render every \
+                     shard from the same scenes",
+                    path.display(),
+                    m.suite.len(),
+                    first_path.display(),
+                    first.suite.len()
+                )));
+            }
             if let Some(other) = seen[s.index as usize - 1].replace(path) {
                 return Err(gerr(format!(
                     "shard {}/{count} twice: {} and {}",
@@ -257,18 +386,75 @@ impl Manifest {
                 }
                 out.scenes.insert(name.clone(), e.clone());
             }
+            out.stale.extend(m.stale.clone());
+            let why = m.unfinished();
+            if !why.is_empty() {
+                unfinished.push(format!(
+                    "shard {}/{count} is not finished: {}\n    run it again: {}",
+                    s.index,
+                    why.join(", "),
+                    m.rerun_command(dir)
+                ));
+            }
         }
-        let missing: Vec<String> = (1..=count)
-            .filter(|k| seen[*k as usize - 1].is_none())
-            .map(|k| format!("{k}/{count}"))
-            .collect();
-        if !missing.is_empty() {
+        for k in 1..=count {
+            if seen[k as usize - 1].is_none() {
+                let s = Shard { index: k, count };
+                let names: Vec<&str> = first
+                    .suite
+                    .iter()
+                    .filter(|n| s.holds(n))
+                    .map(String::as_str)
+                    .collect();
+                unfinished.push(format!(
+                    "shard {k}/{count} is missing ({} not there; its {} scenes: {})\n    run it: {}",
+                    s.file_name(),
+                    names.len(),
+                    names.join(", "),
+                    rerun_command(&first.arguments, dir, Some(s))
+                ));
+            }
+        }
+        if !unfinished.is_empty() {
             return Err(gerr(format!(
-                "missing shard manifests: {} (manifest.shard-K-of-{count}.json)",
-                missing.join(", ")
+                "{}: cannot merge, {} of {count} shards not finished:\n  {}",
+                dir.display(),
+                unfinished.len(),
+                unfinished.join("\n  ")
             )));
         }
+        out.complete = true;
         Ok(out)
+    }
+}
+
+/// `refshade references ARGS -o DIR [--shard K/N]`, the arguments (stored relative to
+/// `dir`) as the working directory sees them.
+fn rerun_command(arguments: &[String], dir: &Path, shard: Option<Shard>) -> String {
+    let mut c = vec!["refshade".to_string(), "references".into()];
+    c.extend(
+        arguments
+            .iter()
+            .map(|a| shell_word(&suite::for_display(&suite::resolve(dir, a)))),
+    );
+    c.push("-o".into());
+    c.push(shell_word(&suite::for_display(dir)));
+    if let Some(s) = shard {
+        c.push("--shard".into());
+        c.push(format!("{}/{}", s.index, s.count));
+    }
+    c.join(" ")
+}
+
+/// A word quoted for a POSIX shell where it needs it.
+pub fn shell_word(s: &str) -> String {
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=:+,@%".contains(c))
+    {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
     }
 }
 
@@ -299,60 +485,245 @@ pub fn shard_manifests(dir: &Path) -> Result<Vec<(PathBuf, Manifest)>, GoldenErr
         .collect()
 }
 
-/// The suite manifest of a reference folder: `manifest.json`, or else the combination of
-/// its shard manifests (which must be complete).
+/// The suite manifest of a reference folder that `verify` may judge against: its
+/// `manifest.json`, finished, and no shard manifest beside it with work it lacks (a shard
+/// rendered again after the merge). Refused: a folder of shards not merged, a run that did
+/// not finish.
 pub fn load_suite(dir: &Path) -> Result<Manifest, GoldenError> {
     let main = dir.join(MANIFEST);
-    if main.exists() {
-        return read_manifest(&main);
-    }
     let shards = shard_manifests(dir)?;
-    if shards.is_empty() {
+    if !main.exists() {
+        return Err(gerr(if shards.is_empty() {
+            format!(
+                "{}: no {MANIFEST}: not a reference folder of `refshade references`",
+                dir.display()
+            )
+        } else {
+            format!(
+                "{}: {} shard manifests but no {MANIFEST}: merge them first (refshade \
+                 references --merge -o {})",
+                dir.display(),
+                shards.len(),
+                shell_word(&suite::for_display(dir))
+            )
+        }));
+    }
+    let m = read_manifest(&main)?;
+    let why = m.unfinished();
+    if !why.is_empty() {
         return Err(gerr(format!(
-            "{}: no {MANIFEST} (or shard manifests): not a reference folder of `refshade references`",
-            dir.display()
+            "{}: an incomplete reference folder: {}\n  finish it: {}",
+            main.display(),
+            why.join(", "),
+            if m.shard.is_some() || m.arguments.is_empty() {
+                format!("refshade references --merge -o {}", suite::for_display(dir))
+            } else {
+                m.rerun_command(dir)
+            }
         )));
     }
-    Manifest::merge(&shards)
-}
-
-/// SHA-256 of a file's bytes, hex (None: it does not exist).
-pub fn file_sha256(path: &Path) -> std::io::Result<Option<String>> {
-    use sha2::{Digest, Sha256};
-    match std::fs::read(path) {
-        Ok(b) => Ok(Some(hex(&Sha256::digest(&b)))),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(e),
-    }
-}
-
-fn hex(b: &[u8]) -> String {
-    b.iter().map(|x| format!("{x:02x}")).collect()
-}
-
-/// The scene names (file stems) of `scenes`, refusing two files with one stem.
-pub fn names(scenes: &[PathBuf]) -> Result<Vec<(String, PathBuf)>, GoldenError> {
-    let mut by: BTreeMap<String, PathBuf> = BTreeMap::new();
-    for p in scenes {
-        let name = p
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .ok_or_else(|| {
-                gerr(format!(
-                    "{}: no file name to name the scene by",
-                    p.display()
-                ))
-            })?
-            .to_string();
-        if let Some(other) = by.insert(name.clone(), p.clone()) {
+    for (p, s) in &shards {
+        let newer = s
+            .scenes
+            .iter()
+            .find(|(n, e)| m.scenes.get(*n) != Some(e))
+            .map(|(n, _)| n.clone())
+            .or_else(|| (!s.unfinished().is_empty()).then(|| "(unfinished)".to_string()));
+        if let Some(n) = newer {
             return Err(gerr(format!(
-                "two scenes are named {name}: {} and {} (a scene's name is its file's stem; rename one)",
-                other.display(),
-                p.display()
+                "{}: differs from {MANIFEST} (scene {n}): a shard rendered after the merge; \
+                 merge again (refshade references --merge -o {})",
+                p.display(),
+                suite::for_display(dir)
             )));
         }
     }
-    Ok(by.into_iter().collect())
+    Ok(m)
+}
+
+impl Verdict {
+    /// A verdict on scene `name` not yet judged (a pass until something fails).
+    pub fn new(name: &str, render: Option<String>, thresholds: &tolerances::Thresholds) -> Self {
+        Verdict {
+            name: name.to_string(),
+            status: Status::Pass,
+            render,
+            failures: Vec::new(),
+            figures: Default::default(),
+            pixels: None,
+            default_gate: None,
+            warnings: Vec::new(),
+            hints: Vec::new(),
+            thresholds: thresholds.clone(),
+            reading: None,
+            comparison: None,
+            thumbnails: None,
+            seconds: 0.0,
+        }
+    }
+
+    /// Judges comparison `c` of `test` against `reference` by the verdict's thresholds: each
+    /// figure past its limit, the PSNR floor, the pixel rule, or — no fail threshold set —
+    /// the default gate ([`gate`]); the warning levels; a failure's hints. `exposure` is the
+    /// display scale of the `srgb8` pixel rule.
+    pub fn judge(
+        &mut self,
+        c: &crate::metrics::Comparison,
+        test: &crate::image::input::Input,
+        reference: &crate::image::Image,
+        exposure: f32,
+    ) {
+        let limits = self.thresholds.clone();
+        for (n, _, _) in crate::metrics::named::METRICS {
+            self.figures
+                .insert(n, crate::metrics::named::value(c, n).expect("a known name"));
+        }
+        for (n, limit) in limits.metrics() {
+            let f = self.figures[n];
+            if f > limit {
+                self.failures.push(format!("{n} = {f:.6e} > {limit:e}"));
+            }
+        }
+        let psnr = c.pixel.psnr_db;
+        if let Some(floor) = limits.min_psnr
+            && psnr < floor
+        {
+            self.failures.push(format!("psnr = {psnr:.3} dB < {floor}"));
+        }
+        if let Some(rule) = &limits.pixels {
+            let p = tolerances::pixel_rule(rule, &test.image, reference, exposure);
+            if !p.pass {
+                self.failures.push(format!(
+                    "{} pixels differ by more than {} ({}), {} allowed",
+                    p.above,
+                    rule.channel,
+                    rule.space.word(),
+                    p.allowed
+                ));
+            }
+            self.pixels = Some(p);
+        }
+        if !limits.any_fail() {
+            let storage = gate::Storage::of(&test.info);
+            let g = gate::default_gate(&test.image, reference, storage);
+            if !g.pass() {
+                let worst = g
+                    .worst
+                    .map(|([x, y], q)| format!("; worst at ({x}, {y}), {q:.1}x its tolerance"))
+                    .unwrap_or_default();
+                self.failures.push(format!(
+                    "default gate (no thresholds set): {} of {} pixels differ from the \
+                     reference by more than {} storage holds{worst}",
+                    g.above, g.total, g.storage
+                ));
+            }
+            self.default_gate = Some(g);
+        }
+        self.warnings = limits.warnings(&self.figures, psnr);
+        self.status = if !self.failures.is_empty() {
+            self.hints = gate::hints(
+                &test.image,
+                reference,
+                test.other.as_ref(),
+                test.info.encoding,
+                test.info.flipped,
+            );
+            Status::Fail
+        } else if !self.warnings.is_empty() {
+            Status::Warn
+        } else {
+            Status::Pass
+        };
+    }
+}
+
+/// What a `references` run has to do: the manifest it starts from (the scenes whose entry
+/// is still up to date kept), the scenes to render, and the scenes of earlier runs that
+/// are no longer in the suite.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The manifest to write: this run's suite, the kept entries, not complete.
+    pub manifest: Manifest,
+    /// The scenes to render.
+    pub todo: Vec<suite::SuiteScene>,
+    /// Entries of this shard (or suite) whose scene is no longer in the suite.
+    pub stale: BTreeMap<String, Entry>,
+}
+
+/// Plans a run over `scenes` (the suite, named from `arguments`) into the folder `dir`:
+/// an entry of this version's earlier manifests there (the shard's own, the merged one) is
+/// kept when [`Entry::up_to_date`] and not `force`.
+pub fn plan(
+    dir: &Path,
+    arguments: &[PathBuf],
+    scenes: &[suite::SuiteScene],
+    shard: Option<Shard>,
+    force: bool,
+) -> Result<Plan, GoldenError> {
+    let mut manifest = Manifest::new(shard);
+    manifest.arguments = arguments
+        .iter()
+        .map(|a| suite::relative(a, dir))
+        .collect::<Result<_, _>>()?;
+    manifest.suite = scenes.iter().map(|s| s.name.clone()).collect();
+    let mut known: BTreeMap<String, Entry> = BTreeMap::new();
+    for p in [dir.join(MANIFEST), dir.join(manifest.file_name())] {
+        if let Ok(m) = read_manifest(&p)
+            && (&m.refshade_version, &m.settings)
+                == (&manifest.refshade_version, &manifest.settings)
+        {
+            known.extend(m.stale);
+            known.extend(m.scenes);
+        }
+    }
+    let mut todo = Vec::new();
+    for s in scenes
+        .iter()
+        .filter(|s| shard.is_none_or(|k| k.holds(&s.name)))
+    {
+        match known.remove(&s.name) {
+            Some(e) if !force && e.up_to_date(dir, &s.path) => {
+                manifest.scenes.insert(s.name.clone(), e);
+            }
+            _ => todo.push(s.clone()),
+        }
+    }
+    let in_suite: std::collections::BTreeSet<&str> =
+        scenes.iter().map(|s| s.name.as_str()).collect();
+    let stale = known
+        .into_iter()
+        .filter(|(n, _)| !in_suite.contains(n.as_str()) && shard.is_none_or(|k| k.holds(n)))
+        .collect();
+    Ok(Plan {
+        manifest,
+        todo,
+        stale,
+    })
+}
+
+/// Removes the files of stale entries (those listed, nothing else) and the folders they
+/// leave empty; the files removed.
+pub fn prune(dir: &Path, stale: &BTreeMap<String, Entry>) -> Result<Vec<String>, GoldenError> {
+    let mut removed = Vec::new();
+    for e in stale.values() {
+        for f in &e.files {
+            let p = suite::resolve(dir, f);
+            match std::fs::remove_file(&p) {
+                Ok(()) => removed.push(f.clone()),
+                Err(err) if err.kind() == std::io::ErrorKind::NotFound => {}
+                Err(err) => return Err(gerr(format!("{}: cannot remove: {err}", p.display()))),
+            }
+            // the folders below `dir` it leaves empty (remove_dir refuses a non-empty one)
+            let mut d = p.parent().map(Path::to_path_buf);
+            while let Some(x) = d {
+                if x == dir || !x.starts_with(dir) || std::fs::remove_dir(&x).is_err() {
+                    break;
+                }
+                d = x.parent().map(Path::to_path_buf);
+            }
+        }
+    }
+    Ok(removed)
 }
 
 #[cfg(test)]
@@ -362,7 +733,6 @@ mod tests {
     fn entry() -> Entry {
         Entry {
             scene: "a.toml".into(),
-            scene_sha256: "00".into(),
             inputs: vec![],
             image_sha256: "11".into(),
             size: [2, 2],
@@ -395,26 +765,40 @@ mod tests {
         }
     }
 
-    #[test]
-    fn merging_needs_every_shard_once_and_one_version() {
+    /// Three finished shards of a 30-scene suite.
+    fn shards() -> Vec<(PathBuf, Manifest)> {
         let n = 3;
-        let mut parts = Vec::new();
-        for k in 1..=n {
-            let s = Shard { index: k, count: n };
-            let mut m = Manifest::new(Some(s));
-            for i in 0..30 {
-                let name = format!("s{i}");
-                if s.holds(&name) {
+        let suite: Vec<String> = (0..30).map(|i| format!("s{i}")).collect();
+        (1..=n)
+            .map(|k| {
+                let s = Shard { index: k, count: n };
+                let mut m = Manifest::new(Some(s));
+                m.arguments = vec!["../scenes".into()];
+                m.suite = suite.clone();
+                for name in m.asked().iter().map(|s| s.to_string()).collect::<Vec<_>>() {
                     m.scenes.insert(name, entry());
                 }
-            }
-            parts.push((PathBuf::from(s.file_name()), m));
-        }
-        let all = Manifest::merge(&parts).unwrap();
+                m.complete = true;
+                (PathBuf::from(s.file_name()), m)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn merging_needs_every_shard_once_finished_and_one_version() {
+        let dir = Path::new("refs");
+        let parts = shards();
+        let all = Manifest::merge(dir, &parts).unwrap();
         assert_eq!(all.scenes.len(), 30);
         assert_eq!(all.shard, None);
-        let msg = |p: &[(PathBuf, Manifest)]| Manifest::merge(p).unwrap_err().0;
-        assert!(msg(&parts[..2]).contains("missing shard manifests: 3/3"));
+        assert!(all.complete && all.unfinished().is_empty());
+        let msg = |p: &[(PathBuf, Manifest)]| Manifest::merge(dir, p).unwrap_err().0;
+        let e = msg(&parts[..2]);
+        assert!(e.contains("shard 3/3 is missing"), "{e}");
+        assert!(
+            e.contains("--shard 3/3") && e.contains("scenes -o refs"),
+            "{e}"
+        );
         let mut twice = parts.clone();
         twice[2] = parts[0].clone();
         assert!(msg(&twice).contains("twice"));
@@ -424,17 +808,48 @@ mod tests {
         let mut wrong = parts.clone();
         let stray = (0..)
             .map(|i| format!("x{i}"))
-            .find(|s| Shard::of(s, n) != 1)
+            .find(|s| Shard::of(s, 3) != 1)
             .unwrap();
         wrong[0].1.scenes.insert(stray, entry());
         assert!(msg(&wrong).contains("belongs to shard"));
+        // killed mid-run: a scene not done, the end never written
+        let mut killed = parts.clone();
+        let gone = killed[1].1.scenes.keys().next().unwrap().clone();
+        killed[1].1.scenes.remove(&gone);
+        killed[1].1.complete = false;
+        let e = msg(&killed);
+        assert!(
+            e.contains(&format!("{gone} (not finished)")) && e.contains("--shard 2/3"),
+            "{e}"
+        );
+        // killed before its first scene
+        let mut empty = parts.clone();
+        empty[0].1.scenes.clear();
+        empty[0].1.complete = false;
+        assert!(msg(&empty).contains("shard 1/3 is not finished"));
+        // all done but the end not written (killed at the last moment)
+        let mut late = parts.clone();
+        late[2].1.complete = false;
+        assert!(msg(&late).contains("did not end"));
+        // a failed scene
+        let mut failed = parts.clone();
+        let bad = failed[0].1.scenes.keys().next().unwrap().clone();
+        failed[0].1.scenes.remove(&bad);
+        failed[0]
+            .1
+            .failed
+            .insert(bad.clone(), "x.toml:3: bad".into());
+        assert!(msg(&failed).contains(&format!("{bad} (failed: x.toml:3: bad)")));
+        // shards of two suites
+        let mut other = parts.clone();
+        other[1].1.suite.pop();
+        assert!(msg(&other).contains("from the same scenes"));
     }
 
     #[test]
-    fn two_scenes_with_one_stem_are_refused_naming_both() {
-        let e = names(&[PathBuf::from("a/x.toml"), PathBuf::from("b/x.toml")]).unwrap_err();
-        assert!(e.0.contains("a/x.toml") && e.0.contains("b/x.toml"), "{e}");
-        let ok = names(&[PathBuf::from("b.toml"), PathBuf::from("a.toml")]).unwrap();
-        assert_eq!(ok[0].0, "a");
+    fn shell_words_are_quoted_where_a_shell_would_split_them() {
+        assert_eq!(shell_word("scenes/a-b.toml"), "scenes/a-b.toml");
+        assert_eq!(shell_word("my scenes"), "'my scenes'");
+        assert_eq!(shell_word("it's"), "'it'\\''s'");
     }
 }

@@ -28,11 +28,12 @@ pub fn page(title: &str, verdicts: &[Verdict], extra: &[String]) -> String {
         "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{t}</title>\n<style>\n\
          body{{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#222}}\n\
          table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:4px 8px;vertical-align:top}}\n\
-         th{{background:#f3f3f3}} .pass{{color:#176}} .fail,.missing,.error{{color:#b00;font-weight:600}}\n\
+         th{{background:#f3f3f3}} .pass{{color:#176}} .warn{{color:#a60;font-weight:600}} .fail,.missing,.error{{color:#b00;font-weight:600}}\n\
          img{{max-width:160px;height:auto}} td.num{{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}}\n\
-         </style></head><body>\n<h1>{t}</h1>\n<p>{} scenes: {} passed, {} failed, {} missing, {} unreadable.</p>\n",
+         </style></head><body>\n<h1>{t}</h1>\n<p>{} scenes: {} passed ({} with warnings), {} failed, {} missing, {} unreadable.</p>\n",
         verdicts.len(),
-        count(Status::Pass),
+        count(Status::Pass) + count(Status::Warn),
+        count(Status::Warn),
         count(Status::Fail),
         count(Status::Missing),
         count(Status::Error),
@@ -41,8 +42,12 @@ pub fn page(title: &str, verdicts: &[Verdict], extra: &[String]) -> String {
     if !extra.is_empty() {
         let _ = writeln!(
             h,
-            "<p>Renders without a reference scene (not verified): {}</p>",
-            esc(&extra.join(", "))
+            "<p>Files of the renders folder no scene claims (not verified):<br>{}</p>",
+            extra
+                .iter()
+                .map(|e| esc(e))
+                .collect::<Vec<_>>()
+                .join("<br>")
         );
     }
     h.push_str("<table>\n<tr><th>scene</th><th>status</th>");
@@ -66,6 +71,12 @@ pub fn page(title: &str, verdicts: &[Verdict], extra: &[String]) -> String {
             }
         }
         let mut what = v.failures.iter().map(|f| esc(f)).collect::<Vec<_>>();
+        what.extend(
+            v.hints
+                .iter()
+                .map(|h| format!("<b>hint</b>: {}", esc(&h.message))),
+        );
+        what.extend(v.warnings.iter().map(|w| format!("warning: {}", esc(w))));
         if let Some(p) = &v.pixels {
             what.push(format!(
                 "pixels above {}: {} (allowed {}) of {}",

@@ -12,6 +12,11 @@
 //! pixels = { channel = 4, space = "srgb8", count = 50 }
 //! ```
 //!
+//! `min_psnr = 40` fails a scene whose PSNR (dB, of the displayed images) is below 40;
+//! `warn = { flip = 0.02, min_psnr = 45 }` is a warning level (idiff's `-warn`): a figure
+//! past it is reported (stdout, JSON, JUnit) and the scene still passes. A scene with no
+//! fail threshold at all gets the default gate ([`super::gate`]).
+//!
 //! `pixels`: a pixel is *above* when `max_c |t_c − r_c| > channel`, in linear units
 //! (`space = "linear"`, the default) or in 8-bit codes of the displayed sRGB images
 //! (`"srgb8"`: `round(255·OETF(clamp(exposure·I, 0, 1)))`, what an 8-bit golden image
@@ -31,6 +36,16 @@ pub enum DiffSpace {
     Linear,
     /// 8-bit codes of the displayed sRGB image.
     Srgb8,
+}
+
+impl DiffSpace {
+    /// The tolerance file's word for it.
+    pub fn word(self) -> &'static str {
+        match self {
+            DiffSpace::Linear => "linear",
+            DiffSpace::Srgb8 => "srgb8",
+        }
+    }
 }
 
 /// The golden-image rule: how many pixels may differ by more than `channel`.
@@ -68,6 +83,11 @@ pub struct Thresholds {
     pub missed: Option<f64>,
     /// The golden-image rule.
     pub pixels: Option<PixelRule>,
+    /// Fail below this PSNR (dB, of the displayed images: `compare`'s `psnr_db`).
+    pub min_psnr: Option<f64>,
+    /// The warning level: the same names (and `min_psnr`), reported, not failed.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub warn: BTreeMap<String, f64>,
 }
 
 /// A tolerance file.
@@ -130,6 +150,34 @@ impl Thresholds {
         if over.pixels.is_some() {
             out.pixels = over.pixels;
         }
+        if over.min_psnr.is_some() {
+            out.min_psnr = over.min_psnr;
+        }
+        out.warn
+            .extend(over.warn.iter().map(|(k, v)| (k.clone(), *v)));
+        out
+    }
+
+    /// Whether any fail threshold is set (a named figure, `min_psnr` or the pixel rule);
+    /// without one, `verify` applies its default gate.
+    pub fn any_fail(&self) -> bool {
+        !self.metrics().is_empty() || self.pixels.is_some() || self.min_psnr.is_some()
+    }
+
+    /// The warnings `figures` (by name, and `psnr`) give: `metric = value > level`.
+    pub fn warnings(&self, figures: &BTreeMap<&'static str, f64>, psnr: f64) -> Vec<String> {
+        let mut out = Vec::new();
+        for (n, &level) in &self.warn {
+            if n == "min_psnr" {
+                if psnr < level {
+                    out.push(format!("psnr = {psnr:.3} dB < {level} (warning level)"));
+                }
+            } else if let Some(&f) = figures.get(n.as_str())
+                && f > level
+            {
+                out.push(format!("{n} = {f:.6e} > {level:e} (warning level)"));
+            }
+        }
         out
     }
 
@@ -139,6 +187,24 @@ impl Thresholds {
         for (n, v) in self.metrics() {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{what}: {n} = {v}: a threshold is a number >= 0"));
+            }
+        }
+        if let Some(v) = self.min_psnr
+            && !v.is_finite()
+        {
+            return Err(format!("{what}: min_psnr = {v}: a finite number of dB"));
+        }
+        for (n, &v) in &self.warn {
+            if n != "min_psnr" && named::needs(n).is_none() {
+                return Err(format!(
+                    "{what}: warn.{n}: not a figure (min_psnr, or one of {})",
+                    named::METRICS.map(|m| m.0).join(", ")
+                ));
+            }
+            if !v.is_finite() || (n != "min_psnr" && v < 0.0) {
+                return Err(format!(
+                    "{what}: warn.{n} = {v}: a finite number (>= 0 but for min_psnr)"
+                ));
             }
         }
         if let Some(p) = &self.pixels {
@@ -278,6 +344,31 @@ mod tests {
         let b = t.for_scene("teapot", &base);
         assert_eq!(b.flip, Some(0.2));
         assert_eq!(b.pixels.unwrap().space, DiffSpace::Srgb8);
+        assert!(a.any_fail() && !Thresholds::default().any_fail());
+    }
+
+    #[test]
+    fn warnings_and_the_psnr_floor_are_read_and_merged() {
+        let t = Tolerances::parse(
+            "[all]\nwarn = { flip = 0.02, min_psnr = 45 }\n[scenes.a]\nmin_psnr = 30\nwarn = { flip = 0.03 }\n",
+            "t.toml",
+        )
+        .unwrap();
+        let a = t.for_scene("a", &Thresholds::default());
+        assert_eq!(a.min_psnr, Some(30.0));
+        assert_eq!(a.warn["flip"], 0.03);
+        assert_eq!(a.warn["min_psnr"], 45.0);
+        let b = t.for_scene("b", &Thresholds::default());
+        // a warning level alone is no gate: the default gate still judges b
+        assert!(!b.any_fail());
+        let mut f = BTreeMap::new();
+        f.insert("flip", 0.025);
+        let w = a.warnings(&f, 40.0);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].starts_with("psnr = 40.000 dB < 45"), "{w:?}");
+        assert_eq!(b.warnings(&f, 50.0).len(), 1);
+        let e = Tolerances::parse("[all]\nwarn = { flp = 1 }\n", "t.toml").unwrap_err();
+        assert!(e.contains("warn.flp"), "{e}");
     }
 
     #[test]
