@@ -404,6 +404,24 @@ fn the_default_gate_fails_the_four_mistakes_with_hints_and_passes_refshades_own_
     let (code, out) = verify(d, "darker", &["--min-psnr", "80"]);
     assert_eq!(code, Some(1), "{out}");
     assert!(out.contains("psnr = ") && out.contains("< 80"), "{out}");
+    // an exposure change makes the beauty-only highlight estimate negative: flagged, and it
+    // fails no `missed` gate by itself
+    changed(&refs, "a", &d.join("halved"), |p, _| {
+        p.iter().map(|q| q.map(|v| v * 0.5)).collect()
+    });
+    let (code, out) = verify(d, "halved", &["--fail-above", "missed=0", "-o", "v-halved"]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(
+        out.contains("not judged") && out.contains("unreliable"),
+        "{out}"
+    );
+    let v = json(&d.join("v-halved/verify.json"));
+    let spec = &v["scenes"][0]["comparison"]["specular"];
+    assert_eq!(spec["estimated"], true);
+    assert!(
+        spec["unreliable"].as_str().unwrap().contains("negative"),
+        "{spec}"
+    );
 }
 
 #[test]

@@ -578,8 +578,19 @@ impl Verdict {
             self.figures
                 .insert(n, crate::metrics::named::value(c, n).expect("a known name"));
         }
+        let unreliable = c.specular.as_ref().and_then(|s| s.unreliable.clone());
         for (n, limit) in limits.metrics() {
             let f = self.figures[n];
+            if n == "missed"
+                && let Some(why) = &unreliable
+            {
+                // an estimate that cannot be trusted judges nothing by itself
+                self.warnings.push(format!(
+                    "missed = {f} not judged: the beauty-only highlight estimate is \
+                     unreliable ({why})"
+                ));
+                continue;
+            }
             if f > limit {
                 self.failures.push(format!("{n} = {f:.6e} > {limit:e}"));
             }
@@ -619,7 +630,7 @@ impl Verdict {
             }
             self.default_gate = Some(g);
         }
-        self.warnings = limits.warnings(&self.figures, psnr);
+        self.warnings.extend(limits.warnings(&self.figures, psnr));
         self.status = if !self.failures.is_empty() {
             self.hints = gate::hints(
                 &test.image,

@@ -556,10 +556,14 @@ fn specular_measures(
     use specular::Source;
     let r = inputs.reference_aovs?;
     let floor = outside::spurious_floor(r);
-    let of = |s: &Image, source: Source| specular::Specular {
-        source,
-        estimated: source == Source::Estimate,
-        ..specular::specular_above(s, &r.specular, inputs.ppd, floor)
+    let of = |s: &Image, source: Source| {
+        let mut m = specular::Specular {
+            source,
+            estimated: source == Source::Estimate,
+            ..specular::specular_above(s, &r.specular, inputs.ppd, floor)
+        };
+        m.unreliable = m.unreliable_because();
+        m
     };
     Some(match (inputs.test_aovs, inputs.test_lambert) {
         (Some(t), _) => specular::specular(&t.specular, &r.specular, inputs.ppd),

@@ -28,7 +28,8 @@ pub const DILATION_DEG: f64 = 0.05;
 /// Shape of one highlight.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Shape {
-    /// Weighted centroid `[x, y]` in pixels (pixel centres at +0.5).
+    /// The energy-weighted centroid `Σ p·S(p) / Σ S(p)` over the region, `[x, y]` in pixels
+    /// (pixel centres at +0.5): the test's and the reference's are `centroid_shift_px` apart.
     pub centroid: [f64; 2],
     /// `√(λ1/λ2)` (∞, serialized null, for a highlight one pixel thin).
     pub aspect: f64,
@@ -84,6 +85,39 @@ pub struct Specular {
     pub source: Source,
     /// True when the figures are estimates (`source` = `estimate`): label them so.
     pub estimated: bool,
+    /// Why an estimate cannot be trusted, if it cannot (see [`Specular::unreliable_because`]):
+    /// its figures are then reported and judge nothing (`verify` skips `missed`).
+    pub unreliable: Option<String>,
+}
+
+impl Specular {
+    /// Why the figures of an estimate from the beauty alone cannot be trusted: a negative
+    /// energy, over the image or in a highlight, which no specular term has, means the
+    /// test's other terms are not the reference's (an exposure, a light, a material) and the
+    /// residual measures that, not the highlights. None for a measured specular term.
+    pub fn unreliable_because(&self) -> Option<String> {
+        if !self.estimated {
+            return None;
+        }
+        if let Some(e) = self.energy_ratio.filter(|e| *e < 0.0) {
+            return Some(format!(
+                "the estimated specular energy is negative (ratio {e:.3}): the test's other \
+                 terms differ from the reference's (an exposure, a light, a material)"
+            ));
+        }
+        let neg = self
+            .highlights
+            .iter()
+            .filter(|h| h.energy_ratio < 0.0)
+            .count();
+        (neg > 0).then(|| {
+            format!(
+                "{neg} of {} highlights have a negative estimated energy: the test's other \
+                 terms differ from the reference's there",
+                self.highlights.len()
+            )
+        })
+    }
 }
 
 /// Where a comparison took the test's specular term from.
@@ -207,6 +241,7 @@ pub fn specular_above(test: &Image, reference: &Image, ppd: f64, floor: f64) -> 
             ppd,
             source: Source::TestAov,
             estimated: false,
+            unreliable: None,
         };
     }
     let core: Vec<bool> = sr.iter().map(|&v| v >= THRESHOLD * max_r).collect();
@@ -226,9 +261,21 @@ pub fn specular_above(test: &Image, reference: &Image, ppd: f64, floor: f64) -> 
             let et: f64 = m.iter().map(|&i| st[i]).sum();
             let pr = m.iter().map(|&i| sr[i]).fold(0.0, f64::max);
             let pt = m.iter().map(|&i| st[i]).fold(0.0, f64::max);
+            let (ct, cr) = (centroid(&st, w, m), centroid(&sr, w, m));
+            // the shapes report the energy-weighted centroids, whose distance is the shift
+            // (their moments are taken about the centroid of their own weighting)
             let rs = shape(&sr, w, m, THRESHOLD * pr).expect("a region holds a core pixel");
-            let ts = shape(&st, w, m, THRESHOLD * pt).filter(|_| pt > 0.0);
-            let shift = match (centroid(&st, w, m), centroid(&sr, w, m)) {
+            let rs = Shape {
+                centroid: cr.unwrap_or(rs.centroid),
+                ..rs
+            };
+            let ts = shape(&st, w, m, THRESHOLD * pt)
+                .filter(|_| pt > 0.0)
+                .map(|s| Shape {
+                    centroid: ct.unwrap_or(s.centroid),
+                    ..s
+                });
+            let shift = match (ct, cr) {
                 (Some(a), Some(b)) => Some(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()),
                 _ => None,
             };
@@ -268,6 +315,7 @@ pub fn specular_above(test: &Image, reference: &Image, ppd: f64, floor: f64) -> 
         ppd,
         source: Source::TestAov,
         estimated: false,
+        unreliable: None,
     }
 }
 
@@ -349,6 +397,18 @@ mod tests {
         let shift = round.centroid_shift_px.unwrap();
         assert!((shift - 2.0).abs() < 0.2, "{shift}");
         assert!((round.centroid_shift_deg.unwrap() - shift / 67.0).abs() < 1e-12);
+        // the centroids reported are the ones the shift is the distance of
+        let (c, r) = (round.test.unwrap().centroid, round.reference.centroid);
+        let between = ((c[0] - r[0]).powi(2) + (c[1] - r[1]).powi(2)).sqrt();
+        assert!((between - shift).abs() < 1e-12, "{between} vs {shift}");
+        // a measured specular term is never an unreliable estimate
+        assert_eq!(s.unreliable_because(), None);
+        let est = Specular {
+            estimated: true,
+            energy_ratio: Some(-0.2),
+            ..s.clone()
+        };
+        assert!(est.unreliable_because().unwrap().contains("negative"));
         assert!(
             (round.peak_ratio - 0.5).abs() < 0.01,
             "{}",
