@@ -560,3 +560,92 @@ fn a_failed_shard_is_refused_by_the_merge_and_its_rerun_repairs_it() {
     assert_eq!(code, Some(2), "{out}");
     assert!(out.contains("merge again"), "{out}");
 }
+
+#[test]
+fn accepting_ratchets_tolerances_and_baselines_with_the_printed_command() {
+    let d = tempfile::tempdir().unwrap();
+    let d = d.path();
+    std::fs::create_dir_all(d.join("suite/g")).unwrap();
+    std::fs::write(d.join("suite/g/a.toml"), scene(64, 0.5)).unwrap();
+    std::fs::write(d.join("suite/b.toml"), scene(48, 0.2)).unwrap();
+    ok(&refshade(d, &["references", "suite", "-o", "refs"]));
+    let refs = d.join("refs");
+    // a renderer's images: Gouraud rasters (not the reference: the default gate fails them;
+    // a Phong raster of the mesh is the reference to f32 precision, and passes it)
+    for n in ["g/a", "b"] {
+        std::fs::create_dir_all(d.join("new/g")).unwrap();
+        ok(&refshade(
+            d,
+            &[
+                "raster",
+                &format!("suite/{n}.toml"),
+                "--shading",
+                "gouraud",
+                "--exr",
+                &format!("new/{n}.exr"),
+            ],
+        ));
+    }
+    let (code, out) = verify(
+        d,
+        "new",
+        &["--write-tolerances", "tol.toml", "--margin", "0.1"],
+    );
+    assert_eq!(code, Some(1), "{out}");
+    let tol = std::fs::read_to_string(d.join("tol.toml")).unwrap();
+    assert!(
+        tol.contains("[scenes.\"g/a\"]") && tol.contains("[scenes.b]"),
+        "{tol}"
+    );
+    assert!(
+        tol.contains("flip = ") && tol.contains("min_psnr = "),
+        "{tol}"
+    );
+    // held to it, the same renders pass; a worse one fails
+    let (code, out) = verify(d, "new", &["--tolerances", "tol.toml"]);
+    assert_eq!(code, Some(0), "{out}");
+    changed(&refs, "b", &d.join("new2"), |p, w| {
+        p.chunks(w).rev().flatten().copied().collect()
+    });
+    std::fs::create_dir_all(d.join("new2/g")).unwrap();
+    std::fs::copy(d.join("new/g/a.exr"), d.join("new2/g/a.exr")).unwrap();
+    let (code, out) = verify(d, "new2", &["--tolerances", "tol.toml"]);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("FAIL     b") && out.contains("PASS     g/a"),
+        "{out}"
+    );
+    // a baseline of the renderer's own earlier images: strict, and the command to accept
+    let (code, out) = verify(
+        d,
+        "new2",
+        &["--tolerances", "tol.toml", "--baseline", "new"],
+    );
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("changed against the baseline b.exr"), "{out}");
+    let accept = out
+        .lines()
+        .find_map(|l| l.split("accept it: ").nth(1))
+        .expect("an accept command")
+        .to_string();
+    assert_eq!(accept, "cp new2/b.exr new/b.exr");
+    // g/a unchanged against its baseline: no baseline failure for it
+    assert!(!out.contains("baseline g/a.exr"), "{out}");
+    let sh = std::process::Command::new("sh")
+        .current_dir(d)
+        .args(["-c", &accept])
+        .status()
+        .unwrap();
+    assert!(sh.success());
+    let (code, out) = verify(d, "new2", &["--fail-above", "flip=1", "--baseline", "new"]);
+    assert_eq!(code, Some(0), "{out}");
+    // a scene with no earlier render: a warning, with the command that accepts it
+    std::fs::remove_file(d.join("new/g/a.exr")).unwrap();
+    let (code, out) = verify(d, "new2", &["--fail-above", "flip=1", "--baseline", "new"]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(
+        out.contains("WARN     g/a")
+            && out.contains("mkdir -p new/g && cp new2/g/a.exr new/g/a.exr"),
+        "{out}"
+    );
+}

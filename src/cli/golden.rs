@@ -303,6 +303,17 @@ pub(super) struct VerifyArgs {
     /// `min_psnr` and `warn = { … }`.
     #[arg(long)]
     tolerances: Option<PathBuf>,
+    /// Write a tolerance file from this run's figures (every figure a limit --margin above
+    /// it, per scene): what the next run is held to.
+    #[arg(long, value_name = "FILE")]
+    write_tolerances: Option<PathBuf>,
+    /// The share a limit written by --write-tolerances lies above the figure.
+    #[arg(long, default_value_t = 0.1, requires = "write_tolerances")]
+    margin: f64,
+    /// The renderer's own earlier renders (found by the same pattern): a render that changed
+    /// beyond its storage precision fails, with the command that accepts it.
+    #[arg(long, value_name = "DIR")]
+    baseline: Option<PathBuf>,
     #[command(flatten)]
     reading: ReadArgs,
     #[command(flatten)]
@@ -384,11 +395,59 @@ fn thumbnail(width: u32, height: u32, rgb: Vec<u8>) -> Vec<u8> {
     io::encode_png(im.width(), im.height(), &px)
 }
 
+/// The command that makes `file` (below the renders folder) the baseline's.
+fn accept_command(a: &VerifyArgs, base: &Path, file: &str) -> String {
+    use golden::{shell_word, suite};
+    let to = suite::resolve(base, file);
+    let cp = format!(
+        "cp {} {}",
+        shell_word(&suite::for_display(&suite::resolve(&a.renders, file))),
+        shell_word(&suite::for_display(&to))
+    );
+    match file.rsplit_once('/') {
+        Some(_) => format!(
+            "mkdir -p {} && {cp}",
+            shell_word(&suite::for_display(to.parent().unwrap_or(base)))
+        ),
+        None => cp,
+    }
+}
+
+/// Holds the scene's render to the baseline's (`--baseline`), read as the render was.
+fn baseline_check(
+    a: &VerifyArgs,
+    v: &mut Verdict,
+    pair: &super::compare::Pair,
+    file: &str,
+    earlier: Option<&String>,
+) {
+    let Some(base) = &a.baseline else { return };
+    let accept = accept_command(a, base, file);
+    let Some(old_file) = earlier else {
+        v.against_baseline(&pair.test, None, accept);
+        return;
+    };
+    let opt = crate::image::input::ReadOptions {
+        encoding: a.reading.test_encoding,
+        alpha: a.reading.alpha,
+        background: pair.background.0,
+        flip_y: a.reading.flip_y,
+    };
+    match crate::image::input::read(&golden::suite::resolve(base, old_file), &opt) {
+        Ok(old) => v.against_baseline(&pair.test, Some((old_file, &old.image)), accept),
+        Err(e) => {
+            v.failures.push(format!("the baseline: {e}"));
+            v.status = Status::Error;
+        }
+    }
+}
+
 /// One scene's verdict, and its thumbnails' files when `thumbs` (their names).
 fn verify_one(
     a: &VerifyArgs,
     name: &str,
     render: Option<&String>,
+    earlier: Option<&String>,
     limits: &Thresholds,
     thumbs: bool,
 ) -> (Verdict, Vec<(String, Vec<u8>)>) {
@@ -427,6 +486,7 @@ fn verify_one(
         }
     };
     v.judge(&c, &pair.test, &pair.reference.image, a.measures.exposure);
+    baseline_check(a, &mut v, &pair, file, earlier);
     let mut reading = super::compare::reading_json(&pair);
     // the floor an 8-bit render's storage puts under the Mach figures (best effort: a
     // failure here only leaves it out)
@@ -486,6 +546,19 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
     let names: Vec<&str> = suite.scenes.keys().map(String::as_str).collect();
     let found = renders_in(&a.renders, &a.render_pattern, &names, a.output.as_deref())?;
     let renders = &found.by_scene;
+    let earlier = match &a.baseline {
+        Some(b) => renders_in(b, &a.render_pattern, &names, None)?.by_scene,
+        None => Default::default(),
+    };
+    if !(a.margin >= 0.0 && a.margin.is_finite()) {
+        bail!(
+            "--margin {}: a share >= 0 (0.1: limits 10% above the figures)",
+            a.margin
+        );
+    }
+    if let Some(p) = &a.write_tolerances {
+        OutputSet::default().check(p)?;
+    }
     let extra: Vec<String> = found
         .unmatched
         .iter()
@@ -503,7 +576,14 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
             .par_iter()
             .map(|name| {
                 let limits = tol.for_scene(name, &base);
-                let r = verify_one(a, name, renders.get(*name), &limits, a.output.is_some());
+                let r = verify_one(
+                    a,
+                    name,
+                    renders.get(*name),
+                    earlier.get(*name),
+                    &limits,
+                    a.output.is_some(),
+                );
                 progress.inc(1);
                 r
             })
@@ -514,6 +594,20 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
     print_verdicts(&verdicts, &extra);
     if let Some(out) = &a.output {
         write_verify_outputs(a, out, &results, &extra)?;
+    }
+    if let Some(p) = &a.write_tolerances {
+        let source = format!("{} against {}", a.renders.display(), a.references.display());
+        let mut set = OutputSet::default();
+        set.add(
+            p,
+            golden::tolerances::ratchet(&verdicts, a.margin, &source).into_bytes(),
+        )?;
+        set.commit()?;
+        eprintln!(
+            "wrote {} (limits {}% above this run's figures)",
+            p.display(),
+            a.margin * 100.0
+        );
     }
     let bad = verdicts.iter().filter(|v| !v.status.passed()).count();
     Ok(if bad == 0 {

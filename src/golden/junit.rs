@@ -121,6 +121,7 @@ mod tests {
             default_gate: None,
             warnings: Vec::new(),
             hints: Vec::new(),
+            baseline: None,
             thresholds: Default::default(),
             reading: None,
             comparison: None,

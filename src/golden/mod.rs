@@ -72,6 +72,8 @@ pub struct Verdict {
     pub warnings: Vec<String>,
     /// For a failing render: the common mistakes it looks like.
     pub hints: Vec<gate::Hint>,
+    /// The render against the renderer's own earlier one (`--baseline`).
+    pub baseline: Option<Baseline>,
     /// The thresholds applied.
     pub thresholds: tolerances::Thresholds,
     /// How the render was read (format, encoding, alpha, warnings).
@@ -554,6 +556,7 @@ impl Verdict {
             default_gate: None,
             warnings: Vec::new(),
             hints: Vec::new(),
+            baseline: None,
             thresholds: thresholds.clone(),
             reading: None,
             comparison: None,
@@ -645,6 +648,86 @@ impl Verdict {
         } else {
             Status::Pass
         };
+    }
+}
+
+/// A render against the same renderer's earlier render of the scene (`verify --baseline`):
+/// strict, by the default gate's rule (every pixel within the render's storage precision
+/// of the earlier one), beside the figures against the reference.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Baseline {
+    /// The earlier render, relative to the baseline folder (None: the scene has none).
+    pub file: Option<String>,
+    /// Pixels beyond storage precision of the earlier render (None: no earlier render).
+    pub changed: Option<gate::DefaultGate>,
+    /// `max |t − t_old|` over the channels.
+    pub max_abs: f64,
+    /// The shell command that makes the new render the baseline.
+    pub accept: String,
+}
+
+impl Verdict {
+    /// Holds `test` to `earlier` (the baseline's render of the scene, as `file`, read as the
+    /// test was; None: there is none): a change beyond storage precision, or another size,
+    /// fails the scene; no earlier render is a warning (a new scene). `accept` is printed
+    /// with either.
+    pub fn against_baseline(
+        &mut self,
+        test: &crate::image::input::Input,
+        earlier: Option<(&str, &crate::image::Image)>,
+        accept: String,
+    ) {
+        let Some((file, old)) = earlier else {
+            self.warnings.push(format!(
+                "no baseline render (a new scene); accept this one: {accept}"
+            ));
+            self.baseline = Some(Baseline {
+                file: None,
+                changed: None,
+                max_abs: 0.0,
+                accept,
+            });
+            if self.status == Status::Pass {
+                self.status = Status::Warn;
+            }
+            return;
+        };
+        if (old.width, old.height) != (test.image.width, test.image.height) {
+            self.failures.push(format!(
+                "the baseline {file} is {}x{}, this render {}x{}; accept it: {accept}",
+                old.width, old.height, test.image.width, test.image.height
+            ));
+            self.status = Status::Fail;
+            self.baseline = Some(Baseline {
+                file: Some(file.to_string()),
+                changed: None,
+                max_abs: f64::INFINITY,
+                accept,
+            });
+            return;
+        }
+        let g = gate::default_gate(&test.image, old, gate::Storage::of(&test.info));
+        let max_abs = test
+            .image
+            .pixels
+            .iter()
+            .zip(&old.pixels)
+            .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs() as f64))
+            .fold(0.0, f64::max);
+        if !g.pass() {
+            self.failures.push(format!(
+                "changed against the baseline {file}: {} of {} pixels beyond {} storage \
+                 precision (max |diff| {max_abs:.3e}); accept it: {accept}",
+                g.above, g.total, g.storage
+            ));
+            self.status = Status::Fail;
+        }
+        self.baseline = Some(Baseline {
+            file: Some(file.to_string()),
+            changed: Some(g),
+            max_abs,
+            accept,
+        });
     }
 }
 

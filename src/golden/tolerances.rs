@@ -309,6 +309,76 @@ pub fn pixel_rule(
     }
 }
 
+/// `v` rounded up to three significant digits (so that a limit written from a figure is
+/// never below it).
+fn up3(v: f64) -> f64 {
+    if v <= 0.0 || !v.is_finite() {
+        return v.max(0.0);
+    }
+    let q = 10f64.powi(v.log10().floor() as i32 - 2);
+    (v / q).ceil() * q
+}
+
+/// A tolerance file that the verdicts' figures pass with `margin` to spare (`verify
+/// --write-tolerances`: a team's ratchet): per scene judged, each figure `f` as the limit
+/// `f·(1 + margin)` rounded up to three digits (`missed`, a count, as it is; the highlight
+/// figures left out where the estimate is unreliable), and `min_psnr = psnr − 20·log10(1 +
+/// margin)` (the PSNR of an RMSE `1 + margin` times larger). Scenes missing or unreadable
+/// get a comment instead.
+pub fn ratchet(verdicts: &[super::Verdict], margin: f64, source: &str) -> String {
+    use std::fmt::Write as _;
+    let mut t = format!(
+        "# written by refshade verify --write-tolerances from {source}\n\
+         # every figure as a limit, {:.0}% above what this run measured\n",
+        margin * 100.0
+    );
+    for v in verdicts {
+        let key = toml_key(&v.name);
+        let Some(c) = &v.comparison else {
+            let _ = writeln!(t, "\n# [scenes.{key}]: {:?}, no figures", v.status);
+            continue;
+        };
+        let _ = writeln!(t, "\n[scenes.{key}]");
+        let unreliable = c.specular.as_ref().is_some_and(|s| s.unreliable.is_some());
+        for (n, _, needs) in named::METRICS {
+            let skip = match needs {
+                named::Needs::Images => false,
+                named::Needs::AnyAov => c.mach.is_none(),
+                named::Needs::RefAov => c.specular.is_none() || unreliable,
+            };
+            let Some(&f) = v.figures.get(n) else { continue };
+            if skip || !f.is_finite() {
+                continue;
+            }
+            let limit = if n == "missed" {
+                f
+            } else {
+                up3(f * (1.0 + margin))
+            };
+            let _ = writeln!(t, "{n} = {limit:e}");
+        }
+        let psnr = c.pixel.psnr_db;
+        if psnr.is_finite() {
+            let floor = ((psnr - 20.0 * (1.0 + margin).log10()) * 1000.0).floor() / 1000.0;
+            let _ = writeln!(t, "min_psnr = {floor}");
+        }
+    }
+    t
+}
+
+/// A scene name as a TOML key (quoted unless bare-key characters only).
+fn toml_key(name: &str) -> String {
+    if !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+    {
+        name.to_string()
+    } else {
+        format!("\"{}\"", name.replace('\\', "\\\\").replace('"', "\\\""))
+    }
+}
+
 /// Every figure name a threshold file takes is a named figure of `compare`.
 pub fn names_agree() -> bool {
     let mut t = Thresholds::default();
@@ -320,6 +390,19 @@ pub fn names_agree() -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn limits_round_up_and_keys_quote() {
+        assert_eq!(up3(0.0), 0.0);
+        assert!((up3(1.2345e-3) - 1.24e-3).abs() < 1e-15);
+        assert!(up3(0.1) >= 0.1 && up3(0.1) < 0.1001);
+        for v in [1e-9, 3.3333e-5, 0.5, 7.77777, 12345.6] {
+            let u = up3(v);
+            assert!(u >= v && u <= v * 1.01, "{v} -> {u}");
+        }
+        assert_eq!(toml_key("spot"), "spot");
+        assert_eq!(toml_key("lights/spot"), "\"lights/spot\"");
+    }
 
     #[test]
     fn the_file_names_the_figures_of_compare() {
