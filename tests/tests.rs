@@ -38,6 +38,8 @@ mod raycast;
 mod report;
 /// Scene files: every scene in scenes/ renders; bad files fail with field and line.
 mod scene_file;
+/// The docs' Slurm recipe on a single-node Slurm cluster the test starts.
+mod slurm;
 /// `refshade sweep`: the CSV, interruption, the trade's shape, the counts.
 mod sweep;
 /// `--truth analytic`: the true surfaces.

@@ -101,9 +101,16 @@ fn render_one(dir: &Path, name: &str, path: &Path, threads: usize) -> Result<Ent
         timings,
         names.clone(),
     );
+    // the record without what belongs to the run, not the scene (threads, timings): a
+    // reference folder is a function of its suite, bit-identical however it was split
+    let mut record = serde_json::to_value(&summary).expect("serializable");
+    if let Some(o) = record.as_object_mut() {
+        o.remove("threads");
+        o.remove("timings");
+    }
     files.push((
         format!("{name}/render.json"),
-        serde_json::to_vec_pretty(&summary).expect("serializable"),
+        serde_json::to_vec_pretty(&record).expect("serializable"),
     ));
     let mut out = OutputSet::new(super::inputs_of(&scene));
     for (f, bytes) in files {
