@@ -649,3 +649,64 @@ fn accepting_ratchets_tolerances_and_baselines_with_the_printed_command() {
         "{out}"
     );
 }
+
+#[test]
+fn the_library_verifies_as_the_command_does() {
+    let d = tempfile::tempdir().unwrap();
+    let d = d.path();
+    std::fs::create_dir_all(d.join("suite/g")).unwrap();
+    std::fs::write(d.join("suite/g/a.toml"), scene(48, 0.5)).unwrap();
+    std::fs::write(d.join("suite/b.toml"), scene(40, 0.2)).unwrap();
+    ok(&refshade(d, &["references", "suite", "-o", "refs"]));
+    let refs = d.join("refs");
+    // g/a is the reference itself; b is flipped
+    std::fs::create_dir_all(d.join("renders/g")).unwrap();
+    std::fs::copy(refs.join("g/a/reference.exr"), d.join("renders/g/a.exr")).unwrap();
+    changed(&refs, "b", &d.join("renders"), |p, w| {
+        p.chunks(w).rev().flatten().copied().collect()
+    });
+    let (code, _) = verify(d, "renders", &["-o", "out"]);
+    assert_eq!(code, Some(1));
+    let cli = json(&d.join("out/verify.json"));
+    // the same judgement through refshade::golden::verify, no process
+    let mut o = refshade::golden::verify::Options::new(d.join("renders"), refs.clone());
+    o.thumbnails = true;
+    let job = refshade::golden::verify::Job::new(o).unwrap();
+    let results = job.run(|| {});
+    let status: Vec<(String, String)> = results
+        .iter()
+        .map(|r| {
+            let s = serde_json::to_value(r.verdict.status).unwrap();
+            (r.verdict.name.clone(), s.as_str().unwrap().to_string())
+        })
+        .collect();
+    assert_eq!(
+        status,
+        [("b".into(), "fail".into()), ("g/a".into(), "pass".into())]
+    );
+    for (i, r) in results.iter().enumerate() {
+        assert_eq!(
+            cli["scenes"][i]["failures"],
+            serde_json::to_value(&r.verdict.failures).unwrap()
+        );
+        assert_eq!(r.thumbnails.len(), 3);
+    }
+    let files = job.outputs(&results);
+    let names: Vec<&str> = files.iter().map(|f| f.0.as_str()).collect();
+    assert!(names.starts_with(&["junit.xml", "verify.json", "index.html"]));
+    // the files the command writes, made by the same function (times and the folders'
+    // spelling aside): the failure and its hint in the JUnit case
+    let junit = String::from_utf8(files[0].1.clone()).unwrap();
+    assert!(
+        junit.contains("default gate (no thresholds set)")
+            && junit.contains("looks vertically flipped"),
+        "{junit}"
+    );
+    // bad input is an error value, not an exit
+    let e = refshade::golden::verify::Job::new(refshade::golden::verify::Options::new(
+        d.join("renders"),
+        d.join("suite"),
+    ))
+    .unwrap_err();
+    assert!(e.to_string().contains("manifest"), "{e}");
+}

@@ -6,15 +6,13 @@ use std::process::ExitCode;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 
-use super::compare::{MeasureArgs, ReadArgs};
 use crate::golden::renders::Pattern;
-use crate::golden::tolerances::{Thresholds, Tolerances};
 use crate::golden::{self, Entry, Manifest, Shard, Status, Verdict};
 use crate::image::io::{self, OutputSet};
-use crate::metrics::named::Needs;
+use crate::metrics::pair::{MeasureSettings as MeasureArgs, ReadSettings as ReadArgs};
 
 #[derive(Args, Debug)]
 pub(super) struct ReferencesArgs {
@@ -330,277 +328,49 @@ pub(super) struct VerifyArgs {
     threads: Option<usize>,
 }
 
-/// The renders below `dir` by scene name (the pattern's), and the files no scene claims;
-/// `skip` (verify's own output folder, if inside) is not searched.
-fn renders_in(
-    dir: &Path,
-    pattern: &Pattern,
-    names: &[&str],
-    skip: Option<&Path>,
-) -> Result<golden::renders::Found> {
-    if !dir.is_dir() {
-        bail!("{}: no such renders folder", dir.display());
-    }
-    let mut files = golden::suite::files_below(dir)?;
-    if let Some(out) = skip
-        && let Ok(rel) = golden::suite::relative(out, dir)
-        && !rel.starts_with("..")
-    {
-        files.retain(|f| !(f.starts_with(&format!("{rel}/")) || rel == "."));
-    }
-    Ok(golden::renders::find(pattern, names, &files)?)
-}
-
-/// The command line's and the file's thresholds, checked against the suite.
-fn thresholds(a: &VerifyArgs, suite: &Manifest) -> Result<(Thresholds, Tolerances)> {
-    let mut base = Thresholds::default();
-    for f in &a.fail_above {
-        let l = super::compare::parse_limit(f, "--fail-above", Needs::RefAov)?;
-        base.set(&l.metric, l.value);
-    }
-    base.min_psnr = a.min_psnr;
-    for f in &a.warn_above {
-        let (k, v) = f
-            .split_once('=')
-            .ok_or_else(|| anyhow!("--warn-above {f:?}: expected METRIC=VALUE"))?;
-        let v: f64 = v
-            .trim()
-            .parse()
-            .map_err(|_| anyhow!("--warn-above {f:?}: {v:?} is not a number"))?;
-        base.warn.insert(k.trim().to_string(), v);
-    }
-    base.validate("the command line").map_err(|e| anyhow!(e))?;
-    let tol = match &a.tolerances {
-        None => Tolerances::default(),
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("{}: cannot read", p.display()))?;
-            let t = Tolerances::parse(&text, &p.display().to_string()).map_err(|e| anyhow!(e))?;
-            if let Some(n) = t.scenes.keys().find(|n| !suite.scenes.contains_key(*n)) {
-                bail!(
-                    "{}: [scenes.{n}]: the reference folder {} has no scene {n}",
-                    p.display(),
-                    a.references.display()
-                );
-            }
-            t
-        }
-    };
-    Ok((base, tol))
-}
-
-/// A downscaled thumbnail (at most 256 pixels wide) of an 8-bit picture, as PNG bytes.
-fn thumbnail(width: u32, height: u32, rgb: Vec<u8>) -> Vec<u8> {
-    let im = image::RgbImage::from_raw(width, height, rgb).expect("consistent buffer");
-    let im = if width > 256 {
-        let h = (height as u64 * 256 / width as u64).max(1) as u32;
-        image::imageops::resize(&im, 256, h, image::imageops::FilterType::Triangle)
-    } else {
-        im
-    };
-    let px: Vec<[u8; 3]> = im.pixels().map(|p| p.0).collect();
-    io::encode_png(im.width(), im.height(), &px)
-}
-
-/// The command that makes `file` (below the renders folder) the baseline's.
-fn accept_command(a: &VerifyArgs, base: &Path, file: &str) -> String {
-    use golden::{shell_word, suite};
-    let to = suite::resolve(base, file);
-    let cp = format!(
-        "cp {} {}",
-        shell_word(&suite::for_display(&suite::resolve(&a.renders, file))),
-        shell_word(&suite::for_display(&to))
-    );
-    match file.rsplit_once('/') {
-        Some(_) => format!(
-            "mkdir -p {} && {cp}",
-            shell_word(&suite::for_display(to.parent().unwrap_or(base)))
-        ),
-        None => cp,
-    }
-}
-
-/// Holds the scene's render to the baseline's (`--baseline`), read as the render was.
-fn baseline_check(
-    a: &VerifyArgs,
-    v: &mut Verdict,
-    pair: &super::compare::Pair,
-    file: &str,
-    earlier: Option<&String>,
-) {
-    let Some(base) = &a.baseline else { return };
-    let accept = accept_command(a, base, file);
-    let Some(old_file) = earlier else {
-        v.against_baseline(&pair.test, None, accept);
-        return;
-    };
-    let opt = crate::image::input::ReadOptions {
-        encoding: a.reading.test_encoding,
-        alpha: a.reading.alpha,
-        background: pair.background.0,
-        flip_y: a.reading.flip_y,
-    };
-    match crate::image::input::read(&golden::suite::resolve(base, old_file), &opt) {
-        Ok(old) => v.against_baseline(&pair.test, Some((old_file, &old.image)), accept),
-        Err(e) => {
-            v.failures.push(format!("the baseline: {e}"));
-            v.status = Status::Error;
-        }
-    }
-}
-
-/// One scene's verdict, and its thumbnails' files when `thumbs` (their names).
-fn verify_one(
-    a: &VerifyArgs,
-    name: &str,
-    render: Option<&String>,
-    earlier: Option<&String>,
-    limits: &Thresholds,
-    thumbs: bool,
-) -> (Verdict, Vec<(String, Vec<u8>)>) {
-    let t0 = Instant::now();
-    let mut v = Verdict::new(name, render.cloned(), limits);
-    let Some(file) = render else {
-        v.status = Status::Missing;
-        v.failures.push(format!(
-            "no render: {} in {}",
-            a.render_pattern.describe(name),
-            a.renders.display()
-        ));
-        return (v, Vec::new());
-    };
-    let ref_dir = golden::suite::resolve(&a.references, name);
-    let result = super::compare::read_pair(
-        &golden::suite::resolve(&a.renders, file),
-        &ref_dir.join("reference.exr"),
-        None,
-        Some(&ref_dir.join("aov")),
-        None,
-        &a.reading,
-    )
-    .and_then(|pair| {
-        let c = super::compare::measure(&pair, &a.measures)
-            .with_context(|| format!("{file} against {}", ref_dir.display()))?;
-        Ok((pair, c))
-    });
-    let (pair, c) = match result {
-        Ok(x) => x,
-        Err(e) => {
-            v.status = Status::Error;
-            v.failures.push(format!("{e:#}"));
-            v.seconds = t0.elapsed().as_secs_f64();
-            return (v, Vec::new());
-        }
-    };
-    v.judge(&c, &pair.test, &pair.reference.image, a.measures.exposure);
-    baseline_check(a, &mut v, &pair, file, earlier);
-    let mut reading = super::compare::reading_json(&pair);
-    // the floor an 8-bit render's storage puts under the Mach figures (best effort: a
-    // failure here only leaves it out)
-    if let Ok(Some(f)) = super::compare::storage_floor(&pair, &a.measures) {
-        reading["storage_floor"] = serde_json::to_value(f).expect("serializable");
-    }
-    for w in &pair.warnings {
-        eprintln!("warning: {name}: {w}");
-    }
-    v.reading = Some(reading);
-    let mut files = Vec::new();
-    if thumbs {
-        let [w, h] = c.size;
-        let shown =
-            |im: &crate::image::Image| crate::metrics::flip::to_srgb8(im, a.measures.exposure);
-        let flip = crate::image::heatmap::heatmap(
-            &c.flip.map,
-            w,
-            h,
-            crate::image::heatmap::Scale::Flip { max: 1.0 },
-        );
-        // one folder of thumbnails: a name's `/` would need folders below it
-        let flat = name.replace('/', "__");
-        let names = ["test", "reference", "flip"].map(|k| format!("images/{flat}-{k}.png"));
-        files.push((names[0].clone(), thumbnail(w, h, shown(&pair.test.image))));
-        files.push((
-            names[1].clone(),
-            thumbnail(w, h, shown(&pair.reference.image)),
-        ));
-        let heat: Vec<u8> = flip.pixels.iter().flatten().copied().collect();
-        files.push((names[2].clone(), thumbnail(flip.width, flip.height, heat)));
-        v.thumbnails = Some(names);
-    }
-    v.comparison = Some(c);
-    v.seconds = t0.elapsed().as_secs_f64();
-    (v, files)
-}
-
 pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
-    a.measures.validate()?;
-    let suite = golden::load_suite(&a.references)?;
-    let (base, tol) = thresholds(a, &suite)?;
-    for name in suite.scenes.keys() {
-        let d = golden::suite::resolve(&a.references, name);
-        for f in std::iter::once("reference.exr".to_string())
-            .chain(io::AOV_FILES.iter().map(|f| format!("aov/{f}")))
-        {
-            if !d.join(&f).is_file() {
-                bail!(
-                    "{}: the manifest lists scene {name}, but {} is missing: an incomplete reference folder",
-                    a.references.display(),
-                    d.join(f).display()
-                );
-            }
-        }
-    }
-    let names: Vec<&str> = suite.scenes.keys().map(String::as_str).collect();
-    let found = renders_in(&a.renders, &a.render_pattern, &names, a.output.as_deref())?;
-    let renders = &found.by_scene;
-    let earlier = match &a.baseline {
-        Some(b) => renders_in(b, &a.render_pattern, &names, None)?.by_scene,
-        None => Default::default(),
-    };
     if !(a.margin >= 0.0 && a.margin.is_finite()) {
         bail!(
             "--margin {}: a share >= 0 (0.1: limits 10% above the figures)",
             a.margin
         );
     }
+    let options = golden::verify::Options {
+        renders: a.renders.clone(),
+        references: a.references.clone(),
+        pattern: a.render_pattern.clone(),
+        thresholds: golden::verify::thresholds_from_specs(
+            &a.fail_above,
+            a.min_psnr,
+            &a.warn_above,
+        )?,
+        tolerances: a.tolerances.clone(),
+        baseline: a.baseline.clone(),
+        reading: a.reading.clone(),
+        measures: a.measures.clone(),
+        thumbnails: a.output.is_some(),
+        skip: a.output.clone(),
+    };
+    let job = golden::verify::Job::new(options)?;
     if let Some(p) = &a.write_tolerances {
         OutputSet::default().check(p)?;
     }
-    let extra: Vec<String> = found
-        .unmatched
-        .iter()
-        .map(|(f, why)| format!("{f}: {why}"))
-        .collect();
     if let Some(out) = &a.output {
         super::check_folder("--output", out)?;
     }
     let (pool, _) = super::worker_pool(a.threads)?;
-    let progress = crate::progress::Progress::new(suite.scenes.len() as u64, "verify", true);
-    let results: Vec<(Verdict, Vec<(String, Vec<u8>)>)> = pool.install(|| {
-        use rayon::prelude::*;
-        let names: Vec<&String> = suite.scenes.keys().collect();
-        names
-            .par_iter()
-            .map(|name| {
-                let limits = tol.for_scene(name, &base);
-                let r = verify_one(
-                    a,
-                    name,
-                    renders.get(*name),
-                    earlier.get(*name),
-                    &limits,
-                    a.output.is_some(),
-                );
-                progress.inc(1);
-                r
-            })
-            .collect()
-    });
+    let progress = crate::progress::Progress::new(job.suite.scenes.len() as u64, "verify", true);
+    let results = pool.install(|| job.run(|| progress.inc(1)));
     progress.finish();
-    let verdicts: Vec<Verdict> = results.iter().map(|r| r.0.clone()).collect();
-    print_verdicts(&verdicts, &extra);
+    for r in &results {
+        for w in &r.warnings {
+            eprintln!("warning: {}: {w}", r.verdict.name);
+        }
+    }
+    let verdicts: Vec<Verdict> = results.iter().map(|r| r.verdict.clone()).collect();
+    print_verdicts(&verdicts, &job.unmatched_lines());
     if let Some(out) = &a.output {
-        write_verify_outputs(a, out, &results, &extra)?;
+        write_verify_outputs(out, &job.outputs(&results))?;
     }
     if let Some(p) = &a.write_tolerances {
         let source = format!("{} against {}", a.renders.display(), a.references.display());
@@ -651,24 +421,8 @@ fn print_verdicts(verdicts: &[Verdict], extra: &[String]) {
     );
 }
 
-/// The unmatched renders (`file: why`) as JSON objects.
-fn found_unmatched(extra: &[String]) -> Vec<serde_json::Value> {
-    extra
-        .iter()
-        .map(|e| {
-            let (f, why) = e.split_once(": ").unwrap_or((e, ""));
-            serde_json::json!({ "file": f, "reason": why })
-        })
-        .collect()
-}
-
-fn write_verify_outputs(
-    a: &VerifyArgs,
-    out: &Path,
-    results: &[(Verdict, Vec<(String, Vec<u8>)>)],
-    extra: &[String],
-) -> Result<()> {
-    let verdicts: Vec<Verdict> = results.iter().map(|r| r.0.clone()).collect();
+/// Writes the report's files below `out` all or none (the folders it made removed again).
+fn write_verify_outputs(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
     let mut created = Vec::new();
     for d in [out.to_path_buf(), out.join("images")] {
         if !d.is_dir() {
@@ -676,45 +430,9 @@ fn write_verify_outputs(
             created.push(d);
         }
     }
-    let suite = format!("refshade verify {}", a.references.display());
-    let count = |s: Status| verdicts.iter().filter(|v| v.status == s).count();
-    let json = serde_json::json!({
-        "refshade_version": env!("CARGO_PKG_VERSION"),
-        "renders": a.renders.display().to_string(),
-        "references": a.references.display().to_string(),
-        "ppd": a.measures.ppd,
-        "exposure": a.measures.exposure,
-        "summary": {
-            "scenes": verdicts.len(),
-            "pass": count(Status::Pass) + count(Status::Warn),
-            "warn": count(Status::Warn),
-            "fail": count(Status::Fail),
-            "missing": count(Status::Missing),
-            "error": count(Status::Error),
-        },
-        "render_pattern": a.render_pattern.to_string(),
-        "unmatched": found_unmatched(extra),
-        "scenes": verdicts,
-        "formulas": crate::metrics::FORMULAS.iter().copied().collect::<std::collections::BTreeMap<_, _>>(),
-    });
     let mut set = OutputSet::default();
-    let mut r = set.add(
-        &out.join("junit.xml"),
-        golden::junit::xml(&suite, &verdicts, extra).into_bytes(),
-    );
-    r = r.and_then(|_| {
-        set.add(
-            &out.join("verify.json"),
-            serde_json::to_vec_pretty(&json).expect("serializable"),
-        )
-    });
-    r = r.and_then(|_| {
-        set.add(
-            &out.join("index.html"),
-            golden::page::page(&suite, &verdicts, extra).into_bytes(),
-        )
-    });
-    for (name, bytes) in results.iter().flat_map(|r| &r.1) {
+    let mut r = Ok(());
+    for (name, bytes) in files {
         r = r.and_then(|_| set.add(&out.join(name), bytes.clone()));
     }
     if let Err(e) = r.and_then(|_| set.commit()) {
@@ -723,8 +441,8 @@ fn write_verify_outputs(
         }
         return Err(e.into());
     }
-    eprintln!("wrote {}", out.join("junit.xml").display());
-    eprintln!("wrote {}", out.join("verify.json").display());
-    eprintln!("wrote {}", out.join("index.html").display());
+    for f in ["junit.xml", "verify.json", "index.html"] {
+        eprintln!("wrote {}", out.join(f).display());
+    }
     Ok(())
 }

@@ -24,6 +24,7 @@ pub mod page;
 pub mod renders;
 pub mod suite;
 pub mod tolerances;
+pub mod verify;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -11,6 +11,7 @@ pub mod flip;
 pub mod mach;
 pub mod named;
 pub mod outside;
+pub mod pair;
 pub mod specular;
 pub mod ssim;
 

@@ -66,3 +66,73 @@ pub fn value(c: &Comparison, name: &str) -> Option<f64> {
         _ => return None,
     })
 }
+/// One `METRIC=VALUE` threshold.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Limit {
+    /// The figure's name (one of [`METRICS`]).
+    pub metric: String,
+    /// The largest value that passes.
+    pub value: f64,
+}
+
+/// Parses `METRIC=VALUE` (`what` names the flag or file in messages); `have` is what the
+/// comparison will have.
+pub fn parse_limit(spec: &str, what: &str, have: Needs) -> Result<Limit, String> {
+    let (name, value) = spec
+        .split_once('=')
+        .ok_or_else(|| format!("{what} {spec}: expected METRIC=VALUE"))?;
+    let value: f64 = value
+        .trim()
+        .parse()
+        .map_err(|_| format!("{what} {spec}: {value:?} is not a number"))?;
+    limit(name.trim(), value, what, have)
+}
+
+/// A threshold on `name`, checked: a known metric, a number, available with `have`.
+pub fn limit(name: &str, value: f64, what: &str, have: Needs) -> Result<Limit, String> {
+    let Some(needs) = needs(name) else {
+        let names: Vec<&str> = METRICS.iter().map(|m| m.0).collect();
+        return Err(format!(
+            "{what}: unknown metric {name:?} ({})",
+            names.join(", ")
+        ));
+    };
+    if value.is_nan() {
+        return Err(format!("{what}: {name} = NaN is not a threshold"));
+    }
+    if needs > have {
+        return Err(format!(
+            "{what}: {name} needs {}",
+            if needs == Needs::AnyAov {
+                "--test-aov or --ref-aov"
+            } else {
+                "--ref-aov"
+            }
+        ));
+    }
+    Ok(Limit {
+        metric: name.to_string(),
+        value,
+    })
+}
+
+/// The value of a checked metric name.
+pub fn metric_value(c: &Comparison, name: &str) -> f64 {
+    value(c, name).expect("names are checked when the limits are parsed")
+}
+
+/// The thresholds exceeded, as `metric = value > limit`.
+pub fn failures(c: &Comparison, limits: &[Limit]) -> Vec<String> {
+    limits
+        .iter()
+        .filter(|l| metric_value(c, &l.metric) > l.value)
+        .map(|l| {
+            format!(
+                "{} = {:.6e} > {:e}",
+                l.metric,
+                metric_value(c, &l.metric),
+                l.value
+            )
+        })
+        .collect()
+}
