@@ -159,6 +159,14 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// The settings as the manifest writes them (`renderer = raycast, truth = mesh, …`).
+    pub fn words(&self) -> String {
+        format!(
+            "renderer = {}, truth = {}, space = {}, precision = {}",
+            self.renderer, self.truth, self.space, self.precision
+        )
+    }
+
     /// The reference's settings.
     pub fn reference() -> Self {
         Settings {
@@ -351,13 +359,14 @@ impl Manifest {
             }
             if (&m.refshade_version, &m.settings) != (&first.refshade_version, &first.settings) {
                 return Err(gerr(format!(
-                    "{}: refshade {} {:?}, but {} is refshade {} {:?}: render every shard with one version",
+                    "{}: refshade {} with settings {}, but {} is refshade {} with {}: render \
+                     every shard with one version",
                     path.display(),
                     m.refshade_version,
-                    m.settings,
+                    m.settings.words(),
                     first_path.display(),
                     first.refshade_version,
-                    first.settings
+                    first.settings.words()
                 )));
             }
             if m.suite != first.suite {
@@ -899,7 +908,15 @@ mod tests {
         assert!(msg(&twice).contains("twice"));
         let mut old = parts.clone();
         old[1].1.refshade_version = "0.0.1".into();
-        assert!(msg(&old).contains("one version"));
+        let e = msg(&old);
+        assert!(
+            e.contains("one version") && e.contains("renderer = "),
+            "{e}"
+        );
+        assert!(
+            !e.contains("Settings {"),
+            "the format's words, not Rust's: {e}"
+        );
         let mut wrong = parts.clone();
         let stray = (0..)
             .map(|i| format!("x{i}"))

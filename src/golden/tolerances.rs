@@ -335,7 +335,12 @@ pub fn ratchet(verdicts: &[super::Verdict], margin: f64, source: &str) -> String
     for v in verdicts {
         let key = toml_key(&v.name);
         let Some(c) = &v.comparison else {
-            let _ = writeln!(t, "\n# [scenes.{key}]: {:?}, no figures", v.status);
+            let status = serde_json::to_value(v.status).expect("serializable");
+            let _ = writeln!(
+                t,
+                "\n# [scenes.{key}]: {}, no figures",
+                status.as_str().unwrap_or("?")
+            );
             continue;
         };
         let _ = writeln!(t, "\n[scenes.{key}]");
