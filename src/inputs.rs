@@ -70,7 +70,33 @@ impl Inputs {
 
 /// Reads `path` whole: its bytes and the record of them.
 pub fn read(path: &Path) -> std::io::Result<(Vec<u8>, InputFile)> {
-    let bytes = std::fs::read(path)?;
+    read_at_most(path, u64::MAX)
+}
+
+/// Opens `path` for reading, refusing what is not a regular file (a device such as
+/// `/dev/zero`, a FIFO, a folder): an input is read to its end, and those have none.
+/// Its size comes with it: the buffer that reads it is sized by the file, not by a number
+/// in it.
+fn open_regular(path: &Path) -> std::io::Result<(std::fs::File, u64)> {
+    let f = std::fs::File::open(path)?;
+    let meta = f.metadata()?;
+    if !meta.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    Ok((f, meta.len()))
+}
+
+/// Reads at most `max` bytes of the regular file `path` (a glTF buffer is read up to its
+/// `byteLength`, whatever the file holds beyond), and records them: the bytes read are
+/// the ones hashed. The buffer grows as bytes arrive, never sized by `max`.
+pub fn read_at_most(path: &Path, max: u64) -> std::io::Result<(Vec<u8>, InputFile)> {
+    use std::io::Read as _;
+    let (f, len) = open_regular(path)?;
+    let mut bytes = Vec::with_capacity(len.min(max) as usize);
+    f.take(max).read_to_end(&mut bytes)?;
     let file = InputFile {
         path: path.to_path_buf(),
         sha256: sha256_hex(&bytes),
@@ -85,7 +111,10 @@ pub fn read_then<T: Send>(
     path: &Path,
     f: impl FnOnce(&[u8]) -> T + Send,
 ) -> std::io::Result<(T, InputFile)> {
-    let bytes = std::fs::read(path)?;
+    use std::io::Read as _;
+    let (mut file, len) = open_regular(path)?;
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.read_to_end(&mut bytes)?;
     let (sha256, out) = rayon::join(|| sha256_hex(&bytes), || f(&bytes));
     Ok((
         out,
@@ -132,5 +161,24 @@ mod tests {
         });
         assert_eq!(i.files(), [f]);
         assert_eq!(file_sha256(&d.path().join("none")).unwrap(), None);
+    }
+
+    #[test]
+    fn only_regular_files_are_read_and_at_most_what_is_asked() {
+        let d = tempfile::tempdir().unwrap();
+        let e = read(d.path()).unwrap_err();
+        assert_eq!(e.to_string(), "not a regular file", "a folder");
+        #[cfg(unix)]
+        {
+            // a device: read whole, /dev/zero never ends
+            let e = read_at_most(Path::new("/dev/zero"), 16).unwrap_err();
+            assert_eq!(e.to_string(), "not a regular file");
+        }
+        let p = d.path().join("b.bin");
+        std::fs::write(&p, b"0123456789").unwrap();
+        let (b, f) = read_at_most(&p, 4).unwrap();
+        assert_eq!(b, b"0123");
+        assert_eq!(f.sha256, sha256_hex(b"0123"), "the bytes read are hashed");
+        assert_eq!(read_at_most(&p, 100).unwrap().0.len(), 10);
     }
 }

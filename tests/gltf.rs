@@ -17,13 +17,13 @@ use crate::common::{self, refshade};
 
 /// A glTF document under construction: the JSON's arrays and one binary buffer.
 #[derive(Clone)]
-struct Gltf {
-    root: Value,
-    bin: Vec<u8>,
+pub(crate) struct Gltf {
+    pub(crate) root: Value,
+    pub(crate) bin: Vec<u8>,
 }
 
 impl Gltf {
-    fn new() -> Gltf {
+    pub(crate) fn new() -> Gltf {
         Gltf {
             root: json!({"asset": {"version": "2.0", "generator": "refshade tests (by hand)"}}),
             bin: Vec::new(),
@@ -31,7 +31,7 @@ impl Gltf {
     }
 
     /// Appends `v` to the top-level array `key`; its index.
-    fn push(&mut self, key: &str, v: Value) -> usize {
+    pub(crate) fn push(&mut self, key: &str, v: Value) -> usize {
         let arr = self.root[key].as_array_mut().map(|a| a.len());
         match arr {
             Some(n) => {
@@ -46,7 +46,12 @@ impl Gltf {
     }
 
     /// A buffer view over `bytes` (4-byte aligned), with a stride for vertex data.
-    fn view(&mut self, bytes: &[u8], stride: Option<usize>, target: Option<u32>) -> usize {
+    pub(crate) fn view(
+        &mut self,
+        bytes: &[u8],
+        stride: Option<usize>,
+        target: Option<u32>,
+    ) -> usize {
         while self.bin.len() % 4 != 0 {
             self.bin.push(0);
         }
@@ -62,7 +67,7 @@ impl Gltf {
         self.push("bufferViews", v)
     }
 
-    fn positions(&mut self, p: &[[f32; 3]]) -> usize {
+    pub(crate) fn positions(&mut self, p: &[[f32; 3]]) -> usize {
         let bytes: Vec<u8> = p.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
         let view = self.view(&bytes, Some(12), Some(34962));
         let (lo, hi) = bounds(p);
@@ -73,7 +78,7 @@ impl Gltf {
         )
     }
 
-    fn normals(&mut self, n: &[[f32; 3]]) -> usize {
+    pub(crate) fn normals(&mut self, n: &[[f32; 3]]) -> usize {
         let bytes: Vec<u8> = n.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
         let view = self.view(&bytes, Some(12), Some(34962));
         self.push(
@@ -82,7 +87,7 @@ impl Gltf {
         )
     }
 
-    fn indices_u16(&mut self, ix: &[u16]) -> usize {
+    pub(crate) fn indices_u16(&mut self, ix: &[u16]) -> usize {
         let bytes: Vec<u8> = ix.iter().flat_map(|x| x.to_le_bytes()).collect();
         let view = self.view(&bytes, None, Some(34963));
         self.push(
@@ -91,7 +96,7 @@ impl Gltf {
         )
     }
 
-    fn indices_u8(&mut self, ix: &[u8]) -> usize {
+    pub(crate) fn indices_u8(&mut self, ix: &[u8]) -> usize {
         let view = self.view(ix, None, Some(34963));
         self.push(
             "accessors",
@@ -108,7 +113,7 @@ impl Gltf {
     }
 
     /// `.gltf` with the buffer as a `data:` URI.
-    fn write_embedded(&self, path: &Path) -> PathBuf {
+    pub(crate) fn write_embedded(&self, path: &Path) -> PathBuf {
         let mut root = self.root.clone();
         let data = base64::engine::general_purpose::STANDARD.encode(&self.bin);
         root["buffers"] =
@@ -120,7 +125,7 @@ impl Gltf {
     }
 
     /// `.gltf` with the buffer in a `.bin` file beside it (a name needing a %-escape).
-    fn write_external(&self, path: &Path) -> PathBuf {
+    pub(crate) fn write_external(&self, path: &Path) -> PathBuf {
         let mut root = self.root.clone();
         let bin = path.with_file_name("the data.bin");
         std::fs::write(&bin, &self.bin).unwrap();
@@ -130,7 +135,7 @@ impl Gltf {
     }
 
     /// `.glb`: the JSON chunk (space-padded) and the BIN chunk (zero-padded), glTF §4.4.
-    fn write_glb(&self, path: &Path) -> PathBuf {
+    pub(crate) fn write_glb(&self, path: &Path) -> PathBuf {
         let mut root = self.root.clone();
         let mut bin = self.bin.clone();
         while bin.len() % 4 != 0 {
@@ -170,7 +175,7 @@ fn bounds(p: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
 }
 
 /// An octahedron of radius 1: 6 vertices, 8 counter-clockwise (outward) triangles.
-fn octahedron() -> (Vec<[f32; 3]>, Vec<u16>) {
+pub(crate) fn octahedron() -> (Vec<[f32; 3]>, Vec<u16>) {
     let v = vec![
         [1.0, 0.0, 0.0],
         [-1.0, 0.0, 0.0],
@@ -187,7 +192,7 @@ fn octahedron() -> (Vec<[f32; 3]>, Vec<u16>) {
 
 /// The glTF-Validator's verdict on a file, where `GLTF_VALIDATOR` names its npm folder;
 /// under CI the validator must be there.
-fn validated(path: &Path) {
+pub(crate) fn validated(path: &Path) {
     let Some(dir) = std::env::var_os("GLTF_VALIDATOR") else {
         assert!(
             std::env::var_os("CI").is_none(),
@@ -338,14 +343,14 @@ fn full_scene() -> Gltf {
     g
 }
 
-fn load(path: &Path, camera: &CameraChoice) -> Scene {
+pub(crate) fn load(path: &Path, camera: &CameraChoice) -> Scene {
     match Scene::from_gltf(path, camera) {
         Ok(s) => s,
         Err(e) => panic!("{} does not load: {e}", path.display()),
     }
 }
 
-fn checksum(scene: &Scene) -> String {
+pub(crate) fn checksum(scene: &Scene) -> String {
     common::render(scene).image.checksum()
 }
 

@@ -16,6 +16,8 @@ mod experiments;
 mod extremes;
 /// glTF 2.0 scenes: containers, accessors, hierarchy, cameras, lights, materials, errors.
 mod gltf;
+/// glTF as real tools and attackers write it: instancing, morphs, the forest, sizes.
+mod gltf_hostile;
 /// `refshade references` and `verify`: the golden-image workflow end to end.
 mod golden;
 /// The golden-image workflow's trust: inputs, names, patterns, shards, the default gate.

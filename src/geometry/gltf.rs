@@ -17,12 +17,32 @@ use gltf::mesh::Mode;
 
 /// The extensions refshade reads (a file that requires another is refused).
 pub const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "EXT_mesh_gpu_instancing",
     "KHR_lights_punctual",
     "KHR_materials_emissive_strength",
     "KHR_materials_ior",
     "KHR_materials_specular",
     "KHR_materials_unlit",
     "KHR_mesh_quantization",
+];
+
+/// Extensions that change the geometry and that refshade does not decode: refused by name
+/// even when only used (not required), since drawing the file without them would be a
+/// wrong image, not a degraded one.
+pub const GEOMETRY_EXTENSIONS: &[(&str, &str)] = &[
+    ("KHR_draco_mesh_compression", "Draco-compressed geometry"),
+    (
+        "EXT_meshopt_compression",
+        "meshoptimizer-compressed buffers",
+    ),
+    (
+        "KHR_meshopt_compression",
+        "meshoptimizer-compressed buffers",
+    ),
+    (
+        "KHR_mesh_quantization_extended",
+        "extended quantized attributes",
+    ),
 ];
 
 /// A glTF file that cannot be read: the file, the JSON pointer (or the line of a JSON syntax
@@ -42,6 +62,11 @@ pub struct GltfError {
 }
 
 type R<T> = Result<T, GltfError>;
+
+/// The most elements an accessor without a bufferView (all zeros, §3.6.2.1, perhaps with
+/// sparse substitutions) may have: such a count is bounded by nothing in the file, so by
+/// this (2²⁴, 400 MB as f64 VEC3; a mesh needing more stores its data).
+pub const MAX_ZERO_FILLED: usize = 1 << 24;
 
 /// A read glTF file: the validated document and its buffers' bytes.
 pub struct Document {
@@ -91,20 +116,25 @@ impl Document {
         };
         let (bytes, read) = crate::inputs::read(path)
             .map_err(|e| err("", format!("cannot read the glTF file: {e}")))?;
-        let parsed = gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| match e {
-            gltf::Error::Deserialize(j) => GltfError {
-                line: Some(j.line()),
-                ..err("", format!("not glTF JSON: {j}"))
-            },
-            e => err("", format!("not a glTF file: {e}")),
-        })?;
+        let parsed = match gltf::Gltf::from_slice_without_validation(&bytes) {
+            Ok(p) => p,
+            Err(gltf::Error::Deserialize(j)) => {
+                with_optional_fields(&bytes).ok_or_else(|| GltfError {
+                    line: Some(j.line()),
+                    ..err("", format!("not glTF JSON: {j}"))
+                })?
+            }
+            Err(e) => return Err(err("", format!("not a glTF file: {e}"))),
+        };
         let sha256 = read.sha256.clone();
         let mut inputs = crate::inputs::Inputs::default();
         inputs.push(read);
         let gltf::Gltf { document, blob } = parsed;
         let mut warnings = Vec::new();
-        validate(&document, path)?;
+        // the extensions first: a Draco file is refused by name, not for the accessors its
+        // compression leaves without a bufferView
         extensions(&document, path, &mut warnings)?;
+        validate(&document, path)?;
         let dir = path.parent().unwrap_or(Path::new(""));
         let buffers = document
             .buffers()
@@ -158,57 +188,76 @@ impl Document {
         let (ct, norm) = (a.data_type(), a.normalized());
         let elem = n * ct.size();
         let count = a.count();
-        let mut out = vec![0.0; count * n];
-        if let Some(view) = a.view() {
-            let bytes = self.view_bytes(&view)?;
-            let stride = view.stride().unwrap_or(elem);
-            let start = a.offset();
-            read_elements(bytes, start, stride, n, ct, norm, &mut out)
-                .map_err(|need| self.span_error(&ptr, count, elem, stride, start, need, &view))?;
-        }
+        // every size from the file is checked against the bytes that hold it before a
+        // buffer is made for it, with checked arithmetic (a count of 4·10⁹ is no allocation)
+        let mut out = match a.view() {
+            Some(view) => {
+                let bytes = self.view_bytes(&view)?;
+                let stride = match view.stride() {
+                    Some(s) if s < elem => {
+                        return Err(self.err(
+                            format!("/bufferViews/{}/byteStride", view.index()),
+                            format!(
+                                "{s} bytes, less than the {elem}-byte elements of accessor {}                                  (elements may not overlap)",
+                                a.index()
+                            ),
+                        ));
+                    }
+                    Some(s) => s,
+                    None => elem,
+                };
+                let start = a.offset();
+                let fits = span(start, stride, count, elem).filter(|&need| need <= bytes.len());
+                if fits.is_none() {
+                    return Err(self.span_error(&ptr, count, elem, stride, start, &view));
+                }
+                let mut out = vec![0.0; count * n];
+                read_elements(bytes, start, stride, n, ct, norm, &mut out);
+                out
+            }
+            None if count <= MAX_ZERO_FILLED => vec![0.0; count * n],
+            None => {
+                return Err(self.err(
+                    format!("{ptr}/count"),
+                    format!(
+                        "{count} elements without a bufferView (zeros); refshade takes at most                          {MAX_ZERO_FILLED} such elements"
+                    ),
+                ));
+            }
+        };
         if let Some(sp) = a.sparse() {
             let k = sp.count();
             let ip = format!("{ptr}/sparse/indices");
+            if k > count {
+                return Err(self.err(
+                    format!("{ptr}/sparse/count"),
+                    format!("{k} substitutions in an accessor of {count} elements"),
+                ));
+            }
             let it = match sp.indices().index_type() {
                 gltf::accessor::sparse::IndexType::U8 => DataType::U8,
                 gltf::accessor::sparse::IndexType::U16 => DataType::U16,
                 gltf::accessor::sparse::IndexType::U32 => DataType::U32,
             };
-            let iv = sp.indices().view();
-            let mut idx = vec![0.0; k];
-            read_elements(
-                self.view_bytes(&iv)?,
+            let idx = self.read_sparse(
+                &ip,
+                &sp.indices().view(),
                 sp.indices().offset(),
-                it.size(),
+                k,
                 1,
                 it,
                 false,
-                &mut idx,
-            )
-            .map_err(|need| {
-                self.span_error(
-                    &ip,
-                    k,
-                    it.size(),
-                    it.size(),
-                    sp.indices().offset(),
-                    need,
-                    &iv,
-                )
-            })?;
+            )?;
             let vp = format!("{ptr}/sparse/values");
-            let vv = sp.values().view();
-            let mut vals = vec![0.0; k * n];
-            read_elements(
-                self.view_bytes(&vv)?,
+            let vals = self.read_sparse(
+                &vp,
+                &sp.values().view(),
                 sp.values().offset(),
-                elem,
+                k,
                 n,
                 ct,
                 norm,
-                &mut vals,
-            )
-            .map_err(|need| self.span_error(&vp, k, elem, elem, sp.values().offset(), need, &vv))?;
+            )?;
             for (j, &i) in idx.iter().enumerate() {
                 let i = i as usize;
                 if i >= count {
@@ -223,7 +272,29 @@ impl Document {
         Ok(out)
     }
 
+    /// A sparse accessor's indices or values: `k` tightly packed elements of `n`
+    /// components, checked against their view before they are read.
     #[allow(clippy::too_many_arguments)]
+    fn read_sparse(
+        &self,
+        ptr: &str,
+        view: &gltf::buffer::View,
+        start: usize,
+        k: usize,
+        n: usize,
+        ct: DataType,
+        norm: bool,
+    ) -> R<Vec<f64>> {
+        let bytes = self.view_bytes(view)?;
+        let elem = n * ct.size();
+        if span(start, elem, k, elem).is_none_or(|need| need > bytes.len()) {
+            return Err(self.span_error(ptr, k, elem, elem, start, view));
+        }
+        let mut out = vec![0.0; k * n];
+        read_elements(bytes, start, elem, n, ct, norm, &mut out);
+        Ok(out)
+    }
+
     fn span_error(
         &self,
         ptr: &str,
@@ -231,9 +302,10 @@ impl Document {
         elem: usize,
         stride: usize,
         start: usize,
-        need: usize,
         view: &gltf::buffer::View,
     ) -> GltfError {
+        let need = span(start, stride, count, elem)
+            .map_or("more than 2⁶⁴".to_string(), |n| n.to_string());
         self.err(
             ptr,
             format!(
@@ -258,10 +330,13 @@ impl Document {
 
     /// Primitive `p` of mesh `m` as triangles, or `None` (with a warning) for points, lines
     /// and a primitive without positions.
+    /// Morph targets are applied with `weights` (§3.7.2.2: `p + Σ wᵢ·targetᵢ` for POSITION
+    /// and NORMAL; the node's weights, else the mesh's, else zeros).
     pub fn primitive(
         &self,
         m: usize,
         p: usize,
+        weights: &[f64],
         warnings: &mut Vec<String>,
     ) -> R<Option<Primitive>> {
         let ptr = format!("/meshes/{m}/primitives/{p}");
@@ -285,8 +360,8 @@ impl Document {
             ));
             return Ok(None);
         };
-        let positions = self.read_vec3(&pa, &format!("{ptr}/attributes/POSITION"))?;
-        let normals = match prim.get(&gltf::Semantic::Normals) {
+        let mut positions = self.read_vec3(&pa, &format!("{ptr}/attributes/POSITION"))?;
+        let mut normals = match prim.get(&gltf::Semantic::Normals) {
             Some(na) => {
                 let np = format!("{ptr}/attributes/NORMAL");
                 let n = self.read_vec3(&na, &np)?;
@@ -300,6 +375,19 @@ impl Document {
             }
             None => None,
         };
+        self.morph(&prim, &ptr, weights, &mut positions, normals.as_mut())?;
+        // as the OBJ reader: a non-finite vertex is an error, not a dropped triangle
+        let finite = |v: &[DVec3], what: &str| match v.iter().position(|q| !q.is_finite()) {
+            Some(k) => Err(self.err(
+                format!("{ptr}/attributes/{what}"),
+                format!("element {k} is {}, not finite", v[k]),
+            )),
+            None => Ok(()),
+        };
+        finite(&positions, "POSITION")?;
+        if let Some(n) = &normals {
+            finite(n, "NORMAL")?;
+        }
         let indices: Vec<u32> = match prim.indices() {
             Some(ia) => {
                 let ip = format!("{ptr}/indices");
@@ -344,49 +432,235 @@ impl Document {
         }))
     }
 
+    /// Adds each morph target's POSITION and NORMAL displacements times its weight.
+    fn morph(
+        &self,
+        prim: &gltf::Primitive,
+        ptr: &str,
+        weights: &[f64],
+        positions: &mut [DVec3],
+        mut normals: Option<&mut Vec<DVec3>>,
+    ) -> R<()> {
+        let targets: Vec<_> = prim.morph_targets().collect();
+        if weights.iter().all(|&w| w == 0.0) || targets.is_empty() {
+            return Ok(());
+        }
+        if weights.len() != targets.len() {
+            return Err(self.err(
+                format!("{ptr}/targets"),
+                format!("{} targets, but {} weights", targets.len(), weights.len()),
+            ));
+        }
+        for (t, (target, &w)) in targets.iter().zip(weights).enumerate() {
+            if w == 0.0 {
+                continue;
+            }
+            let add = |a: Option<gltf::Accessor>, what: &str, to: &mut [DVec3]| -> R<()> {
+                let Some(a) = a else { return Ok(()) };
+                let at = format!("{ptr}/targets/{t}/{what}");
+                let d = self.read_vec3(&a, &at)?;
+                if d.len() != to.len() {
+                    return Err(self.err(
+                        at,
+                        format!("{} elements for {} vertices", d.len(), to.len()),
+                    ));
+                }
+                for (v, d) in to.iter_mut().zip(d) {
+                    *v += w * d;
+                }
+                Ok(())
+            };
+            add(target.positions(), "POSITION", positions)?;
+            if let Some(n) = normals.as_deref_mut() {
+                add(target.normals(), "NORMAL", n)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The morph weights a node draws its mesh with: the node's, else the mesh's.
+    pub fn weights(&self, node: usize) -> Vec<f64> {
+        let n = self.gltf.nodes().nth(node).expect("a placed node");
+        n.weights()
+            .or_else(|| n.mesh().and_then(|m| m.weights()))
+            .map(|w| w.iter().map(|&x| x as f64).collect())
+            .unwrap_or_default()
+    }
+
     /// The nodes of the scene (`scene`, else `scenes[0]`, else every node that is no
     /// node's child), depth-first, a node before its children, children in order; each
     /// with `world = parent · local` (TRS as `T·R·S`, the quaternion normalized, in f64).
+    /// The hierarchy must be a forest (§3.5.3: a node has at most one parent, no cycles,
+    /// a scene's nodes are roots), so each node is placed at most once.
     pub fn placed_nodes(&self) -> R<Vec<Placed>> {
+        let nodes: Vec<gltf::Node> = self.gltf.nodes().collect();
+        let parent = self.parents(&nodes)?;
         let roots: Vec<usize> = match self
             .gltf
             .default_scene()
             .or_else(|| self.gltf.scenes().next())
         {
-            Some(s) => s.nodes().map(|n| n.index()).collect(),
-            None => {
-                let mut child = vec![false; self.gltf.nodes().len()];
-                for n in self.gltf.nodes() {
-                    for c in n.children() {
-                        child[c.index()] = true;
+            Some(s) => {
+                let roots: Vec<usize> = s.nodes().map(|n| n.index()).collect();
+                for (k, &r) in roots.iter().enumerate() {
+                    let at = format!("/scenes/{}/nodes/{k}", s.index());
+                    if let Some(p) = parent[r] {
+                        return Err(self.err(
+                            at,
+                            format!("node {r} is a child of node {p}: a scene's nodes are roots"),
+                        ));
+                    }
+                    if roots[..k].contains(&r) {
+                        return Err(self.err(at, format!("node {r} is listed twice")));
                     }
                 }
-                (0..child.len()).filter(|&i| !child[i]).collect()
+                roots
             }
+            None => (0..nodes.len()).filter(|&i| parent[i].is_none()).collect(),
         };
-        let nodes: Vec<gltf::Node> = self.gltf.nodes().collect();
         let mut out = Vec::new();
-        // (node, parent's world, depth): an explicit stack, so a deep chain cannot overflow
-        let mut stack: Vec<(usize, DMat4, usize)> = roots
-            .iter()
-            .rev()
-            .map(|&r| (r, DMat4::IDENTITY, 0))
-            .collect();
-        while let Some((i, parent, depth)) = stack.pop() {
-            if depth > nodes.len() {
+        // (node, parent's world): an explicit stack, so a deep chain cannot overflow
+        let mut stack: Vec<(usize, DMat4)> =
+            roots.iter().rev().map(|&r| (r, DMat4::IDENTITY)).collect();
+        while let Some((i, parent)) = stack.pop() {
+            let world = parent * local_matrix(nodes[i].transform());
+            out.push(Placed { node: i, world });
+            for c in nodes[i].children().collect::<Vec<_>>().iter().rev() {
+                stack.push((c.index(), world));
+            }
+        }
+        Ok(out)
+    }
+
+    /// Each node's parent, checked: one at most (the spec; the validator's
+    /// NODE_PARENT_OVERRIDE), and no node its own ancestor.
+    fn parents(&self, nodes: &[gltf::Node]) -> R<Vec<Option<usize>>> {
+        let mut parent: Vec<Option<usize>> = vec![None; nodes.len()];
+        for n in nodes {
+            for (k, c) in n.children().enumerate() {
+                let c = c.index();
+                if let Some(p) = parent[c] {
+                    return Err(self.err(
+                        format!("/nodes/{}/children/{k}", n.index()),
+                        format!(
+                            "node {c} is already a child of node {p}: a node has at most one \
+                             parent"
+                        ),
+                    ));
+                }
+                parent[c] = Some(n.index());
+            }
+        }
+        // a cycle: following parents from a node comes back to a node on the same walk
+        let mut state = vec![0u8; nodes.len()]; // 0 unseen, 1 on this walk, 2 done
+        for start in 0..nodes.len() {
+            let mut walk = Vec::new();
+            let mut i = start;
+            while state[i] == 0 {
+                state[i] = 1;
+                walk.push(i);
+                match parent[i] {
+                    Some(p) => i = p,
+                    None => break,
+                }
+            }
+            if state[i] == 1 && parent[i].is_some() && walk.contains(&i) {
                 return Err(self.err(
                     format!("/nodes/{i}/children"),
                     "the node hierarchy has a cycle (a node is its own ancestor)",
                 ));
             }
-            let world = parent * local_matrix(nodes[i].transform());
-            out.push(Placed { node: i, world });
-            for c in nodes[i].children().collect::<Vec<_>>().iter().rev() {
-                stack.push((c.index(), world, depth + 1));
+            for j in walk {
+                state[j] = 2;
             }
         }
-        Ok(out)
+        Ok(parent)
     }
+
+    /// The instances EXT_mesh_gpu_instancing gives node `node`'s mesh: each one's
+    /// `node_from_instance = T·R·S` from its TRANSLATION, ROTATION and SCALE (each optional;
+    /// one count), as a node's own TRS is (so instances drawn are bit-identical to the same
+    /// transforms written as child nodes). `None`: no extension on the node.
+    pub fn instances(&self, node: usize) -> R<Option<Vec<DMat4>>> {
+        let n = self.gltf.nodes().nth(node).expect("a placed node");
+        let Some(ext) = n.extension_value("EXT_mesh_gpu_instancing") else {
+            return Ok(None);
+        };
+        let ptr = format!("/nodes/{node}/extensions/EXT_mesh_gpu_instancing");
+        let attrs = ext.get("attributes").and_then(|a| a.as_object());
+        let Some(attrs) = attrs else {
+            return Err(self.err(format!("{ptr}/attributes"), "missing, and required"));
+        };
+        let mut count = None;
+        let mut read = |name: &str, dims: Dimensions| -> R<Option<Vec<f64>>> {
+            let Some(v) = attrs.get(name) else {
+                return Ok(None);
+            };
+            let at = format!("{ptr}/attributes/{name}");
+            let a = v
+                .as_u64()
+                .and_then(|i| self.gltf.accessors().nth(i as usize))
+                .ok_or_else(|| self.err(&at, format!("{v} is not an accessor of the file")))?;
+            if a.dimensions() != dims {
+                return Err(self.err(&at, format!("accessor {} must be a {dims:?}", a.index())));
+            }
+            if *count.get_or_insert(a.count()) != a.count() {
+                return Err(self.err(&at, "the attributes' counts differ".to_string()));
+            }
+            let v = self.read(&a)?;
+            if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+                return Err(self.err(
+                    &at,
+                    format!("element {} is not finite", k / dims.multiplicity()),
+                ));
+            }
+            Ok(Some(v))
+        };
+        let t = read("TRANSLATION", Dimensions::Vec3)?;
+        let r = read("ROTATION", Dimensions::Vec4)?;
+        let sc = read("SCALE", Dimensions::Vec3)?;
+        let count = count.unwrap_or(0);
+        let get = |v: &Option<Vec<f64>>, i: usize, k: usize, default: [f64; 4]| -> [f64; 4] {
+            v.as_ref().map_or(default, |v| {
+                let mut o = default;
+                o[..k].copy_from_slice(&v[i * k..(i + 1) * k]);
+                o
+            })
+        };
+        Ok(Some(
+            (0..count)
+                .map(|i| {
+                    let [tx, ty, tz, _] = get(&t, i, 3, [0.0; 4]);
+                    let q = get(&r, i, 4, [0.0, 0.0, 0.0, 1.0]);
+                    let [sx, sy, sz, _] = get(&sc, i, 3, [1.0; 4]);
+                    trs([tx, ty, tz], q, [sx, sy, sz])
+                })
+                .collect(),
+        ))
+    }
+}
+
+impl Document {
+    /// The world matrices a placed node draws its mesh at: its own, or one per
+    /// EXT_mesh_gpu_instancing instance, `world · node_from_instance`.
+    pub fn mesh_worlds(&self, pl: &Placed) -> R<Vec<DMat4>> {
+        Ok(match self.instances(pl.node)? {
+            Some(v) => v.iter().map(|m| pl.world * *m).collect(),
+            None => vec![pl.world],
+        })
+    }
+}
+
+/// `T·R·S` (the quaternion `[x, y, z, w]` normalized; a zero one is the identity).
+fn trs(t: [f64; 3], r: [f64; 4], s: [f64; 3]) -> DMat4 {
+    let [x, y, z, w] = r;
+    let q = DQuat::from_xyzw(x, y, z, w);
+    let q = if q.length_squared() > 0.0 {
+        q.normalize()
+    } else {
+        DQuat::IDENTITY
+    };
+    DMat4::from_scale_rotation_translation(DVec3::from(s), q, DVec3::from(t))
 }
 
 /// `world_from_parent`'s factor for a node: its matrix, or `T·R·S` (quaternion normalized).
@@ -399,20 +673,11 @@ pub fn local_matrix(t: gltf::scene::Transform) -> DMat4 {
             translation,
             rotation,
             scale,
-        } => {
-            let [x, y, z, w] = rotation.map(f64::from);
-            let q = DQuat::from_xyzw(x, y, z, w);
-            let q = if q.length_squared() > 0.0 {
-                q.normalize()
-            } else {
-                DQuat::IDENTITY
-            };
-            DMat4::from_scale_rotation_translation(
-                DVec3::from(scale.map(f64::from)),
-                q,
-                DVec3::from(translation.map(f64::from)),
-            )
-        }
+        } => trs(
+            translation.map(f64::from),
+            rotation.map(f64::from),
+            scale.map(f64::from),
+        ),
     }
 }
 
@@ -439,8 +704,20 @@ pub fn triangles(mode: Mode, ix: &[u32]) -> (Vec<[u32; 3]>, usize) {
     }
 }
 
+/// The bytes `count` elements of `elem` bytes, one every `stride` from `start`, reach to:
+/// `start + stride·(count − 1) + elem` (0 for none), or `None` past `usize`.
+fn span(start: usize, stride: usize, count: usize, elem: usize) -> Option<usize> {
+    if count == 0 {
+        return Some(0);
+    }
+    stride
+        .checked_mul(count - 1)?
+        .checked_add(start)?
+        .checked_add(elem)
+}
+
 /// Decodes `out.len() / n` elements of `n` components of type `ct`, the first at `start`,
-/// one every `stride` bytes. `Err(bytes needed)` where `bytes` is too short.
+/// one every `stride` bytes; the caller has checked their [`span`] against `bytes`.
 fn read_elements(
     bytes: &[u8],
     start: usize,
@@ -449,23 +726,14 @@ fn read_elements(
     ct: DataType,
     normalized: bool,
     out: &mut [f64],
-) -> Result<(), usize> {
-    let count = out.len() / n.max(1);
-    if count == 0 {
-        return Ok(());
-    }
-    let need = start + stride * (count - 1) + n * ct.size();
-    if need > bytes.len() {
-        return Err(need);
-    }
+) {
     let cs = ct.size();
-    for (i, e) in out.chunks_exact_mut(n).enumerate() {
+    for (i, e) in out.chunks_exact_mut(n.max(1)).enumerate() {
         let at = start + i * stride;
         for (c, x) in e.iter_mut().enumerate() {
             *x = component(&bytes[at + c * cs..at + (c + 1) * cs], ct, normalized);
         }
     }
-    Ok(())
 }
 
 /// One little-endian component, normalized by §3.11 where asked.
@@ -496,6 +764,36 @@ fn component(b: &[u8], ct: DataType, normalized: bool) -> f64 {
     }
 }
 
+/// The file parsed again with the fields the spec makes optional and the crate does not
+/// (a scene's `nodes`: an empty scene) filled in; `None` when there were none to fill (the
+/// first parse's error stands).
+fn with_optional_fields(bytes: &[u8]) -> Option<gltf::Gltf> {
+    let (json, blob) = if bytes.starts_with(b"glTF") {
+        let glb = gltf::Glb::from_slice(bytes).ok()?;
+        (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
+    } else {
+        (bytes.to_vec(), None)
+    };
+    let mut v: serde_json::Value = serde_json::from_slice(&json).ok()?;
+    let mut filled = false;
+    for scene in v.get_mut("scenes")?.as_array_mut()? {
+        if let Some(o) = scene.as_object_mut()
+            && !o.contains_key("nodes")
+        {
+            o.insert("nodes".into(), serde_json::Value::Array(Vec::new()));
+            filled = true;
+        }
+    }
+    if !filled {
+        return None;
+    }
+    let root: gltf::json::Root = serde_json::from_value(v).ok()?;
+    Some(gltf::Gltf {
+        document: gltf::Document::from_json_without_validation(root),
+        blob,
+    })
+}
+
 /// The document model's own checks (references in range, required fields, enums), the
 /// first failure reported with its JSON pointer. `extensionsRequired` is checked by
 /// [`extensions`] against refshade's list, not the crate's.
@@ -506,9 +804,16 @@ fn validate(doc: &gltf::Document, path: &Path) -> R<()> {
     root.validate(root, gltf::json::Path::new, &mut |p, e| {
         errors.push((p().as_str().to_string(), e));
     });
+    // the crate wants every accessor's bufferView; the spec does not (§3.6.2.1: without one
+    // the accessor is zeros, which sparse substitutions may override)
+    let zero_filled = |p: &str, e: &gltf::json::validation::Error| {
+        matches!(e, gltf::json::validation::Error::Missing)
+            && p.starts_with("accessors[")
+            && p.ends_with("].bufferView")
+    };
     let Some((p, e)) = errors
         .into_iter()
-        .find(|(p, _)| !p.starts_with("extensionsRequired"))
+        .find(|(p, e)| !p.starts_with("extensionsRequired") && !zero_filled(p, e))
     else {
         return Ok(());
     };
@@ -605,6 +910,21 @@ fn extensions(doc: &gltf::Document, path: &Path, warnings: &mut Vec<String>) -> 
             ),
         });
     }
+    if let Some((e, what)) = GEOMETRY_EXTENSIONS
+        .iter()
+        .find(|(e, _)| json.extensions_used.iter().any(|u| u == e))
+    {
+        return Err(GltfError {
+            path: path.to_path_buf(),
+            pointer: "/extensionsUsed".into(),
+            line: None,
+            message: format!(
+                "uses {e} ({what}), which refshade does not decode: drawn without it the \
+                 image would be wrong (decompress first, e.g. `gltf-transform copy in.glb \
+                 out.glb`)"
+            ),
+        });
+    }
     let ignored = unread(&json.extensions_used);
     if !ignored.is_empty() {
         warnings.push(format!(
@@ -655,12 +975,14 @@ fn buffer(
         }
         gltf::buffer::Source::Uri(uri) => {
             let file = dir.join(percent_decode(uri));
-            let (bytes, read) = crate::inputs::read(&file).map_err(|e| {
-                err(
-                    format!("{ptr}/uri"),
-                    format!("cannot read {}: {e}", file.display()),
-                )
-            })?;
+            // at most byteLength: a URI naming a huge file (or a device) costs no more
+            let (bytes, read) =
+                crate::inputs::read_at_most(&file, b.length() as u64).map_err(|e| {
+                    err(
+                        format!("{ptr}/uri"),
+                        format!("cannot read {}: {e}", file.display()),
+                    )
+                })?;
             inputs.push(read);
             bytes
         }

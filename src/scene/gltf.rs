@@ -218,65 +218,79 @@ fn objects(doc: &mut Document, placed: &[Placed], prefix: &str) -> Result<Object
                 pl.node
             ));
         }
-        let mirrored = DMat3::from_mat4(pl.world).determinant() < 0.0;
         let (m, count) = (mesh.index(), mesh.primitives().len());
         let node_name = node
             .name()
             .map_or(format!("node{}", pl.node), str::to_string);
         let mesh_name = mesh.name().map_or(format!("mesh{m}"), str::to_string);
-        for p in 0..count {
-            let key = format!(
-                "{prefix}mesh{m}-{p}{}.obj",
-                if mirrored { "-mirrored" } else { "" }
-            );
-            let material = doc
-                .gltf
-                .meshes()
-                .nth(m)
-                .expect("index")
-                .primitives()
-                .nth(p)
-                .expect("index")
-                .material();
-            if !meshes.contains_key(&key) {
-                let Some(prim) = doc.primitive(m, p, &mut warnings)? else {
-                    continue;
-                };
-                let src = source_mesh(prim, mirrored);
-                let origin = ObjectSource::Gltf {
-                    path: doc.path.clone(),
-                    mesh: m,
-                    primitive: p,
-                };
-                meshes.insert(
-                    key.clone(),
-                    MemoryMesh {
-                        mesh: src,
-                        source: origin,
-                        materials: vec![None],
-                    },
+        let weights = doc.weights(pl.node);
+        // a morphed mesh is this node's own; an unmorphed one is shared by every node
+        let morph = if weights.iter().any(|&w| w != 0.0) {
+            format!("-node{}", pl.node)
+        } else {
+            String::new()
+        };
+        let worlds = doc.mesh_worlds(pl)?;
+        let instanced = worlds.len() != 1 || doc.instances(pl.node)?.is_some();
+        for (k, world) in worlds.iter().enumerate() {
+            let mirrored = DMat3::from_mat4(*world).determinant() < 0.0;
+            for p in 0..count {
+                let key = format!(
+                    "{prefix}mesh{m}-{p}{morph}{}.obj",
+                    if mirrored { "-mirrored" } else { "" }
                 );
+                let material = doc
+                    .gltf
+                    .meshes()
+                    .nth(m)
+                    .expect("index")
+                    .primitives()
+                    .nth(p)
+                    .expect("index")
+                    .material();
+                if !meshes.contains_key(&key) {
+                    let Some(prim) = doc.primitive(m, p, &weights, &mut warnings)? else {
+                        continue;
+                    };
+                    let src = source_mesh(prim, mirrored);
+                    let origin = ObjectSource::Gltf {
+                        path: doc.path.clone(),
+                        mesh: m,
+                        primitive: p,
+                    };
+                    meshes.insert(
+                        key.clone(),
+                        MemoryMesh {
+                            mesh: src,
+                            source: origin,
+                            materials: vec![None],
+                        },
+                    );
+                }
+                let src = &meshes[&key].mesh;
+                let has_normals = src.normals.is_some();
+                if !src.positions.is_empty() {
+                    let (lo, hi) = src.positions.iter().fold(
+                        (DVec3::INFINITY, DVec3::NEG_INFINITY),
+                        |(lo, hi), q| {
+                            let w = world.transform_point3(*q);
+                            (lo.min(w), hi.max(w))
+                        },
+                    );
+                    corners.extend([lo, hi]);
+                }
+                sided[material.double_sided() as usize] += 1;
+                let classic = classic(doc, &material)?;
+                let mut name = if count > 1 {
+                    format!("{node_name}/{mesh_name}#{p}")
+                } else {
+                    format!("{node_name}/{mesh_name}")
+                };
+                if instanced {
+                    name = format!("{name}@{k}");
+                }
+                tables.push(object_toml(&name, &key, has_normals, world, &classic));
             }
-            let src = &meshes[&key].mesh;
-            let has_normals = src.normals.is_some();
-            if !src.positions.is_empty() {
-                let (lo, hi) = src.positions.iter().fold(
-                    (DVec3::INFINITY, DVec3::NEG_INFINITY),
-                    |(lo, hi), q| {
-                        let w = pl.world.transform_point3(*q);
-                        (lo.min(w), hi.max(w))
-                    },
-                );
-                corners.extend([lo, hi]);
-            }
-            sided[material.double_sided() as usize] += 1;
-            let classic = classic(doc, &material)?;
-            let name = if count > 1 {
-                format!("{node_name}/{mesh_name}#{p}")
-            } else {
-                format!("{node_name}/{mesh_name}")
-            };
-            tables.push(object_toml(&name, &key, has_normals, &pl.world, &classic));
         }
     }
     doc.warnings.append(&mut warnings);
@@ -836,7 +850,7 @@ pub fn mesh_object(
         line: None,
         message: m,
     };
-    let parts: Vec<(usize, DMat4)> = match pick {
+    let parts: Vec<(usize, DMat4, Vec<f64>)> = match pick {
         MeshPick::Mesh(k) => {
             if *k >= doc.gltf.meshes().len() {
                 return Err(err(
@@ -847,13 +861,15 @@ pub fn mesh_object(
                     ),
                 ));
             }
-            vec![(*k, DMat4::IDENTITY)]
+            let weights = doc
+                .gltf
+                .meshes()
+                .nth(*k)
+                .and_then(|m| m.weights().map(|w| w.iter().map(|&x| x as f64).collect()))
+                .unwrap_or_default();
+            vec![(*k, DMat4::IDENTITY, weights)]
         }
-        MeshPick::Scene => doc
-            .placed_nodes()?
-            .iter()
-            .filter_map(|pl| Some((doc.gltf.nodes().nth(pl.node)?.mesh()?.index(), pl.world)))
-            .collect(),
+        MeshPick::Scene => draws(&doc, &doc.placed_nodes()?, DMat4::IDENTITY, |_| true)?,
         MeshPick::Node(name) => {
             let all = doc.placed_nodes()?;
             let Some(start) = all
@@ -871,26 +887,19 @@ pub fn mesh_object(
             };
             // the subtree: the placed nodes after it that descend from it
             let below = descendants(&doc, all[start].node);
+            let root = all[start].node;
             let base = all[start].world.inverse();
-            all.iter()
-                .filter(|pl| pl.node == all[start].node || below.contains(&pl.node))
-                .filter_map(|pl| {
-                    Some((
-                        doc.gltf.nodes().nth(pl.node)?.mesh()?.index(),
-                        base * pl.world,
-                    ))
-                })
-                .collect()
+            draws(&doc, &all, base, |n| n == root || below.contains(&n))?
         }
     };
     let mut warnings = Vec::new();
     let mut out = SourceMesh::default();
     let mut normals: Option<Vec<DVec3>> = Some(Vec::new());
     let mut materials = Vec::new();
-    for (m, world) in parts {
+    for (m, world, weights) in parts {
         let mesh = doc.gltf.meshes().nth(m).expect("checked index");
         for (p, prim_json) in mesh.primitives().enumerate() {
-            let Some(prim) = doc.primitive(m, p, &mut warnings)? else {
+            let Some(prim) = doc.primitive(m, p, &weights, &mut warnings)? else {
                 continue;
             };
             let c = classic(&doc, &prim_json.material())?;
@@ -924,6 +933,27 @@ pub fn mesh_object(
     }
     out.normals = normals.filter(|n| n.len() == out.positions.len());
     Ok((out, materials, warnings, doc.inputs))
+}
+
+/// The meshes the placed nodes that `keep` accepts draw: (mesh, `base · world` of each
+/// instance, the node's morph weights).
+fn draws(
+    doc: &Document,
+    placed: &[Placed],
+    base: DMat4,
+    keep: impl Fn(usize) -> bool,
+) -> Result<Vec<(usize, DMat4, Vec<f64>)>, GltfError> {
+    let mut out = Vec::new();
+    for pl in placed.iter().filter(|pl| keep(pl.node)) {
+        let Some(mesh) = doc.gltf.nodes().nth(pl.node).and_then(|n| n.mesh()) else {
+            continue;
+        };
+        let weights = doc.weights(pl.node);
+        for w in doc.mesh_worlds(pl)? {
+            out.push((mesh.index(), base * w, weights.clone()));
+        }
+    }
+    Ok(out)
 }
 
 /// Every node below `node` (children, their children, …).
