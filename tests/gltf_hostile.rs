@@ -432,3 +432,45 @@ fn buffers_are_regular_files_read_to_their_length() {
         );
     }
 }
+
+/// A camera the glTF spec forbids is refused at the glTF's pointer, not at a line of the
+/// scene text refshade makes from it, and `convert` writes nothing rather than a scene that
+/// will not load.
+#[test]
+fn bad_cameras_are_located_in_the_gltf() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut plain = base();
+    plain.push("nodes", json!({"mesh": 0}));
+    let [c, l] = eye_and_light(&mut plain);
+    plain.root["scenes"] = json!([{"nodes": [0, c, l]}]);
+    for (field, value, needle) in [
+        (
+            "znear",
+            json!(0.0),
+            "/cameras/0/perspective/znear: 0: must be a number > 0",
+        ),
+        (
+            "zfar",
+            json!(0.05),
+            "/cameras/0/perspective/zfar: 0.05: must be a number > znear",
+        ),
+        (
+            "yfov",
+            json!(3.5),
+            "/cameras/0/perspective/yfov: 3.5: must lie in (0, π)",
+        ),
+    ] {
+        let mut g = plain.clone();
+        g.root["cameras"][0]["perspective"][field] = value;
+        fails(d, &g, field, needle);
+        let out = refshade(d, &["convert", &format!("{field}.gltf"), "-o", "c.toml"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(needle) && !err.contains("camera.near"),
+            "{err}"
+        );
+        assert!(!d.join("c.toml").exists() && !d.join("c-meshes").exists());
+    }
+}

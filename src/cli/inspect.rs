@@ -166,6 +166,14 @@ pub(super) fn convert(path: &Path, output: &Path, camera: Option<&str>) -> Resul
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
+    // never write a scene that does not load: the text is parsed with its meshes first
+    crate::scene::Scene::parse_with_meshes(&c.toml, &path.display().to_string(), dir, &c.meshes)
+        .map_err(|e| {
+            anyhow!(
+                "{}: the converted scene does not load (a refshade bug; nothing written): {e}",
+                path.display()
+            )
+        })?;
     std::fs::create_dir_all(dir.join(&prefix)).map_err(|e| {
         anyhow!(
             "{}: cannot create the folder: {e}",

@@ -434,8 +434,32 @@ fn camera_of(
             "the camera node's matrix flattens its view direction or up".into(),
         ));
     }
+    // the glTF's own checks (§5.13: yfov and znear > 0, zfar > znear, aspectRatio > 0), at
+    // the glTF's pointer, not at a line of the scene text made from it
+    let at = |f: &str| format!("/cameras/{}/perspective/{f}", cam.index());
     let near = p.znear() as f64;
+    if !(near > 0.0 && near.is_finite()) {
+        return Err(err(at("znear"), format!("{near}: must be a number > 0")));
+    }
+    let fov = p.yfov() as f64;
+    if !(fov > 0.0 && fov < std::f64::consts::PI) {
+        return Err(err(
+            at("yfov"),
+            format!("{fov}: must lie in (0, π) radians"),
+        ));
+    }
+    if let Some(a) = p.aspect_ratio()
+        && !(a > 0.0 && a.is_finite())
+    {
+        return Err(err(at("aspectRatio"), format!("{a}: must be a number > 0")));
+    }
     let far = match p.zfar() {
+        Some(f) if !(f as f64 > near && f.is_finite()) => {
+            return Err(err(
+                at("zfar"),
+                format!("{f}: must be a number > znear ({near})"),
+            ));
+        }
         Some(f) => f as f64,
         None => (FAR_FACTOR * ((eye - centre).length() + radius)).max(2.0 * near),
     };
@@ -444,7 +468,7 @@ fn camera_of(
             eye,
             target: eye + forward,
             up,
-            fov_y: p.yfov() as f64,
+            fov_y: fov,
             near,
             far,
         },
