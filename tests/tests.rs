@@ -26,6 +26,8 @@ mod golden_trust;
 mod gpu;
 /// Normals under transforms.
 mod normals;
+/// Outputs: devices, FIFOs, links, stdout, extensions, signals during the write.
+mod outputs;
 /// Other renderers' images: formats, encodings, alpha, the measures without their AOVs.
 mod outside;
 /// A portable build renders the same bits as the native one.

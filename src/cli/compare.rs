@@ -81,6 +81,12 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     for p in a.json.iter().chain(&a.heatmap) {
         outputs.check(p)?;
     }
+    if let Some(p) = &a.json {
+        io::check_extension("--json", p, io::Written::Json)?;
+    }
+    if let Some(p) = &a.heatmap {
+        io::check_extension("--heatmap", p, io::Written::Png)?;
+    }
     let pair = read_pair(
         &a.test,
         &a.reference,

@@ -319,6 +319,15 @@ pub(super) fn run_frame(
     for p in png.iter().chain(&a.exr).chain(&a.json) {
         outputs.check(p)?;
     }
+    for (flag, p, w) in [
+        ("-o", &png, io::Written::Png),
+        ("--exr", &a.exr, io::Written::Exr),
+        ("--json", &a.json, io::Written::Json),
+    ] {
+        if let Some(p) = p {
+            io::check_extension(flag, p, w)?;
+        }
+    }
     if let Some(dir) = &a.aov {
         check_folder("--aov", dir)?;
     }

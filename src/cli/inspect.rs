@@ -156,6 +156,7 @@ pub(super) fn convert(path: &Path, output: &Path, camera: Option<&str>) -> Resul
     }
     let mut out = OutputSet::new(vec![path.to_path_buf()]);
     out.check(output)?;
+    crate::image::io::check_extension("-o", output, crate::image::io::Written::Toml)?;
     let choice = camera.map(CameraChoice::parse).unwrap_or_default();
     let prefix = gltf::mesh_prefix(output);
     let c = gltf::convert(path, &choice, &prefix)?;

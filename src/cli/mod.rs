@@ -127,6 +127,7 @@ impl Command {
 
 /// Runs the binary: exit code 0 on success, 2 on any error (printed with its causes).
 pub fn main() -> ExitCode {
+    signals::install();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

@@ -3,7 +3,12 @@
 //! Outputs are encoded in memory first and collected in an [`OutputSet`]; only when every
 //! one of them is ready are they written, each to a temporary file beside its destination
 //! and then renamed over it. A failed or interrupted run therefore never leaves a truncated
-//! file, and an existing file is never half overwritten.
+//! file, and an existing file is never half overwritten; a signal's handler removes the
+//! temporaries not yet renamed ([`remove_temporaries`]). What is at the path decides how it
+//! is written: a regular file (or none) as above; a symbolic link is followed, its target
+//! replaced and the link kept; a special file (`/dev/null`, a FIFO) is written straight into,
+//! never replaced; `-` is standard output. Those two are written last, once every regular
+//! file is on disk, since they cannot be taken back.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -301,6 +306,62 @@ pub fn read_aovs(dir: &Path) -> Result<Aovs, FileError> {
     })
 }
 
+/// The format an output option writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Written {
+    /// 8-bit PNG.
+    Png,
+    /// OpenEXR.
+    Exr,
+    /// JSON.
+    Json,
+    /// TOML.
+    Toml,
+}
+
+impl Written {
+    fn extension(self) -> &'static str {
+        match self {
+            Written::Png => "png",
+            Written::Exr => "exr",
+            Written::Json => "json",
+            Written::Toml => "toml",
+        }
+    }
+}
+
+/// Refuses an output name whose extension names another format than the one `flag`
+/// writes (`-o x.exr` would be a PNG called `.exr`). A name without an extension, or with
+/// one naming no format (`-`, `/dev/null`, `out.data`), is taken as given.
+pub fn check_extension(flag: &str, path: &Path, writes: Written) -> Result<(), FileError> {
+    const FORMATS: &[&str] = &[
+        "png", "exr", "json", "toml", "jpg", "jpeg", "tif", "tiff", "hdr", "pfm", "bmp", "tga",
+        "webp", "qoi", "ppm", "pgm", "pnm", "gif", "obj", "csv", "html", "xml",
+    ];
+    let Some(ext) = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+    else {
+        return Ok(());
+    };
+    if !FORMATS.contains(&ext.as_str()) || ext == writes.extension() {
+        return Ok(());
+    }
+    let hint = match (writes, ext.as_str()) {
+        (Written::Png, "exr") => " (--exr writes EXR)",
+        (Written::Exr, "png") => " (-o writes the PNG)",
+        _ => "",
+    };
+    Err(ferr(
+        path,
+        format!(
+            "{flag} writes {}, but the name says .{ext}: name it .{}{hint}",
+            writes.extension().to_uppercase(),
+            writes.extension()
+        ),
+    ))
+}
+
 /// Outputs waiting to be written together (see the module docs).
 #[derive(Default)]
 pub struct OutputSet {
@@ -320,6 +381,12 @@ impl OutputSet {
     /// Checks that `path` can be written (its folder exists, it is not an input) without
     /// touching anything, so a run can refuse bad output paths before doing any work.
     pub fn check(&self, path: &Path) -> Result<(), FileError> {
+        if self.files.iter().any(|(p, _)| p == path) {
+            return Err(ferr(path, "is named twice as an output"));
+        }
+        if destination(path) == Destination::Stdout {
+            return Ok(());
+        }
         let dir = parent_dir(path);
         if !dir.is_dir() {
             return Err(ferr(
@@ -389,32 +456,48 @@ impl OutputSet {
                 .into_iter()
                 .map(|p| (p.path, Source::Encode(p.encode))),
         );
-        let written: Vec<Result<PathBuf, FileError>> = jobs
+        // files into regular destinations first, in parallel, to temporaries; stdout and
+        // special files (which cannot be taken back) only once those are all on disk
+        let direct = |p: &PathBuf| !matches!(destination(p), Destination::Regular(_));
+        let (later, now): (Vec<_>, Vec<_>) = jobs.into_iter().partition(|(p, _)| direct(p));
+        let mut now = now;
+        let written: Vec<Result<Option<PathBuf>, FileError>> = now
             .par_iter_mut()
             .map(|(path, source)| write_temp(path, source.take()))
             .collect();
-        let temps: Vec<(PathBuf, &PathBuf)> = written
+        let temps: Vec<(PathBuf, PathBuf)> = written
             .iter()
-            .zip(&jobs)
-            .filter_map(|(w, (path, _))| w.as_ref().ok().map(|t| (t.clone(), path)))
+            .zip(&now)
+            .filter_map(|(w, (path, _))| {
+                let tmp = w.as_ref().ok()?.clone()?;
+                let Destination::Regular(target) = destination(path) else {
+                    return None;
+                };
+                Some((tmp, target))
+            })
             .collect();
-        let cleanup = |temps: &[(PathBuf, &PathBuf)]| {
+        let cleanup = |temps: &[(PathBuf, PathBuf)]| {
             for (t, _) in temps {
                 let _ = std::fs::remove_file(t);
+                forget_temporary(t);
             }
         };
         if let Some(Err(e)) = written.into_iter().find(|w| w.is_err()) {
             cleanup(&temps);
             return Err(e);
         }
-        for (i, (tmp, path)) in temps.iter().enumerate() {
-            if let Err(e) = std::fs::rename(tmp, path) {
+        for (i, (tmp, target)) in temps.iter().enumerate() {
+            if let Err(e) = std::fs::rename(tmp, target) {
                 cleanup(&temps[i..]);
                 return Err(ferr(
-                    path,
+                    target,
                     format!("cannot move the finished file into place: {e}"),
                 ));
             }
+            forget_temporary(tmp);
+        }
+        for (path, mut source) in later {
+            write_temp(&path, source.take())?;
         }
         Ok(())
     }
@@ -468,30 +551,148 @@ impl<'a> Source<'a> {
     }
 }
 
-/// Encodes (if need be) and writes one file to a temporary beside `path`, synced; the
-/// temporary's path, or the error (with the temporary removed).
-fn write_temp(path: &Path, source: Source) -> Result<PathBuf, FileError> {
-    let name = path
+/// The temporaries written and not yet moved into place (or removed): what a signal's
+/// handler removes before the process leaves.
+fn temporaries() -> &'static std::sync::Mutex<Vec<PathBuf>> {
+    static T: std::sync::OnceLock<std::sync::Mutex<Vec<PathBuf>>> = std::sync::OnceLock::new();
+    T.get_or_init(Default::default)
+}
+
+fn forget_temporary(tmp: &Path) {
+    let mut t = temporaries().lock().unwrap_or_else(|e| e.into_inner());
+    t.retain(|p| p != tmp);
+}
+
+/// Removes every temporary not yet moved into place (a signal's handler calls it before
+/// the process exits): how many there were.
+pub fn remove_temporaries() -> usize {
+    let mut t = temporaries().lock().unwrap_or_else(|e| e.into_inner());
+    for p in t.iter() {
+        let _ = std::fs::remove_file(p);
+    }
+    std::mem::take(&mut *t).len()
+}
+
+/// Where an output goes, by what is at its path now.
+#[derive(Clone, Debug, PartialEq)]
+enum Destination {
+    /// Standard output (`-`).
+    Stdout,
+    /// Not a regular file (a device such as `/dev/null`, a FIFO): written straight into,
+    /// never replaced.
+    Special(PathBuf),
+    /// A regular file or none yet: a temporary beside it renamed over it. A symbolic link
+    /// is followed: its target is the file replaced, the link stays.
+    Regular(PathBuf),
+}
+
+/// What `path` names: stdout, a special file, or the regular file (a link's target) to
+/// replace.
+fn destination(path: &Path) -> Destination {
+    if path.as_os_str() == "-" {
+        return Destination::Stdout;
+    }
+    let target = match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => link_target(path),
+        _ => path.to_owned(),
+    };
+    match std::fs::metadata(&target) {
+        Ok(m) if !m.is_file() && !m.is_dir() => Destination::Special(target),
+        _ => Destination::Regular(target),
+    }
+}
+
+/// The file a symbolic link leads to (through every link; a dangling link's last target).
+fn link_target(path: &Path) -> PathBuf {
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return p;
+    }
+    let mut p = path.to_owned();
+    for _ in 0..40 {
+        match std::fs::read_link(&p) {
+            Ok(t) => p = parent_dir(&p).join(t),
+            Err(_) => break,
+        }
+    }
+    p
+}
+
+/// Encodes (if need be) and writes one file to a temporary beside `path`, synced;
+/// the temporary's path, or the error (with the temporary removed). A special file or
+/// stdout is written straight into: `None`.
+fn write_temp(path: &Path, source: Source) -> Result<Option<PathBuf>, FileError> {
+    let target = match destination(path) {
+        Destination::Stdout => return write_direct(path, None, source).map(|_| None),
+        Destination::Special(p) => return write_direct(path, Some(&p), source).map(|_| None),
+        Destination::Regular(p) => p,
+    };
+    let name = target
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = parent_dir(path).join(format!(".{name}.refshade-tmp-{}", std::process::id()));
+    let tmp = parent_dir(&target).join(format!(".{name}.refshade-tmp-{}", std::process::id()));
+    temporaries()
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(tmp.clone());
     let res = (|| {
         let mut f = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
-        match source {
-            Source::Bytes(b) => f.write_all(&b)?,
-            Source::Encode(encode) => encode(&mut f)?,
-            Source::Taken => unreachable!("each file is written once"),
-        }
+        write_source(&mut f, source)?;
         f.into_inner().map_err(|e| e.into_error())?.sync_all()
     })();
     match res {
-        Ok(()) => Ok(tmp),
+        Ok(()) => Ok(Some(tmp)),
         Err(e) => {
             let _ = std::fs::remove_file(&tmp);
+            forget_temporary(&tmp);
             Err(ferr(path, format!("cannot write: {e}")))
         }
     }
+}
+
+fn write_source(f: &mut BufWriter<File>, source: Source) -> std::io::Result<()> {
+    match source {
+        Source::Bytes(b) => f.write_all(&b),
+        Source::Encode(encode) => encode(f),
+        Source::Taken => unreachable!("each file is written once"),
+    }
+}
+
+/// Writes into stdout (`special` None) or a special file, opened for writing as it is.
+fn write_direct(path: &Path, special: Option<&Path>, source: Source) -> Result<(), FileError> {
+    let res = (|| {
+        let file = match special {
+            Some(p) => std::fs::OpenOptions::new().write(true).open(p)?,
+            None => stdout_file()?,
+        };
+        let mut f = BufWriter::with_capacity(1 << 20, file);
+        write_source(&mut f, source)?;
+        f.flush()
+    })();
+    res.map_err(|e| ferr(path, format!("cannot write: {e}")))
+}
+
+/// Standard output as a `File` (the encoders write to one).
+#[cfg(unix)]
+fn stdout_file() -> std::io::Result<File> {
+    use std::os::fd::AsFd as _;
+    Ok(File::from(std::io::stdout().as_fd().try_clone_to_owned()?))
+}
+
+#[cfg(windows)]
+fn stdout_file() -> std::io::Result<File> {
+    use std::os::windows::io::AsHandle as _;
+    Ok(File::from(
+        std::io::stdout().as_handle().try_clone_to_owned()?,
+    ))
+}
+
+#[cfg(not(any(unix, windows)))]
+fn stdout_file() -> std::io::Result<File> {
+    Err(std::io::Error::new(
+        std::io::ErrorKind::Unsupported,
+        "`-` (stdout) is not supported on this platform",
+    ))
 }
 
 fn parent_dir(path: &Path) -> PathBuf {
