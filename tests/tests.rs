@@ -24,6 +24,8 @@ mod golden;
 mod golden_trust;
 /// The GPU path: WGSL against Rust, the frame against the reference and `raster`.
 mod gpu;
+/// Image headers that claim more than their files hold.
+mod hostile_images;
 /// Normals under transforms.
 mod normals;
 /// Outputs: devices, FIFOs, links, stdout, extensions, signals during the write.

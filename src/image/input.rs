@@ -359,9 +359,24 @@ fn read_with_image_crate(path: &Path, bytes: &[u8]) -> Result<Raw, FileError> {
             ));
         }
     };
-    let im = reader
-        .decode()
-        .map_err(|e| ferr(path, format!("cannot decode the image: {e}")))?;
+    // the image crate's limits (512 MiB a decode) bound what a header may claim; say what
+    // it claimed when that is why
+    let im = reader.decode().map_err(|e| match e {
+        image::ImageError::Limits(_) => {
+            let claim = image::ImageReader::new(std::io::Cursor::new(bytes))
+                .with_guessed_format()
+                .ok()
+                .and_then(|r| r.into_dimensions().ok())
+                .map_or(String::new(), |(w, h)| {
+                    format!(": its header claims {w}x{h} pixels")
+                });
+            ferr(
+                path,
+                format!("cannot decode the image: larger than refshade reads (512 MiB){claim}"),
+            )
+        }
+        e => ferr(path, format!("cannot decode the image: {e}")),
+    })?;
     let (width, height) = (im.width(), im.height());
     let channels = im.color().channel_count();
     let has_alpha = im.color().has_alpha();
