@@ -140,19 +140,7 @@ pub(super) fn summary_of(
     }
 }
 
-/// The ray-cast frame of a scene (the reference with `truth` = mesh).
-pub(super) fn raycast_frame(
-    scene: &Scene,
-    opt: &RayCastOptions,
-    truth: crate::raycast::Truth,
-) -> Result<Frame> {
-    Ok(raycast_frame_of(
-        raycast::render_truth(scene, opt, truth)?,
-        opt,
-    ))
-}
-
-/// [`raycast_frame`] for a one-shot render: the scene's meshes are released once the
+/// The ray-cast frame of a one-shot render: the scene's meshes are released once the
 /// reference holds its own copy in the BVH's order
 /// ([`raycast::render_truth_releasing_meshes`]).
 pub(super) fn raycast_frame_releasing_meshes(

@@ -3,15 +3,13 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Mutex;
-use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use crate::golden::renders::Pattern;
-use crate::golden::{self, Entry, Manifest, Shard, Status, Verdict};
-use crate::image::io::{self, OutputSet};
+use crate::golden::{self, Shard, Status, Verdict};
+use crate::image::io::OutputSet;
 use crate::metrics::pair::{MeasureSettings as MeasureArgs, ReadSettings as ReadArgs};
 
 #[derive(Args, Debug)]
@@ -44,105 +42,13 @@ pub(super) struct ReferencesArgs {
     threads: Option<usize>,
 }
 
-/// Renders one scene's reference into `dir/name/`; its manifest entry.
-fn render_one(dir: &Path, name: &str, path: &Path, threads: usize) -> Result<Entry> {
-    let t_load = Instant::now();
-    let scene = crate::scene::Scene::open(path, &Default::default())?;
-    let load_s = t_load.elapsed().as_secs_f64();
-    let opt = crate::raycast::RayCastOptions {
-        aovs: true,
-        space: crate::raycast::Space::View,
-        progress: false,
-        precision: crate::raycast::Precision::F64,
-    };
-    let frame = super::raycast_frame(&scene, &opt, crate::raycast::Truth::Mesh)?;
-    let t_write = Instant::now();
-    let sub = golden::suite::resolve(dir, name);
-    std::fs::create_dir_all(sub.join("aov"))
-        .with_context(|| format!("cannot create {}", sub.join("aov").display()))?;
-    let (w, h) = (scene.render.width, scene.render.height);
-    let mut files: Vec<(String, Vec<u8>)> = vec![
-        (
-            format!("{name}/reference.exr"),
-            io::encode_rgb_exr(&frame.image),
-        ),
-        (
-            format!("{name}/reference.png"),
-            io::encode_png(w, h, &frame.image.to_8bit(scene.render.tone)),
-        ),
-    ];
-    let aovs = frame.aovs.as_ref().expect("AOVs were asked for");
-    for (f, bytes) in io::encode_aovs(aovs) {
-        files.push((format!("{name}/aov/{f}"), bytes));
-    }
-    let mut names: Vec<String> = files.iter().map(|f| f.0.clone()).collect();
-    names.push(format!("{name}/render.json"));
-    let timings = crate::summary::Timings {
-        load_s,
-        build_s: frame.build_s,
-        bvh_build_s: frame.bvh_build_s,
-        render_s: frame.render_s,
-        write_s: t_write.elapsed().as_secs_f64(),
-        gpu: None,
-    };
-    let path_kind = crate::summary::Path::RayCast {
-        space: crate::raycast::Space::View,
-        truth: crate::raycast::Truth::Mesh,
-    };
-    let objects = crate::summary::objects(&scene);
-    let summary = super::summary_of(
-        &scene,
-        objects,
-        &frame,
-        path_kind,
-        threads,
-        timings,
-        names.clone(),
-    );
-    // the record without what belongs to the run, not the scene (threads, timings): a
-    // reference folder is a function of its suite, bit-identical however it was split
-    let mut record = serde_json::to_value(&summary).expect("serializable");
-    if let Some(o) = record.as_object_mut() {
-        o.remove("threads");
-        o.remove("timings");
-    }
-    files.push((
-        format!("{name}/render.json"),
-        serde_json::to_vec_pretty(&record).expect("serializable"),
-    ));
-    let mut out = OutputSet::new(super::inputs_of(&scene));
-    for (f, bytes) in files {
-        out.add(&golden::suite::resolve(dir, &f), bytes)?;
-    }
-    out.commit()?;
-    Ok(Entry {
-        scene: golden::suite::relative(path, dir)?,
-        inputs: Entry::inputs_of(&scene, dir)?,
-        image_sha256: frame.image.checksum(),
-        size: [w, h],
-        files: names,
-    })
-}
-
-fn write_manifest(dir: &Path, m: &Manifest) -> Result<()> {
-    let mut out = OutputSet::default();
-    out.add(
-        &dir.join(m.file_name()),
-        serde_json::to_vec_pretty(m).expect("serializable"),
-    )?;
-    out.commit()?;
-    Ok(())
-}
-
 fn merge(dir: &Path) -> Result<ExitCode> {
-    let parts = golden::shard_manifests(dir)?;
-    let m = Manifest::merge(dir, &parts)?;
-    write_manifest(dir, &m)?;
+    let (m, parts) = golden::references::merge(dir)?;
     eprintln!(
         "wrote {} ({} scenes from {} shards)",
         dir.join(golden::MANIFEST).display(),
         m.scenes.len(),
-        parts.len()
+        parts
     );
     Ok(ExitCode::SUCCESS)
 }
@@ -194,50 +100,19 @@ pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
     }
     let mut plan = golden::plan(dir, &a.scenes, &suite, a.shard, a.force)?;
     handle_stale(a, &mut plan)?;
-    let golden::Plan { manifest, todo, .. } = plan;
-    let skipped = manifest.scenes.len();
-    let asked = manifest.asked().len();
-    // written before any work: a run killed from here on leaves `complete: false`
-    write_manifest(dir, &manifest)?;
-    let (pool, threads) = super::worker_pool(a.threads)?;
+    let skipped = plan.manifest.scenes.len();
+    let asked = plan.manifest.asked().len();
+    let (pool, _) = super::worker_pool(a.threads)?;
     let stop = super::signals::Stop::on_signals("the scenes under way");
-    let progress = crate::progress::Progress::new(todo.len() as u64, "references", true);
-    let manifest = Mutex::new(manifest);
-    let errors: Vec<(String, String)> = pool.install(|| {
-        use rayon::prelude::*;
-        todo.par_iter()
-            .filter_map(|s| {
-                if stop.requested() {
-                    return None;
-                }
-                let r = render_one(dir, &s.name, &s.path, threads);
-                let mut m = manifest.lock().expect("not poisoned");
-                let err = match r {
-                    Ok(e) => {
-                        m.failed.remove(&s.name);
-                        m.scenes.insert(s.name.clone(), e);
-                        None
-                    }
-                    Err(e) => {
-                        m.failed.insert(s.name.clone(), format!("{e:#}"));
-                        Some((s.name.clone(), format!("{e:#}")))
-                    }
-                };
-                let written = write_manifest(dir, &m);
-                drop(m);
-                progress.inc(1);
-                match written {
-                    Err(w) => Some((s.name.clone(), format!("{w:#}"))),
-                    Ok(()) => err,
-                }
-            })
-            .collect()
-    });
+    let progress = crate::progress::Progress::new(plan.todo.len() as u64, "references", true);
+    let run = pool
+        .install(|| golden::references::run(dir, plan, || stop.requested(), || progress.inc(1)))?;
     progress.finish();
-    let mut m = manifest.into_inner().expect("not poisoned");
-    let stopped = stop.requested();
-    m.complete = errors.is_empty() && !stopped && m.scenes.len() == asked;
-    write_manifest(dir, &m)?;
+    let golden::references::RunResult {
+        manifest: m,
+        errors,
+        stopped,
+    } = run;
     let rendered = m.scenes.len() - skipped;
     eprintln!(
         "{}: {} scenes ({} rendered, {} unchanged){}",

@@ -19,7 +19,7 @@ use clap::{Parser, Subcommand};
 
 use crate::scene::Scene;
 // the frame steps every frame command shares (gpu, golden)
-use frame::{Frame, FrameArgs, interpolated_overrides, raycast_frame, run_frame, summary_of};
+use frame::{Frame, FrameArgs, interpolated_overrides, run_frame};
 
 /// refshade: reference images for local illumination models, and what interpolated
 /// shading costs against them.

@@ -21,6 +21,7 @@
 pub mod gate;
 pub mod junit;
 pub mod page;
+pub mod references;
 pub mod renders;
 pub mod suite;
 pub mod tolerances;
