@@ -434,35 +434,9 @@ fn camera_of(
             "the camera node's matrix flattens its view direction or up".into(),
         ));
     }
-    // the glTF's own checks (§5.13: yfov and znear > 0, zfar > znear, aspectRatio > 0), at
-    // the glTF's pointer, not at a line of the scene text made from it
-    let at = |f: &str| format!("/cameras/{}/perspective/{f}", cam.index());
-    let near = p.znear() as f64;
-    if !(near > 0.0 && near.is_finite()) {
-        return Err(err(at("znear"), format!("{near}: must be a number > 0")));
-    }
-    let fov = p.yfov() as f64;
-    if !(fov > 0.0 && fov < std::f64::consts::PI) {
-        return Err(err(
-            at("yfov"),
-            format!("{fov}: must lie in (0, π) radians"),
-        ));
-    }
-    if let Some(a) = p.aspect_ratio()
-        && !(a > 0.0 && a.is_finite())
-    {
-        return Err(err(at("aspectRatio"), format!("{a}: must be a number > 0")));
-    }
-    let far = match p.zfar() {
-        Some(f) if !(f as f64 > near && f.is_finite()) => {
-            return Err(err(
-                at("zfar"),
-                format!("{f}: must be a number > znear ({near})"),
-            ));
-        }
-        Some(f) => f as f64,
-        None => (FAR_FACTOR * ((eye - centre).length() + radius)).max(2.0 * near),
-    };
+    let (fov, near, zfar) = perspective_values(&p, cam.index()).map_err(|(f, m)| err(f, m))?;
+    let far =
+        zfar.unwrap_or_else(|| (FAR_FACTOR * ((eye - centre).length() + radius)).max(2.0 * near));
     Ok(Some(ChosenCamera {
         camera: super::Camera {
             eye,
@@ -474,6 +448,36 @@ fn camera_of(
         },
         aspect: p.aspect_ratio().map(f64::from),
     }))
+}
+
+/// A perspective camera's `(yfov, znear, zfar)`, held to the glTF's own rules first (§5.13:
+/// yfov in (0, π), znear > 0, zfar > znear, aspectRatio > 0), each refused at its pointer,
+/// not at a line of the scene text made from it: `(pointer, message)`.
+fn perspective_values(
+    p: &gltf::camera::Perspective,
+    index: usize,
+) -> Result<(f64, f64, Option<f64>), (String, String)> {
+    let at = |f: &str| format!("/cameras/{index}/perspective/{f}");
+    let near = p.znear() as f64;
+    if !(near > 0.0 && near.is_finite()) {
+        return Err((at("znear"), format!("{near}: must be a number > 0")));
+    }
+    let fov = p.yfov() as f64;
+    if !(fov > 0.0 && fov < std::f64::consts::PI) {
+        return Err((at("yfov"), format!("{fov}: must lie in (0, π) radians")));
+    }
+    if let Some(a) = p.aspect_ratio()
+        && !(a > 0.0 && a.is_finite())
+    {
+        return Err((at("aspectRatio"), format!("{a}: must be a number > 0")));
+    }
+    match p.zfar() {
+        Some(f) if !(f as f64 > near && f.is_finite()) => Err((
+            at("zfar"),
+            format!("{f}: must be a number > znear ({near})"),
+        )),
+        f => Ok((fov, near, f.map(f64::from))),
+    }
 }
 
 fn v3(v: DVec3) -> String {
