@@ -29,7 +29,7 @@ fuzz_target!(|data: &[u8]| {
                 scene.render.height = 4;
                 let r = raycast::render(&scene, &RayCastOptions::default());
                 assert!(r.image.pixels.iter().flatten().all(|c| c.is_finite()));
-                let _ = raster::render(&scene, &RasterOptions::default());
+                let _ = raster::render(&scene, &RasterOptions::of(&scene));
             }
             Ok(_) => {}
             Err(e) => assert!(e.to_string().contains(name), "{e}"),
