@@ -45,6 +45,15 @@ fn eye_and_light(g: &mut Gltf) -> [usize; 2] {
     [cam, light]
 }
 
+/// `base` drawn once: the mesh's node, the eye and the light in the scene.
+fn plain() -> Gltf {
+    let mut g = base();
+    g.push("nodes", json!({"mesh": 0}));
+    let [c, l] = eye_and_light(&mut g);
+    g.root["scenes"] = json!([{"nodes": [0, c, l]}]);
+    g
+}
+
 /// A float accessor over `values` (VEC3 or VEC4 by `kind`).
 fn floats(g: &mut Gltf, values: &[f32], kind: &str) -> usize {
     let bytes: Vec<u8> = values.iter().flat_map(|x| x.to_le_bytes()).collect();
@@ -254,10 +263,7 @@ fn the_node_hierarchy_is_a_forest() {
 fn sizes_from_the_file_are_checked_before_they_are_used() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let mut plain = base();
-    plain.push("nodes", json!({"mesh": 0}));
-    let [c, l] = eye_and_light(&mut plain);
-    plain.root["scenes"] = json!([{"nodes": [0, c, l]}]);
+    let plain = plain();
     // positions are accessor 0 over bufferView 0 (stride 12)
     let cases: Vec<(&str, Box<dyn Fn(&mut Gltf)>, &str)> = vec![
         (
@@ -320,10 +326,7 @@ fn sizes_from_the_file_are_checked_before_they_are_used() {
 fn zero_filled_accessors_and_empty_scenes_are_valid() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let mut plain = base();
-    plain.push("nodes", json!({"mesh": 0}));
-    let [c, l] = eye_and_light(&mut plain);
-    plain.root["scenes"] = json!([{"nodes": [0, c, l]}]);
+    let plain = plain();
     let want = checksum(&load(
         &plain.write_glb(&d.join("plain.glb")),
         &CameraChoice::First,
@@ -440,10 +443,7 @@ fn buffers_are_regular_files_read_to_their_length() {
 fn bad_cameras_are_located_in_the_gltf() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let mut plain = base();
-    plain.push("nodes", json!({"mesh": 0}));
-    let [c, l] = eye_and_light(&mut plain);
-    plain.root["scenes"] = json!([{"nodes": [0, c, l]}]);
+    let plain = plain();
     for (field, value, needle) in [
         (
             "znear",
