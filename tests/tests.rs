@@ -18,6 +18,8 @@ mod extremes;
 mod gltf;
 /// glTF as real tools and attackers write it: instancing, morphs, the forest, sizes.
 mod gltf_hostile;
+/// Any accepted glTF renders as its converted TOML (proptest).
+mod gltf_property;
 /// `refshade references` and `verify`: the golden-image workflow end to end.
 mod golden;
 /// The golden-image workflow's trust: inputs, names, patterns, shards, the default gate.
