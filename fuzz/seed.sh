@@ -56,5 +56,29 @@ open("corpus/gltf/octa.glb", "wb").write(glb)
 PY
 printf '[render]\nwidth = 12\nheight = 8\n[[light]]\nkind = "point"\nposition = [1.0, 1.0, 3.0]\nintensity = [1.0, 1.0, 1.0]\n[[object]]\nshape = "icosphere"\n[object.material]\nkd = [0.5, 0.5, 0.5]\n' > corpus/image/s.toml
 ../target/release/refshade render corpus/image/s.toml -o corpus/image/s.png --exr corpus/image/s.exr --aov corpus/image/aov 2>/dev/null
-mv corpus/image/aov/*.exr corpus/image/ && rmdir corpus/image/aov && rm corpus/image/s.toml
+mv corpus/image/aov/*.exr corpus/image/ && rmdir corpus/image/aov
+# the other formats `compare` reads, written here (refshade writes neither): a 4×3 PFM
+# (little-endian, bottom row first) and a 4×3 Radiance HDR (flat RGBE scanlines)
+python3 - <<'PY'
+import struct
+px = [(x / 4, y / 3, 0.5) for y in range(3) for x in range(4)]
+open("corpus/image/p.pfm", "wb").write(b"PF\n4 3\n-1.0\n" + b"".join(struct.pack("<3f", *p) for p in px))
+def rgbe(c):
+    import math
+    m = max(c)
+    if m < 1e-32: return bytes(4)
+    e = math.frexp(m)[1]
+    return bytes([int(v / 2 ** e * 256) for v in c] + [e + 128])
+open("corpus/image/h.hdr", "wb").write(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 3 +X 4\n" + b"".join(rgbe(p) for p in px))
+PY
+# a reference set's manifest and a ratcheted tolerance file of the same scene: the text
+# parsers the image target also feeds
+tmp=$(mktemp -d)
+cp corpus/image/s.toml "$tmp/s.toml"
+../target/release/refshade references "$tmp/s.toml" -o "$tmp/refs" >/dev/null 2>&1
+mkdir -p "$tmp/renders" && cp "$tmp/refs/s/reference.exr" "$tmp/renders/s.exr"
+../target/release/refshade verify "$tmp/renders" "$tmp/refs" --write-tolerances "$tmp/tolerances.toml" >/dev/null 2>&1 || true
+cp "$tmp/refs/manifest.json" corpus/image/manifest.json
+cp "$tmp/tolerances.toml" corpus/image/tolerances.toml
+rm -rf "$tmp" corpus/image/s.toml
 ls corpus/gltf | wc -l; ls corpus/image | wc -l

@@ -474,3 +474,34 @@ fn bad_cameras_are_located_in_the_gltf() {
         assert!(!d.join("c.toml").exists() && !d.join("c-meshes").exists());
     }
 }
+
+/// The `gltf` fuzz target's find (2026-12-23): a primitive whose `POSITION` names an
+/// accessor the file does not have made the glTF crate's own validation panic (exit 101);
+/// it is refused at its pointer, exit 2, as any index out of range is.
+#[test]
+fn a_position_out_of_range_is_refused_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("fuzz.glb"),
+        include_bytes!("data/fuzz/gltf-position-out-of-range.glb"),
+    )
+    .unwrap();
+    let out = refshade(d, &["render", "fuzz.glb", "-o", "x.png"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("fuzz.glb: /meshes/0/primitives/0/attributes/POSITION: 0 is out of range"),
+        "{err}"
+    );
+    assert!(!d.join("x.png").exists());
+    // and the same in a file written by hand: POSITION 7 of a file with 3 accessors
+    let mut g = plain();
+    g.root["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(7);
+    fails(
+        d,
+        &g,
+        "position",
+        "/meshes/0/primitives/0/attributes/POSITION: 7 is out of range (the file's `accessors`)",
+    );
+}

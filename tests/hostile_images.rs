@@ -93,6 +93,19 @@ fn headers_that_claim_more_than_the_file_holds_are_refused_first() {
             "cannot read EXR",
         ),
         (
+            // 8 columns, 10⁷ rows: 625,000 ZIP chunks, whose offsets the file does not hold
+            "tall.exr",
+            exr_claiming(d, [0, 0, 7, 9_999_999]),
+            "in 625000 chunks, whose offset table alone needs 5000000 bytes",
+        ),
+        (
+            // the `image` fuzz target's find (2026-12-23): a 410-byte file with a window of
+            // 1.1·10⁹ pixels, one chunk declared, made the decoder ask for 4.4 GB
+            "fuzz.exr",
+            include_bytes!("data/fuzz/exr-window-claims-4gb.exr").to_vec(),
+            "a 410-byte file holds at most 423120 with ZIP16 compression (at most 1032:1)",
+        ),
+        (
             "wrap.exr",
             exr_claiming(d, [i32::MIN, i32::MIN, i32::MAX, i32::MAX]),
             "window size exceeding integer maximum",

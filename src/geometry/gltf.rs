@@ -800,6 +800,7 @@ fn with_optional_fields(bytes: &[u8]) -> Option<gltf::Gltf> {
 fn validate(doc: &gltf::Document, path: &Path) -> R<()> {
     use gltf::json::validation::Validate;
     let root = doc.as_json();
+    positions_in_range(root, path)?;
     let mut errors = Vec::new();
     root.validate(root, gltf::json::Path::new, &mut |p, e| {
         errors.push((p().as_str().to_string(), e));
@@ -838,6 +839,31 @@ fn validate(doc: &gltf::Document, path: &Path) -> R<()> {
         line: None,
         message: what,
     })
+}
+
+/// Every primitive's `POSITION` names an accessor of the file. Checked before the crate's
+/// validation, whose `min`/`max` rule indexes `accessors` with it unchecked (gltf-json
+/// 1.4.1 panics on an out-of-range `POSITION`; found by the `gltf` fuzz target).
+fn positions_in_range(root: &gltf::json::Root, path: &Path) -> R<()> {
+    use gltf::json::validation::Checked;
+    let n = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            let position = prim
+                .attributes
+                .get(&Checked::Valid(gltf::Semantic::Positions))
+                .map(|a| a.value());
+            if let Some(i) = position.filter(|&i| i >= n) {
+                return Err(GltfError {
+                    path: path.to_path_buf(),
+                    pointer: format!("/meshes/{m}/primitives/{p}/attributes/POSITION"),
+                    line: None,
+                    message: format!("{i} is out of range (the file's `accessors`)"),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// `meshes[0].primitives[1].indices` → `/meshes/0/primitives/1/indices`.

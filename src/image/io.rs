@@ -161,6 +161,7 @@ impl ExrData {
 
 /// Reads every channel of the first layer of an EXR file.
 pub fn read_exr(path: &Path) -> Result<ExrData, FileError> {
+    exr_claims_fit(path)?;
     let im = x::read()
         .no_deep_data()
         .largest_resolution_level()
@@ -185,6 +186,74 @@ pub fn read_exr(path: &Path) -> Result<ExrData, FileError> {
         }
     }
     Ok(out)
+}
+
+/// The most a codec can shrink an EXR's samples, as `raw bytes / stored bytes`: none 1;
+/// RLE 64 (a run of 128 equal bytes in 2); ZIP, ZIPS 1032 (deflate's best case); PXR24
+/// 1376 (f32 cut to 24 bits, then deflate); B44, B44A 11 (a flat 4×4 block of halves, 32
+/// bytes, in 3). PIZ, DWAA, DWAB and HTJ2K have no such simple bound; refshade assumes at
+/// most 4096:1 for them, four times deflate's best.
+fn exr_max_ratio(c: exr::compression::Compression) -> u128 {
+    use exr::compression::Compression as C;
+    match c {
+        C::Uncompressed => 1,
+        C::RLE => 64,
+        C::ZIP1 | C::ZIP16 => 1032,
+        C::PXR24 => 1376,
+        C::B44 | C::B44A => 11,
+        _ => 4096,
+    }
+}
+
+/// What an EXR's headers claim, checked against the file's length before the decoder
+/// allocates for it (it sizes its sample buffers from the data window): every chunk the
+/// data window needs has an 8-byte entry in the offset table, and the raw samples
+/// (`width · height · Σ bytes per sample`) fit in the file at the codec's best ratio
+/// ([`exr_max_ratio`]). Found by the `image` fuzz target: a 410-byte file whose window
+/// claimed 12 × 18,939,905 pixels made the decoder ask for 4.4 GB.
+fn exr_claims_fit(path: &Path) -> Result<(), FileError> {
+    let len = std::fs::metadata(path)
+        .map_err(|e| ferr(path, format!("cannot read EXR: {e}")))?
+        .len() as u128;
+    // unreadable metadata is left to the decoder, which says why
+    let Ok(meta) = exr::meta::MetaData::read_from_file(path, false) else {
+        return Ok(());
+    };
+    for h in &meta.headers {
+        let (w, hgt) = (h.layer_size.width() as u128, h.layer_size.height() as u128);
+        let chunks = exr::meta::compute_chunk_count(h.compression, h.layer_size, h.blocks) as u128;
+        if chunks.saturating_mul(8) > len {
+            return Err(ferr(
+                path,
+                format!(
+                    "cannot read EXR: its header claims {w}x{hgt} pixels in {chunks} chunks, \
+                     whose offset table alone needs {} bytes; the file holds {len}",
+                    chunks.saturating_mul(8)
+                ),
+            ));
+        }
+        let per_pixel: u128 = h
+            .channels
+            .list
+            .iter()
+            .map(|c| c.sample_type.bytes_per_sample() as u128)
+            .sum();
+        let raw = w * hgt * per_pixel;
+        let ratio = exr_max_ratio(h.compression);
+        if raw > len.saturating_mul(ratio) {
+            return Err(ferr(
+                path,
+                format!(
+                    "cannot read EXR: its header claims {w}x{hgt} pixels of {per_pixel} bytes \
+                     ({raw} bytes of samples); a {len}-byte file holds at most {} with {:?} \
+                     compression (at most {ratio}:1)",
+                    len * ratio,
+                    h.compression
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The AOV files of a render, by name (what `--aov DIR` writes and `--test-aov` reads):
