@@ -46,6 +46,8 @@ mod raycast;
 mod report;
 /// Scene files: every scene in scenes/ renders; bad files fail with field and line.
 mod scene_file;
+/// docs/scene-format.md held to the loader; no doc link leaves the repository.
+mod scene_format_doc;
 /// The docs' Slurm recipe on a single-node Slurm cluster the test starts.
 mod slurm;
 /// `refshade sweep`: the CSV, interruption, the trade's shape, the counts.
