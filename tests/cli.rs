@@ -905,3 +905,74 @@ fn render_truth_analytic_needs_procedural_shapes() {
     );
     assert!(!d.path().join("m.png").exists());
 }
+
+/// The `--long` options (and `-o` as `--output`) in some text.
+fn long_options(text: &str) -> std::collections::BTreeSet<String> {
+    let mut out = std::collections::BTreeSet::new();
+    for (i, _) in text.match_indices("--") {
+        let name: String = text[i + 2..]
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '-')
+            .collect();
+        if name.chars().next().is_some_and(|c| c.is_ascii_lowercase()) {
+            out.insert(format!("--{name}"));
+        }
+    }
+    for (i, _) in text.match_indices("-o ") {
+        if i == 0 || text[..i].ends_with([' ', '[']) {
+            out.insert("--output".into());
+        }
+    }
+    out
+}
+
+/// README.md's synopsis names every option each command's `--help` lists, and no other.
+#[test]
+fn the_readme_synopsis_is_the_help() {
+    let readme = include_str!("../README.md");
+    let block = readme
+        .split("## Command line\n\n```text\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("README.md's synopsis block");
+    let mut by_command: std::collections::BTreeMap<String, String> = Default::default();
+    let mut current = String::new();
+    for line in block.lines() {
+        if let Some(rest) = line.strip_prefix("refshade ") {
+            current = rest.split_whitespace().next().unwrap().to_string();
+        }
+        // the comments after `#` explain; the options are before
+        let code = line.split(" #").next().unwrap();
+        let e = by_command.entry(current.clone()).or_default();
+        e.push_str(code);
+        e.push('\n');
+    }
+    assert!(by_command.len() >= 12, "{:?}", by_command.keys());
+    let dir = tempfile::tempdir().unwrap();
+    for (command, synopsis) in &by_command {
+        let help = refshade(dir.path(), &[command, "--help"]);
+        assert!(help.status.success(), "{command} --help");
+        let help = String::from_utf8_lossy(&help.stdout);
+        // the option lines of clap's help: "  -o, --output <FILE>" or "      --width <W>"
+        let listed: String = help
+            .lines()
+            .filter(|l| l.trim_start().starts_with('-'))
+            .map(|l| {
+                let l = l.trim_start();
+                let end = l.find("  ").unwrap_or(l.len());
+                format!("{}\n", &l[..end])
+            })
+            .collect();
+        let mut want = long_options(&listed);
+        want.remove("--help");
+        want.remove("--version");
+        if want.contains("--output") && !listed.contains("-o") {
+            panic!("{command}: --output without -o");
+        }
+        assert_eq!(
+            long_options(synopsis),
+            want,
+            "README.md's synopsis of `refshade {command}` against its --help"
+        );
+    }
+}

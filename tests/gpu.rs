@@ -1308,6 +1308,17 @@ fn no_matching_adapter_is_an_error_that_writes_nothing() {
         0,
         "something was written"
     );
+    // without --backend both tiers are searched (Vulkan/Metal/DX12, then GL): the message
+    // names the adapters of every tier, not only of the last one searched
+    if let Some(g) = device() {
+        let o = refshade(
+            d.path(),
+            &["gpu", "--adapter", "no-such-gpu-xyz", "-o", "x.png"],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(&g.adapter.name), "{err}");
+    }
     let o = refshade(d.path(), &["gpu", "--frames", "1000000", "-o", "x.png"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--frames 1000000"));

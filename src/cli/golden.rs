@@ -10,7 +10,7 @@ use clap::Args;
 use crate::golden::renders::Pattern;
 use crate::golden::{self, Shard, Status, Verdict};
 use crate::image::io::OutputSet;
-use crate::metrics::pair::{MeasureSettings as MeasureArgs, ReadSettings as ReadArgs};
+use crate::metrics::pair::{MeasureSettings as MeasureArgs, TestReading as ReadArgs};
 
 #[derive(Args, Debug)]
 pub(super) struct ReferencesArgs {

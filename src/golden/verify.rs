@@ -11,7 +11,7 @@ use super::tolerances::{Thresholds, Tolerances};
 use super::{GoldenError, Manifest, Status, Verdict, gerr, shell_word, suite};
 use crate::image::io;
 use crate::metrics::named::Needs;
-use crate::metrics::pair::{self, MeasureSettings, Pair, ReadSettings};
+use crate::metrics::pair::{self, MeasureSettings, Pair, ReadSettings, TestReading};
 
 /// What a verification reads and how it judges.
 #[derive(Clone, Debug)]
@@ -29,7 +29,7 @@ pub struct Options {
     /// The renderer's earlier renders, found by the same pattern.
     pub baseline: Option<PathBuf>,
     /// How every render is read.
-    pub reading: ReadSettings,
+    pub reading: TestReading,
     /// The measures' settings.
     pub measures: MeasureSettings,
     /// Make the thumbnails of each scene (for an output folder's page).
@@ -49,7 +49,7 @@ impl Options {
             thresholds: Thresholds::default(),
             tolerances: None,
             baseline: None,
-            reading: ReadSettings::default(),
+            reading: TestReading::default(),
             measures: MeasureSettings::default(),
             thumbnails: false,
             skip: None,
@@ -233,7 +233,7 @@ impl Job {
             None,
             Some(&ref_dir.join("aov")),
             None,
-            &o.reading,
+            &ReadSettings::linear_reference(o.reading.clone()),
         )
         .and_then(|p| {
             let c = pair::measure(&p, &o.measures).map_err(|e| {

@@ -248,9 +248,13 @@ impl Gpu {
             None => vec![wgpu::Backends::PRIMARY, wgpu::Backends::GL],
         };
         let mut adapters = Vec::new();
+        // every adapter of every tier searched, for the message when none matches (not only
+        // the last tier's)
+        let mut found: Vec<String> = Vec::new();
         for backends in tiers {
             let inst = instance(backends);
             adapters = pollster::block_on(inst.enumerate_adapters(backends));
+            found.extend(adapters.iter().map(|a| AdapterSummary::of(a).line()));
             let any = adapters.iter().any(|a| {
                 filter
                     .name
@@ -266,10 +270,9 @@ impl Gpu {
                 instance(wgpu::Backends::all()).enumerate_adapters(wgpu::Backends::all()),
             );
         }
-        let found: Vec<String> = adapters
-            .iter()
-            .map(|a| AdapterSummary::of(a).line())
-            .collect();
+        if found.is_empty() {
+            found.extend(adapters.iter().map(|a| AdapterSummary::of(a).line()));
+        }
         let needle = filter.name.as_ref().map(|s| s.to_lowercase());
         let rank = |a: &wgpu::Adapter| {
             let i = a.get_info();

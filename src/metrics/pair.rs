@@ -30,29 +30,49 @@ impl From<metrics::CompareError> for PairError {
     }
 }
 
-/// How the two images are read.
+/// How a test image (a render) is read.
 #[derive(clap::Args, Clone, Debug)]
-pub struct ReadSettings {
+pub struct TestReading {
     /// The test image's encoding, if it is 8- or 16-bit (EXR, PFM and HDR are linear by
     /// their specifications): linear (refshade's and the peers' PNGs) or srgb (most
     /// renderers' output). A warning says when the other one fits the reference clearly
     /// better.
     #[arg(long, value_enum, default_value = "linear")]
     pub test_encoding: Encoding,
-    /// The reference image's encoding, if it is 8- or 16-bit.
-    #[arg(long, value_enum, default_value = "linear")]
-    pub ref_encoding: Encoding,
     /// An alpha channel is composited over the background in linear light (over; straight
     /// alpha for PNG, premultiplied for EXR) or dropped (ignore).
     #[arg(long, value_enum, default_value = "over")]
     pub alpha: AlphaMode,
     /// The background colour `R,G,B` (linear) under transparent pixels (default: the scene's,
-    /// from --ref-aov; black without it).
+    /// from the reference's AOVs; black without them).
     #[arg(long, value_parser = parse_rgb, value_name = "R,G,B")]
     pub background: Option<[f32; 3]>,
     /// The test image is stored bottom row first (OpenGL's glReadPixels order): reverse it.
     #[arg(long)]
     pub flip_y: bool,
+}
+
+/// How the two images are read: the test as [`TestReading`] says, the reference in its
+/// encoding (`verify`'s references are EXR, linear by their specification, so it reads
+/// them with [`TestReading`] alone).
+#[derive(clap::Args, Clone, Debug)]
+pub struct ReadSettings {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub test: TestReading,
+    /// The reference image's encoding, if it is 8- or 16-bit.
+    #[arg(long, value_enum, default_value = "linear")]
+    pub ref_encoding: Encoding,
+}
+
+impl ReadSettings {
+    /// A linear reference read beside a test read as `test` says (EXR references).
+    pub fn linear_reference(test: TestReading) -> Self {
+        ReadSettings {
+            test,
+            ref_encoding: Encoding::Linear,
+        }
+    }
 }
 
 /// The viewing condition and measure settings.
@@ -111,17 +131,23 @@ pub fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
     }
 }
 
-impl Default for ReadSettings {
-    /// The command line's defaults: linear 8/16-bit files, alpha composited over black,
-    /// top row first.
+impl Default for TestReading {
+    /// The command line's defaults: a linear 8/16-bit file, alpha composited over the
+    /// background, top row first.
     fn default() -> Self {
-        ReadSettings {
+        TestReading {
             test_encoding: Encoding::Linear,
-            ref_encoding: Encoding::Linear,
             alpha: AlphaMode::Over,
             background: None,
             flip_y: false,
         }
+    }
+}
+
+impl Default for ReadSettings {
+    /// [`TestReading`]'s defaults and a linear reference.
+    fn default() -> Self {
+        ReadSettings::linear_reference(TestReading::default())
     }
 }
 
@@ -175,8 +201,9 @@ pub fn read_pair(
     test_aov: Option<&Path>,
     ref_aov: Option<&Path>,
     test_lambert: Option<&Path>,
-    r: &ReadSettings,
+    settings: &ReadSettings,
 ) -> Result<Pair, PairError> {
+    let r = &settings.test;
     let read_aovs = |d: Option<&Path>| -> Result<Option<Aovs>, PairError> {
         Ok(d.map(io::read_aovs).transpose()?)
     };
@@ -199,7 +226,7 @@ pub fn read_pair(
         flip_y,
     };
     let t = input::read(test, &opt(r.test_encoding, r.flip_y))?;
-    let rf = input::read(reference, &opt(r.ref_encoding, false))?;
+    let rf = input::read(reference, &opt(settings.ref_encoding, false))?;
     let lambert = test_lambert
         .map(|p| input::read(p, &opt(r.test_encoding, r.flip_y)))
         .transpose()?;

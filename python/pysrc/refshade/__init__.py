@@ -6,7 +6,7 @@ other, as NumPy arrays in the same process.
     scene = refshade.Scene.load("scenes/default.toml")
     ref = refshade.render(scene)                  # the ray-cast reference (f64 shading)
     test = refshade.raster(scene, shading="gouraud")
-    print(refshade.compare(test, ref)["flip"]["mean"])
+    print(refshade.compare(test, ref)["flip"]["pooled"]["mean"])
 
 Images are H x W x 3 float32 arrays of linear values I (row 0 at the top), the bits the
 command line writes to its EXR. Rendering and measuring release the GIL.
