@@ -127,9 +127,11 @@ pub fn read_then<T: Send>(
 
 /// SHA-256 of a file's bytes now (`None`: it does not exist), to see whether a recorded
 /// input changed.
+/// Only a regular file is read (a recorded path naming `/dev/zero` or a FIFO, as a crafted
+/// manifest may, is an error, not a read without end).
 pub fn file_sha256(path: &Path) -> std::io::Result<Option<String>> {
-    match std::fs::read(path) {
-        Ok(b) => Ok(Some(sha256_hex(&b))),
+    match read(path) {
+        Ok((_, f)) => Ok(Some(f.sha256)),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(e),
     }

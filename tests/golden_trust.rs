@@ -710,3 +710,58 @@ fn the_library_verifies_as_the_command_does() {
     .unwrap_err();
     assert!(e.to_string().contains("manifest"), "{e}");
 }
+
+/// `refshade ARGS` in `d`, killed (and the test failed) if it has not ended in 120 s: a
+/// read without end is a hang, not a slow test.
+fn refshade_within(d: &Path, args: &[&str]) -> std::process::Output {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_refshade"))
+        .current_dir(d)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(120) {
+            child.kill().unwrap();
+            panic!("refshade {args:?} did not end in 120 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// A manifest or tolerance file is read only from a regular file: a crafted manifest whose
+/// input names `/dev/zero` makes that scene stale (it is rendered again), not a read without
+/// end, and `--tolerances /dev/zero` is refused.
+#[test]
+fn manifests_and_tolerances_name_only_regular_files() {
+    let d = tempfile::tempdir().unwrap();
+    let d = d.path();
+    std::fs::create_dir(d.join("suite")).unwrap();
+    std::fs::write(d.join("suite/a.toml"), scene(32, 0.5)).unwrap();
+    ok(&refshade(d, &["references", "suite", "-o", "refs"]));
+    let mut m = json(&d.join("refs/manifest.json"));
+    m["scenes"]["a"]["inputs"][0]["path"] = serde_json::json!("/dev/zero");
+    std::fs::write(
+        d.join("refs/manifest.json"),
+        serde_json::to_string_pretty(&m).unwrap(),
+    )
+    .unwrap();
+    let o = refshade_within(d, &["references", "suite", "-o", "refs"]);
+    let err = ok(&o);
+    let m = json(&d.join("refs/manifest.json"));
+    assert_ne!(
+        m["scenes"]["a"]["inputs"][0]["path"], "/dev/zero",
+        "the stale entry is rendered again: {err}"
+    );
+    std::fs::create_dir(d.join("renders")).unwrap();
+    std::fs::copy(d.join("refs/a/reference.exr"), d.join("renders/a.exr")).unwrap();
+    for bad in ["/dev/zero", "."] {
+        let o = refshade_within(d, &["verify", "renders", "refs", "--tolerances", bad]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains(&format!("{bad}: cannot read")), "{bad}: {err}");
+    }
+}

@@ -473,8 +473,9 @@ pub fn shell_word(s: &str) -> String {
 
 /// Reads one manifest file.
 pub fn read_manifest(path: &Path) -> Result<Manifest, GoldenError> {
-    let bytes =
-        std::fs::read(path).map_err(|e| gerr(format!("{}: cannot read: {e}", path.display())))?;
+    // a regular file only: a manifest is read to its end
+    let (bytes, _) = crate::inputs::read(path)
+        .map_err(|e| gerr(format!("{}: cannot read: {e}", path.display())))?;
     serde_json::from_slice(&bytes)
         .map_err(|e| gerr(format!("{}: not a refshade manifest: {e}", path.display())))
 }

@@ -369,8 +369,16 @@ impl Job {
 
 /// A tolerance file, read and checked against the suite (every scene it names is one).
 fn read_tolerances(p: &Path, suite: &Manifest, refs: &Path) -> Result<Tolerances, GoldenError> {
-    let text = std::fs::read_to_string(p)
-        .map_err(|e| gerr(format!("{}: cannot read: {e}", p.display())))?;
+    // a regular file only: it is read to its end
+    let (bytes, _) =
+        crate::inputs::read(p).map_err(|e| gerr(format!("{}: cannot read: {e}", p.display())))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        gerr(format!(
+            "{}: not UTF-8 text (byte {})",
+            p.display(),
+            e.utf8_error().valid_up_to()
+        ))
+    })?;
     let t = Tolerances::parse(&text, &p.display().to_string()).map_err(GoldenError)?;
     if let Some(n) = t.scenes.keys().find(|n| !suite.scenes.contains_key(*n)) {
         return Err(gerr(format!(
