@@ -11,11 +11,16 @@
 //! directly is also zero without a `memset` (`alloc_zeroed`). When freed, up to four such
 //! blocks (256 MiB in all) keep their pages for the next large blocks, which then fault
 //! nothing; the rest go back to the kernel.
+//!
+//! The mapped path needs `mremap`, which only Linux has: on every other system (macOS,
+//! Windows, the BSDs) [`sys::MAPS`] is false and every block is mimalloc's.
 
 use std::alloc::{GlobalAlloc, Layout};
 use std::ffi::c_void;
+
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
+use sys::{MAPS, map_pages, remap_pages, unmap_pages};
 
 use mimalloc::MiMalloc;
 
@@ -44,13 +49,14 @@ fn mapped_size(size: usize) -> usize {
 
 /// Whether a block of this layout, made now, would be mapped.
 fn wants_map(size: usize, align: usize) -> bool {
-    size >= MAPPED && align <= PAGE && MAP_LARGE.load(Ordering::Relaxed)
+    MAPS && size >= MAPPED && align <= PAGE && MAP_LARGE.load(Ordering::Relaxed)
 }
 
 /// Whether the block at `ptr` of `size` bytes was mapped (mimalloc knows its own blocks).
 fn is_mapped(ptr: *mut u8, size: usize) -> bool {
     // SAFETY: a lookup in mimalloc's page map, valid for any address
-    size >= MAPPED && !unsafe { libmimalloc_sys::mi_is_in_heap_region(ptr as *const c_void) }
+    MAPS && size >= MAPPED
+        && !unsafe { libmimalloc_sys::mi_is_in_heap_region(ptr as *const c_void) }
 }
 
 /// Freed mapped blocks kept with their pages for the next large block.
@@ -122,7 +128,7 @@ fn unmap_all(blocks: &[(usize, usize)]) {
     for &(p, l) in blocks {
         if l > 0 {
             // SAFETY: a freed or kept mapping of this length that nothing uses
-            unsafe { libc::munmap(p as *mut c_void, l) };
+            unsafe { unmap_pages(p as *mut u8, l) };
         }
     }
 }
@@ -153,17 +159,10 @@ fn map_or_reuse(size: usize, zeroed: bool) -> *mut u8 {
     };
     // SAFETY: `p` is a mapping of `kept` bytes nothing uses; shrinking is done in place,
     // growing may move it
-    let q = unsafe {
-        libc::mremap(
-            p as *mut c_void,
-            kept,
-            len,
-            if kept >= len { 0 } else { libc::MREMAP_MAYMOVE },
-        )
-    };
-    if q == libc::MAP_FAILED {
+    let q = unsafe { remap_pages(p as *mut u8, kept, len, kept < len) };
+    if q.is_null() {
         // SAFETY: the mapping is still the one kept
-        unsafe { libc::munmap(p as *mut c_void, kept) };
+        unsafe { unmap_pages(p as *mut u8, kept) };
         return map(size);
     }
     if zeroed {
@@ -179,22 +178,88 @@ fn map_or_reuse(size: usize, zeroed: bool) -> *mut u8 {
 /// touching 1 GiB took 0.15–7.0 s with huge pages against 0.39–0.50 s with 4 KiB pages (a
 /// C loop, alternated); the 1.3M-triangle OBJ loaded in 0.89–3.7 s against 0.76–0.93 s.
 fn map(size: usize) -> *mut u8 {
-    let len = mapped_size(size);
-    // SAFETY: an anonymous private mapping; no existing memory is touched
-    let p = unsafe {
-        libc::mmap(
-            std::ptr::null_mut(),
-            len,
-            libc::PROT_READ | libc::PROT_WRITE,
-            libc::MAP_PRIVATE | libc::MAP_ANONYMOUS,
-            -1,
-            0,
-        )
-    };
-    if p == libc::MAP_FAILED {
-        return std::ptr::null_mut();
+    map_pages(mapped_size(size))
+}
+
+/// The system calls of the mapped path, where they exist.
+#[cfg(target_os = "linux")]
+mod sys {
+    use std::ffi::c_void;
+
+    /// Whether large blocks can be mapped and moved (Linux: `mmap`, `mremap`, `munmap`).
+    pub const MAPS: bool = true;
+
+    /// `len` bytes (a multiple of the page) of fresh zero pages, or null.
+    pub fn map_pages(len: usize) -> *mut u8 {
+        // SAFETY: an anonymous private mapping; no existing memory is touched
+        let p = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                len,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_PRIVATE | libc::MAP_ANONYMOUS,
+                -1,
+                0,
+            )
+        };
+        if p == libc::MAP_FAILED {
+            std::ptr::null_mut()
+        } else {
+            p as *mut u8
+        }
     }
-    p as *mut u8
+
+    /// Resizes the mapping `(p, old)` to `new` bytes, moving it if `may_move`; null if
+    /// the kernel refuses (the old mapping then stands).
+    ///
+    /// # Safety
+    /// `(p, old)` is a mapping made by [`map_pages`] (or moved by this) that nothing else
+    /// uses.
+    pub unsafe fn remap_pages(p: *mut u8, old: usize, new: usize, may_move: bool) -> *mut u8 {
+        let flags = if may_move { libc::MREMAP_MAYMOVE } else { 0 };
+        // SAFETY: the caller's contract
+        let q = unsafe { libc::mremap(p as *mut c_void, old, new, flags) };
+        if q == libc::MAP_FAILED {
+            std::ptr::null_mut()
+        } else {
+            q as *mut u8
+        }
+    }
+
+    /// Returns the mapping `(p, len)` to the kernel.
+    ///
+    /// # Safety
+    /// As for [`remap_pages`].
+    pub unsafe fn unmap_pages(p: *mut u8, len: usize) {
+        // SAFETY: the caller's contract
+        unsafe { libc::munmap(p as *mut c_void, len) };
+    }
+}
+
+/// Elsewhere nothing is mapped ([`MAPS`] is false, so no block takes the mapped path).
+#[cfg(not(target_os = "linux"))]
+mod sys {
+    /// Whether large blocks can be mapped and moved: not without `mremap`.
+    pub const MAPS: bool = false;
+
+    /// Never called (no block is mapped): null, which the caller reports as out of memory.
+    pub fn map_pages(_len: usize) -> *mut u8 {
+        std::ptr::null_mut()
+    }
+
+    /// Never called (no block is mapped).
+    ///
+    /// # Safety
+    /// None needed: it does nothing.
+    pub unsafe fn remap_pages(_p: *mut u8, _old: usize, _new: usize, _may_move: bool) -> *mut u8 {
+        std::ptr::null_mut()
+    }
+
+    /// Never called (no block is mapped).
+    ///
+    /// # Safety
+    /// None needed: it does nothing.
+    pub unsafe fn unmap_pages(_p: *mut u8, _len: usize) {}
 }
 
 /// mimalloc v3's `mi_option_allow_thp` (its position in `mi_option_e`, mimalloc.h).
@@ -257,19 +322,7 @@ unsafe impl GlobalAlloc for Allocator {
         match (old_mapped, new_mapped) {
             (true, true) => {
                 // SAFETY: `ptr` is a mapping of the old length; the kernel moves its pages
-                let p = unsafe {
-                    libc::mremap(
-                        ptr as *mut c_void,
-                        mapped_size(layout.size()),
-                        mapped_size(new_size),
-                        libc::MREMAP_MAYMOVE,
-                    )
-                };
-                if p == libc::MAP_FAILED {
-                    std::ptr::null_mut()
-                } else {
-                    p as *mut u8
-                }
+                unsafe { remap_pages(ptr, mapped_size(layout.size()), mapped_size(new_size), true) }
             }
             // SAFETY: the caller's contract, passed on
             (false, false) => unsafe { MiMalloc.realloc(ptr, layout, new_size) },
@@ -314,7 +367,7 @@ pub fn keep_freed_memory() {
     unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
 }
 
-#[cfg(test)]
+#[cfg(all(test, target_os = "linux"))]
 mod tests {
     use super::*;
     use std::sync::Mutex;
