@@ -108,3 +108,21 @@ fn the_command_writes_the_page_and_one_json_entry_per_experiment() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("blinn-4n"));
     assert!(!d.path().join("bad").exists());
 }
+
+/// Every verdict is decided by deterministic quantities: each experiment's checks (their
+/// figures, limits and outcomes) are the same bits on one thread and on two. A check on a
+/// wall-clock time would differ between any two runs.
+#[test]
+fn every_check_is_the_same_at_any_thread_count() {
+    let ctx = Ctx::tiny();
+    let on = |threads: usize, e: &experiments::Experiment| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| format!("{:?}", experiments::run(e, &ctx).checks))
+    };
+    for e in experiments::all() {
+        assert_eq!(on(1, &e), on(2, &e), "{}", e.name);
+    }
+}
