@@ -126,3 +126,45 @@ fn every_check_is_the_same_at_any_thread_count() {
         assert_eq!(on(1, &e), on(2, &e), "{}", e.name);
     }
 }
+
+/// The verdicts at two widths are the ones docs/experiments.md's table states for them
+/// ("supported at 48–96; not supported at 128–480").
+#[test]
+fn the_verdicts_at_two_widths_are_the_documented_ones() {
+    let doc = include_str!("../docs/experiments.md");
+    let table = doc
+        .split("| experiment | verdict by width |")
+        .nth(1)
+        .expect("the table of verdicts by width");
+    let stated = |name: &str, width: u32| -> String {
+        let row = table
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{name}` |")))
+            .unwrap_or_else(|| panic!("{name}: no row"));
+        let cell = row.split('|').nth(2).unwrap().trim();
+        for part in cell.split("; ") {
+            let (verdict, range) = part.split_once(" at ").unwrap();
+            let (lo, hi) = range.split_once('–').unwrap();
+            let (lo, hi): (u32, u32) = (lo.parse().unwrap(), hi.parse().unwrap());
+            if (lo..=hi).contains(&width) {
+                return verdict.to_string();
+            }
+        }
+        panic!("{name}: no verdict stated at {width} px");
+    };
+    for width in [48, 160] {
+        let ctx = Ctx {
+            width,
+            ..Ctx::tiny()
+        };
+        for e in experiments::all() {
+            let o = experiments::run(&e, &ctx);
+            let got = match o.verdict {
+                Verdict::Supported => "supported",
+                Verdict::NotSupported => "not supported",
+                Verdict::Inconclusive => "inconclusive",
+            };
+            assert_eq!(got, stated(e.name, width), "{} at {width} px", e.name);
+        }
+    }
+}

@@ -11,6 +11,8 @@ use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+mod images;
+
 use refshade::image::{Aovs, Image};
 use refshade::scene::Scene;
 use refshade::scene::gltf::CameraChoice;
@@ -755,7 +757,7 @@ fn aovs_of(d: &Bound<'_, PyDict>, w: u32, h: u32) -> PyResult<Aovs> {
 /// Every measure of `refshade compare` on two float images (`H×W×3`, linear), as its
 /// JSON's `comparison` (text: the Python side parses it).
 #[pyfunction]
-#[pyo3(signature = (test, reference, test_aov=None, ref_aov=None, ppd=67.0, exposure=1.0, heatmap=false))]
+#[pyo3(signature = (test, reference, test_aov=None, ref_aov=None, ppd=67.0, exposure=1.0, heatmap=false, fail_above=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 fn compare<'py>(
     py: Python<'py>,
@@ -766,7 +768,16 @@ fn compare<'py>(
     ppd: f64,
     exposure: f64,
     heatmap: bool,
-) -> PyResult<(String, Option<Bound<'py, PyAny>>)> {
+    fail_above: Vec<String>,
+) -> PyResult<(String, Option<Bound<'py, PyAny>>, Vec<String>)> {
+    // `METRIC=VALUE` limits, checked as `refshade compare --fail-above` checks them (a
+    // figure the given AOVs cannot make is refused)
+    let have = refshade::metrics::pair::have(test_aov.is_some(), ref_aov.is_some());
+    let limits = fail_above
+        .iter()
+        .map(|spec| refshade::metrics::named::parse_limit(spec, "fail_above", have))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(value_error)?;
     if !(ppd.is_finite() && ppd > 0.0) {
         return Err(value_error(format!("ppd {ppd} must be finite and > 0")));
     }
@@ -801,6 +812,7 @@ fn compare<'py>(
         Ok::<_, refshade::metrics::CompareError>((c, map))
     })?
     .map_err(value_error)?;
+    let failed = refshade::metrics::named::failures(&c, &limits);
     let json = serde_json::to_string(&c).map_err(value_error)?;
     let map = match map {
         Some(p) => {
@@ -813,7 +825,7 @@ fn compare<'py>(
         }
         None => None,
     };
-    Ok((json, map))
+    Ok((json, map, failed))
 }
 
 /// Writes a frame's AOVs as `refshade render --aov DIR` does (the folder created if
@@ -911,6 +923,8 @@ fn _refshade(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(save, m)?)?;
     m.add_function(wrap_pyfunction!(save_aovs, m)?)?;
+    m.add_function(wrap_pyfunction!(images::image_from_array, m)?)?;
+    m.add_function(wrap_pyfunction!(images::read_image, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -342,3 +342,74 @@ def test_gpu_gives_the_clis_bits(scene, tmp_path):
     record = json.loads((tmp_path / "g.json").read_text())
     assert f.image_sha256 == record["image_sha256"]
     assert f.adapter["name"] == record["adapter"]["name"]
+
+
+def png_bytes(a):
+    """A PNG of the uint8 or uint16 array `a` (H x W x 3 or 4), written here with zlib, so
+    that the test's file is not refshade's nor the image crate's."""
+    import struct
+    import zlib
+    h, w, c = a.shape
+    depth = 16 if a.dtype == np.uint16 else 8
+    rows = a.astype(">u2" if depth == 16 else "u1").reshape(h, -1).tobytes()
+    stride = w * c * depth // 8
+    raw = b"".join(b"\0" + rows[y * stride:(y + 1) * stride] for y in range(h))
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    ihdr = struct.pack(">IIBBBBB", w, h, depth, 6 if c == 4 else 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b"")
+
+
+@pytest.fixture(scope="module")
+def reference_frame(scene):
+    return refshade.render(scene, width=64, height=48)
+
+
+def test_arrays_are_read_as_the_command_line_reads_files(tmp_path, reference_frame):
+    """A uint16 RGBA array (what imageio gives for a 16-bit PNG with alpha) and a uint8 one:
+    `compare` on the array gives the figures `refshade compare --json` gives on the PNG of
+    the same samples, with the same alpha compositing, background and encoding; and
+    `read_image` reads that PNG to the same bits as the array."""
+    ref = reference_frame
+    ref.save(exr=tmp_path / "ref.exr")
+    rng = np.random.default_rng(7)
+    lin = np.clip(ref.image, 0, 1)
+    for dtype, top in ((np.uint16, 65535), (np.uint8, 255)):
+        rgba = np.empty(lin.shape[:2] + (4,), dtype)
+        rgba[..., :3] = np.round(lin * top)
+        rgba[..., 3] = rng.integers(top // 2, top + 1, lin.shape[:2])
+        png = tmp_path / f"t{top}.png"
+        png.write_bytes(png_bytes(rgba))
+        for encoding in ("linear", "srgb"):
+            args = ["compare", png, tmp_path / "ref.exr", "--test-encoding", encoding,
+                    "--background", "0.2,0.4,0.6", "--json", tmp_path / "c.json"]
+            cli(*args)
+            want = json.loads((tmp_path / "c.json").read_text())["comparison"]
+            got = refshade.compare(rgba, ref.image, encoding=encoding, background=(0.2, 0.4, 0.6))
+            assert got["pixel"] == want["pixel"], (dtype, encoding)
+            assert got["flip"] == want["flip"], (dtype, encoding)
+            a = refshade.read_image(png, encoding=encoding, background=(0.2, 0.4, 0.6))
+            assert a.dtype == np.float32 and a.shape == lin.shape
+            b = refshade._image(rgba, encoding, "over", (0.2, 0.4, 0.6), False)
+            assert np.array_equal(a, b), (dtype, encoding)
+        # alpha ignored: the colour as stored
+        ignored = refshade.read_image(png, alpha="ignore")
+        assert np.array_equal(ignored, (rgba[..., :3].astype(np.float32) / top))
+
+
+def test_compare_flips_and_fails_as_the_command_line_does(tmp_path, reference_frame):
+    ref = reference_frame
+    test = refshade.raster(refshade.Scene.load(DEFAULT), width=64, height=48, shading="gouraud")
+    plain = refshade.compare(test, ref)
+    flipped = refshade.compare(np.ascontiguousarray(test.image[::-1]), ref.image, flip_y=True)
+    assert flipped["pixel"] == refshade.compare(test.image, ref.image)["pixel"]
+    assert "failed" not in plain
+    loose = refshade.compare(test, ref, fail_above={"flip": 1.0})
+    assert loose["failed"] == []
+    tight = refshade.compare(test, ref, fail_above=["flip=0", "rmse=1"])
+    assert len(tight["failed"]) == 1 and "flip" in tight["failed"][0], tight["failed"]
+    with pytest.raises(ValueError, match="no_such_metric"):
+        refshade.compare(test, ref, fail_above={"no_such_metric": 1.0})
+    with pytest.raises(ValueError, match="alpha"):
+        refshade.compare(test.image, ref.image, alpha="sometimes")

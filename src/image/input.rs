@@ -169,6 +169,71 @@ pub fn read(path: &Path, opt: &ReadOptions) -> Result<Input, FileError> {
     } else {
         read_with_image_crate(path, &bytes)?
     };
+    finish(raw, opt).map_err(|m| ferr(path, m))
+}
+
+/// Samples in memory, as an array library holds them: `height` rows of `width` pixels of
+/// `channels` values (3: RGB; 4: RGB and straight alpha), row 0 first.
+#[derive(Clone, Copy, Debug)]
+pub enum Samples<'a> {
+    /// 8-bit integers, over 255 (as a PNG's).
+    U8(&'a [u8]),
+    /// 16-bit integers, over 65535 (as a 16-bit PNG's).
+    U16(&'a [u16]),
+    /// Floats: linear light by definition (the encoding does not apply).
+    F32(&'a [f32]),
+}
+
+/// An image held in memory (a NumPy array, say), read exactly as [`read`] reads a file of
+/// the same samples: integers normalized and decoded by `opt.encoding`, floats linear, the
+/// alpha of a 4th channel composited (straight, as in a PNG) or ignored, rows flipped.
+/// Errors say what is wrong (a shape that does not hold the samples, a non-finite value).
+pub fn from_samples(
+    width: u32,
+    height: u32,
+    channels: u8,
+    samples: Samples,
+    opt: &ReadOptions,
+) -> Result<Input, String> {
+    if !(channels == 3 || channels == 4) {
+        return Err(format!(
+            "an image has 3 channels (RGB) or 4 (RGBA), not {channels}"
+        ));
+    }
+    let n = width as usize * height as usize * channels as usize;
+    let (values, bits, float): (Vec<f32>, u8, bool) = match samples {
+        Samples::U8(v) if v.len() == n => (v.iter().map(|&x| x as f32 / 255.0).collect(), 8, false),
+        Samples::U16(v) if v.len() == n => {
+            (v.iter().map(|&x| x as f32 / 65535.0).collect(), 16, false)
+        }
+        Samples::F32(v) if v.len() == n => (v.to_vec(), 32, true),
+        _ => {
+            return Err(format!(
+                "{width}x{height}x{channels} needs {n} samples; the array holds another number"
+            ));
+        }
+    };
+    let c = channels as usize;
+    let rgb = values.chunks_exact(c).map(|p| [p[0], p[1], p[2]]).collect();
+    let alpha = (c == 4).then(|| values.chunks_exact(c).map(|p| p[3]).collect());
+    let raw = Raw {
+        width,
+        height,
+        rgb,
+        alpha,
+        format: Format::Other,
+        bits,
+        float,
+        channels,
+        premultiplied: false,
+    };
+    finish(raw, opt)
+}
+
+/// The stored samples checked (every value finite), decoded by the encoding (integer
+/// formats only), composited, flipped; and decoded the other way too, for
+/// [`encoding_fit`].
+fn finish(raw: Raw, opt: &ReadOptions) -> Result<Input, String> {
     if let Some(i) = raw
         .rgb
         .iter()
@@ -176,13 +241,10 @@ pub fn read(path: &Path, opt: &ReadOptions) -> Result<Input, FileError> {
         .or_else(|| raw.alpha.as_ref()?.iter().position(|v| !v.is_finite()))
     {
         let w = raw.width as usize;
-        return Err(ferr(
-            path,
-            format!(
-                "non-finite value (NaN or infinity) at pixel ({}, {}) (row 0 at the top, before --flip-y)",
-                i % w,
-                i / w
-            ),
+        return Err(format!(
+            "non-finite value (NaN or infinity) at pixel ({}, {}) (row 0 at the top, before --flip-y)",
+            i % w,
+            i / w
         ));
     }
     // float formats hold linear light by their specifications: the encoding is for the
@@ -540,6 +602,77 @@ pub fn encoding_fit(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An array in memory reads as the PNG file of the same samples reads: 8- and 16-bit,
+    /// RGB and RGBA (straight alpha over a background), both encodings, flipped or not.
+    #[test]
+    fn samples_in_memory_read_as_the_same_png() {
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h) = (5u32, 3u32);
+        let v8: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 256) as u8).collect();
+        let v16: Vec<u16> = (0..w * h * 4).map(|i| (i * 4099 % 65536) as u16).collect();
+        for channels in [3u8, 4] {
+            let c = channels as usize;
+            let take8: Vec<u8> = v8.chunks(4).flat_map(|p| p[..c].to_vec()).collect();
+            let take16: Vec<u16> = v16.chunks(4).flat_map(|p| p[..c].to_vec()).collect();
+            let p8 = dir.path().join(format!("a{c}.png"));
+            let p16 = dir.path().join(format!("b{c}.png"));
+            if c == 3 {
+                image::RgbImage::from_raw(w, h, take8.clone())
+                    .unwrap()
+                    .save(&p8)
+                    .unwrap();
+                image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(w, h, take16.clone())
+                    .unwrap()
+                    .save(&p16)
+                    .unwrap();
+            } else {
+                image::RgbaImage::from_raw(w, h, take8.clone())
+                    .unwrap()
+                    .save(&p8)
+                    .unwrap();
+                image::ImageBuffer::<image::Rgba<u16>, _>::from_raw(w, h, take16.clone())
+                    .unwrap()
+                    .save(&p16)
+                    .unwrap();
+            }
+            for encoding in [Encoding::Linear, Encoding::Srgb] {
+                for flip_y in [false, true] {
+                    let opt = ReadOptions {
+                        encoding,
+                        alpha: AlphaMode::Over,
+                        background: [0.25, 0.5, 1.0],
+                        flip_y,
+                    };
+                    let file = read(&p8, &opt).unwrap();
+                    let mem = from_samples(w, h, channels, Samples::U8(&take8), &opt).unwrap();
+                    assert_eq!(file.image.pixels, mem.image.pixels, "8-bit, {c} channels");
+                    assert_eq!(file.info.alpha, mem.info.alpha);
+                    let file = read(&p16, &opt).unwrap();
+                    let mem = from_samples(w, h, channels, Samples::U16(&take16), &opt).unwrap();
+                    assert_eq!(file.image.pixels, mem.image.pixels, "16-bit, {c} channels");
+                }
+            }
+        }
+        let opt = ReadOptions {
+            encoding: Encoding::Srgb,
+            alpha: AlphaMode::Ignore,
+            background: [0.0; 3],
+            flip_y: false,
+        };
+        // floats are linear whatever the encoding says; a NaN and a wrong length are refused
+        let f = [0.5f32, 2.0, 0.0];
+        let im = from_samples(1, 1, 3, Samples::F32(&f), &opt).unwrap();
+        assert_eq!(im.image.pixels, vec![[0.5, 2.0, 0.0]]);
+        let e = from_samples(1, 1, 3, Samples::F32(&[f32::NAN, 0.0, 0.0]), &opt).unwrap_err();
+        assert!(
+            e.contains("non-finite value") && e.contains("(0, 0)"),
+            "{e}"
+        );
+        let e = from_samples(2, 1, 3, Samples::F32(&f), &opt).unwrap_err();
+        assert!(e.contains("2x1x3 needs 6 samples"), "{e}");
+        assert!(from_samples(1, 1, 2, Samples::F32(&f[..2]), &opt).is_err());
+    }
 
     #[test]
     fn the_srgb_decoding_inverts_the_encoding_used_by_flip() {

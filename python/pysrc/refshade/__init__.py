@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, Optional, Union
+from typing import Any, Dict, Optional, Sequence, Union
 
 import numpy as np
 
@@ -166,23 +166,28 @@ def gpu(scene: Scene, shading: Optional[str] = None, interpolation: Optional[str
     return f
 
 
-def _image(x: Union[Frame, np.ndarray], encoding: str) -> np.ndarray:
-    a = x.image if isinstance(x, Frame) else np.asarray(x)
-    if a.ndim != 3 or a.shape[2] not in (3, 4):
-        raise ValueError(f"an image is H x W x 3 (or 4: alpha dropped); got shape {a.shape}")
-    a = a[:, :, :3]
-    if a.dtype == np.uint8:
-        a = a.astype(np.float32) / 255.0
-        if encoding == "srgb":
-            a = np.where(a <= 0.04045, a / 12.92, ((a + 0.055) / 1.055) ** 2.4).astype(np.float32)
-        elif encoding != "linear":
-            raise ValueError(f"encoding {encoding!r}: 'linear' or 'srgb'")
-    elif np.issubdtype(a.dtype, np.floating):
-        if encoding != "linear":
-            raise ValueError("a float image is linear; encoding applies to uint8 images")
-    else:
-        raise ValueError(f"an image is float or uint8, not {a.dtype}")
-    return np.ascontiguousarray(a, dtype=np.float32)
+def _image(x: Union[Frame, np.ndarray], encoding: str = "linear", alpha: str = "over",
+           background: Optional[Sequence[float]] = None, flip_y: bool = False) -> np.ndarray:
+    """A Frame's image, or an array read as `refshade compare` reads a file of the same
+    samples (uint8, uint16 or float; 3 channels, or 4 with straight alpha)."""
+    if isinstance(x, Frame):
+        return np.ascontiguousarray(x.image, dtype=np.float32)
+    bg = None if background is None else [float(c) for c in background]
+    image, _ = _refshade.image_from_array(np.ascontiguousarray(x), encoding, alpha, bg, flip_y)
+    return image
+
+
+def read_image(path: Union[str, Path], encoding: str = "linear", alpha: str = "over",
+               background: Optional[Sequence[float]] = None, flip_y: bool = False) -> np.ndarray:
+    """An image file read as `refshade compare` reads it — EXR, PFM, Radiance HDR, 8- and
+    16-bit PNG, and the other formats the `image` crate reads — as an H x W x 3 float32
+    array of linear values, row 0 at the top. `encoding` ("linear" or "srgb") applies to
+    integer formats; `alpha` "over" composites an alpha channel over `background` (linear
+    RGB, default black) in linear light (straight alpha for PNG, premultiplied for EXR),
+    "ignore" drops it; `flip_y` reverses the rows (an image stored bottom row first)."""
+    bg = None if background is None else [float(c) for c in background]
+    image, _ = _refshade.read_image(str(path), encoding, alpha, bg, flip_y)
+    return image
 
 
 def _aov(x, given):
@@ -195,14 +200,36 @@ def compare(test: Union[Frame, np.ndarray], reference: Union[Frame, np.ndarray],
             test_aov: Optional[Dict[str, np.ndarray]] = None,
             ref_aov: Optional[Dict[str, np.ndarray]] = None,
             ppd: float = 67.0, exposure: float = 1.0, encoding: str = "linear",
-            reference_encoding: str = "linear") -> Dict[str, Any]:
+            reference_encoding: str = "linear", flip_y: bool = False, alpha: str = "over",
+            background: Optional[Sequence[float]] = None,
+            fail_above: Union[Dict[str, float], Sequence[str], None] = None) -> Dict[str, Any]:
     """The figures of `refshade compare --json`'s `comparison`: pixel statistics, SSIM and
     FLIP (at `ppd` pixels per degree, after multiplying by `exposure`), and with AOVs (a
-    Frame's own, or `test_aov`/`ref_aov` dicts) the Mach band and highlight measures. Images
-    are Frames or arrays (float linear, or uint8 with `encoding` "linear" or "srgb")."""
-    t, r = _image(test, encoding), _image(reference, reference_encoding)
-    c, _ = _refshade.compare(t, r, _aov(test, test_aov), _aov(reference, ref_aov), ppd, exposure)
-    return json.loads(c)
+    Frame's own, or `test_aov`/`ref_aov` dicts) the Mach band and highlight measures.
+
+    Images are Frames or arrays, read as the command line reads files of the same samples:
+    uint8, uint16 or float; 3 channels, or 4 whose straight alpha is composited over
+    `background` (linear RGB, default black) when `alpha` is "over" and dropped when it is
+    "ignore"; `encoding` / `reference_encoding` ("linear" or "srgb") decode integer arrays;
+    `flip_y` reverses the test image's rows. `fail_above` ({"flip": 0.05} or
+    ["flip=0.05"]) adds `failed`: the limits exceeded, as `--fail-above` reports them."""
+    t = _image(test, encoding, alpha, background, flip_y)
+    r = _image(reference, reference_encoding, alpha, background, False)
+    limits = _limits(fail_above)
+    c, _, failed = _refshade.compare(t, r, _aov(test, test_aov), _aov(reference, ref_aov), ppd,
+                                     exposure, False, limits)
+    out = json.loads(c)
+    if fail_above is not None:
+        out["failed"] = failed
+    return out
+
+
+def _limits(fail_above) -> list:
+    if fail_above is None:
+        return []
+    if isinstance(fail_above, dict):
+        return [f"{k}={v!r}" for k, v in fail_above.items()]
+    return [str(x) for x in fail_above]
 
 
 def heatmap(test: Union[Frame, np.ndarray], reference: Union[Frame, np.ndarray],
@@ -213,6 +240,6 @@ def heatmap(test: Union[Frame, np.ndarray], reference: Union[Frame, np.ndarray],
     """The picture `refshade compare --heatmap` writes (the signed luminance difference, the
     absolute error and FLIP maps side by side with their colour bars), as H x W x 3 uint8."""
     t, r = _image(test, encoding), _image(reference, reference_encoding)
-    _, picture = _refshade.compare(t, r, _aov(test, test_aov), _aov(reference, ref_aov), ppd,
-                                   exposure, True)
+    _, picture, _ = _refshade.compare(t, r, _aov(test, test_aov), _aov(reference, ref_aov), ppd,
+                                      exposure, True)
     return picture

@@ -1,5 +1,5 @@
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -90,9 +90,15 @@ def compare(test: ImageLike, reference: ImageLike,
             test_aov: Optional[Dict[str, np.ndarray]] = None,
             ref_aov: Optional[Dict[str, np.ndarray]] = None,
             ppd: float = 67.0, exposure: float = 1.0, encoding: str = "linear",
-            reference_encoding: str = "linear") -> Dict[str, Any]:
+            reference_encoding: str = "linear", flip_y: bool = False, alpha: str = "over",
+            background: Optional[Sequence[float]] = None,
+            fail_above: Union[Dict[str, float], Sequence[str], None] = None) -> Dict[str, Any]:
     """`refshade compare --json`'s `comparison`: pixel statistics, SSIM, FLIP, and with
-    AOVs the Mach band and highlight measures."""
+    AOVs the Mach band and highlight measures; arrays read as the CLI reads files (uint8,
+    uint16 or float, RGB or RGBA); with `fail_above`, `failed` lists the limits exceeded."""
+def read_image(path: Union[str, Path], encoding: str = "linear", alpha: str = "over",
+               background: Optional[Sequence[float]] = None, flip_y: bool = False) -> np.ndarray:
+    """An image file (every format `refshade compare` reads) as H x W x 3 float32, linear."""
 def heatmap(test: ImageLike, reference: ImageLike,
             test_aov: Optional[Dict[str, np.ndarray]] = None,
             ref_aov: Optional[Dict[str, np.ndarray]] = None,
