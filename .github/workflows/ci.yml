@@ -13,7 +13,6 @@ jobs:
     steps:
       - uses: actions/checkout@v4
       - uses: dtolnay/rust-toolchain@stable
-      - run: cargo install cargo-nextest --locked || true
       - run: CI=true bash .ci/run
   others:
     strategy:
