@@ -24,6 +24,11 @@ pub(super) struct FrameArgs {
     /// refshade's framing rule; default: the first perspective camera).
     #[arg(long)]
     pub(super) camera: Option<String>,
+    /// Change a field of the scene, by its path in the scene format (`render.width=320`,
+    /// `object.material.ks=[0.4,0.4,0.4]`, `light[1].intensity=[2,2,2]`); repeatable, a
+    /// later one wins. A bare word is a string (`render.model=lambert`).
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub(super) set: Vec<crate::scene::overrides::Override>,
     /// 8-bit PNG after tone mapping (default when no output is named: SCENE.png, or
     /// refshade.png for the built-in scene).
     #[arg(short, long)]
@@ -281,7 +286,7 @@ pub(super) fn run_frame(
     path: impl FnOnce(&Scene) -> summary::Path,
 ) -> Result<ExitCode> {
     let t_load = Instant::now();
-    let mut scene = load(a.scene.as_deref(), a.camera.as_deref())?;
+    let mut scene = load(a.scene.as_deref(), a.camera.as_deref(), &a.set)?;
     let load_s = t_load.elapsed().as_secs_f64();
     override_size(&mut scene, a.width, a.height)?;
     let warned = scene.warnings.len();

@@ -38,8 +38,12 @@ fn scene_words(v: &impl serde::Serialize) -> String {
     }
 }
 
-pub(super) fn check(path: &Path, camera: Option<&str>) -> Result<ExitCode> {
-    let scene = load(Some(path), camera)?;
+pub(super) fn check(
+    path: &Path,
+    camera: Option<&str>,
+    set: &[crate::scene::overrides::Override],
+) -> Result<ExitCode> {
+    let scene = load(Some(path), camera, set)?;
     let r = &scene.render;
     println!(
         "scene {} (sha256 {})",
@@ -57,10 +61,19 @@ pub(super) fn check(path: &Path, camera: Option<&str>) -> Result<ExitCode> {
         r.two_sided
     );
     if let Some(text) = &scene.generated {
-        if crate::scene::gltf::is_gltf(scene.path.as_deref().unwrap_or(Path::new(""))) {
-            println!("a glTF file, converted by refshade's rules (docs/gltf.md); as a scene file:");
+        let changed = if set.is_empty() {
+            ""
         } else {
-            println!("a bare mesh, framed and lit by refshade's rules; as a scene file:");
+            ", changed by --set"
+        };
+        if crate::scene::gltf::is_gltf(path) {
+            println!(
+                "a glTF file, converted by refshade's rules (docs/gltf.md){changed}; as a scene file:"
+            );
+        } else if crate::scene::bare::is_bare_mesh(path) {
+            println!("a bare mesh, framed and lit by refshade's rules{changed}; as a scene file:");
+        } else {
+            println!("the scene file, changed by --set; as rendered:");
         }
         for line in text.lines() {
             println!("  {line}");
@@ -113,7 +126,7 @@ pub(super) fn check(path: &Path, camera: Option<&str>) -> Result<ExitCode> {
 }
 
 pub(super) fn mesh(path: &Path, index: usize, output: &Path) -> Result<ExitCode> {
-    let scene = load(Some(path), None)?;
+    let scene = load(Some(path), None, &[])?;
     let o = scene.objects.get(index).ok_or_else(|| {
         anyhow!(
             "--object {index}: the scene has {} object(s)",

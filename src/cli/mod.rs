@@ -74,6 +74,11 @@ enum Command {
         /// glTF scenes: the camera (its index, its or its node's name, or `frame`).
         #[arg(long)]
         camera: Option<String>,
+        /// Change a field of the scene, by its path in the scene format (`render.width=320`,
+        /// `object.material.ks=[0.4,0.4,0.4]`, `light[1].intensity=[2,2,2]`); repeatable, a
+        /// later one wins. A bare word is a string (`render.model=lambert`).
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<crate::scene::overrides::Override>,
     },
     /// Write a glTF file's scene as the scene format (the TOML, and its meshes as OBJ in
     /// OUTPUT-STEM-meshes/ beside it) by the rules of docs/gltf.md; rendering what is written
@@ -159,7 +164,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Experiments(a) => experiments::experiments(&a),
         Command::References(a) => golden::references(&a),
         Command::Verify(a) => golden::verify(&a),
-        Command::Check { scene, camera } => inspect::check(&scene, camera.as_deref()),
+        Command::Check { scene, camera, set } => inspect::check(&scene, camera.as_deref(), &set),
         Command::Convert {
             scene,
             output,
@@ -175,15 +180,20 @@ fn run(cli: Cli) -> Result<ExitCode> {
 
 /// The scene SCENE names: a scene file, a bare OBJ, or a glTF file seen through `camera`
 /// (`--camera`, which only a glTF scene takes).
-fn load(path: Option<&Path>, camera: Option<&str>) -> Result<Scene> {
+fn load(
+    path: Option<&Path>,
+    camera: Option<&str>,
+    set: &[crate::scene::overrides::Override],
+) -> Result<Scene> {
     use crate::scene::gltf::{CameraChoice, is_gltf};
     if let (Some(c), false) = (camera, path.is_some_and(is_gltf)) {
         bail!("--camera {c}: only a glTF scene (.gltf, .glb) chooses among cameras");
     }
-    let scene = match path {
-        Some(p) => Scene::open(p, &camera.map(CameraChoice::parse).unwrap_or_default())?,
-        None => Scene::default_scene(),
-    };
+    let scene = Scene::open_with(
+        path,
+        &camera.map(CameraChoice::parse).unwrap_or_default(),
+        set,
+    )?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }

@@ -22,6 +22,11 @@ pub(super) struct ReportArgs {
     /// Pixels per degree of the viewing condition.
     #[arg(long, default_value_t = crate::metrics::flip::DEFAULT_PPD)]
     pub(super) ppd: f64,
+    /// Change a field of the scene, by its path in the scene format (`render.width=320`,
+    /// `object.material.ks=[0.4,0.4,0.4]`, `light[1].intensity=[2,2,2]`); repeatable, a
+    /// later one wins. A bare word is a string (`render.model=lambert`).
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub(super) set: Vec<crate::scene::overrides::Override>,
     /// Override render.width.
     #[arg(long)]
     pub(super) width: Option<u32>,
@@ -37,7 +42,7 @@ pub(super) struct ReportArgs {
 
 pub(super) fn report(a: &ReportArgs) -> Result<ExitCode> {
     positive("--ppd", a.ppd)?;
-    let mut scene = load(a.scene.as_deref(), a.camera.as_deref())?;
+    let mut scene = load(a.scene.as_deref(), a.camera.as_deref(), &a.set)?;
     override_size(&mut scene, a.width, a.height)?;
     let dir = &a.output;
     check_folder("--output", dir)?;

@@ -161,7 +161,7 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     if a.repeat == 0 {
         bail!("--repeat 0: need at least one timed run");
     }
-    let scene = super::load(a.scene.as_deref(), None)?;
+    let scene = super::load(a.scene.as_deref(), None, &[])?;
     let mut methods = a.shading.clone();
     if a.gpu.gpu {
         methods.extend(Method::GPU);

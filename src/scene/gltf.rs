@@ -112,10 +112,31 @@ impl Scene {
     /// The scene of a glTF file, by the rules of [`self`](crate::scene::gltf): the
     /// conversion's text parsed with its meshes in memory (as `refshade convert` writes it).
     pub fn from_gltf(path: &Path, camera: &CameraChoice) -> Result<Scene, SceneError> {
-        let c = convert(path, camera, &mesh_prefix(path))?;
+        Scene::from_gltf_with(path, camera, &[])
+    }
+
+    /// [`Scene::from_gltf`] with `--set` overrides made to the converted text.
+    pub fn from_gltf_with(
+        path: &Path,
+        camera: &CameraChoice,
+        overrides: &[super::overrides::Override],
+    ) -> Result<Scene, SceneError> {
+        let mut c = convert(path, camera, &mesh_prefix(path))?;
         let display = path.display().to_string();
         let dir = path.parent().unwrap_or(Path::new(""));
-        let mut scene = Scene::parse_with_meshes(&c.toml, &display, dir, &c.meshes)?;
+        if !overrides.is_empty() {
+            c.toml = super::overrides::apply(&c.toml, overrides).map_err(|message| SceneError {
+                file: display.clone(),
+                line: None,
+                field: None,
+                message,
+            })?;
+            // the file's hash alone no longer names what is rendered: the file's and the
+            // changed text's together do
+            c.sha256 = crate::inputs::sha256_hex(format!("{}\n{}", c.sha256, c.toml).as_bytes());
+        }
+        let name = super::load::name_with_overrides(&display, overrides);
+        let mut scene = Scene::parse_with_meshes(&c.toml, &name, dir, &c.meshes)?;
         scene.content_hash = c.sha256;
         scene.inputs = c.inputs;
         scene.path = Some(path.to_path_buf());

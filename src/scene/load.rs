@@ -90,6 +90,12 @@ type R<T> = Result<T, SceneError>;
 impl Scene {
     /// Loads and validates a scene file (paths inside it are relative to it).
     pub fn load(path: &Path) -> R<Scene> {
+        Scene::load_with(path, &[])
+    }
+
+    /// [`Scene::load`] with `--set` overrides made to the file's text first; the changed
+    /// text is then the scene's [`Scene::generated`] text (what was rendered).
+    pub fn load_with(path: &Path, overrides: &[super::overrides::Override]) -> R<Scene> {
         let display = path.display().to_string();
         let (bytes, read) = crate::inputs::read(path).map_err(|e| SceneError {
             file: display.clone(),
@@ -107,7 +113,21 @@ impl Scene {
             ),
         })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let mut scene = Scene::parse(&text, &display, &dir)?;
+        let mut scene = if overrides.is_empty() {
+            Scene::parse(&text, &display, &dir)?
+        } else {
+            let name = name_with_overrides(&display, overrides);
+            let changed =
+                super::overrides::apply(&text, overrides).map_err(|message| SceneError {
+                    file: display.clone(),
+                    line: None,
+                    field: None,
+                    message,
+                })?;
+            let mut s = Scene::parse(&changed, &name, &dir)?;
+            s.generated = Some(changed);
+            s
+        };
         scene.path = Some(path.to_path_buf());
         scene.inputs = with_scene_file(read, std::mem::take(&mut scene.inputs));
         Ok(scene)
@@ -265,6 +285,16 @@ impl Scene {
             camera_aspect: None,
         })
     }
+}
+
+/// How a scene changed by `--set` is named in messages: its file and the overrides, so that
+/// an error's line (in the changed text) is not read as the file's.
+pub fn name_with_overrides(file: &str, overrides: &[super::overrides::Override]) -> String {
+    if overrides.is_empty() {
+        return file.to_string();
+    }
+    let sets: Vec<String> = overrides.iter().map(|o| format!("--set {o}")).collect();
+    format!("{file} with {}", sets.join(" "))
 }
 
 /// The value of an optional field.

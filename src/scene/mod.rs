@@ -9,6 +9,7 @@ pub mod camera;
 pub mod file;
 pub mod gltf;
 pub mod load;
+pub mod overrides;
 
 pub use camera::Camera;
 pub use load::SceneError;
@@ -233,12 +234,35 @@ impl Scene {
     /// The scene a path names, by its extension: a glTF file (`.gltf`, `.glb`, seen
     /// through `camera`: [`gltf`]), a bare OBJ mesh ([`bare`]), else a scene file.
     pub fn open(path: &std::path::Path, camera: &gltf::CameraChoice) -> Result<Scene, SceneError> {
-        if gltf::is_gltf(path) {
-            Scene::from_gltf(path, camera)
-        } else if bare::is_bare_mesh(path) {
-            Scene::from_bare_mesh(path)
-        } else {
-            Scene::load(path)
+        Scene::open_with(Some(path), camera, &[])
+    }
+
+    /// [`Scene::open`] (no path: the built-in default scene) with `--set` overrides made to
+    /// the scene's text before it is loaded ([`overrides`]); the changed text is the scene's
+    /// [`Scene::generated`] text.
+    pub fn open_with(
+        path: Option<&std::path::Path>,
+        camera: &gltf::CameraChoice,
+        overrides: &[overrides::Override],
+    ) -> Result<Scene, SceneError> {
+        match path {
+            Some(p) if gltf::is_gltf(p) => Scene::from_gltf_with(p, camera, overrides),
+            Some(p) if bare::is_bare_mesh(p) => Scene::from_bare_mesh_with(p, overrides),
+            Some(p) => Scene::load_with(p, overrides),
+            None if overrides.is_empty() => Ok(Scene::default_scene()),
+            None => {
+                let name = load::name_with_overrides("<built-in default scene>", overrides);
+                let text =
+                    overrides::apply(DEFAULT_SCENE, overrides).map_err(|message| SceneError {
+                        file: name.clone(),
+                        line: None,
+                        field: None,
+                        message,
+                    })?;
+                let mut scene = Scene::parse(&text, &name, std::path::Path::new("."))?;
+                scene.generated = Some(text);
+                Ok(scene)
+            }
         }
     }
 
