@@ -40,6 +40,13 @@ impl Progress {
         }
     }
 
+    /// Sets the number of steps (for a run whose length is known once it has started).
+    pub fn set_total(&self, total: u64) {
+        if let Some(b) = &self.bar {
+            b.set_length(total);
+        }
+    }
+
     /// Removes the bar.
     pub fn finish(&self) {
         if let Some(b) = &self.bar {

@@ -10,6 +10,8 @@ mod cli;
 mod closed_form;
 /// The comparison measures on real renders.
 mod compare;
+/// Every shell block of the docs, run as written or accounted for.
+mod doc_commands;
 /// `refshade experiments`: every claim's machinery on tiny images, the page and JSON.
 mod experiments;
 /// Numerical stability at the extremes, through every path.

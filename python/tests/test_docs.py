@@ -24,7 +24,8 @@ def test_the_tutorials_examples_run(tmp_path):
                          timeout=600, env=env)
     assert out.returncode == 0, out.stdout + out.stderr
     for f in ("ref.png", "ref.exr", "ref-raw.exr", "aov/specular.exr", "built.toml",
-              "built-meshes/array0.obj", "profile.png"):
+              "built-meshes/array0.obj", "profile.png", "refs/manifest.json",
+              "refs/default/reference.exr", "report/index.html"):
         assert (tmp_path / f).exists(), f
 
 

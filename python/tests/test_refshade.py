@@ -413,3 +413,93 @@ def test_compare_flips_and_fails_as_the_command_line_does(tmp_path, reference_fr
         refshade.compare(test, ref, fail_above={"no_such_metric": 1.0})
     with pytest.raises(ValueError, match="alpha"):
         refshade.compare(test.image, ref.image, alpha="sometimes")
+
+
+def _small_suite(d):
+    """Two small scenes in a folder: what a suite of references is made from."""
+    scenes = d / "suite"
+    scenes.mkdir()
+    base = ('[render]\nwidth = 48\nheight = 36\n\n[[light]]\nkind = "point"\n'
+            'position = [2.0, 2.0, 3.0]\nintensity = [1.0, 1.0, 1.0]\n\n[[object]]\n')
+    (scenes / "ball.toml").write_text(base + 'shape = "icosphere"\nsubdivisions = 2\n')
+    (scenes / "box.toml").write_text(base + 'shape = "cube"\n')
+    return scenes
+
+
+def _without_times(x):
+    """A record without its timings (which differ between two runs of the same work)."""
+    if isinstance(x, dict):
+        return {k: _without_times(v) for k, v in x.items() if k not in ("seconds", "created")}
+    if isinstance(x, list):
+        return [_without_times(v) for v in x]
+    return x
+
+
+def test_references_and_verify_are_the_commands(tmp_path):
+    scenes = _small_suite(tmp_path)
+    m = refshade.references(scenes, tmp_path / "refs")
+    assert m["complete"] and sorted(m["scenes"]) == ["ball", "box"]
+    assert m == json.loads((tmp_path / "refs" / "manifest.json").read_text())
+    # the command's folder holds the same references, bit for bit
+    cli("references", scenes, "-o", tmp_path / "cli-refs")
+    for name in ["ball", "box"]:
+        assert same_file(tmp_path / "refs" / name / "reference.exr",
+                         tmp_path / "cli-refs" / name / "reference.exr")
+    # a second run keeps what is up to date (same entries)
+    again = refshade.references([scenes / "ball.toml", scenes / "box.toml"], tmp_path / "refs")
+    assert again["scenes"] == m["scenes"]
+    # renders: one the reference itself, one off by a little in one pixel
+    renders = tmp_path / "renders"
+    renders.mkdir()
+    ball = refshade.read_image(tmp_path / "refs" / "ball" / "reference.exr")
+    box = refshade.read_image(tmp_path / "refs" / "box" / "reference.exr")
+    box[10, 20] += 0.01
+    refshade.Frame(ball, None, {}).save(exr=renders / "ball.exr")
+    refshade.Frame(box, None, {}).save(exr=renders / "box.exr")
+    v = refshade.verify(renders, tmp_path / "refs", output=tmp_path / "report")
+    status = {s["name"]: s["status"] for s in v["scenes"]}
+    assert status == {"ball": "pass", "box": "fail"}, status
+    assert v["summary"]["pass"] == 1 and v["summary"]["fail"] == 1
+    assert (tmp_path / "report" / "index.html").is_file()
+    assert v == json.loads((tmp_path / "report" / "verify.json").read_text())
+    # the command's verify.json says the same (but for the time each scene took)
+    out = subprocess.run([str(BIN), "verify", renders, tmp_path / "refs", "-o", tmp_path / "cli"],
+                         capture_output=True, text=True)
+    assert out.returncode == 1, out.stderr
+    cli_v = json.loads((tmp_path / "cli" / "verify.json").read_text())
+    assert _without_times(v) == _without_times(cli_v)
+    # thresholds as the command's
+    loose = refshade.verify(renders, tmp_path / "refs", fail_above={"max_abs": 0.02})
+    assert loose["summary"]["fail"] == 0
+
+
+def test_references_errors_are_golden_errors(tmp_path):
+    with pytest.raises(refshade.GoldenError, match="no-such"):
+        refshade.references([tmp_path / "no-such.toml"], tmp_path / "refs")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "broken.toml").write_text("[render]\nwidth = -3\n")
+    with pytest.raises(refshade.GoldenError, match="broken") as e:
+        refshade.references(bad, tmp_path / "refs")
+    assert "run again" in str(e.value)
+    assert not json.loads((tmp_path / "refs" / "manifest.json").read_text())["complete"]
+    with pytest.raises(refshade.GoldenError, match="nothing-here"):
+        refshade.verify(tmp_path, tmp_path / "nothing-here")
+
+
+def test_installed_from_the_abi3_wheel_without_rust():
+    """.ci/run builds one abi3 wheel and installs it into a fresh venv with no cargo or rustc
+    on PATH (REFSHADE_WHEEL names it): the package under test is that wheel's."""
+    import importlib.metadata
+    import shutil
+    wheel = os.environ.get("REFSHADE_WHEEL")
+    if wheel is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("under CI the suite runs against the wheel (.ci/run sets REFSHADE_WHEEL)")
+        pytest.skip("not installed from a wheel by .ci/run")
+    assert shutil.which("cargo") is None and shutil.which("rustc") is None
+    assert "-cp39-abi3-" in Path(wheel).name, wheel
+    meta = importlib.metadata.distribution("refshade").read_text("WHEEL")
+    assert "Root-Is-Purelib: false" in meta
+    assert any(line.startswith("Tag: cp39-abi3-") for line in meta.splitlines()), meta
+    assert "site-packages" in refshade.__file__, refshade.__file__

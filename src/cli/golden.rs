@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 
 use crate::golden::renders::Pattern;
@@ -53,32 +53,6 @@ fn merge(dir: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Lists (and with `--prune` removes) the scenes of earlier runs no longer in the suite.
-fn handle_stale(a: &ReferencesArgs, plan: &mut golden::Plan) -> Result<()> {
-    if plan.stale.is_empty() {
-        return Ok(());
-    }
-    let names: Vec<&str> = plan.stale.keys().map(String::as_str).collect();
-    if a.prune {
-        let removed = golden::prune(&a.output, &plan.stale)?;
-        eprintln!(
-            "pruned {} scenes no longer in the suite ({} files removed): {}",
-            names.len(),
-            removed.len(),
-            names.join(", ")
-        );
-    } else {
-        eprintln!(
-            "warning: {} scenes of the manifest are no longer in the suite, kept with their \
-             files (--prune removes them): {}",
-            names.len(),
-            names.join(", ")
-        );
-        plan.manifest.stale = std::mem::take(&mut plan.stale);
-    }
-    Ok(())
-}
-
 pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
     let dir = &a.output;
     if a.merge {
@@ -90,42 +64,62 @@ pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
         }
         return merge(dir);
     }
-    if a.scenes.is_empty() {
-        bail!("no scenes: name scene files or folders of them");
+    if !a.scenes.is_empty() {
+        super::check_folder("--output", dir)?;
     }
-    let suite = golden::suite::scenes(&a.scenes)?;
-    super::check_folder("--output", dir)?;
-    if !dir.is_dir() {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
-    let mut plan = golden::plan(dir, &a.scenes, &suite, a.shard, a.force)?;
-    handle_stale(a, &mut plan)?;
-    let skipped = plan.manifest.scenes.len();
-    let asked = plan.manifest.asked().len();
     let (pool, _) = super::worker_pool(a.threads)?;
     let stop = super::signals::Stop::on_signals("the scenes under way");
-    let progress = crate::progress::Progress::new(plan.todo.len() as u64, "references", true);
-    let run = pool
-        .install(|| golden::references::run(dir, plan, || stop.requested(), || progress.inc(1)))?;
+    // the bar's length is known once the plan is
+    let progress = crate::progress::Progress::new(0, "references", true);
+    let request = golden::references::Request {
+        scenes: a.scenes.clone(),
+        output: dir.clone(),
+        force: a.force,
+        shard: a.shard,
+        prune: a.prune,
+    };
+    let up = pool.install(|| {
+        golden::references::update(
+            &request,
+            || stop.requested(),
+            |n| progress.set_total(n as u64),
+            || progress.inc(1),
+        )
+    })?;
     progress.finish();
+    if !up.stale.is_empty() {
+        if a.prune {
+            eprintln!(
+                "pruned {} scenes no longer in the suite ({} files removed): {}",
+                up.stale.len(),
+                up.pruned.len(),
+                up.stale.join(", ")
+            );
+        } else {
+            eprintln!(
+                "warning: {} scenes of the manifest are no longer in the suite, kept with their \
+                 files (--prune removes them): {}",
+                up.stale.len(),
+                up.stale.join(", ")
+            );
+        }
+    }
     let golden::references::RunResult {
         manifest: m,
         errors,
         stopped,
-    } = run;
-    let rendered = m.scenes.len() - skipped;
+    } = up.run;
+    let rendered = m.scenes.len() - up.unchanged;
     eprintln!(
         "{}: {} scenes ({} rendered, {} unchanged){}",
         dir.join(m.file_name()).display(),
         m.scenes.len(),
         rendered,
-        skipped,
+        up.unchanged,
         a.shard
             .map(|s| format!(
                 ", shard {}/{} of a suite of {} scenes",
-                s.index,
-                s.count,
-                suite.len()
+                s.index, s.count, up.suite_len
             ))
             .unwrap_or_default()
     );
@@ -142,7 +136,7 @@ pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
         eprintln!(
             "interrupted: {} of {} scenes done; run again to finish: {}",
             m.scenes.len(),
-            asked,
+            up.asked,
             m.rerun_command(dir)
         );
         return Ok(ExitCode::from(stop.exit_code()));
@@ -296,26 +290,9 @@ fn print_verdicts(verdicts: &[Verdict], extra: &[String]) {
     );
 }
 
-/// Writes the report's files below `out` all or none (the folders it made removed again).
+/// Writes the report's files below `out` all or none, and says so.
 fn write_verify_outputs(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
-    let mut created = Vec::new();
-    for d in [out.to_path_buf(), out.join("images")] {
-        if !d.is_dir() {
-            std::fs::create_dir(&d).with_context(|| format!("cannot create {}", d.display()))?;
-            created.push(d);
-        }
-    }
-    let mut set = OutputSet::default();
-    let mut r = Ok(());
-    for (name, bytes) in files {
-        r = r.and_then(|_| set.add(&out.join(name), bytes.clone()));
-    }
-    if let Err(e) = r.and_then(|_| set.commit()) {
-        for d in created.iter().rev() {
-            let _ = std::fs::remove_dir(d);
-        }
-        return Err(e.into());
-    }
+    golden::verify::write_outputs(out, files)?;
     for f in ["junit.xml", "verify.json", "index.html"] {
         eprintln!("wrote {}", out.join(f).display());
     }

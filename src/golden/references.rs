@@ -188,3 +188,81 @@ pub fn run(
         stopped,
     })
 }
+
+/// What [`update`] is asked to do: `refshade references`' options.
+#[derive(Clone, Debug, Default)]
+pub struct Request {
+    /// Scene files, or folders searched for `*.toml`.
+    pub scenes: Vec<std::path::PathBuf>,
+    /// The reference folder (created if missing; its parent must exist).
+    pub output: std::path::PathBuf,
+    /// Render every scene, even those up to date.
+    pub force: bool,
+    /// Only this shard of the suite.
+    pub shard: Option<super::Shard>,
+    /// Remove the references of scenes no longer in the suite (else they are kept and
+    /// listed under `stale`).
+    pub prune: bool,
+}
+
+/// What an [`update`] did, beyond its [`RunResult`].
+pub struct Update {
+    /// The run: the manifest as written, the failed scenes, whether it was stopped.
+    pub run: RunResult,
+    /// The scenes of the suite (all shards).
+    pub suite_len: usize,
+    /// The scenes kept from an earlier run (up to date).
+    pub unchanged: usize,
+    /// The scenes this run was asked for (its shard's).
+    pub asked: usize,
+    /// The scenes of earlier runs no longer in the suite: kept, or removed by `prune`.
+    pub stale: Vec<String>,
+    /// With `prune`: the files removed.
+    pub pruned: Vec<String>,
+}
+
+/// `refshade references`' work: the suite named, the folder made, the plan ([`super::plan`]),
+/// the stale scenes kept or pruned, and the [`run`] (on the current rayon pool); `planned`
+/// is told how many scenes will be rendered, `done` is called after each.
+pub fn update(
+    r: &Request,
+    stopped: impl Fn() -> bool + Sync,
+    planned: impl FnOnce(usize),
+    done: impl Fn() + Sync,
+) -> Result<Update, GoldenError> {
+    if r.scenes.is_empty() {
+        return Err(gerr("no scenes: name scene files or folders of them"));
+    }
+    let suite = suite::scenes(&r.scenes)?;
+    let dir = &r.output;
+    if dir.exists() && !dir.is_dir() {
+        return Err(gerr(format!(
+            "{}: exists and is not a folder",
+            dir.display()
+        )));
+    }
+    if !dir.is_dir() {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| gerr(format!("{}: cannot create the folder: {e}", dir.display())))?;
+    }
+    let mut plan = super::plan(dir, &r.scenes, &suite, r.shard, r.force)?;
+    let stale: Vec<String> = plan.stale.keys().cloned().collect();
+    let mut pruned = Vec::new();
+    if r.prune {
+        pruned = super::prune(dir, &plan.stale)?;
+    } else {
+        plan.manifest.stale = std::mem::take(&mut plan.stale);
+    }
+    let unchanged = plan.manifest.scenes.len();
+    let asked = plan.manifest.asked().len();
+    planned(plan.todo.len());
+    let run = run(dir, plan, stopped, done)?;
+    Ok(Update {
+        run,
+        suite_len: suite.len(),
+        unchanged,
+        asked,
+        stale,
+        pruned,
+    })
+}

@@ -429,3 +429,28 @@ fn thumbnail(width: u32, height: u32, rgb: Vec<u8>) -> Vec<u8> {
     let px: Vec<[u8; 3]> = im.pixels().map(|p| p.0).collect();
     io::encode_png(im.width(), im.height(), &px)
 }
+
+/// Writes [`Job::outputs`]' files below `out` all or none (the folders it made, `out` and
+/// `out/images`, removed again on failure; every file written to a temporary and renamed).
+pub fn write_outputs(out: &Path, files: &[(String, Vec<u8>)]) -> Result<(), GoldenError> {
+    let mut created = Vec::new();
+    for d in [out.to_path_buf(), out.join("images")] {
+        if !d.is_dir() {
+            std::fs::create_dir(&d)
+                .map_err(|e| gerr(format!("{}: cannot create the folder: {e}", d.display())))?;
+            created.push(d);
+        }
+    }
+    let mut set = crate::image::io::OutputSet::default();
+    let mut r = Ok(());
+    for (name, bytes) in files {
+        r = r.and_then(|_| set.add(&out.join(name), bytes.clone()));
+    }
+    if let Err(e) = r.and_then(|_| set.commit()) {
+        for d in created.iter().rev() {
+            let _ = std::fs::remove_dir(d);
+        }
+        return Err(gerr(e.to_string()));
+    }
+    Ok(())
+}

@@ -22,7 +22,7 @@ from typing import Any, Dict, Optional, Sequence, Union
 import numpy as np
 
 from . import _refshade
-from ._refshade import Scene, SceneError, __version__
+from ._refshade import GoldenError, Scene, SceneError, __version__
 
 
 def _json_default(x):
@@ -73,8 +73,8 @@ def _from_dict(d: dict, directory: Union[str, Path] = ".") -> Scene:
 
 Scene.from_dict = staticmethod(_from_dict)
 
-__all__ = ["Scene", "SceneError", "Frame", "render", "raster", "gpu", "compare", "heatmap",
-           "__version__"]
+__all__ = ["Scene", "SceneError", "GoldenError", "Frame", "render", "raster", "gpu", "compare",
+           "heatmap", "read_image", "references", "verify", "__version__"]
 
 
 @dataclass
@@ -243,3 +243,54 @@ def heatmap(test: Union[Frame, np.ndarray], reference: Union[Frame, np.ndarray],
     _, picture, _ = _refshade.compare(t, r, _aov(test, test_aov), _aov(reference, ref_aov), ppd,
                                       exposure, True)
     return picture
+
+
+def _paths(x) -> list:
+    if isinstance(x, (str, Path)):
+        return [str(x)]
+    return [str(p) for p in x]
+
+
+def references(scenes: Union[str, Path, Sequence[Union[str, Path]]], output: Union[str, Path],
+               force: bool = False, prune: bool = False, shard: Optional[str] = None,
+               threads: Optional[int] = None) -> Dict[str, Any]:
+    """`refshade references SCENES -o OUTPUT`: the reference of every scene (files, or
+    folders searched for *.toml) rendered into `output`, scenes up to date since the last
+    run kept unless `force`; `shard="K/N"` renders one shard, `prune` removes the scenes no
+    longer in the suite. Returns the manifest it wrote (`manifest.json`, as a dict). Raises
+    GoldenError when a scene fails, naming it and the command that runs it again."""
+    return json.loads(_refshade.references(_paths(scenes), str(output), force, prune, shard,
+                                           threads))
+
+
+def verify(renders: Union[str, Path], references: Union[str, Path],
+           output: Union[str, Path, None] = None, render_pattern: Optional[str] = None,
+           fail_above: Union[Dict[str, float], Sequence[str], None] = None,
+           min_psnr: Optional[float] = None,
+           warn_above: Union[Dict[str, float], Sequence[str], None] = None,
+           tolerances: Union[str, Path, None] = None, baseline: Union[str, Path, None] = None,
+           encoding: str = "linear", alpha: str = "over",
+           background: Optional[Sequence[float]] = None, flip_y: bool = False,
+           ppd: Optional[float] = None, exposure: float = 1.0,
+           kink_threshold: Optional[float] = None,
+           threads: Optional[int] = None) -> Dict[str, Any]:
+    """`refshade verify RENDERS REFERENCES`: every scene of the reference folder judged, its
+    render found by `render_pattern` (default "{name}.*"), by the thresholds given
+    (`fail_above` as in compare; none at all: the default gate), a `tolerances` file and a
+    `baseline` folder; renders read as `encoding`, `alpha`, `background`, `flip_y` say.
+    Returns `verify.json` as a dict: `summary` (`scenes`, `pass`, `warn`, `fail`,
+    `missing`, `error`), `scenes` (each with its `name`, `status`, `figures`, `failures` and
+    `hints`: what to do next) and `unmatched`. With `output`, writes junit.xml,
+    verify.json and index.html there too. A failing scene is in the result, not raised."""
+    kw: Dict[str, Any] = {}
+    if ppd is not None:
+        kw["ppd"] = float(ppd)
+    if kink_threshold is not None:
+        kw["kink_threshold"] = float(kink_threshold)
+    bg = None if background is None else [float(c) for c in background]
+    return json.loads(_refshade.verify(
+        str(renders), str(references), None if output is None else str(output),
+        render_pattern, _limits(fail_above), min_psnr, _limits(warn_above),
+        None if tolerances is None else str(tolerances),
+        None if baseline is None else str(baseline), encoding, alpha, bg, flip_y,
+        exposure=float(exposure), threads=threads, **kw))

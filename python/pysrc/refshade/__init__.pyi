@@ -10,6 +10,9 @@ ImageLike = Union["Frame", np.ndarray]
 class SceneError(ValueError):
     """A scene that cannot be loaded; the message names the file, line and field."""
 
+class GoldenError(RuntimeError):
+    """A golden-image run that could not be done, or a reference set with failed scenes."""
+
 class Scene:
     """A loaded, validated scene (the scene format, a bare OBJ, or a glTF file)."""
     @staticmethod
@@ -105,3 +108,19 @@ def heatmap(test: ImageLike, reference: ImageLike,
             ppd: float = 67.0, exposure: float = 1.0, encoding: str = "linear",
             reference_encoding: str = "linear") -> np.ndarray:
     """The picture `refshade compare --heatmap` writes, H x W x 3 uint8."""
+def references(scenes: Union[str, Path, Sequence[Union[str, Path]]], output: Union[str, Path],
+               force: bool = False, prune: bool = False, shard: Optional[str] = None,
+               threads: Optional[int] = None) -> Dict[str, Any]:
+    """`refshade references`: the references rendered into `output`; the manifest written."""
+def verify(renders: Union[str, Path], references: Union[str, Path],
+           output: Union[str, Path, None] = None, render_pattern: Optional[str] = None,
+           fail_above: Union[Dict[str, float], Sequence[str], None] = None,
+           min_psnr: Optional[float] = None,
+           warn_above: Union[Dict[str, float], Sequence[str], None] = None,
+           tolerances: Union[str, Path, None] = None, baseline: Union[str, Path, None] = None,
+           encoding: str = "linear", alpha: str = "over",
+           background: Optional[Sequence[float]] = None, flip_y: bool = False,
+           ppd: Optional[float] = None, exposure: float = 1.0,
+           kink_threshold: Optional[float] = None,
+           threads: Optional[int] = None) -> Dict[str, Any]:
+    """`refshade verify`: every scene judged; `verify.json` as a dict."""
