@@ -38,5 +38,6 @@ pub mod raycast;
 pub mod report;
 pub mod scene;
 pub mod shading;
+pub mod simd;
 pub mod summary;
 pub mod sweep;

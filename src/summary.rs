@@ -116,6 +116,9 @@ pub struct ObjectInfo {
 pub struct RenderSummary {
     /// `refshade` version.
     pub refshade_version: &'static str,
+    /// The run-time path of the hot loops: `"avx2"` or `"baseline"` ([`crate::simd`]; the
+    /// image is the same either way).
+    pub simd: &'static str,
     /// The scene file.
     pub scene: SceneInfo,
     /// The renderer and its settings (flattened: `"renderer"` and its fields).

@@ -72,6 +72,7 @@ fn frame_dict<'py>(
     let (w, h) = (scene.render.width, scene.render.height);
     let record = RenderSummary {
         refshade_version: env!("CARGO_PKG_VERSION"),
+        simd: refshade::simd::path_name(),
         scene: SceneInfo::of(scene),
         path: made.path,
         render: scene.render,

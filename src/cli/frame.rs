@@ -125,6 +125,7 @@ pub(super) fn summary_of(
 ) -> RenderSummary {
     RenderSummary {
         refshade_version: env!("CARGO_PKG_VERSION"),
+        simd: crate::simd::path_name(),
         scene: SceneInfo::of(scene),
         path,
         render: scene.render,

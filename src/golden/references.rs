@@ -74,6 +74,7 @@ fn record(scene: &Scene, out: &raycast::RenderOutput, outputs: &[String]) -> Vec
     use crate::summary;
     let s = summary::RenderSummary {
         refshade_version: env!("CARGO_PKG_VERSION"),
+        simd: crate::simd::path_name(),
         scene: summary::SceneInfo::of(scene),
         path: summary::Path::RayCast {
             space: Space::View,
@@ -98,6 +99,8 @@ fn record(scene: &Scene, out: &raycast::RenderOutput, outputs: &[String]) -> Vec
     let mut v = serde_json::to_value(&s).expect("serializable");
     if let Some(o) = v.as_object_mut() {
         o.remove("threads");
+        // the machine's path, not the suite's: the folder is the same on any CPU
+        o.remove("simd");
         o.remove("timings");
     }
     serde_json::to_vec_pretty(&v).expect("serializable")

@@ -270,7 +270,7 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
         // per band cost a page fault per 4 KiB each time)
         .map_init(BandBuffers::default, |buffers, out| {
             let b = out.index;
-            let c = ctx.band(b as u32, &binned.bins[b], out, buffers);
+            let c = crate::simd::dispatch(|| ctx.band(b as u32, &binned.bins[b], out, buffers));
             progress.inc(1);
             c
         })
@@ -649,7 +649,9 @@ struct BandBuffers {
 
 impl BandContext<'_> {
     /// Visibility then shading of band `b` (its triangles `bin`, in triangle order); returns
-    /// (fragments, covered pixels, evaluations).
+    /// (fragments, covered pixels, evaluations). Inlined into [`crate::simd::dispatch`]'s
+    /// wide clone, with [`Self::resolve`].
+    #[inline(always)]
     fn band(
         &self,
         b: u32,
@@ -699,6 +701,7 @@ impl BandContext<'_> {
     }
 
     /// Shades every pixel of the band once, from its visible piece.
+    #[inline(always)]
     fn resolve(
         &self,
         y_base: u32,
