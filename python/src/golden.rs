@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use refshade::golden::{self, Shard};
 use refshade::metrics::pair::{MeasureSettings, TestReading};
 
-use crate::{pool, value_error};
+use crate::{pool, stoppable, value_error};
 
 create_exception!(
     _refshade,
@@ -26,54 +26,6 @@ create_exception!(
 
 fn golden_error(e: impl std::fmt::Display) -> PyErr {
     GoldenError::new_err(e.to_string())
-}
-
-/// Runs `work` on a thread of its own while this one waits without the GIL and lets Python
-/// handle its signals every 50 ms. On Ctrl-C the work is asked to stop (`stop` set: no new
-/// scene starts) and waited for, so that the files it writes are whole and its manifest
-/// says how far it got; then `KeyboardInterrupt` is raised.
-fn stoppable<T: Send + 'static>(
-    py: Python<'_>,
-    stop: Arc<AtomicBool>,
-    work: impl FnOnce() -> T + Send + 'static,
-) -> PyResult<T> {
-    let (tx, rx) = std::sync::mpsc::channel();
-    let rx = std::sync::Mutex::new(rx);
-    std::thread::spawn(move || {
-        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(work));
-        let _ = tx.send(r);
-    });
-    let mut interrupted: Option<PyErr> = None;
-    loop {
-        let wait = || {
-            rx.lock()
-                .expect("only this thread waits")
-                .recv_timeout(std::time::Duration::from_millis(50))
-        };
-        match py.detach(wait) {
-            Ok(r) => {
-                if let Some(e) = interrupted {
-                    return Err(e);
-                }
-                return r.map_err(|_| {
-                    PyRuntimeError::new_err("refshade failed (a bug; please report it)")
-                });
-            }
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
-                if interrupted.is_none()
-                    && let Err(e) = py.check_signals()
-                {
-                    stop.store(true, Ordering::SeqCst);
-                    interrupted = Some(e);
-                }
-            }
-            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
-                return Err(PyRuntimeError::new_err(
-                    "refshade's worker ended without a result",
-                ));
-            }
-        }
-    }
 }
 
 /// `refshade references SCENES -o OUTPUT`: each scene's reference rendered into `output`

@@ -53,6 +53,25 @@ fn interruptible<T: Send + 'static>(
     py: Python<'_>,
     work: impl FnOnce() -> T + Send + 'static,
 ) -> PyResult<T> {
+    run_waiting(py, None, work)
+}
+
+/// [`interruptible`] for work that writes files: on Ctrl-C, `stop` is set (the work starts
+/// nothing new) and the work is waited for, so what it wrote is whole, before
+/// `KeyboardInterrupt` is raised.
+fn stoppable<T: Send + 'static>(
+    py: Python<'_>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> PyResult<T> {
+    run_waiting(py, Some(stop), work)
+}
+
+fn run_waiting<T: Send + 'static>(
+    py: Python<'_>,
+    stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> PyResult<T> {
     use std::sync::mpsc::RecvTimeoutError;
     let (tx, rx) = std::sync::mpsc::channel();
     let rx = std::sync::Mutex::new(rx);
@@ -60,6 +79,7 @@ fn interruptible<T: Send + 'static>(
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(work));
         let _ = tx.send(r);
     });
+    let mut interrupted: Option<PyErr> = None;
     loop {
         let wait = || {
             rx.lock()
@@ -67,6 +87,7 @@ fn interruptible<T: Send + 'static>(
                 .recv_timeout(std::time::Duration::from_millis(50))
         };
         match py.detach(wait) {
+            Ok(_) if interrupted.is_some() => return Err(interrupted.expect("checked")),
             Ok(Ok(v)) => return Ok(v),
             Ok(Err(panic)) => {
                 let what = panic
@@ -78,7 +99,18 @@ fn interruptible<T: Send + 'static>(
                     "refshade failed (a bug; please report it): {what}"
                 )));
             }
-            Err(RecvTimeoutError::Timeout) => py.check_signals()?,
+            Err(RecvTimeoutError::Timeout) if interrupted.is_none() => {
+                if let Err(e) = py.check_signals() {
+                    match &stop {
+                        None => return Err(e),
+                        Some(flag) => {
+                            flag.store(true, std::sync::atomic::Ordering::SeqCst);
+                            interrupted = Some(e);
+                        }
+                    }
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => {
                 return Err(pyo3::exceptions::PyRuntimeError::new_err(
                     "refshade's worker ended without a result",
