@@ -19,6 +19,17 @@ fn tetrahedron(dir: &Path, name: &str, with_vn: bool) -> std::path::PathBuf {
     p
 }
 
+/// `refshade ARGS` in `dir`, which must succeed (its stderr shown when not).
+fn run_ok(dir: &Path, args: &[&str]) -> std::process::Output {
+    let out = refshade(dir, args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
 }
@@ -95,14 +106,9 @@ fn a_bare_obj_renders_and_its_recorded_scene_renders_the_same_image() {
     ] {
         let name = format!("tet{}.obj", with_vn as u8);
         tetrahedron(dir.path(), &name, with_vn);
-        let out = refshade(
+        run_ok(
             dir.path(),
             &["render", &name, "-o", "a.png", "--json", "a.json"],
-        );
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
         );
         let a = json(&dir.path().join("a.json"));
         let toml = a["scene"]["generated_toml"]
@@ -129,14 +135,9 @@ fn a_bare_obj_renders_and_its_recorded_scene_renders_the_same_image() {
             a["counts"]
         );
         std::fs::write(dir.path().join("made.toml"), toml).unwrap();
-        let out = refshade(
+        run_ok(
             dir.path(),
             &["render", "made.toml", "-o", "b.png", "--json", "b.json"],
-        );
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
         );
         let b = json(&dir.path().join("b.json"));
         assert_eq!(a["image_sha256"], b["image_sha256"]);
@@ -151,22 +152,12 @@ fn a_bare_obj_renders_and_its_recorded_scene_renders_the_same_image() {
 fn check_prints_the_scene_made_for_a_bare_mesh() {
     let dir = tempfile::tempdir().unwrap();
     tetrahedron(dir.path(), "T.OBJ", false);
-    let out = refshade(dir.path(), &["check", "T.OBJ"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(dir.path(), &["check", "T.OBJ"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("a bare mesh, framed and lit"), "{text}");
     assert!(text.contains("kind = \"directional\""), "{text}");
     // the raster path takes it too
-    let out = refshade(dir.path(), &["raster", "T.OBJ", "-o", "r.png"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(dir.path(), &["raster", "T.OBJ", "-o", "r.png"]);
 }
 
 #[test]
@@ -213,14 +204,9 @@ fn the_camera_stands_on_the_broadest_side() {
             .collect();
         obj += "f 1 2 3\nf 1 3 4\n";
         std::fs::write(dir.path().join("sq.obj"), obj).unwrap();
-        let out = refshade(
+        run_ok(
             dir.path(),
             &["render", "sq.obj", "-o", "sq.png", "--json", "sq.json"],
-        );
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
         );
         let run = json(&dir.path().join("sq.json"));
         assert!(
@@ -248,14 +234,9 @@ fn a_bare_meshs_creases_are_kept() {
         obj += &format!("f {f}\n");
     }
     std::fs::write(dir.path().join("cube.obj"), obj).unwrap();
-    let out = refshade(
+    run_ok(
         dir.path(),
         &["mesh", "cube.obj", "--object", "0", "-o", "final.obj"],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let text = std::fs::read_to_string(dir.path().join("final.obj")).unwrap();
     let normals: Vec<[f64; 3]> = text
@@ -294,12 +275,7 @@ fn set_changes_a_bare_meshs_scene_and_check_shows_it() {
     ];
     let mut args = vec!["render", "t.obj", "-o", "a.png", "--json", "a.json"];
     args.extend(sets);
-    let out = refshade(dir.path(), &args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(dir.path(), &args);
     let a = json(&dir.path().join("a.json"));
     assert_eq!(a["image_size"], serde_json::json!([200, 300]));
     assert_eq!(a["render"]["model"], "blinn-phong");
@@ -324,21 +300,16 @@ fn set_changes_a_bare_meshs_scene_and_check_shows_it() {
         "{text}"
     );
     std::fs::write(dir.path().join("made.toml"), toml).unwrap();
-    let out = refshade(
+    run_ok(
         dir.path(),
         &["render", "made.toml", "-o", "b.png", "--json", "b.json"],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(
         a["image_sha256"],
         json(&dir.path().join("b.json"))["image_sha256"]
     );
     // a camera field set wins over the rule
-    let out = refshade(
+    run_ok(
         dir.path(),
         &[
             "render",
@@ -350,11 +321,6 @@ fn set_changes_a_bare_meshs_scene_and_check_shows_it() {
             "--set",
             "camera.eye=[0,0,9]",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(
         v3(&json(&dir.path().join("c.json"))["camera"]["eye"]),
@@ -373,7 +339,7 @@ fn set_on_a_scene_file_equals_editing_it() {
         .replace("width = 64", "width = 64\nmodel = \"lambert\"")
         .replace("[1.0, 1.0, 1.0]", "[0.5, 0.5, 0.5]");
     std::fs::write(dir.path().join("e.toml"), edited).unwrap();
-    let out = refshade(
+    run_ok(
         dir.path(),
         &[
             "render",
@@ -388,11 +354,6 @@ fn set_on_a_scene_file_equals_editing_it() {
             "light[0].intensity=[0.5, 0.5, 0.5]",
         ],
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let out = refshade(
         dir.path(),
         &["render", "e.toml", "-o", "b.png", "--json", "b.json"],
@@ -404,7 +365,7 @@ fn set_on_a_scene_file_equals_editing_it() {
     );
     assert_eq!(a["image_sha256"], b["image_sha256"]);
     // the built-in scene takes it too
-    let out = refshade(
+    run_ok(
         dir.path(),
         &[
             "render",
@@ -417,11 +378,6 @@ fn set_on_a_scene_file_equals_editing_it() {
             "--set",
             "render.height=24",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(
         json(&dir.path().join("d.json"))["image_size"],
@@ -464,12 +420,7 @@ fn a_bare_meshs_own_material_is_kept() {
         "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nusemtl red\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
     )
     .unwrap();
-    let out = refshade(dir.path(), &["check", "m.obj"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(dir.path(), &["check", "m.obj"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(!text.contains("[object.material]"), "{text}");
     assert!(text.contains("crease_deg = 60.0"), "{text}");
