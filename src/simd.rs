@@ -1,14 +1,12 @@
 //! The fast paths chosen at run time. Release builds target the architecture's baseline
 //! (x86-64 without AVX), so that a binary or wheel made on one machine runs on any other of
-//! its kind; the loops where wider vectors pay and the compiler can use them — the
-//! rasterizer's per-band visibility, interpolation and per-fragment shading — are compiled a
-//! second time with AVX2, FMA and BMI enabled, and taken when the CPU has them.
-//!
-//! Not yet the BVH traversal: its 8- and 16-wide tests are the `wide` crate's vectors, whose
-//! instructions `wide` chooses at compile time from the target's features, so a clone
-//! compiled with AVX2 enabled still runs them as SSE pairs (measured: the same time, ratio
-//! 0.996). There a build for the building CPU (`RUSTFLAGS="-C target-cpu=native"`) is
-//! faster; docs/robustness.md gives the figures.
+//! its kind; the loops where wider vectors pay — the rasterizer's per-band visibility,
+//! interpolation and per-fragment shading, and the BVH traversal (single rays, packets,
+//! shadow rays) — are compiled a second time with AVX2, FMA and BMI enabled
+//! ([`fast_path`]), and taken when the CPU has them. The traversal's 8-lane tests are
+//! generic over their vector type: the `wide` crate's f32x8 in the baseline (whose
+//! instructions `wide` fixes at compile time, SSE pairs here) and AVX intrinsics in the AVX2
+//! copy (`src/raycast/accel/lanes.rs`).
 //!
 //! The bits do not change: Rust never contracts `a*b + c` into a fused multiply-add unless
 //! told to (`mul_add`), so enabling FMA only changes which instructions carry out the same
@@ -56,20 +54,69 @@ pub fn path_name() -> &'static str {
     if wide() { "avx2" } else { "baseline" }
 }
 
-/// Runs `f`, compiled with AVX2, FMA and BMI enabled when [`wide`] (everything `f` inlines
-/// is compiled that way too: the hot functions it calls are `#[inline(always)]`).
-#[inline(always)]
-pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    if wide() {
-        // SAFETY: `wide()` checked that the CPU has every feature the function enables
-        return unsafe { with_avx2(f) };
-    }
-    f()
-}
+/// Defines method `$name`, which runs `$here` (an `#[inline(always)]` method of the same
+/// arguments) compiled a second time, as method `$avx2`, with AVX2, FMA and BMI enabled,
+/// and takes that copy when [`wide`]. Everything `$here` inlines is compiled that way too;
+/// what it calls out of line (and a closure's body, which is a function of its own) stays
+/// baseline code — so the hot path is `#[inline(always)]` methods and trait methods all the
+/// way down, no closures.
+///
+/// With `= $here::<Base, Wide>`, `$here` is generic over its vector type: the baseline
+/// calls it with `Base`, the AVX2 copy with `Wide` (a type whose operations are AVX
+/// intrinsics, usable only there).
+///
+/// ```ignore
+/// impl Accel {
+///     crate::simd::fast_path! {
+///         /// Docs of the public method.
+///         pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit>
+///             = intersect_with::<f32x8, Avx>, intersect_avx2
+///     }
+/// }
+/// ```
+macro_rules! fast_path {
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident(&self $(, $arg:ident : $ty:ty)* $(,)?) -> $ret:ty
+            = $here:ident, $avx2:ident
+    ) => {
+        $crate::simd::fast_path! {
+            $(#[$meta])*
+            $vis fn $name(&self $(, $arg: $ty)*) -> $ret
+                = [$here] [$here], $avx2
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident(&self $(, $arg:ident : $ty:ty)* $(,)?) -> $ret:ty
+            = $here:ident::<$base:ty, $wide:ty>, $avx2:ident
+    ) => {
+        $crate::simd::fast_path! {
+            $(#[$meta])*
+            $vis fn $name(&self $(, $arg: $ty)*) -> $ret
+                = [$here::<$base>] [$here::<$wide>], $avx2
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident(&self $(, $arg:ident : $ty:ty)*) -> $ret:ty
+            = [$($base:tt)*] [$($wide:tt)*], $avx2:ident
+    ) => {
+        $(#[$meta])*
+        $vis fn $name(&self $(, $arg: $ty)*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            if $crate::simd::wide() {
+                // SAFETY: `wide()` checked that the CPU has every feature `$avx2` enables
+                return unsafe { self.$avx2($($arg),*) };
+            }
+            self.$($base)*($($arg),*)
+        }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt,f16c")]
-unsafe fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
-    f()
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt,f16c")]
+        fn $avx2(&self $(, $arg: $ty)*) -> $ret {
+            self.$($wide)*($($arg),*)
+        }
+    };
 }
+pub(crate) use fast_path;

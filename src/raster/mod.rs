@@ -192,7 +192,7 @@ struct Shader<'a> {
 
 impl Shader<'_> {
     /// `illuminate` at `p` with normal `n` (oriented for the side seen), in f32.
-    #[inline]
+    #[inline(always)]
     fn eval(&self, m: &Material<f32>, p: V3<f32>, n: V3<f32>) -> Terms<f32> {
         let v = match self.viewer {
             Viewer::Local => (-p).try_normalize().unwrap_or(V3::new(0.0, 0.0, 1.0)),
@@ -270,7 +270,7 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
         // per band cost a page fault per 4 KiB each time)
         .map_init(BandBuffers::default, |buffers, out| {
             let b = out.index;
-            let c = crate::simd::dispatch(|| ctx.band(b as u32, &binned.bins[b], out, buffers));
+            let c = ctx.band(b as u32, &binned.bins[b], out, buffers);
             progress.inc(1);
             c
         })
@@ -519,6 +519,7 @@ fn rgb(c: Rgb<f32>) -> [f32; 3] {
 /// negative: they are clamped at 0 and renormalized, so the weights are a convex combination
 /// (each ≥ 0, summing to 1 to f32 rounding) and an interpolated value never leaves the range
 /// of the vertex values (Gouraud's terms would otherwise dip below zero at grazing light).
+#[inline(always)]
 fn weights(s: &Setup, x: u32, y: u32, interpolation: Interpolation) -> [f32; 3] {
     let l = if s.inv_exact_area > 0.0 {
         let c = [x as f64 + 0.5, y as f64 + 0.5];
@@ -648,11 +649,16 @@ struct BandBuffers {
 }
 
 impl BandContext<'_> {
-    /// Visibility then shading of band `b` (its triangles `bin`, in triangle order); returns
-    /// (fragments, covered pixels, evaluations). Inlined into [`crate::simd::dispatch`]'s
-    /// wide clone, with [`Self::resolve`].
+    crate::simd::fast_path! {
+        /// Visibility then shading of band `b` (its triangles `bin`, in triangle order);
+        /// returns (fragments, covered pixels, evaluations).
+        fn band(&self, b: u32, bin: &[u32], out: FrameSlices, buf: &mut BandBuffers) -> (u64, u64, u64)
+            = band_here, band_avx2
+    }
+
+    /// [`Self::band`], inlined into its two copies with [`Self::resolve`].
     #[inline(always)]
-    fn band(
+    fn band_here(
         &self,
         b: u32,
         bin: &[u32],

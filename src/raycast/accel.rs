@@ -12,11 +12,15 @@ use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, node::Bvh2Node};
 use obvhs::ploc::{PlocBuilder, SortPrecision};
 use rayon::prelude::*;
-use wide::{f32x8, f32x16};
-
-use super::triangle::{Shear, dominant_axis};
 
 mod collapse;
+mod lanes;
+mod traverse;
+
+#[cfg(target_arch = "x86_64")]
+use lanes::Avx;
+use lanes::Row;
+use wide::f32x8;
 
 /// A closest hit.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,7 +47,7 @@ const LEAF: u32 = 1 << 31;
 #[repr(C, align(64))]
 struct Node8 {
     /// `[min x, min y, min z, max x, max y, max z]`, one lane per child.
-    bounds: [f32x8; 6],
+    bounds: [Row; 6],
     /// Inner child: its node index. Leaf: `LEAF | block index`.
     child: [u32; WIDTH],
 }
@@ -54,7 +58,7 @@ struct Node8 {
 #[repr(C, align(32))]
 struct TriBlock {
     /// `corner[k][axis]`: coordinate `axis` of corner `k`, per lane.
-    corner: [[f32x8; 3]; 3],
+    corner: [[Row; 3]; 3],
     /// Scene-global triangle id per lane.
     id: [u32; WIDTH],
     /// Bit i set when lane i holds a triangle.
@@ -91,277 +95,8 @@ pub struct Ray {
     pub dir: Vec3,
 }
 
-/// `1 + 2γ₃` with `γ₃ = 3ε/(1 − 3ε)`, `ε = 2⁻²⁴`: the factor by which a slab test's far
-/// distance is enlarged so that rounding never culls a box the ray touches (Ize 2013, as in
-/// pbrt-v4's `Bounds3::IntersectP`) — without it a watertight triangle test can still leak
-/// through boxes.
-const SLAB_GROW: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
-
-/// The ray's slab-test constants: origin, reciprocal direction, and for each axis which of
-/// the node's bound rows is the near plane (`min` for a positive direction, `max` for a
-/// negative one), so that near and far need no per-lane min/max of the two planes.
-struct Slab {
-    org: [f32x8; 3],
-    inv: [f32x8; 3],
-    near_row: [usize; 3],
-    far_row: [usize; 3],
-}
-
-impl Slab {
-    fn new(ray: &Ray) -> Self {
-        let d = ray.dir.to_array();
-        // The sign bit, not `< 0`, picks the near plane: a −0 component has inverse −∞.
-        let near_row = [0, 1, 2].map(|k| if d[k].is_sign_negative() { k + 3 } else { k });
-        let o = ray.origin.to_array();
-        Slab {
-            org: o.map(f32x8::splat),
-            inv: d.map(|x| f32x8::splat(1.0 / x)),
-            near_row,
-            far_row: near_row.map(|r| (r + 3) % 6),
-        }
-    }
-
-    /// Entry distances of a node's eight boxes, and the mask of those the ray enters within
-    /// `[0, t_max]`.
-    ///
-    /// A zero direction component has inverse ±∞: the slab then gives (−∞, +∞) when the
-    /// origin is inside it, an empty interval when outside, and NaN (0·∞) when the origin is
-    /// exactly on a bound — which `max`/`min` ignore (they return the non-NaN operand), so a
-    /// ray running along a box face counts as inside (conservative).
-    #[inline(always)]
-    fn enter8(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
-        let mut near = f32x8::ZERO;
-        let mut far = f32x8::splat(f32::INFINITY);
-        for k in 0..3 {
-            let tn = (n.bounds[self.near_row[k]] - self.org[k]) * self.inv[k];
-            let tf = (n.bounds[self.far_row[k]] - self.org[k]) * self.inv[k];
-            near = near.max(tn);
-            far = far.min(tf);
-        }
-        // far grown for rounding, then capped by t_max: a box entered after the current
-        // closest hit is skipped
-        let far = (far * f32x8::splat(SLAB_GROW)).fast_min(f32x8::splat(t_max));
-        (near.simd_le(far).to_bitmask(), near.to_array())
-    }
-}
-
-/// The ray's shear for the 8-wide watertight test (see [`Shear`]); `KZ` is the dominant
-/// axis.
-#[derive(Clone, Copy)]
-struct Shear8<const KZ: usize> {
-    scalar: Shear<KZ>,
-    org: [f32x8; 3],
-    s: [f32x8; 3],
-}
-
-impl<const KZ: usize> Shear8<KZ> {
-    const KX: usize = (KZ + 1) % 3;
-    const KY: usize = (KZ + 2) % 3;
-
-    fn new(org: Vec3, dir: Vec3) -> Self {
-        let scalar = Shear::<KZ>::new(org, dir);
-        Shear8 {
-            org: org.to_array().map(f32x8::splat),
-            s: scalar.coefficients().map(f32x8::splat),
-            scalar,
-        }
-    }
-
-    /// Lanes of `b` hit with `0 < t ≤ t_max` (within `mask`), and their `t` (the other
-    /// lanes' `t` is meaningless). Lane by lane the same arithmetic as
-    /// [`Shear::intersect`]; a lane with an edge function exactly 0 is redone by the scalar
-    /// test, which has the exact f64 fallback.
-    #[inline(always)]
-    fn intersect(&self, b: &TriBlock, t_max: f32, mask: u32) -> (u32, [f32; WIDTH]) {
-        let (kx, ky, kz) = (Self::KX, Self::KY, KZ);
-        let [sx, sy, sz] = self.s;
-        let p = |k: usize, axis: usize| b.corner[k][axis] - self.org[axis];
-        let (az, bz, cz) = (p(0, kz), p(1, kz), p(2, kz));
-        let ax = p(0, kx) - sx * az;
-        let ay = p(0, ky) - sy * az;
-        let bx = p(1, kx) - sx * bz;
-        let by = p(1, ky) - sy * bz;
-        let cx = p(2, kx) - sx * cz;
-        let cy = p(2, ky) - sy * cz;
-        let u = cx * by - cy * bx;
-        let v = ax * cy - ay * cx;
-        let w = bx * ay - by * ax;
-        let zero = f32x8::ZERO;
-        let neg = u.simd_lt(zero) | v.simd_lt(zero) | w.simd_lt(zero);
-        let pos = u.simd_gt(zero) | v.simd_gt(zero) | w.simd_gt(zero);
-        let det = u + v + w;
-        let t = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
-        // depth test without division: compare t·sign(det) against 0 and t_max·|det|
-        let flip = det.simd_lt(zero);
-        let t = flip.bitselect(-t, t);
-        let det = flip.bitselect(-det, det);
-        let ok = !(neg & pos)
-            & det.simd_ne(zero)
-            & t.simd_gt(zero)
-            & t.simd_le(f32x8::splat(t_max) * det);
-        let ties = (u.simd_eq(zero) | v.simd_eq(zero) | w.simd_eq(zero)).to_bitmask() & mask;
-        let mut hits = ok.to_bitmask() & mask & !ties;
-        if hits | ties == 0 {
-            return (0, [0.0; WIDTH]); // the common case: skip the division
-        }
-        let mut out = (t / det).to_array();
-        let mut rest = ties;
-        while rest != 0 {
-            let lane = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            let corner = |k: usize| {
-                Vec3::new(
-                    b.corner[k][0].to_array()[lane],
-                    b.corner[k][1].to_array()[lane],
-                    b.corner[k][2].to_array()[lane],
-                )
-            };
-            if let Some(h) = self
-                .scalar
-                .intersect(corner(0), corner(1), corner(2), t_max)
-            {
-                hits |= 1 << lane;
-                out[lane] = h.t;
-            }
-        }
-        (hits, out)
-    }
-}
-
-impl<const KZ: usize> Shear8<KZ> {
-    /// Tests block `b` and keeps the closest hit in `best` (ties at equal `t`: the smaller
-    /// id, so that the answer does not depend on the order blocks are visited in),
-    /// shrinking `t_max` to it.
-    #[inline(always)]
-    fn closest_in(&self, b: &TriBlock, t_max: &mut f32, best: &mut Option<Hit>) {
-        let (mut hits, t) = self.intersect(b, *t_max, b.valid);
-        while hits != 0 {
-            let lane = hits.trailing_zeros() as usize;
-            hits &= hits - 1;
-            let (t, id) = (t[lane], b.id[lane]);
-            let better = match best {
-                Some(h) => t < h.t || (t == h.t && id < h.triangle),
-                None => t <= *t_max,
-            };
-            if better {
-                *best = Some(Hit {
-                    triangle: id,
-                    slot: b.first_slot + lane as u32,
-                    t,
-                });
-                *t_max = t;
-            }
-        }
-    }
-}
-
 /// Rays per packet in [`Accel::intersect_packet`].
 pub const PACKET: usize = 16;
-
-/// The slab test of a whole packet of rays from one origin whose direction components
-/// have one sign per axis (and are non-zero). For a bound at signed offset `a = b − o`
-/// (the same for every ray) the rays' entry distances `a·inv_r` lie between `a·inv_lo`
-/// and `a·inv_hi`, the extremes of the rays' reciprocals; since rounding is monotone, the
-/// smallest of the rays' *computed* near distances is exactly `fl(a·inv_lo)` (or `_hi`, by
-/// the sign of `a`), and likewise the largest far distance. A box is entered by the beam
-/// when `max near ≤ min far` over axes of those extremes — implied by any single ray
-/// entering it, so no box a ray would visit is culled.
-struct Beam {
-    org: [f32x8; 3],
-    inv_lo: [f32x8; 3],
-    inv_hi: [f32x8; 3],
-    near_row: [usize; 3],
-    far_row: [usize; 3],
-}
-
-impl Beam {
-    fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
-        let inv = |k: usize| dirs.iter().map(move |d| 1.0 / d[k]);
-        let lo = [0, 1, 2].map(|k| inv(k).fold(f32::INFINITY, f32::min));
-        let hi = [0, 1, 2].map(|k| inv(k).fold(f32::NEG_INFINITY, f32::max));
-        let near_row = [0, 1, 2].map(|k| if dirs[0][k] < 0.0 { k + 3 } else { k });
-        Beam {
-            org: origin.to_array().map(f32x8::splat),
-            inv_lo: lo.map(f32x8::splat),
-            inv_hi: hi.map(f32x8::splat),
-            near_row,
-            far_row: near_row.map(|r| (r + 3) % 6),
-        }
-    }
-
-    /// As [`Slab::enter8`], for the beam: the mask of boxes some ray of the packet may enter
-    /// within `[0, t_max]`, and the smallest entry distance over the rays.
-    #[inline(always)]
-    fn enter8(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
-        let mut near = f32x8::ZERO;
-        let mut far = f32x8::splat(f32::INFINITY);
-        for k in 0..3 {
-            // no NaN here: the reciprocals are finite and non-zero
-            let a = n.bounds[self.near_row[k]] - self.org[k];
-            let c = n.bounds[self.far_row[k]] - self.org[k];
-            // a·inv is monotone in inv: its extremes over the rays are at lo and hi
-            let (a_lo, a_hi) = (a * self.inv_lo[k], a * self.inv_hi[k]);
-            let (c_lo, c_hi) = (c * self.inv_lo[k], c * self.inv_hi[k]);
-            near = near.fast_max(a_lo.fast_min(a_hi));
-            far = far.fast_min(c_lo.fast_max(c_hi));
-        }
-        let far = (far * f32x8::splat(SLAB_GROW)).fast_min(f32x8::splat(t_max));
-        (near.simd_le(far).to_bitmask(), near.to_array())
-    }
-}
-
-/// The packet's rays one per lane, for the slab test of one box against every ray at once:
-/// which rays of the packet a leaf's box admits.
-struct RayLanes {
-    org: [f32; 3],
-    /// `1/d` per axis, per ray (lanes past the packet's rays hold 1 and are masked off).
-    inv: [f32x16; 3],
-    /// Per axis, whether the rays' component is negative (one sign per packet).
-    negative: [bool; 3],
-    /// Bit r set for the packet's rays.
-    all: u32,
-}
-
-impl RayLanes {
-    fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
-        let inv = |k: usize| {
-            let mut lanes = [1.0f32; PACKET];
-            for (lane, d) in lanes.iter_mut().zip(dirs) {
-                *lane = 1.0 / d[k];
-            }
-            f32x16::from(lanes)
-        };
-        RayLanes {
-            org: origin.to_array(),
-            inv: [0, 1, 2].map(inv),
-            negative: [0, 1, 2].map(|k| dirs[0][k] < 0.0),
-            all: (1u32 << dirs.len()) - 1,
-        }
-    }
-
-    /// The rays that enter the box `lane` of `n` within `[0, limit[r]]`: per ray,
-    /// [`Slab::enter8`]'s test (the same operations), so it is as conservative — no ray is
-    /// denied a box it touches.
-    #[inline(always)]
-    fn enter(&self, n: &Node8, lane: usize, limit: &[f32; PACKET]) -> u32 {
-        let bound = |row: usize| n.bounds[row].as_array()[lane];
-        let mut near = f32x16::ZERO;
-        let mut far = f32x16::splat(f32::INFINITY);
-        for k in 0..3 {
-            let (near_row, far_row) = if self.negative[k] {
-                (k + 3, k)
-            } else {
-                (k, k + 3)
-            };
-            let tn = f32x16::splat(bound(near_row) - self.org[k]) * self.inv[k];
-            let tf = f32x16::splat(bound(far_row) - self.org[k]) * self.inv[k];
-            near = near.max(tn);
-            far = far.min(tf);
-        }
-        let far = (far * f32x16::splat(SLAB_GROW)).fast_min(f32x16::from(*limit));
-        near.simd_le(far).to_bitmask() & self.all
-    }
-}
 
 /// Scenes of at least this many triangles are cut in two for obvhs, and the halves built at
 /// the same time. Why: part of obvhs's PLOC runs on one thread (its merge loop): on the
@@ -565,237 +300,40 @@ impl Accel {
         &self.leaf_order
     }
 
-    /// The closest hit with `0 < t ≤ t_max`; of hits at equal `t`, the smallest id (so the
-    /// answer does not depend on the tree's leaf order).
-    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        match dominant_axis(ray.dir) {
-            0 => self.closest(ray, t_max, Shear8::<0>::new(ray.origin, ray.dir)),
-            1 => self.closest(ray, t_max, Shear8::<1>::new(ray.origin, ray.dir)),
-            _ => self.closest(ray, t_max, Shear8::<2>::new(ray.origin, ray.dir)),
-        }
+    crate::simd::fast_path! {
+        /// The closest hit with `0 < t ≤ t_max`; of hits at equal `t`, the smallest id (so the
+        /// answer does not depend on the tree's leaf order).
+        pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit>
+            = intersect_with::<f32x8, Avx>, intersect_avx2
     }
 
-    /// True if any triangle other than `ignore` is hit with `0 < t ≤ t_max` (callers shorten
-    /// `t_max` to stop short of the light).
-    pub fn occluded(&self, ray: &Ray, t_max: f32, ignore: u32) -> bool {
-        match dominant_axis(ray.dir) {
-            0 => self.any(ray, t_max, ignore, Shear8::<0>::new(ray.origin, ray.dir)),
-            1 => self.any(ray, t_max, ignore, Shear8::<1>::new(ray.origin, ray.dir)),
-            _ => self.any(ray, t_max, ignore, Shear8::<2>::new(ray.origin, ray.dir)),
-        }
+    crate::simd::fast_path! {
+        /// True if any triangle other than `ignore` is hit with `0 < t ≤ t_max` (callers shorten
+        /// `t_max` to stop short of the light).
+        pub fn occluded(&self, ray: &Ray, t_max: f32, ignore: u32) -> bool
+            = occluded_with::<f32x8, Avx>, occluded_avx2
     }
 
-    #[inline(always)]
-    fn closest<const K: usize>(&self, ray: &Ray, t_max: f32, sheared: Shear8<K>) -> Option<Hit> {
-        let mut best: Option<Hit> = None;
-        let mut t_max = t_max;
-        self.traverse(ray, &mut t_max, |_, b, t_max| {
-            sheared.closest_in(b, t_max, &mut best);
-            false
-        });
-        best
+    crate::simd::fast_path! {
+        /// The closest hits of up to [`PACKET`] rays from one `origin` (primary rays of
+        /// neighbouring pixels), each exactly what [`Accel::intersect`] gives for that ray.
+        ///
+        /// The rays traverse the tree together: a node's boxes are tested once against the
+        /// *beam* of the packet (interval arithmetic over the rays' reciprocal directions, see
+        /// [`Beam`]) instead of once per ray, and a leaf the beam enters is tested with the
+        /// rays that enter its own box ([`RayLanes::enter`]). Coherent rays share most of their
+        /// nodes, so this does far fewer node visits. Rays whose direction components change
+        /// sign across the packet, or are zero, or whose dominant axes differ, go one at a time.
+        ///
+        /// Entry `i` is ray `i`'s hit; entries past `dirs.len()` are `None`.
+        pub fn intersect_packet(
+            &self,
+            origin: Vec3,
+            dirs: &[Vec3],
+            t_max: f32,
+        ) -> [Option<Hit>; PACKET]
+            = intersect_packet_with::<f32x8, Avx>, intersect_packet_avx2
     }
-
-    /// The closest hits of up to [`PACKET`] rays from one `origin` (primary rays of
-    /// neighbouring pixels), each exactly what [`Accel::intersect`] gives for that ray.
-    ///
-    /// The rays traverse the tree together: a node's boxes are tested once against the
-    /// *beam* of the packet (interval arithmetic over the rays' reciprocal directions, see
-    /// [`Beam`]) instead of once per ray, and a leaf the beam enters is tested with the
-    /// rays that enter its own box ([`RayLanes::enter`]). Coherent rays share most of their
-    /// nodes, so this does far fewer node visits. Rays whose direction components change
-    /// sign across the packet, or are zero, or whose dominant axes differ, go one at a time.
-    ///
-    /// Entry `i` is ray `i`'s hit; entries past `dirs.len()` are `None`.
-    pub fn intersect_packet(
-        &self,
-        origin: Vec3,
-        dirs: &[Vec3],
-        t_max: f32,
-    ) -> [Option<Hit>; PACKET] {
-        assert!(dirs.len() <= PACKET, "at most {PACKET} rays per packet");
-        let single = |d: &Vec3| self.intersect(&Ray { origin, dir: *d }, t_max);
-        let mut out = [None; PACKET];
-        let Some(first) = dirs.first() else {
-            return out;
-        };
-        let axis = dominant_axis(*first);
-        let coherent = dirs.len() > 1
-            && dirs.iter().all(|d| {
-                dominant_axis(*d) == axis
-                    && (0..3).all(|k| d[k] != 0.0 && (d[k] < 0.0) == (first[k] < 0.0))
-            });
-        if !coherent || self.nodes.is_empty() {
-            for (o, d) in out.iter_mut().zip(dirs) {
-                *o = single(d);
-            }
-            return out;
-        }
-        match axis {
-            0 => self.closest_packet::<0>(origin, dirs, t_max),
-            1 => self.closest_packet::<1>(origin, dirs, t_max),
-            _ => self.closest_packet::<2>(origin, dirs, t_max),
-        }
-    }
-
-    fn closest_packet<const K: usize>(
-        &self,
-        origin: Vec3,
-        dirs: &[Vec3],
-        t_max: f32,
-    ) -> [Option<Hit>; PACKET] {
-        let n = dirs.len();
-        // lanes past the packet's rays repeat the last (never tested)
-        let sheared: [Shear8<K>; PACKET] =
-            std::array::from_fn(|r| Shear8::new(origin, dirs[r.min(n - 1)]));
-        let mut best: [Option<Hit>; PACKET] = [None; PACKET];
-        let mut limit = [t_max; PACKET];
-        let beam = Beam::new(origin, dirs);
-        let rays = RayLanes::new(origin, dirs);
-        // the packet's bound: a box entered beyond every ray's current closest hit is skipped
-        let mut t_bound = t_max;
-        // (child entry, the beam's entry distance, parent node · WIDTH + slot)
-        let mut small = [(0u32, 0f32, 0u32); 128];
-        let mut big = Vec::new();
-        let stack: &mut [(u32, f32, u32)] = if self.stack_size <= small.len() {
-            &mut small
-        } else {
-            big.resize(self.stack_size, (0, 0.0, 0));
-            &mut big
-        };
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (entry, t_enter, parent) = stack[sp];
-            if t_enter > t_bound {
-                continue;
-            }
-            if entry & LEAF != 0 {
-                // only the rays that enter the leaf's own box test its triangles: the beam
-                // enters many leaves that most of its rays pass by
-                let node = &self.nodes[parent as usize / WIDTH];
-                let mut admitted = rays.enter(node, parent as usize % WIDTH, &limit);
-                if admitted == 0 {
-                    continue;
-                }
-                let b = &self.blocks[(entry & !LEAF) as usize];
-                while admitted != 0 {
-                    let r = admitted.trailing_zeros() as usize;
-                    admitted &= admitted - 1;
-                    sheared[r].closest_in(b, &mut limit[r], &mut best[r]);
-                }
-                t_bound = limit[..n].iter().fold(0.0f32, |a, &b| a.max(b));
-                continue;
-            }
-            let node = &self.nodes[entry as usize];
-            let (mut mask, t) = beam.enter8(node, t_bound);
-            let base = sp;
-            while mask != 0 {
-                let i = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let mut j = sp;
-                while j > base && stack[j - 1].1 < t[i] {
-                    stack[j] = stack[j - 1];
-                    j -= 1;
-                }
-                stack[j] = (node.child[i], t[i], entry * WIDTH as u32 + i as u32);
-                sp += 1;
-            }
-        }
-        best
-    }
-
-    #[inline(always)]
-    fn any<const K: usize>(&self, ray: &Ray, t_max: f32, ignore: u32, sheared: Shear8<K>) -> bool {
-        let mut limit = t_max;
-        let mut hit = false;
-        self.traverse(ray, &mut limit, |_, b, t_max| {
-            let mut mask = b.valid;
-            for lane in 0..WIDTH {
-                if b.id[lane] == ignore {
-                    mask &= !(1 << lane);
-                }
-            }
-            hit = sheared.intersect(b, *t_max, mask).0 != 0;
-            hit
-        });
-        hit
-    }
-
-    /// Visits every leaf block whose box the ray enters before `t_max` (nearest box first);
-    /// `leaf(index, block, t_max)` may shrink `t_max` and returns `true` to stop.
-    #[inline(always)]
-    fn traverse(
-        &self,
-        ray: &Ray,
-        t_max: &mut f32,
-        mut leaf: impl FnMut(u32, &TriBlock, &mut f32) -> bool,
-    ) {
-        if self.nodes.is_empty() || !enters(&self.root, ray, *t_max) {
-            return;
-        }
-
-        let slab = Slab::new(ray);
-        // (child entry, its entry distance); the nearest box is on top
-        let mut small = [(0u32, 0f32); 128];
-        let mut big: Vec<(u32, f32)> = Vec::new();
-        let stack: &mut [(u32, f32)] = if self.stack_size <= small.len() {
-            &mut small
-        } else {
-            big.resize(self.stack_size, (0, 0.0));
-            &mut big
-        };
-        stack[0] = (0, 0.0);
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (entry, t_enter) = stack[sp];
-            // the box was entered beyond a hit found since it was pushed
-            if t_enter > *t_max {
-                continue;
-            }
-            if entry & LEAF != 0 {
-                let index = entry & !LEAF;
-                if leaf(index, &self.blocks[index as usize], t_max) {
-                    return;
-                }
-                continue;
-            }
-            let node = &self.nodes[entry as usize];
-            let (mut mask, t) = slab.enter8(node, *t_max);
-            let base = sp;
-            while mask != 0 {
-                let i = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                // insertion: this node's children sorted by entry distance, nearest on top
-                // (ties keep slot order, so the visit order is a function of the ray alone)
-                let mut j = sp;
-                while j > base && stack[j - 1].1 < t[i] {
-                    stack[j] = stack[j - 1];
-                    j -= 1;
-                }
-                stack[j] = (node.child[i], t[i]);
-                sp += 1;
-            }
-        }
-    }
-}
-
-/// Whether the ray enters box `b` within `[0, t_max]` (the scalar slab test, conservative
-/// as [`Slab::enter8`], with the same treatment of zero direction components).
-fn enters(b: &Aabb, ray: &Ray, t_max: f32) -> bool {
-    let (mut near, mut far) = (0.0f32, f32::INFINITY);
-    for k in 0..3 {
-        let inv = 1.0 / ray.dir[k];
-        let t1 = (b.min[k] - ray.origin[k]) * inv;
-        let t2 = (b.max[k] - ray.origin[k]) * inv;
-        if t1.is_nan() || t2.is_nan() {
-            continue; // origin on a bound, zero direction: no constraint from this axis
-        }
-        near = near.max(t1.min(t2));
-        far = far.min(t1.max(t2));
-    }
-    near <= (far * SLAB_GROW).min(t_max)
 }
 
 /// The tree over `tris` built on a pool of `threads` threads (for the tests).
@@ -814,10 +352,7 @@ fn assert_same_nodes(a: &[Node8], b: &[Node8]) {
     assert_eq!(a.len(), b.len());
     for (x, y) in a.iter().zip(b) {
         assert_eq!(x.child, y.child);
-        assert_eq!(
-            x.bounds.map(|v| v.to_array()),
-            y.bounds.map(|v| v.to_array())
-        );
+        assert_eq!(x.bounds.map(|v| v.0), y.bounds.map(|v| v.0));
     }
 }
 
@@ -1047,6 +582,48 @@ mod tests {
                     accel.occluded(&ray, f32::INFINITY, hit.triangle),
                     brute_closest(&others, &ray).is_some()
                 );
+            }
+        }
+    }
+
+    /// The baseline lanes and the AVX2 copy (when the CPU has it) give the same hits,
+    /// packets and shadow answers, bit for bit, on rays that include the axis-parallel and
+    /// exactly-on-a-bound cases of the slab test.
+    #[test]
+    fn the_baseline_and_avx2_traversals_agree() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !crate::simd::wide() {
+                eprintln!("no AVX2 on this CPU: only the baseline path exists");
+                return;
+            }
+            let mut rng = StdRng::seed_from_u64(23);
+            for n in [5, 300, 4000] {
+                let tris = soup(&mut rng, n);
+                let (accel, _) = Accel::build(&tris);
+                for i in 0..2000 {
+                    let mut ray = random_ray(&mut rng);
+                    if i % 5 == 0 {
+                        ray.dir[i % 3] = 0.0; // a slab whose inverse is ±∞
+                        ray.origin[(i + 1) % 3] = tris[0][0][(i + 1) % 3]; // on a bound
+                    }
+                    let t = if i % 3 == 0 { 2.5 } else { f32::INFINITY };
+                    // SAFETY: `wide()` checked the CPU's features
+                    let fast = unsafe { accel.intersect_avx2(&ray, t) };
+                    assert_eq!(fast, accel.intersect_with::<f32x8>(&ray, t), "ray {ray:?}");
+                    let ignore = fast.map_or(u32::MAX, |h| h.triangle);
+                    assert_eq!(
+                        unsafe { accel.occluded_avx2(&ray, t, ignore) },
+                        accel.occluded_with::<f32x8>(&ray, t, ignore)
+                    );
+                    let dirs: Vec<Vec3> = (0..PACKET)
+                        .map(|k| ray.dir + Vec3::new((k % 4) as f32, (k / 4) as f32, 1.0) * 0.01)
+                        .collect();
+                    assert_eq!(
+                        unsafe { accel.intersect_packet_avx2(ray.origin, &dirs, t) },
+                        accel.intersect_packet_with::<f32x8>(ray.origin, &dirs, t)
+                    );
+                }
             }
         }
     }

@@ -172,7 +172,9 @@ pub fn orient_normal<T: Real>(n: V3<T>, front_facing: bool, two_sided: bool) -> 
 /// light sample that would contribute (in front of the surface, inside its spot cone) and
 /// returns whether the sample reaches the point: the ray caster answers with a shadow ray,
 /// the rasterizer with `true`.
-#[inline]
+// always: so that the copies `crate::simd::fast_path` compiles with AVX2 (the raster's band)
+// compile it too; left to the heuristics it was called out of line as baseline code
+#[inline(always)]
 pub fn illuminate<T: Real>(
     plan: &Plan,
     m: &Material<T>,

@@ -18,9 +18,8 @@ use std::mem::MaybeUninit;
 use glam::Vec3;
 use obvhs::bvh2::Bvh2;
 use rayon::prelude::*;
-use wide::f32x8;
 
-use super::{LEAF, Node8, TriBlock, WIDTH};
+use super::{LEAF, Node8, Row, TriBlock, WIDTH};
 
 /// The wide tree, laid out.
 pub(super) struct Wide {
@@ -359,7 +358,7 @@ fn node<'a>(
         links[slot] = c;
     }
     Node8 {
-        bounds: bounds.map(f32x8::new),
+        bounds: bounds.map(Row),
         child: links,
     }
 }
@@ -449,7 +448,7 @@ pub(super) fn blocks<F: Fn(usize) -> [Vec3; 3] + Sync>(
                 id[lane] = prim;
             }
             TriBlock {
-                corner: corner.map(|c| c.map(f32x8::new)),
+                corner: corner.map(|c| c.map(Row)),
                 id,
                 valid: (1u32 << ids.len()) - 1,
                 first_slot: s.first,

@@ -1,0 +1,575 @@
+//! The traversal: the closest hit of a ray or of a packet of coherent rays, and the
+//! any-hit test of a shadow ray, each generic over the eight lanes it computes in
+//! ([`Lanes8`]) so that [`crate::simd::fast_path`] can compile it for the baseline and for
+//! AVX2 from one text.
+
+use glam::Vec3;
+use obvhs::aabb::Aabb;
+
+use super::lanes::{Lanes8, Row};
+use super::{Accel, Hit, LEAF, Node8, PACKET, Ray, TriBlock, WIDTH};
+use crate::raycast::triangle::{Shear, dominant_axis};
+
+/// `[V::splat(x[0]), V::splat(x[1]), V::splat(x[2])]`, without `map`'s closure (compiled out
+/// of line, it would be baseline code in the AVX2 copy).
+#[inline(always)]
+fn splat3<V: Lanes8>(x: [f32; 3]) -> [V; 3] {
+    [V::splat(x[0]), V::splat(x[1]), V::splat(x[2])]
+}
+
+/// `1 + 2γ₃` with `γ₃ = 3ε/(1 − 3ε)`, `ε = 2⁻²⁴`: the factor by which a slab test's far
+/// distance is enlarged so that rounding never culls a box the ray touches (Ize 2013, as in
+/// pbrt-v4's `Bounds3::IntersectP`) — without it a watertight triangle test can still leak
+/// through boxes.
+const SLAB_GROW: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+
+/// The ray's slab-test constants: origin, reciprocal direction, and for each axis which of
+/// the node's bound rows is the near plane (`min` for a positive direction, `max` for a
+/// negative one), so that near and far need no per-lane min/max of the two planes.
+struct Slab<V> {
+    org: [V; 3],
+    inv: [V; 3],
+    near_row: [usize; 3],
+    far_row: [usize; 3],
+}
+
+impl<V: Lanes8> Slab<V> {
+    #[inline(always)]
+    fn new(ray: &Ray) -> Self {
+        let d = ray.dir.to_array();
+        // The sign bit, not `< 0`, picks the near plane: a −0 component has inverse −∞.
+        let near_row = [0, 1, 2].map(|k| if d[k].is_sign_negative() { k + 3 } else { k });
+        let o = ray.origin.to_array();
+        Slab {
+            org: splat3(o),
+            inv: splat3([1.0 / d[0], 1.0 / d[1], 1.0 / d[2]]),
+            near_row,
+            far_row: near_row.map(|r| (r + 3) % 6),
+        }
+    }
+
+    /// Entry distances of a node's eight boxes, and the mask of those the ray enters within
+    /// `[0, t_max]`.
+    ///
+    /// A zero direction component has inverse ±∞: the slab then gives (−∞, +∞) when the
+    /// origin is inside it, an empty interval when outside, and NaN (0·∞) when the origin is
+    /// exactly on a bound — which `max`/`min` ignore (they return the non-NaN operand), so a
+    /// ray running along a box face counts as inside (conservative).
+    #[inline(always)]
+    fn enter8(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
+        let mut near = V::splat(0.0);
+        let mut far = V::splat(f32::INFINITY);
+        for k in 0..3 {
+            let tn = (V::load(&n.bounds[self.near_row[k]]) - self.org[k]) * self.inv[k];
+            let tf = (V::load(&n.bounds[self.far_row[k]]) - self.org[k]) * self.inv[k];
+            near = near.max(tn);
+            far = far.min(tf);
+        }
+        // far grown for rounding, then capped by t_max: a box entered after the current
+        // closest hit is skipped
+        let far = (far * V::splat(SLAB_GROW)).fast_min(V::splat(t_max));
+        (near.le(far), near.to_array())
+    }
+}
+
+/// The ray's shear for the 8-wide watertight test (see [`Shear`]); `KZ` is the dominant
+/// axis.
+#[derive(Clone, Copy)]
+struct Shear8<V, const KZ: usize> {
+    scalar: Shear<KZ>,
+    org: [V; 3],
+    s: [V; 3],
+}
+
+impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
+    const KX: usize = (KZ + 1) % 3;
+    const KY: usize = (KZ + 2) % 3;
+
+    #[inline(always)]
+    fn new(org: Vec3, dir: Vec3) -> Self {
+        let scalar = Shear::<KZ>::new(org, dir);
+        Shear8 {
+            org: splat3(org.to_array()),
+            s: splat3(scalar.coefficients()),
+            scalar,
+        }
+    }
+
+    /// Lanes of `b` hit with `0 < t ≤ t_max` (within `mask`), and their `t` (the other
+    /// lanes' `t` is meaningless). Lane by lane the same arithmetic as
+    /// [`Shear::intersect`]; a lane with an edge function exactly 0 is redone by the scalar
+    /// test, which has the exact f64 fallback.
+    #[inline(always)]
+    fn intersect(&self, b: &TriBlock, t_max: f32, mask: u32) -> (u32, [f32; WIDTH]) {
+        let (kx, ky, kz) = (Self::KX, Self::KY, KZ);
+        let [sx, sy, sz] = self.s;
+        let p = |k: usize, axis: usize| V::load(&b.corner[k][axis]) - self.org[axis];
+        let (az, bz, cz) = (p(0, kz), p(1, kz), p(2, kz));
+        let ax = p(0, kx) - sx * az;
+        let ay = p(0, ky) - sy * az;
+        let bx = p(1, kx) - sx * bz;
+        let by = p(1, ky) - sy * bz;
+        let cx = p(2, kx) - sx * cz;
+        let cy = p(2, ky) - sy * cz;
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        let zero = V::splat(0.0);
+        let neg = u.lt(zero) | v.lt(zero) | w.lt(zero);
+        let pos = u.gt(zero) | v.gt(zero) | w.gt(zero);
+        let det = u + v + w;
+        let t = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
+        // depth test without division: compare t·sign(det) against 0 and t_max·|det|
+        let t = t.negate_where_negative(det);
+        let det = det.negate_where_negative(det);
+        let ok = !(neg & pos) & det.ne(zero) & t.gt(zero) & t.le(V::splat(t_max) * det);
+        let ties = (u.eq(zero) | v.eq(zero) | w.eq(zero)) & mask;
+        let mut hits = ok & mask & !ties;
+        if hits | ties == 0 {
+            return (0, [0.0; WIDTH]); // the common case: skip the division
+        }
+        let mut out = (t / det).to_array();
+        let mut rest = ties;
+        while rest != 0 {
+            let lane = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let corner = |k: usize| {
+                Vec3::new(
+                    b.corner[k][0].0[lane],
+                    b.corner[k][1].0[lane],
+                    b.corner[k][2].0[lane],
+                )
+            };
+            if let Some(h) = self
+                .scalar
+                .intersect(corner(0), corner(1), corner(2), t_max)
+            {
+                hits |= 1 << lane;
+                out[lane] = h.t;
+            }
+        }
+        (hits, out)
+    }
+}
+
+impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
+    /// Tests block `b` and keeps the closest hit in `best` (ties at equal `t`: the smaller
+    /// id, so that the answer does not depend on the order blocks are visited in),
+    /// shrinking `t_max` to it.
+    #[inline(always)]
+    fn closest_in(&self, b: &TriBlock, t_max: &mut f32, best: &mut Option<Hit>) {
+        let (mut hits, t) = self.intersect(b, *t_max, b.valid);
+        while hits != 0 {
+            let lane = hits.trailing_zeros() as usize;
+            hits &= hits - 1;
+            let (t, id) = (t[lane], b.id[lane]);
+            let better = match best {
+                Some(h) => t < h.t || (t == h.t && id < h.triangle),
+                None => t <= *t_max,
+            };
+            if better {
+                *best = Some(Hit {
+                    triangle: id,
+                    slot: b.first_slot + lane as u32,
+                    t,
+                });
+                *t_max = t;
+            }
+        }
+    }
+}
+
+/// The slab test of a whole packet of rays from one origin whose direction components
+/// have one sign per axis (and are non-zero). For a bound at signed offset `a = b − o`
+/// (the same for every ray) the rays' entry distances `a·inv_r` lie between `a·inv_lo`
+/// and `a·inv_hi`, the extremes of the rays' reciprocals; since rounding is monotone, the
+/// smallest of the rays' *computed* near distances is exactly `fl(a·inv_lo)` (or `_hi`, by
+/// the sign of `a`), and likewise the largest far distance. A box is entered by the beam
+/// when `max near ≤ min far` over axes of those extremes — implied by any single ray
+/// entering it, so no box a ray would visit is culled.
+struct Beam<V> {
+    org: [V; 3],
+    inv_lo: [V; 3],
+    inv_hi: [V; 3],
+    near_row: [usize; 3],
+    far_row: [usize; 3],
+}
+
+impl<V: Lanes8> Beam<V> {
+    #[inline(always)]
+    fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
+        let inv = |k: usize| dirs.iter().map(move |d| 1.0 / d[k]);
+        let lo = [0, 1, 2].map(|k| inv(k).fold(f32::INFINITY, f32::min));
+        let hi = [0, 1, 2].map(|k| inv(k).fold(f32::NEG_INFINITY, f32::max));
+        let near_row = [0, 1, 2].map(|k| if dirs[0][k] < 0.0 { k + 3 } else { k });
+        Beam {
+            org: splat3(origin.to_array()),
+            inv_lo: splat3(lo),
+            inv_hi: splat3(hi),
+            near_row,
+            far_row: near_row.map(|r| (r + 3) % 6),
+        }
+    }
+
+    /// As [`Slab::enter8`], for the beam: the mask of boxes some ray of the packet may enter
+    /// within `[0, t_max]`, and the smallest entry distance over the rays.
+    #[inline(always)]
+    fn enter8(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
+        let mut near = V::splat(0.0);
+        let mut far = V::splat(f32::INFINITY);
+        for k in 0..3 {
+            // no NaN here: the reciprocals are finite and non-zero
+            let a = V::load(&n.bounds[self.near_row[k]]) - self.org[k];
+            let c = V::load(&n.bounds[self.far_row[k]]) - self.org[k];
+            // a·inv is monotone in inv: its extremes over the rays are at lo and hi
+            let (a_lo, a_hi) = (a * self.inv_lo[k], a * self.inv_hi[k]);
+            let (c_lo, c_hi) = (c * self.inv_lo[k], c * self.inv_hi[k]);
+            near = near.fast_max(a_lo.fast_min(a_hi));
+            far = far.fast_min(c_lo.fast_max(c_hi));
+        }
+        let far = (far * V::splat(SLAB_GROW)).fast_min(V::splat(t_max));
+        (near.le(far), near.to_array())
+    }
+}
+
+/// The packet's rays one per lane, for the slab test of one box against every ray at once:
+/// which rays of the packet a leaf's box admits. Sixteen lanes, as two halves of eight.
+struct RayLanes<V> {
+    org: [f32; 3],
+    /// `1/d` per axis, per ray (lanes past the packet's rays hold 1 and are masked off).
+    inv: [[V; 2]; 3],
+    /// Per axis, whether the rays' component is negative (one sign per packet).
+    negative: [bool; 3],
+    /// Bit r set for the packet's rays.
+    all: u32,
+}
+
+/// Lanes `8h .. 8h + 8` of `x`.
+#[inline(always)]
+fn half(x: &[f32; PACKET], h: usize) -> Row {
+    let mut row = Row([0.0; WIDTH]);
+    row.0.copy_from_slice(&x[WIDTH * h..WIDTH * (h + 1)]);
+    row
+}
+
+/// `x` as two halves of eight lanes.
+#[inline(always)]
+fn halves<V: Lanes8>(x: &[f32; PACKET]) -> [V; 2] {
+    [V::load(&half(x, 0)), V::load(&half(x, 1))]
+}
+
+impl<V: Lanes8> RayLanes<V> {
+    #[inline(always)]
+    fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
+        let mut inv = [[1.0f32; PACKET]; 3];
+        for (r, d) in dirs.iter().enumerate() {
+            for k in 0..3 {
+                inv[k][r] = 1.0 / d[k];
+            }
+        }
+        RayLanes {
+            org: origin.to_array(),
+            inv: [halves(&inv[0]), halves(&inv[1]), halves(&inv[2])],
+            negative: [0, 1, 2].map(|k| dirs[0][k] < 0.0),
+            all: (1u32 << dirs.len()) - 1,
+        }
+    }
+
+    /// The rays that enter the box `lane` of `n` within `[0, limit[r]]`: per ray,
+    /// [`Slab::enter8`]'s test (the same operations), so it is as conservative — no ray is
+    /// denied a box it touches.
+    #[inline(always)]
+    fn enter(&self, n: &Node8, lane: usize, limit: &[f32; PACKET]) -> u32 {
+        let mut mask = 0;
+        for h in 0..2 {
+            let mut near = V::splat(0.0);
+            let mut far = V::splat(f32::INFINITY);
+            for k in 0..3 {
+                let (near_row, far_row) = if self.negative[k] {
+                    (k + 3, k)
+                } else {
+                    (k, k + 3)
+                };
+                let tn = V::splat(n.bounds[near_row].0[lane] - self.org[k]) * self.inv[k][h];
+                let tf = V::splat(n.bounds[far_row].0[lane] - self.org[k]) * self.inv[k][h];
+                near = near.max(tn);
+                far = far.min(tf);
+            }
+            let far = (far * V::splat(SLAB_GROW)).fast_min(V::load(&half(limit, h)));
+            mask |= near.le(far) << (WIDTH * h);
+        }
+        mask & self.all
+    }
+}
+impl Accel {
+    /// [`Accel::intersect`] in lanes `V`.
+    #[inline(always)]
+    pub(super) fn intersect_with<V: Lanes8>(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        match dominant_axis(ray.dir) {
+            0 => self.closest(ray, t_max, Shear8::<V, 0>::new(ray.origin, ray.dir)),
+            1 => self.closest(ray, t_max, Shear8::<V, 1>::new(ray.origin, ray.dir)),
+            _ => self.closest(ray, t_max, Shear8::<V, 2>::new(ray.origin, ray.dir)),
+        }
+    }
+
+    /// [`Accel::occluded`] in lanes `V`.
+    #[inline(always)]
+    pub(super) fn occluded_with<V: Lanes8>(&self, ray: &Ray, t_max: f32, ignore: u32) -> bool {
+        match dominant_axis(ray.dir) {
+            0 => self.any(ray, t_max, ignore, Shear8::<V, 0>::new(ray.origin, ray.dir)),
+            1 => self.any(ray, t_max, ignore, Shear8::<V, 1>::new(ray.origin, ray.dir)),
+            _ => self.any(ray, t_max, ignore, Shear8::<V, 2>::new(ray.origin, ray.dir)),
+        }
+    }
+
+    #[inline(always)]
+    fn closest<V: Lanes8, const K: usize>(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        sheared: Shear8<V, K>,
+    ) -> Option<Hit> {
+        let mut visit = Closest {
+            sheared,
+            best: None,
+        };
+        let mut t_max = t_max;
+        self.traverse::<V, _>(ray, &mut t_max, &mut visit);
+        visit.best
+    }
+
+    /// [`Accel::intersect_packet`] in lanes `V`.
+    #[inline(always)]
+    pub(super) fn intersect_packet_with<V: Lanes8>(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        t_max: f32,
+    ) -> [Option<Hit>; PACKET] {
+        assert!(dirs.len() <= PACKET, "at most {PACKET} rays per packet");
+        let mut out = [None; PACKET];
+        let Some(first) = dirs.first() else {
+            return out;
+        };
+        let axis = dominant_axis(*first);
+        let coherent = dirs.len() > 1
+            && dirs.iter().all(|d| {
+                dominant_axis(*d) == axis
+                    && (0..3).all(|k| d[k] != 0.0 && (d[k] < 0.0) == (first[k] < 0.0))
+            });
+        if !coherent || self.nodes.is_empty() {
+            for (o, d) in out.iter_mut().zip(dirs) {
+                *o = self.intersect_with::<V>(&Ray { origin, dir: *d }, t_max);
+            }
+            return out;
+        }
+        match axis {
+            0 => self.closest_packet::<V, 0>(origin, dirs, t_max),
+            1 => self.closest_packet::<V, 1>(origin, dirs, t_max),
+            _ => self.closest_packet::<V, 2>(origin, dirs, t_max),
+        }
+    }
+
+    #[inline(always)]
+    fn closest_packet<V: Lanes8, const K: usize>(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        t_max: f32,
+    ) -> [Option<Hit>; PACKET] {
+        let n = dirs.len();
+        // lanes past the packet's rays repeat the first (never tested); no `from_fn`: its
+        // closure would be baseline code in the AVX2 copy (see `Leaf`)
+        let mut sheared = [Shear8::<V, K>::new(origin, dirs[0]); PACKET];
+        for r in 1..n {
+            sheared[r] = Shear8::new(origin, dirs[r]);
+        }
+        let mut best: [Option<Hit>; PACKET] = [None; PACKET];
+        let mut limit = [t_max; PACKET];
+        let beam = Beam::<V>::new(origin, dirs);
+        let rays = RayLanes::<V>::new(origin, dirs);
+        // the packet's bound: a box entered beyond every ray's current closest hit is skipped
+        let mut t_bound = t_max;
+        // (child entry, the beam's entry distance, parent node · WIDTH + slot)
+        let mut small = [(0u32, 0f32, 0u32); 128];
+        let mut big = Vec::new();
+        let stack: &mut [(u32, f32, u32)] = if self.stack_size <= small.len() {
+            &mut small
+        } else {
+            big.resize(self.stack_size, (0, 0.0, 0));
+            &mut big
+        };
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (entry, t_enter, parent) = stack[sp];
+            if t_enter > t_bound {
+                continue;
+            }
+            if entry & LEAF != 0 {
+                // only the rays that enter the leaf's own box test its triangles: the beam
+                // enters many leaves that most of its rays pass by
+                let node = &self.nodes[parent as usize / WIDTH];
+                let mut admitted = rays.enter(node, parent as usize % WIDTH, &limit);
+                if admitted == 0 {
+                    continue;
+                }
+                let b = &self.blocks[(entry & !LEAF) as usize];
+                while admitted != 0 {
+                    let r = admitted.trailing_zeros() as usize;
+                    admitted &= admitted - 1;
+                    sheared[r].closest_in(b, &mut limit[r], &mut best[r]);
+                }
+                t_bound = limit[..n].iter().fold(0.0f32, |a, &b| a.max(b));
+                continue;
+            }
+            let node = &self.nodes[entry as usize];
+            let (mut mask, t) = beam.enter8(node, t_bound);
+            let base = sp;
+            while mask != 0 {
+                let i = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let mut j = sp;
+                while j > base && stack[j - 1].1 < t[i] {
+                    stack[j] = stack[j - 1];
+                    j -= 1;
+                }
+                stack[j] = (node.child[i], t[i], entry * WIDTH as u32 + i as u32);
+                sp += 1;
+            }
+        }
+        best
+    }
+
+    #[inline(always)]
+    fn any<V: Lanes8, const K: usize>(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        ignore: u32,
+        sheared: Shear8<V, K>,
+    ) -> bool {
+        let mut limit = t_max;
+        let mut visit = Any {
+            sheared,
+            ignore,
+            hit: false,
+        };
+        self.traverse::<V, _>(ray, &mut limit, &mut visit);
+        visit.hit
+    }
+
+    /// Visits every leaf block whose box the ray enters before `t_max` (nearest box first);
+    /// the visitor may shrink `t_max` and returns `true` to stop.
+    #[inline(always)]
+    fn traverse<V: Lanes8, L: Leaf>(&self, ray: &Ray, t_max: &mut f32, leaf: &mut L) {
+        if self.nodes.is_empty() || !enters(&self.root, ray, *t_max) {
+            return;
+        }
+
+        let slab = Slab::<V>::new(ray);
+        // (child entry, its entry distance); the nearest box is on top
+        let mut small = [(0u32, 0f32); 128];
+        let mut big: Vec<(u32, f32)> = Vec::new();
+        let stack: &mut [(u32, f32)] = if self.stack_size <= small.len() {
+            &mut small
+        } else {
+            big.resize(self.stack_size, (0, 0.0));
+            &mut big
+        };
+        stack[0] = (0, 0.0);
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (entry, t_enter) = stack[sp];
+            // the box was entered beyond a hit found since it was pushed
+            if t_enter > *t_max {
+                continue;
+            }
+            if entry & LEAF != 0 {
+                let index = entry & !LEAF;
+                if leaf.visit(&self.blocks[index as usize], t_max) {
+                    return;
+                }
+                continue;
+            }
+            let node = &self.nodes[entry as usize];
+            let (mut mask, t) = slab.enter8(node, *t_max);
+            let base = sp;
+            while mask != 0 {
+                let i = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                // insertion: this node's children sorted by entry distance, nearest on top
+                // (ties keep slot order, so the visit order is a function of the ray alone)
+                let mut j = sp;
+                while j > base && stack[j - 1].1 < t[i] {
+                    stack[j] = stack[j - 1];
+                    j -= 1;
+                }
+                stack[j] = (node.child[i], t[i]);
+                sp += 1;
+            }
+        }
+    }
+}
+
+/// What a traversal does at a leaf block. A trait rather than a closure: a closure's body is
+/// compiled as a function of its own, which `#[inline(always)]` cannot reach, so it would
+/// miss the AVX2 path of [`crate::simd::fast_path`] (measured: the leaf test then ran as
+/// baseline code).
+trait Leaf {
+    /// Tests `block`, may shrink `t_max`; `true` stops the traversal.
+    fn visit(&mut self, block: &TriBlock, t_max: &mut f32) -> bool;
+}
+
+/// The closest hit so far.
+struct Closest<V, const K: usize> {
+    sheared: Shear8<V, K>,
+    best: Option<Hit>,
+}
+
+impl<V: Lanes8, const K: usize> Leaf for Closest<V, K> {
+    #[inline(always)]
+    fn visit(&mut self, b: &TriBlock, t_max: &mut f32) -> bool {
+        self.sheared.closest_in(b, t_max, &mut self.best);
+        false
+    }
+}
+
+/// Whether any triangle but `ignore` is hit; stops at the first.
+struct Any<V, const K: usize> {
+    sheared: Shear8<V, K>,
+    ignore: u32,
+    hit: bool,
+}
+
+impl<V: Lanes8, const K: usize> Leaf for Any<V, K> {
+    #[inline(always)]
+    fn visit(&mut self, b: &TriBlock, t_max: &mut f32) -> bool {
+        let mut mask = b.valid;
+        for lane in 0..WIDTH {
+            if b.id[lane] == self.ignore {
+                mask &= !(1 << lane);
+            }
+        }
+        self.hit = self.sheared.intersect(b, *t_max, mask).0 != 0;
+        self.hit
+    }
+}
+
+/// Whether the ray enters box `b` within `[0, t_max]` (the scalar slab test, conservative
+/// as [`Slab::enter8`], with the same treatment of zero direction components).
+fn enters(b: &Aabb, ray: &Ray, t_max: f32) -> bool {
+    let (mut near, mut far) = (0.0f32, f32::INFINITY);
+    for k in 0..3 {
+        let inv = 1.0 / ray.dir[k];
+        let t1 = (b.min[k] - ray.origin[k]) * inv;
+        let t2 = (b.max[k] - ray.origin[k]) * inv;
+        if t1.is_nan() || t2.is_nan() {
+            continue; // origin on a bound, zero direction: no constraint from this axis
+        }
+        near = near.max(t1.min(t2));
+        far = far.min(t1.max(t2));
+    }
+    near <= (far * SLAB_GROW).min(t_max)
+}
