@@ -96,3 +96,107 @@ fn every_build_and_path_renders_the_same_bits() {
     }
     assert!(simd == "avx2" || simd == "baseline", "{simd}");
 }
+
+/// A run of the Windows build under Wine in `dir`; a death of the Wine loader by a Linux
+/// signal (Wine's own crash: a crash of refshade's code is a Windows exception code, which
+/// fails here) is retried once, said on stderr.
+fn under_wine(dir: &std::path::Path, runner: &str, exe: &std::ffi::OsStr, args: &[&str]) {
+    for attempt in 0..2 {
+        let o = std::process::Command::new(runner)
+            .current_dir(dir)
+            .arg(exe)
+            .args(args)
+            .env("WINEDEBUG", "-all")
+            .output()
+            .expect("the Wine loader runs");
+        if o.status.success() {
+            return;
+        }
+        #[cfg(unix)]
+        if attempt == 0 && std::os::unix::process::ExitStatusExt::signal(&o.status).is_some() {
+            eprintln!(
+                "{args:?}: the Wine loader died of {:?}; once more",
+                o.status
+            );
+            continue;
+        }
+        panic!(
+            "{args:?} under {runner}: {:?}\n{}",
+            o.status,
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
+
+/// The Windows build (x86_64-pc-windows-gnu, cross-built by `.ci/run` and named in
+/// `$REFSHADE_WINDOWS_BIN`, run by `$REFSHADE_WINDOWS_RUNNER`, Wine) against this build:
+/// - README's default render: the same PNG, byte for byte;
+/// - every scene's f64 reference: the same image bits;
+/// - every scene's f32 reference and Phong raster: within 2⁻²⁰ per channel (8 ulp at 1.0).
+///   Their `powf`/`expf`/`logf` come from mingw-w64's C library, not glibc: neither is
+///   correctly rounded (glibc's within 1 ulp), so the last bit may differ (measured: at most
+///   1.19e-7, on a few pixels per scene); 2⁻²⁰ is 1/4000 of an 8-bit step, invisible in
+///   any PNG.
+#[test]
+fn the_windows_build_renders_the_same_references_under_wine() {
+    let Some(exe) = std::env::var_os("REFSHADE_WINDOWS_BIN") else {
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!("CI=true and REFSHADE_WINDOWS_BIN is not set (.ci/run cross-builds it)");
+        }
+        eprintln!("skipped: set REFSHADE_WINDOWS_BIN to the Windows build (.ci/run does)");
+        return;
+    };
+    let runner = std::env::var("REFSHADE_WINDOWS_RUNNER").unwrap_or_else(|_| "wine64".into());
+    let d = tempfile::tempdir().unwrap();
+    let d = d.path();
+    under_wine(d, &runner, &exe, &["render", "-o", "win.png"]);
+    assert!(refshade(d, &["render", "-o", "linux.png"]).status.success());
+    assert!(
+        std::fs::read(d.join("win.png")).unwrap() == std::fs::read(d.join("linux.png")).unwrap(),
+        "the default render's PNG differs between Windows and Linux"
+    );
+    let ours = std::ffi::OsString::from(env!("CARGO_BIN_EXE_refshade"));
+    let scenes = crate::common::loadable_scene_files();
+    let mut close = 0;
+    for scene in &scenes {
+        // Wine's drive Z: is the Linux root
+        let win_scene = format!("Z:{}", scene.display());
+        let s = scene.display().to_string();
+        let mut args = vec!["render", win_scene.as_str(), "--json", "run.json"];
+        under_wine(d, &runner, &exe, &args);
+        let win = json(&d.join("run.json"))["image_sha256"].clone();
+        args[1] = s.as_str();
+        assert_eq!(
+            win,
+            checksum(d, &ours, &[], &args[..2]),
+            "{s}: the f64 reference differs between Windows and Linux"
+        );
+        for mode in [
+            ["render", "--precision", "f32"],
+            ["raster", "--shading", "phong"],
+        ] {
+            let mut a = vec![mode[0], win_scene.as_str(), mode[1], mode[2]];
+            a.extend(["-o", "w.png", "--exr", "w.exr"]);
+            under_wine(d, &runner, &exe, &a);
+            a[1] = s.as_str();
+            a[5] = "l.png";
+            a[7] = "l.exr";
+            assert!(refshade(d, &a).status.success(), "{a:?}");
+            let o = refshade(d, &["compare", "w.exr", "l.exr", "--json", "c.json"]);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            let max = json(&d.join("c.json"))["comparison"]["pixel"]["max_abs"]
+                .as_f64()
+                .unwrap();
+            assert!(
+                max <= (2.0f64).powi(-20),
+                "{a:?}: Windows and Linux differ by {max:e}"
+            );
+            close += 1;
+        }
+    }
+    eprintln!(
+        "{} scenes: f64 references bit-identical, {close} f32 renders within 2^-20",
+        scenes.len()
+    );
+    assert!(scenes.len() >= 28);
+}
