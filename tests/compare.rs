@@ -379,3 +379,67 @@ fn silhouette_mismatches_are_excluded_and_counted() {
     assert_eq!(bits(&m.geometric.map), bits(&want.geometric.map));
     assert_eq!(bits(&m.perceptual.map), bits(&want.perceptual.map));
 }
+
+/// `compare --diff` writes test − reference exactly (every channel, signed, as float32
+/// subtraction of the images read), with --flip-y applied to the test first; a name that is
+/// not .exr is refused before anything is written.
+#[test]
+fn compare_diff_writes_the_signed_float_difference() {
+    use crate::common::refshade;
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let small = ["--width", "40", "--height", "30"];
+    let mut a = vec!["render", "--exr", "ref.exr", "-o", "ref.png"];
+    a.extend(small);
+    assert!(refshade(p, &a).status.success());
+    let mut a = vec![
+        "raster",
+        "--shading",
+        "gouraud",
+        "--exr",
+        "g.exr",
+        "-o",
+        "g.png",
+    ];
+    a.extend(small);
+    assert!(refshade(p, &a).status.success());
+    let read = |n: &str| {
+        refshade::image::io::read_exr(&p.join(n))
+            .unwrap()
+            .rgb()
+            .unwrap()
+    };
+    let o = refshade(p, &["compare", "g.exr", "ref.exr", "--diff", "d.exr"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (t, r, diff) = (read("g.exr"), read("ref.exr"), read("d.exr"));
+    assert_eq!((diff.width, diff.height), (40, 30));
+    let mut negative = 0;
+    for ((x, a), b) in diff.pixels.iter().zip(&t.pixels).zip(&r.pixels) {
+        for k in 0..3 {
+            assert_eq!(x[k].to_bits(), (a[k] - b[k]).to_bits());
+            negative += (x[k] < 0.0) as usize;
+        }
+    }
+    assert!(
+        negative > 0,
+        "Gouraud is darker somewhere: the sign is kept"
+    );
+    // --flip-y: the test's rows reversed before subtracting
+    let o = refshade(
+        p,
+        &["compare", "g.exr", "ref.exr", "--flip-y", "--diff", "f.exr"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f = read("f.exr");
+    let w = 40usize;
+    for y in 0..30usize {
+        for x in 0..w {
+            let (a, b) = (t.pixels[(29 - y) * w + x], r.pixels[y * w + x]);
+            assert_eq!(f.pixels[y * w + x], [a[0] - b[0], a[1] - b[1], a[2] - b[2]]);
+        }
+    }
+    let o = refshade(p, &["compare", "g.exr", "ref.exr", "--diff", "d.png"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--diff"));
+    assert!(!p.join("d.png").exists());
+}

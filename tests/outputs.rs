@@ -218,3 +218,117 @@ fn a_signal_during_the_write_leaves_no_temporaries() {
         }
     }
 }
+
+/// The colour tags of refshade's PNGs, read by a real viewer: headless Chromium shows a
+/// linear PNG's stored 128 (light 0.5) as sRGB 188 — what 0.5 looks like — because of its
+/// `gAMA` 1.0/`cICP` tag (an untagged copy of the same bytes shows 128: the tag is what does
+/// it), and `--png-encoding srgb`'s stored 188 as 188. The chunks are checked as written,
+/// and the preview's bytes are `round(255·OETF(0.5))` = 188.
+#[test]
+fn png_colour_tags_make_a_browser_show_linear_light_as_light() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let base = [
+        "render",
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--set",
+        "render.background=[0.5,0.5,0.5]",
+    ];
+    for (name, enc) in [("lin.png", "linear"), ("srgb.png", "srgb")] {
+        let mut a = base.to_vec();
+        a.extend(["-o", name, "--png-encoding", enc]);
+        let o = refshade(p, &a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    // the chunks as written, in order (a decoder may drop gAMA when cICP is there: cICP
+    // takes precedence, PNG third edition 11.3.2.6)
+    let chunks = |name: &str| {
+        let b = std::fs::read(p.join(name)).unwrap();
+        let (mut pos, mut out) = (8, Vec::new());
+        while pos + 8 <= b.len() {
+            let n = u32::from_be_bytes(b[pos..pos + 4].try_into().unwrap()) as usize;
+            let kind = String::from_utf8_lossy(&b[pos + 4..pos + 8]).to_string();
+            out.push((kind, b[pos + 8..pos + 8 + n].to_vec()));
+            pos += 12 + n;
+        }
+        out
+    };
+    let find = |c: &[(String, Vec<u8>)], k: &str| {
+        c.iter()
+            .position(|(n, _)| n == k)
+            .map(|i| (i, c[i].1.clone()))
+    };
+    let lin = chunks("lin.png");
+    let idat = find(&lin, "IDAT").unwrap().0;
+    let (g, gama) = find(&lin, "gAMA").expect("gAMA");
+    assert_eq!(gama, 100_000u32.to_be_bytes(), "gAMA 1.0");
+    let (c, cicp) = find(&lin, "cICP").expect("cICP");
+    assert_eq!(
+        cicp,
+        [1, 8, 0, 1],
+        "BT.709 primaries, linear, RGB, full range"
+    );
+    assert!(find(&lin, "cHRM").is_some() && find(&lin, "sRGB").is_none());
+    assert!(g < idat && c < idat, "tags before the image data");
+    let srgb = chunks("srgb.png");
+    assert_eq!(
+        find(&srgb, "sRGB").expect("sRGB").1,
+        [0],
+        "perceptual intent"
+    );
+    assert_eq!(find(&srgb, "cICP").expect("cICP").1, [1, 13, 0, 1]);
+    let corner = |name: &str| {
+        image::open(p.join(name))
+            .unwrap()
+            .to_rgb8()
+            .get_pixel(0, 0)
+            .0
+    };
+    assert_eq!(corner("lin.png"), [128; 3]);
+    assert_eq!(corner("srgb.png"), [188; 3]);
+    // the same bytes without a tag (the image crate writes none)
+    image::open(p.join("lin.png"))
+        .unwrap()
+        .to_rgb8()
+        .save(p.join("untagged.png"))
+        .unwrap();
+    let names = ["lin", "srgb", "untagged"];
+    let imgs: String = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            format!(
+                "<img src='{n}.png' style='position:absolute;left:{}px;top:0'>",
+                i * 64
+            )
+        })
+        .collect();
+    std::fs::write(
+        p.join("page.html"),
+        format!("<html><body style='margin:0;background:#000'>{imgs}</body></html>"),
+    )
+    .unwrap();
+    let shot = p.join("shot.png");
+    let o = crate::common::headless(
+        p,
+        &[
+            format!("--screenshot={}", shot.display()),
+            "--window-size=192,48".into(),
+        ],
+        &p.join("page.html"),
+    );
+    assert!(shot.is_file(), "{}", String::from_utf8_lossy(&o.stderr));
+    let shot = image::open(&shot).unwrap().to_rgb8();
+    let shown: Vec<u8> = (0..3).map(|i| shot.get_pixel(i * 64 + 1, 1).0[0]).collect();
+    // Chromium's colour conversion rounds through its own tables: within one step of 188
+    for (n, v) in names.iter().zip(&shown).take(2) {
+        assert!(
+            v.abs_diff(188) <= 1,
+            "{n}.png shown as {v}, not 188: {shown:?}"
+        );
+    }
+    assert_eq!(shown[2], 128, "the untagged copy: {shown:?}");
+}

@@ -124,11 +124,7 @@ pub(crate) fn compare<'py>(
         };
         let c = refshade::metrics::compare(&t, &r, &inputs)?;
         // the picture `refshade compare --heatmap` writes: the maps side by side
-        let map = heatmap.then(|| {
-            let maps = refshade::report::heatmaps::heatmaps(&c);
-            let pics: Vec<_> = maps.into_iter().map(|m| m.picture).collect();
-            refshade::image::heatmap::side_by_side(&pics)
-        });
+        let map = heatmap.then(|| refshade::report::heatmaps::panels(&c));
         Ok::<_, refshade::metrics::CompareError>((c, map))
     })?
     .map_err(value_error)?;

@@ -39,7 +39,7 @@ pub(crate) fn save_aovs(
 /// Writes a float image as refshade's PNG (8-bit after `tone`, JSON as in a frame) and/or
 /// EXR, atomically (nothing is left half-written).
 #[pyfunction]
-#[pyo3(signature = (image, tone, png=None, exr=None, compression="zip"))]
+#[pyo3(signature = (image, tone, png=None, exr=None, compression="zip", png_encoding="linear"))]
 pub(crate) fn save(
     py: Python<'_>,
     image: PyReadonlyArray3<f32>,
@@ -47,16 +47,18 @@ pub(crate) fn save(
     png: Option<PathBuf>,
     exr: Option<PathBuf>,
     compression: &str,
+    png_encoding: &str,
 ) -> PyResult<()> {
     let im = image_of(&image)?;
     let tone = tone_of(tone)?;
     let compression = compression_of(compression)?;
+    let encoding = png_encoding_of(png_encoding)?;
     py.detach(|| {
         let out = refshade::image::io::OutputSet::new(Vec::new());
         // the CLI's writers, so the same frame gives the same bytes
         let mut pending: Vec<_> = png
             .iter()
-            .map(|p| refshade::image::io::pending_png(p, &im, tone))
+            .map(|p| refshade::image::io::pending_png(p, &im, tone, encoding))
             .collect();
         pending.extend(
             exr.iter()
@@ -65,6 +67,20 @@ pub(crate) fn save(
         out.commit_with(pending)
     })
     .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))
+}
+
+/// `"linear"` or `"srgb"`, the words of the CLI's `--png-encoding`.
+fn png_encoding_of(name: &str) -> PyResult<refshade::image::io::PngEncoding> {
+    use refshade::image::io::PngEncoding;
+    Ok(match name {
+        "linear" => PngEncoding::Linear,
+        "srgb" => PngEncoding::Srgb,
+        _ => {
+            return Err(value_error(format!(
+                "png_encoding {name:?}: expected \"linear\" or \"srgb\""
+            )));
+        }
+    })
 }
 
 /// `"zip"` or `"none"`, the words of the CLI's `--exr-compression`.

@@ -23,7 +23,7 @@ def test_the_tutorials_examples_run(tmp_path):
     out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
                          timeout=600, env=env)
     assert out.returncode == 0, out.stdout + out.stderr
-    for f in ("ref.png", "ref.exr", "ref-raw.exr", "aov/specular.exr", "built.toml",
+    for f in ("ref.png", "ref.exr", "ref-raw.exr", "ref-view.png", "aov/specular.exr", "built.toml",
               "built-meshes/array0.obj", "profile.png", "refs/manifest.json",
               "refs/default/reference.exr", "report/index.html"):
         assert (tmp_path / f).exists(), f

@@ -65,6 +65,18 @@ def test_save_takes_the_clis_exr_compression(scene, tmp_path):
     assert not (tmp_path / "bad.exr").exists()
 
 
+def test_save_takes_the_clis_png_encoding(scene, tmp_path):
+    cli("render", DEFAULT, "-o", tmp_path / "c.png", "--png-encoding", "srgb")
+    frame = refshade.render(scene)
+    frame.save(png=tmp_path / "p.png", png_encoding="srgb")
+    assert same_file(tmp_path / "p.png", tmp_path / "c.png")
+    frame.save(png=tmp_path / "lin.png")
+    assert not same_file(tmp_path / "lin.png", tmp_path / "c.png")
+    with pytest.raises(ValueError, match="png_encoding"):
+        frame.save(png=tmp_path / "bad.png", png_encoding="gamma22")
+    assert not (tmp_path / "bad.png").exists()
+
+
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_raster_gives_the_clis_bits(scene, tmp_path, shading):
     cli("raster", DEFAULT, "--shading", shading, "--json", tmp_path / "r.json")

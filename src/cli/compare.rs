@@ -47,6 +47,11 @@ pub(super) struct CompareArgs {
     /// side as one PNG, each with its colour bar and scale.
     #[arg(long)]
     heatmap: Option<PathBuf>,
+    /// Write test − reference, per pixel and channel, as a linear float RGB EXR (signed:
+    /// negative where the test is darker), of the images as read (after --flip-y, --alpha,
+    /// the encodings), as OpenImageIO's `idiff -o` does.
+    #[arg(long)]
+    diff: Option<PathBuf>,
     /// `METRIC=VALUE`: exit 1 when the metric exceeds the value (repeatable). Metrics: rmse,
     /// mae, max_abs, rel_mse, p95, p99, flip, flip_p99, ssim_loss (1 − MSSIM); with an AOV
     /// folder mach_kink, mach_band; with --ref-aov specular_rmse, missed.
@@ -78,7 +83,7 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     let mut read = inputs(&a.test, &a.reference, &aov_dirs);
     read.extend(a.test_lambert.clone());
     let mut outputs = OutputSet::new(read);
-    for p in a.json.iter().chain(&a.heatmap) {
+    for p in a.json.iter().chain(&a.heatmap).chain(&a.diff) {
         outputs.check(p)?;
     }
     if let Some(p) = &a.json {
@@ -86,6 +91,9 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     }
     if let Some(p) = &a.heatmap {
         io::check_extension("--heatmap", p, io::Written::Png)?;
+    }
+    if let Some(p) = &a.diff {
+        io::check_extension("--diff", p, io::Written::Exr)?;
     }
     let pair = read_pair(
         &a.test,
@@ -123,6 +131,9 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     if let Some(p) = &a.heatmap {
         outputs.add(p, heatmap_png(&c))?;
     }
+    if let Some(p) = &a.diff {
+        outputs.add(p, io::encode_rgb_exr(&difference(&pair)))?;
+    }
     if let Some(p) = &a.json {
         let j = serde_json::json!({
             "refshade_version": env!("CARGO_PKG_VERSION"),
@@ -156,12 +167,25 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     })
 }
 
+/// `test − reference` per pixel and channel (the signed difference `--diff` writes).
+pub(super) fn difference(p: &crate::metrics::pair::Pair) -> crate::image::Image {
+    let (t, r) = (&p.test.image, &p.reference.image);
+    crate::image::Image {
+        width: t.width,
+        height: t.height,
+        pixels: t
+            .pixels
+            .iter()
+            .zip(&r.pixels)
+            .map(|(a, b)| [a[0] - b[0], a[1] - b[1], a[2] - b[2]])
+            .collect(),
+    }
+}
+
 /// The heatmaps of a comparison side by side, as PNG bytes.
 pub(super) fn heatmap_png(c: &Comparison) -> Vec<u8> {
-    let maps = crate::report::heatmaps::heatmaps(c);
-    let pics: Vec<_> = maps.into_iter().map(|m| m.picture).collect();
-    let all = crate::image::heatmap::side_by_side(&pics);
-    io::encode_png(all.width, all.height, &all.pixels)
+    let all = crate::report::heatmaps::panels(c);
+    io::encode_png(all.width, all.height, &all.pixels, io::PngEncoding::Srgb)
 }
 
 fn print_comparison(test: &Path, reference: &Path, c: &Comparison) {

@@ -33,6 +33,11 @@ pub(super) struct FrameArgs {
     /// refshade.png for the built-in scene).
     #[arg(short, long)]
     pub(super) output: Option<PathBuf>,
+    /// The PNG's values: linear (`255·clamp(I)`, tagged gAMA 1.0 and cICP linear; what
+    /// `compare` reads by default) or srgb (`255·OETF(clamp(I))`, tagged sRGB: a
+    /// display-referred preview, to look at rather than to measure).
+    #[arg(long, value_enum, default_value = "linear")]
+    pub(super) png_encoding: io::PngEncoding,
     /// Linear float RGB EXR, before tone mapping.
     #[arg(long)]
     pub(super) exr: Option<PathBuf>,
@@ -333,7 +338,12 @@ pub(super) fn run_frame(
     let t_write = Instant::now();
     let mut pending = Vec::new();
     if let Some(p) = &png {
-        pending.push(io::pending_png(p, &out.image, scene.render.tone));
+        pending.push(io::pending_png(
+            p,
+            &out.image,
+            scene.render.tone,
+            a.png_encoding,
+        ));
     }
     if let Some(p) = &a.exr {
         pending.push(io::pending_rgb_exr(p, &out.image, a.exr_compression));

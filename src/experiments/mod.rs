@@ -197,7 +197,12 @@ pub fn files(outcomes: &[Outcome], ctx: &Ctx) -> Vec<(String, Vec<u8>)> {
             let name = format!("images/{}-{k}.png", o.name);
             out.push((
                 name.clone(),
-                crate::image::io::encode_png(f.picture.width, f.picture.height, &f.picture.pixels),
+                crate::image::io::encode_png(
+                    f.picture.width,
+                    f.picture.height,
+                    &f.picture.pixels,
+                    crate::image::io::PngEncoding::Linear,
+                ),
             ));
             pics.push((name, f.caption.clone()));
         }

@@ -33,7 +33,12 @@ pub fn render_one(dir: &Path, name: &str, path: &Path) -> Result<Entry, GoldenEr
         ),
         (
             format!("{name}/reference.png"),
-            io::encode_png(w, h, &out.image.to_8bit(scene.render.tone)),
+            io::encode_png(
+                w,
+                h,
+                &out.image.to_8bit(scene.render.tone),
+                io::PngEncoding::Linear,
+            ),
         ),
     ];
     let aovs = out.aovs.as_ref().expect("AOVs were asked for");

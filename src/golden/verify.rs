@@ -427,7 +427,8 @@ fn thumbnail(width: u32, height: u32, rgb: Vec<u8>) -> Vec<u8> {
         im
     };
     let px: Vec<[u8; 3]> = im.pixels().map(|p| p.0).collect();
-    io::encode_png(im.width(), im.height(), &px)
+    // the test and reference shown through sRGB's OETF, the FLIP map in its colour map
+    io::encode_png(im.width(), im.height(), &px, io::PngEncoding::Srgb)
 }
 
 /// Writes [`Job::outputs`]' files below `out` all or none (the folders it made, `out` and

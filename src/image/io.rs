@@ -36,32 +36,92 @@ pub(crate) fn ferr(path: &Path, message: impl std::fmt::Display) -> FileError {
     }
 }
 
-/// Encodes an 8-bit RGB PNG.
-pub fn encode_png(width: u32, height: u32, pixels: &[[u8; 3]]) -> Vec<u8> {
-    use image::ImageEncoder;
+/// What an 8-bit PNG's values are, and the colour tag written with them, so that viewers
+/// show them as they are meant (tested with Chromium, which honours either tag: a linear 128
+/// is displayed as sRGB 188).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum PngEncoding {
+    /// `round(255 · clamp(I, 0, 1))`: linear light, the inverse of `compare`'s default
+    /// reading. Tagged `gAMA` 1.0 with `cHRM` of the BT.709/sRGB primaries and `cICP`
+    /// (1, 8, 0, 1): BT.709 primaries, linear transfer, RGB, full range.
+    #[default]
+    Linear,
+    /// `round(255 · OETF(clamp(I, 0, 1)))` with sRGB's OETF: a display-referred preview.
+    /// Tagged `sRGB` (perceptual), with its `gAMA`/`cHRM` fallback, and `cICP` (1, 13, 0, 1).
+    Srgb,
+}
+
+impl PngEncoding {
+    /// The `cICP` chunk's four bytes: primaries (1: BT.709), transfer (8: linear,
+    /// 13: sRGB), matrix (0: RGB), full range (1).
+    fn cicp(self) -> [u8; 4] {
+        match self {
+            PngEncoding::Linear => [1, 8, 0, 1],
+            PngEncoding::Srgb => [1, 13, 0, 1],
+        }
+    }
+}
+
+/// The header of an 8-bit RGB PNG in `encoding`, tagged; the pixels follow.
+fn png_writer<W: Write>(
+    out: W,
+    width: u32,
+    height: u32,
+    encoding: PngEncoding,
+) -> Result<png::Writer<W>, png::EncodingError> {
+    let mut enc = png::Encoder::new(out, width, height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
+    enc.set_filter(png::Filter::Adaptive);
+    match encoding {
+        PngEncoding::Linear => {
+            enc.set_source_gamma(png::ScaledFloat::from_scaled(100_000));
+            enc.set_source_chromaticities(png::SourceChromaticities::new(
+                (0.3127, 0.3290),
+                (0.64, 0.33),
+                (0.30, 0.60),
+                (0.15, 0.06),
+            ));
+        }
+        PngEncoding::Srgb => enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual),
+    }
+    let mut writer = enc.write_header()?;
+    writer.write_chunk(png::chunk::cICP, &encoding.cicp())?;
+    Ok(writer)
+}
+
+/// Encodes an 8-bit RGB PNG whose values are `encoding`'s (see [`PngEncoding`]): the
+/// colour maps and plots, drawn in sRGB values, are [`PngEncoding::Srgb`].
+pub fn encode_png(width: u32, height: u32, pixels: &[[u8; 3]], encoding: PngEncoding) -> Vec<u8> {
     let mut out = Vec::new();
     let raw: Vec<u8> = pixels.iter().flatten().copied().collect();
-    image::codecs::png::PngEncoder::new(&mut out)
-        .write_image(&raw, width, height, image::ExtendedColorType::Rgb8)
+    let mut writer = png_writer(&mut out, width, height, encoding)
+        .expect("a PNG header into memory cannot fail");
+    writer
+        .write_image_data(&raw)
         .expect("encoding a PNG into memory cannot fail for a consistent buffer");
+    writer.finish().expect("a PNG into memory cannot fail");
     out
 }
 
 /// Rows of an image converted to bytes at a time by [`write_png`].
 const PNG_ROWS_PER_BAND: usize = 64;
 
-/// Writes `im` as an 8-bit RGB PNG after [`Image::to_8bit`]'s tone map, to `out` as it is
-/// encoded, the same compression and filter as [`encode_png`]. Rows are converted a band
-/// at a time into one small buffer: the whole 8-bit image (38 MB at 4096×3072, twice over
-/// with the encoder's flat copy) is never held, whose fresh pages cost more than encoding.
-pub fn write_png(out: impl Write, im: &Image, tone: super::Tone) -> std::io::Result<()> {
+/// Writes `im` as an 8-bit RGB PNG after [`Image::to_8bit`]'s tone map, its values in
+/// `encoding` and tagged so, to `out` as it is encoded, the same compression and filter as
+/// [`encode_png`]. Rows are converted a band at a time into one small buffer: the whole
+/// 8-bit image (38 MB at 4096×3072, twice over with the encoder's flat copy) is never held,
+/// whose fresh pages cost more than encoding.
+pub fn write_png(
+    out: impl Write,
+    im: &Image,
+    tone: super::Tone,
+    encoding: PngEncoding,
+) -> std::io::Result<()> {
     let scale = im.tone_scale(tone);
-    let mut enc = png::Encoder::new(out, im.width, im.height);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    enc.set_compression(png::Compression::Fast);
-    enc.set_filter(png::Filter::Adaptive);
-    let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+    let mut writer =
+        png_writer(out, im.width, im.height, encoding).map_err(std::io::Error::other)?;
     let mut stream = writer
         .stream_writer_with_size(1 << 16)
         .map_err(std::io::Error::other)?;
@@ -69,7 +129,12 @@ pub fn write_png(out: impl Write, im: &Image, tone: super::Tone) -> std::io::Res
     let mut bytes = Vec::with_capacity(PNG_ROWS_PER_BAND * row * 3);
     for band in im.pixels.chunks(PNG_ROWS_PER_BAND * row.max(1)) {
         bytes.clear();
-        bytes.extend(band.iter().flatten().map(|&v| super::to_byte(v * scale)));
+        match encoding {
+            PngEncoding::Linear => {
+                bytes.extend(band.iter().flatten().map(|&v| super::to_byte(v * scale)))
+            }
+            PngEncoding::Srgb => crate::metrics::flip::srgb8_into(band, scale, &mut bytes),
+        }
         stream.write_all(&bytes)?;
     }
     stream.finish().map_err(std::io::Error::other)
@@ -77,8 +142,13 @@ pub fn write_png(out: impl Write, im: &Image, tone: super::Tone) -> std::io::Res
 
 /// The 8-bit PNG of `im` (see [`write_png`]) at `path`, encoded as it is written when the
 /// [`OutputSet`] is committed.
-pub fn pending_png<'a>(path: &Path, im: &'a Image, tone: super::Tone) -> Pending<'a> {
-    Pending::streamed(path, move |out| write_png(out, im, tone))
+pub fn pending_png<'a>(
+    path: &Path,
+    im: &'a Image,
+    tone: super::Tone,
+    encoding: PngEncoding,
+) -> Pending<'a> {
+    Pending::streamed(path, move |out| write_png(out, im, tone, encoding))
 }
 
 pub use super::openexr::{Channel, ExrCompression, Samples};
@@ -802,16 +872,33 @@ mod tests {
             Tone::Exposure { exposure: 0.6 },
         ] {
             let mut bytes = Vec::new();
-            write_png(&mut bytes, &im, tone).expect("in memory");
+            write_png(&mut bytes, &im, tone, PngEncoding::Linear).expect("in memory");
             let decoded = image::load_from_memory(&bytes).expect("a PNG").to_rgb8();
             assert_eq!((decoded.width(), decoded.height()), (w, h));
             let want: Vec<u8> = im.to_8bit(tone).into_iter().flatten().collect();
             assert_eq!(decoded.as_raw(), &want, "{tone:?}");
             // the same pixels as the whole-image encoder
-            let whole = image::load_from_memory(&encode_png(w, h, &im.to_8bit(tone)))
-                .expect("a PNG")
-                .to_rgb8();
+            let whole =
+                image::load_from_memory(&encode_png(w, h, &im.to_8bit(tone), PngEncoding::Linear))
+                    .expect("a PNG")
+                    .to_rgb8();
             assert_eq!(decoded, whole);
+            // the sRGB preview: every byte `round(255·OETF(clamp(s·I)))`, computed here
+            // directly from the formula (the writer goes through thresholds)
+            let mut bytes = Vec::new();
+            write_png(&mut bytes, &im, tone, PngEncoding::Srgb).expect("in memory");
+            let decoded = image::load_from_memory(&bytes).expect("a PNG").to_rgb8();
+            let s = im.tone_scale(tone);
+            let want: Vec<u8> = im
+                .pixels
+                .iter()
+                .flatten()
+                .map(|&v| {
+                    let c = if v * s > 0.0 { (v * s).min(1.0) } else { 0.0 };
+                    (crate::metrics::flip::srgb_encode(c) * 255.0).round() as u8
+                })
+                .collect();
+            assert_eq!(decoded.as_raw(), &want, "sRGB, {tone:?}");
         }
     }
 }

@@ -42,34 +42,44 @@ pub fn srgb_encode(v: f32) -> f32 {
 /// formula's own, without a power per channel (a test sweeps the f32 values).
 pub fn to_srgb8(im: &Image, scale: f32) -> Vec<u8> {
     use rayon::prelude::*;
-    let t = thresholds();
-    // a coarse table gives the byte at the start of each 1/4096 of [0, 1]; the few
-    // thresholds inside a bucket (at most 2: the curve's steepest step is 3e-4 wide) are
-    // stepped over
-    const BUCKETS: usize = 4096;
-    static START: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
-    let start = START.get_or_init(|| {
-        (0..=BUCKETS)
-            .map(|j| t.partition_point(|&x| x <= j as f32 / BUCKETS as f32) as u8)
-            .collect()
-    });
     let mut out = vec![0u8; im.pixels.len() * 3];
     out.par_chunks_mut(3 * 4096)
         .zip(im.pixels.par_chunks(4096))
         .for_each(|(o, px)| {
             for (o, p) in o.chunks_mut(3).zip(px) {
                 for k in 0..3 {
-                    let v = p[k] * scale;
-                    let c = if v > 0.0 { v.min(1.0) } else { 0.0 };
-                    let mut b = start[(c * BUCKETS as f32) as usize] as usize;
-                    while b < 255 && t[b] <= c {
-                        b += 1;
-                    }
-                    o[k] = b as u8;
+                    o[k] = srgb8(p[k] * scale);
                 }
             }
         });
     out
+}
+
+/// [`to_srgb8`] of `pixels`, appended to `out` (one band of a PNG being written).
+pub fn srgb8_into(pixels: &[[f32; 3]], scale: f32, out: &mut Vec<u8>) {
+    out.extend(pixels.iter().flatten().map(|&v| srgb8(v * scale)));
+}
+
+/// `round(255 · OETF(clamp(v, 0, 1)))`, by the thresholds.
+#[inline]
+fn srgb8(v: f32) -> u8 {
+    // a coarse table gives the byte at the start of each 1/4096 of [0, 1]; the few
+    // thresholds inside a bucket (at most 2: the curve's steepest step is 3e-4 wide) are
+    // stepped over
+    const BUCKETS: usize = 4096;
+    static START: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    let t = thresholds();
+    let start = START.get_or_init(|| {
+        (0..=BUCKETS)
+            .map(|j| t.partition_point(|&x| x <= j as f32 / BUCKETS as f32) as u8)
+            .collect()
+    });
+    let c = if v > 0.0 { v.min(1.0) } else { 0.0 };
+    let mut b = start[(c * BUCKETS as f32) as usize] as usize;
+    while b < 255 && t[b] <= c {
+        b += 1;
+    }
+    b as u8
 }
 
 /// `round(255 · OETF(c))` for `c ∈ [0, 1]`, directly.

@@ -42,7 +42,12 @@ pub fn png<E>(
         let root = Canvas::new(width, height, &mut rgb).into_drawing_area();
         f(&root)?;
     }
-    Ok(crate::image::io::encode_png(width, height, &rgb))
+    Ok(crate::image::io::encode_png(
+        width,
+        height,
+        &rgb,
+        crate::image::io::PngEncoding::Srgb,
+    ))
 }
 
 /// The embedded face.

@@ -35,6 +35,51 @@ pub struct Map {
     pub picture: Picture,
 }
 
+/// Height of the title line over a panel of [`titled`].
+const TITLE_H: u32 = 20;
+
+impl Map {
+    /// The panel's title, as a person reads it.
+    pub fn title(&self) -> &'static str {
+        match self.name {
+            "signed" => "signed: Y test - Y ref",
+            "absolute" => "absolute: max |test - ref|",
+            "flip" => "FLIP",
+            "mach_kink" => "Mach kink excess",
+            "mach_band" => "Mach band response",
+            other => other,
+        }
+    }
+}
+
+/// The map's picture under a line with its [`Map::title`] (Hack, 14 px, through
+/// [`crate::report::canvas`]): what `compare --heatmap` puts side by side, so each panel
+/// says what it is.
+pub fn titled(m: &Map) -> Picture {
+    use plotters::prelude::*;
+    let w = m.picture.width;
+    let mut strip = vec![[255u8; 3]; (w * TITLE_H) as usize];
+    {
+        let root = crate::report::canvas::Canvas::new(w, TITLE_H, &mut strip).into_drawing_area();
+        let style = TextStyle::from(("sans-serif", 14).into_font()).color(&BLACK);
+        root.draw_text(m.title(), &style, (2, 3))
+            .expect("drawing on a pixel buffer cannot fail");
+    }
+    strip.extend_from_slice(&m.picture.pixels);
+    Picture {
+        width: w,
+        height: TITLE_H + m.picture.height,
+        pixels: strip,
+    }
+}
+
+/// The picture `compare --heatmap` writes (and Python's `refshade.heatmap` returns): every
+/// map of [`heatmaps`], [`titled`], side by side.
+pub fn panels(c: &Comparison) -> Picture {
+    let pics: Vec<Picture> = heatmaps(c).iter().map(titled).collect();
+    crate::image::heatmap::side_by_side(&pics)
+}
+
 /// The heatmaps of `c`: signed luminance difference (red = test too bright, blue = too
 /// dark), absolute error (max over channels), FLIP (0..1), and with AOVs the Mach kink excess
 /// and band response (black = not near an interior edge). Scales run to the 99th percentile
@@ -95,4 +140,38 @@ pub fn heatmaps(c: &Comparison) -> Vec<Map> {
         });
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A titled panel is the map's picture, unchanged, under a 20-px line whose dark pixels
+    /// (the antialiased text) lie at its left, about as wide as the title's 0.6-em advances.
+    #[test]
+    fn a_titled_panel_keeps_the_map_under_its_title() {
+        let values: Vec<f32> = (0..60 * 40).map(|i| (i % 60) as f32 / 60.0).collect();
+        let m = Map {
+            name: "flip",
+            caption: "",
+            picture: heatmap(&values, 60, 40, Scale::Flip { max: 1.0 }),
+        };
+        let t = titled(&m);
+        assert_eq!(
+            (t.width, t.height),
+            (m.picture.width, m.picture.height + TITLE_H)
+        );
+        assert_eq!(
+            &t.pixels[(t.width * TITLE_H) as usize..],
+            &m.picture.pixels[..]
+        );
+        let dark: Vec<u32> = (0..t.width * TITLE_H)
+            .filter(|&i| t.pixels[i as usize][0] < 128)
+            .map(|i| i % t.width)
+            .collect();
+        assert!(!dark.is_empty(), "the title is drawn");
+        let right = *dark.iter().max().unwrap();
+        // "FLIP": 4 advances of 0.6 × 14 px ≈ 34 px from x = 2
+        assert!((20..=45).contains(&right), "text ends at x = {right}");
+    }
 }

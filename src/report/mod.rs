@@ -323,7 +323,12 @@ pub fn files(r: &Report) -> Vec<(String, Vec<u8>)> {
     for e in &r.entries {
         out.push((
             format!("images/{}.png", e.label),
-            crate::image::io::encode_png(w, h, &e.image.to_8bit(tone)),
+            crate::image::io::encode_png(
+                w,
+                h,
+                &e.image.to_8bit(tone),
+                crate::image::io::PngEncoding::Linear,
+            ),
         ));
         if let Some(c) = &e.comparison {
             let list = heatmaps::heatmaps(c);
@@ -334,6 +339,7 @@ pub fn files(r: &Report) -> Vec<(String, Vec<u8>)> {
                         m.picture.width,
                         m.picture.height,
                         &m.picture.pixels,
+                        crate::image::io::PngEncoding::Srgb,
                     ),
                 ));
             }

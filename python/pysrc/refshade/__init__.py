@@ -110,14 +110,17 @@ class Frame:
         return self.summary["warnings"]
 
     def save(self, png: Union[str, Path, None] = None, exr: Union[str, Path, None] = None,
-             aov_dir: Union[str, Path, None] = None, compression: str = "zip") -> None:
+             aov_dir: Union[str, Path, None] = None, compression: str = "zip",
+             png_encoding: str = "linear") -> None:
         """Writes the files `refshade render` writes: `png` (8-bit after the scene's tone
         mapping), `exr` (linear float RGB), `aov_dir` (the AOV EXRs), each atomically.
-        `compression` is the EXRs' (`--exr-compression`): "zip" or "none"."""
+        `compression` is the EXRs' (`--exr-compression`): "zip" or "none"; `png_encoding`
+        the PNG's values (`--png-encoding`): "linear" or "srgb" (a display preview)."""
         im = np.ascontiguousarray(self.image, dtype=np.float32)
         if png is not None or exr is not None:
             _refshade.save(im, self._tone, png=None if png is None else str(png),
-                           exr=None if exr is None else str(exr), compression=compression)
+                           exr=None if exr is None else str(exr), compression=compression,
+                           png_encoding=png_encoding)
         if aov_dir is not None:
             if self.aov is None:
                 raise ValueError("this frame has no AOVs (rendered with aov=False)")

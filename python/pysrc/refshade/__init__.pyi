@@ -72,9 +72,11 @@ class Frame:
     def warnings(self) -> List[str]:
         """The scene's warnings."""
     def save(self, png: Union[str, Path, None] = None, exr: Union[str, Path, None] = None,
-             aov_dir: Union[str, Path, None] = None, compression: str = "zip") -> None:
+             aov_dir: Union[str, Path, None] = None, compression: str = "zip",
+             png_encoding: str = "linear") -> None:
         """The files `refshade render` writes: PNG (after the scene's tone mapping), EXR,
-        the AOV folder; each atomically. `compression` is the EXRs' ("zip" or "none")."""
+        the AOV folder; each atomically. `compression` is the EXRs' ("zip" or "none"),
+        `png_encoding` the PNG's values ("linear" or "srgb")."""
 
 def render(scene: Scene, width: Optional[int] = None, height: Optional[int] = None,
            spp: Optional[int] = None, precision: str = "f64", truth: str = "mesh",
