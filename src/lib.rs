@@ -18,7 +18,8 @@
 //! [`shading`] (the equation), [`raycast`] (the reference), [`raster`] (the interpolated
 //! models), [`gpu`] (the same models through a real GPU pipeline, wgpu), [`image`] (buffers
 //! and files),
-//! [`summary`] (the JSON record of a run), [`cli`] (the command line).
+//! [`summary`] (the JSON record of a run), [`viewer`] (the offline HTML viewer of a
+//! comparison), [`cli`] (the command line).
 
 #![warn(missing_docs)]
 
@@ -41,3 +42,4 @@ pub mod shading;
 pub mod simd;
 pub mod summary;
 pub mod sweep;
+pub mod viewer;

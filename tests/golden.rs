@@ -447,7 +447,7 @@ fn verify_writes_junit_json_and_a_page_failures_first() {
     assert!(x.contains("type=\"missing\""));
     // the page: failures first, thumbnails that load in a browser
     let html = std::fs::read_to_string(d.join("out/index.html")).unwrap();
-    let at = |n: &str| html.find(&format!("<tr id=\"{n}\">")).unwrap();
+    let at = |n: &str| html.find(&format!("<tr id=\"{n}\" ")).unwrap();
     assert!(
         at("c") < at("b") && at("b") < at("a"),
         "missing, failed, then passed"

@@ -56,3 +56,6 @@ mod slurm;
 mod sweep;
 /// `--truth analytic`: the true surfaces.
 mod truth;
+/// The offline viewer in headless Chromium, driven through the DevTools protocol.
+#[cfg(unix)]
+mod viewer;

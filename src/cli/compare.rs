@@ -52,6 +52,12 @@ pub(super) struct CompareArgs {
     /// the encodings), as OpenImageIO's `idiff -o` does.
     #[arg(long)]
     diff: Option<PathBuf>,
+    /// Write the offline viewer of this comparison: one self-contained HTML file (no
+    /// server, works from file://) with the test, the reference and every map at full
+    /// resolution, A/B flip, zoom with the pixels' float values, exposure, the largest
+    /// errors and the figures against the --fail-above limits (docs/outside-renderers.md).
+    #[arg(long)]
+    html: Option<PathBuf>,
     /// `METRIC=VALUE`: exit 1 when the metric exceeds the value (repeatable). Metrics: rmse,
     /// mae, max_abs, rel_mse, p95, p99, flip, flip_p99, ssim_loss (1 − MSSIM); with an AOV
     /// folder mach_kink, mach_band; with --ref-aov specular_rmse, missed.
@@ -83,7 +89,13 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     let mut read = inputs(&a.test, &a.reference, &aov_dirs);
     read.extend(a.test_lambert.clone());
     let mut outputs = OutputSet::new(read);
-    for p in a.json.iter().chain(&a.heatmap).chain(&a.diff) {
+    for p in a
+        .json
+        .iter()
+        .chain(&a.heatmap)
+        .chain(&a.diff)
+        .chain(&a.html)
+    {
         outputs.check(p)?;
     }
     if let Some(p) = &a.json {
@@ -94,6 +106,9 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     }
     if let Some(p) = &a.diff {
         io::check_extension("--diff", p, io::Written::Exr)?;
+    }
+    if let Some(p) = &a.html {
+        io::check_extension("--html", p, io::Written::Html)?;
     }
     let pair = read_pair(
         &a.test,
@@ -134,6 +149,10 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     if let Some(p) = &a.diff {
         outputs.add(p, io::encode_rgb_exr(&difference(&pair)))?;
     }
+    if let Some(p) = &a.html {
+        let case = viewer_case(a, &pair, &c, &limits, &failed);
+        outputs.add(p, crate::viewer::page::case_page(&case).into_bytes())?;
+    }
     if let Some(p) = &a.json {
         let j = serde_json::json!({
             "refshade_version": env!("CARGO_PKG_VERSION"),
@@ -165,6 +184,95 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The viewer's case of a comparison: every named figure (the --fail-above limits beside
+/// theirs), PSNR, the warnings and failures, the command as it was run, the maps and the
+/// mask of the pixels beyond the test's storage precision.
+fn viewer_case(
+    a: &CompareArgs,
+    pair: &crate::metrics::pair::Pair,
+    c: &Comparison,
+    limits: &[crate::metrics::named::Limit],
+    failed: &[String],
+) -> crate::viewer::Case {
+    use crate::viewer::{Bound, Case, Command, Figure, Images, Level, Nav, mask_layer};
+    let mut figures: Vec<Figure> = Vec::new();
+    for (name, _, _) in crate::metrics::named::METRICS {
+        let Some(v) = crate::metrics::named::value(c, name) else {
+            continue;
+        };
+        let needs = crate::metrics::named::needs(name).expect("a named figure");
+        let have = match needs {
+            crate::metrics::named::Needs::Images => true,
+            crate::metrics::named::Needs::AnyAov => c.mach.is_some(),
+            crate::metrics::named::Needs::RefAov => c.specular.is_some(),
+        };
+        if !have {
+            continue;
+        }
+        figures.push(match limits.iter().find(|l| l.metric == name) {
+            Some(l) => Figure::limited(name, v, l.value, Bound::AtMost, Level::Fail),
+            None => Figure::plain(name, v),
+        });
+    }
+    figures.push(Figure::plain("psnr_db", c.pixel.psnr_db));
+    let mut notes: Vec<String> = failed.iter().map(|f| format!("fail: {f}")).collect();
+    notes.extend(pair.warnings.iter().map(|w| format!("warning: {w}")));
+    // the command as run, the program as `refshade` (the page may be read on another machine)
+    let argv: Vec<String> = std::iter::once("refshade".to_string())
+        .chain(
+            std::env::args()
+                .skip(1)
+                .map(|w| crate::golden::shell_word(&w)),
+        )
+        .collect();
+    let storage = crate::golden::gate::Storage::of(&pair.test.info);
+    let mask =
+        crate::golden::gate::default_gate_mask(&pair.test.image, &pair.reference.image, storage);
+    let gate = mask_layer(
+        "storage",
+        "beyond storage precision",
+        &format!(
+            "pixels where a channel differs from the reference by more than {} storage holds (verify's default gate)",
+            storage.describe()
+        ),
+        &mask,
+        [255, 80, 60],
+    );
+    let name = a.test.file_name().map_or_else(
+        || a.test.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    Case {
+        status: Some(if failed.is_empty() {
+            crate::golden::Status::Pass
+        } else {
+            crate::golden::Status::Fail
+        }),
+        title: format!("refshade compare {name}"),
+        about: format!(
+            "{} against {}, {}×{}",
+            a.test.display(),
+            a.reference.display(),
+            c.size[0],
+            c.size[1]
+        ),
+        name,
+        figures,
+        notes,
+        commands: vec![Command {
+            label: "reproduce".into(),
+            text: argv.join(" "),
+        }],
+        images: Some(Images::new(
+            &pair.test.image,
+            &pair.reference.image,
+            c,
+            vec![gate],
+        )),
+        nav: Nav::default(),
+    }
 }
 
 /// `test − reference` per pixel and channel (the signed difference `--diff` writes).

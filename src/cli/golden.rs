@@ -151,7 +151,8 @@ pub(super) struct VerifyArgs {
     renders: PathBuf,
     /// The reference folder (`refshade references -o`): merged and finished.
     references: PathBuf,
-    /// Write junit.xml, verify.json and index.html (with thumbnails) here.
+    /// Write junit.xml, verify.json, index.html (with thumbnails) and each scene's viewer
+    /// page (cases/NAME.html) here.
     #[arg(short, long)]
     output: Option<PathBuf>,
     /// Where a scene's render is below the renders folder: {name} (the scene's name,
@@ -181,9 +182,15 @@ pub(super) struct VerifyArgs {
     /// it, per scene): what the next run is held to.
     #[arg(long, value_name = "FILE")]
     write_tolerances: Option<PathBuf>,
-    /// The share a limit written by --write-tolerances lies above the figure.
-    #[arg(long, default_value_t = 0.1, requires = "write_tolerances")]
+    /// The share a limit written by --write-tolerances or --accept lies above the figure.
+    #[arg(long, default_value_t = 0.1)]
     margin: f64,
+    /// Accept scene NAME as this run measures it (repeatable): its table `[scenes.NAME]` in
+    /// the --tolerances file (made if missing; the rest kept, comments too) becomes limits
+    /// --margin above its figures, and the run judges again with them. What a case's viewer
+    /// page offers to copy.
+    #[arg(long, value_name = "NAME", requires = "tolerances")]
+    accept: Vec<String>,
     /// The renderer's own earlier renders (found by the same pattern): a render that changed
     /// beyond its storage precision fails, with the command that accepts it.
     #[arg(long, value_name = "DIR")]
@@ -220,26 +227,67 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
         thumbnails: a.output.is_some(),
         skip: a.output.clone(),
     };
-    let job = golden::verify::Job::new(options)?;
+    // --accept on a tolerance file not there yet: this run judges without one, and makes it
+    let mut first = options.clone();
+    if !a.accept.is_empty() && a.tolerances.as_ref().is_some_and(|t| !t.exists()) {
+        first.tolerances = None;
+    }
+    let mut job = golden::verify::Job::new(first)?;
     if let Some(p) = &a.write_tolerances {
         OutputSet::default().check(p)?;
     }
     if let Some(out) = &a.output {
         super::check_folder("--output", out)?;
     }
+    for n in &a.accept {
+        if !job.suite.scenes.contains_key(n) {
+            bail!(
+                "--accept {n}: the reference folder {} has no scene {n}",
+                a.references.display()
+            );
+        }
+    }
     let (pool, _) = super::worker_pool(a.threads)?;
     let progress = crate::progress::Progress::new(job.suite.scenes.len() as u64, "verify", true);
-    let results = pool.install(|| job.run(|| progress.inc(1)));
+    let mut results = pool.install(|| job.run(|| progress.inc(1)));
     progress.finish();
+    if let Some(t) = a.tolerances.as_ref().filter(|_| !a.accept.is_empty()) {
+        accept(t, &a.accept, &results, a.margin)?;
+        // judged again, every scene, with the file as it now is
+        job = golden::verify::Job::new(options)?;
+        results = pool.install(|| job.run(|| {}));
+    }
     for r in &results {
         for w in &r.warnings {
             eprintln!("warning: {}: {w}", r.verdict.name);
         }
     }
     let verdicts: Vec<Verdict> = results.iter().map(|r| r.verdict.clone()).collect();
-    print_verdicts(&verdicts, &job.unmatched_lines());
+    // a failed scene's next step: the one comparison, with its maps and viewer page
+    let next: std::collections::BTreeMap<String, String> = verdicts
+        .iter()
+        .filter(|v| v.status == Status::Fail)
+        .filter_map(|v| {
+            let file = v.render.as_ref()?;
+            Some((v.name.clone(), job.reproduce_command(&v.name, file, v)))
+        })
+        .collect();
+    print_verdicts(&verdicts, &job.unmatched_lines(), &next);
     if let Some(out) = &a.output {
         write_verify_outputs(out, &job.outputs(&results))?;
+        let failed: Vec<&Verdict> = verdicts.iter().filter(|v| !v.status.passed()).collect();
+        eprintln!(
+            "wrote {} ({} viewer pages){}",
+            out.join("cases").display(),
+            results.len(),
+            match failed.first() {
+                Some(v) => format!(
+                    "; the first failure: {}",
+                    out.join(golden::view::case_file(&v.name)).display()
+                ),
+                None => String::new(),
+            }
+        );
     }
     if let Some(p) = &a.write_tolerances {
         let source = format!("{} against {}", a.renders.display(), a.references.display());
@@ -263,7 +311,50 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
     })
 }
 
-fn print_verdicts(verdicts: &[Verdict], extra: &[String]) {
+/// Writes the tolerance file `t` with every scene of `names` accepted as `results` measured
+/// it ([`golden::tolerances::accept`]), atomically, and says so.
+fn accept(
+    t: &Path,
+    names: &[String],
+    results: &[golden::verify::SceneResult],
+    margin: f64,
+) -> Result<()> {
+    let label = t.display().to_string();
+    let new = !t.exists();
+    let mut text = if new {
+        String::new()
+    } else {
+        let (bytes, _) =
+            crate::inputs::read(t).map_err(|e| anyhow::anyhow!("{label}: cannot read: {e}"))?;
+        String::from_utf8(bytes).map_err(|_| anyhow::anyhow!("{label}: not UTF-8 text"))?
+    };
+    for n in names {
+        let r = results
+            .iter()
+            .find(|r| &r.verdict.name == n)
+            .expect("a scene of the suite");
+        text = golden::tolerances::accept(&text, &label, &r.verdict, margin)
+            .map_err(|e| anyhow::anyhow!(e))?;
+    }
+    if new {
+        text = format!("# refshade verify's tolerances, made by verify --accept{text}");
+    }
+    let mut set = OutputSet::default();
+    set.add(t, text.into_bytes())?;
+    set.commit()?;
+    eprintln!(
+        "accepted {} into {label} (limits {}% above this run's figures)",
+        names.join(", "),
+        margin * 100.0
+    );
+    Ok(())
+}
+
+fn print_verdicts(
+    verdicts: &[Verdict],
+    extra: &[String],
+    next: &std::collections::BTreeMap<String, String>,
+) {
     for v in verdicts {
         let status = format!("{:?}", v.status).to_uppercase();
         println!("{status:<8} {}", v.name);
@@ -272,6 +363,9 @@ fn print_verdicts(verdicts: &[Verdict], extra: &[String]) {
         }
         for h in &v.hints {
             println!("         hint: {}", h.message);
+        }
+        if let Some(c) = next.get(&v.name) {
+            println!("         see it: {c}");
         }
     }
     for e in extra {

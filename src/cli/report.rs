@@ -59,7 +59,12 @@ pub(super) fn report(a: &ReportArgs) -> Result<ExitCode> {
     })?;
     // folders first (remembered, to remove them again if the files cannot be written)
     let mut created = Vec::new();
-    for d in [dir.clone(), dir.join("images"), dir.join("heatmaps")] {
+    for d in [
+        dir.clone(),
+        dir.join("images"),
+        dir.join("heatmaps"),
+        dir.join("view"),
+    ] {
         if !d.is_dir() {
             std::fs::create_dir(&d).with_context(|| format!("cannot create {}", d.display()))?;
             created.push(d);

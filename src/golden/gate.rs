@@ -119,27 +119,33 @@ impl DefaultGate {
     }
 }
 
+/// How far pixel `t` is beyond the default gate's tolerance of reference pixel `r`: the
+/// largest `|t_c − r_c| / tol_c` over the channels that exceed it (None: within storage
+/// precision, or clipped at the top of the storage where the reference reaches it too).
+fn beyond(t: &[f32; 3], r: &[f32; 3], storage: Storage) -> Option<f64> {
+    let max = r[0].max(r[1]).max(r[2]);
+    let mut ratio = None;
+    for c in 0..3 {
+        let tol = storage.tolerance(r[c], max);
+        let clipped = storage
+            .top()
+            .is_some_and(|top| t[c] >= top && r[c] + tol >= top);
+        let d = (t[c] - r[c]).abs();
+        if d > tol && !clipped {
+            let q = d as f64 / tol.max(f32::MIN_POSITIVE) as f64;
+            ratio = Some(ratio.map_or(q, |p: f64| p.max(q)));
+        }
+    }
+    ratio
+}
+
 /// The default gate on `test` (stored as `storage`) against `reference` (same size).
 pub fn default_gate(test: &Image, reference: &Image, storage: Storage) -> DefaultGate {
     let w = test.width as usize;
     let mut above = 0u64;
     let mut worst: Option<(usize, f64)> = None;
     for (i, (t, r)) in test.pixels.iter().zip(&reference.pixels).enumerate() {
-        let max = r[0].max(r[1]).max(r[2]);
-        let mut ratio = 0.0f64;
-        let mut out = false;
-        for c in 0..3 {
-            let tol = storage.tolerance(r[c], max);
-            let clipped = storage
-                .top()
-                .is_some_and(|top| t[c] >= top && r[c] + tol >= top);
-            let d = (t[c] - r[c]).abs();
-            if d > tol && !clipped {
-                out = true;
-                ratio = ratio.max(d as f64 / tol.max(f32::MIN_POSITIVE) as f64);
-            }
-        }
-        if out {
+        if let Some(ratio) = beyond(t, r, storage) {
             above += 1;
             if worst.is_none_or(|(_, q)| ratio > q) {
                 worst = Some((i, ratio));
@@ -152,6 +158,16 @@ pub fn default_gate(test: &Image, reference: &Image, storage: Storage) -> Defaul
         total: test.pixels.len() as u64,
         worst: worst.map(|(i, q)| ([(i % w) as u32, (i / w) as u32], q)),
     }
+}
+
+/// The pixels [`default_gate`] counts, as a mask (row-major, true = beyond storage
+/// precision): the same predicate, for the viewer's map.
+pub fn default_gate_mask(test: &Image, reference: &Image, storage: Storage) -> Vec<bool> {
+    test.pixels
+        .iter()
+        .zip(&reference.pixels)
+        .map(|(t, r)| beyond(t, r, storage).is_some())
+        .collect()
 }
 
 /// RMSE of `test` shifted by `(dx, dy)` (test pixel `(x + dx, y + dy)` against reference
@@ -399,6 +415,7 @@ mod tests {
             ..r.clone()
         };
         assert!(default_gate(&half, &r, f32s).pass());
+        assert!(default_gate_mask(&half, &r, f32s).iter().all(|m| !m));
         // the four mistakes
         let dark = Image {
             pixels: r.pixels.iter().map(|p| p.map(|v| v * 0.95)).collect(),
@@ -427,6 +444,13 @@ mod tests {
         ] {
             let g = default_gate(&im, &r, s);
             assert!(!g.pass(), "{what}: {g:?}");
+            // the viewer's mask marks the pixels counted
+            let mask = default_gate_mask(&im, &r, s);
+            assert_eq!(
+                mask.iter().filter(|m| **m).count() as u64,
+                g.above,
+                "{what}"
+            );
         }
         // and each gets its hint
         let kinds = |im: &Image, other: Option<&Image>| -> Vec<&'static str> {

@@ -26,6 +26,7 @@ pub mod renders;
 pub mod suite;
 pub mod tolerances;
 pub mod verify;
+pub mod view;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -268,6 +268,21 @@ pub struct PixelVerdict {
     pub pass: bool,
 }
 
+/// Whether pixel `t` breaks `rule` against reference pixel `r`: some channel's difference
+/// (linear, or in sRGB codes at `exposure`) above `rule.channel`.
+fn breaks(rule: &PixelRule, t: &[f32; 3], r: &[f32; 3], exposure: f32) -> bool {
+    let code = |v: f32| {
+        (crate::metrics::flip::srgb_encode((v * exposure).clamp(0.0, 1.0)) * 255.0).round() as f64
+    };
+    (0..3).any(|k| {
+        let d = match rule.space {
+            DiffSpace::Linear => (t[k] as f64 - r[k] as f64).abs(),
+            DiffSpace::Srgb8 => (code(t[k]) - code(r[k])).abs(),
+        };
+        d > rule.channel
+    })
+}
+
 /// The pixel rule applied to `test` against `reference` (one size), at `exposure` for
 /// the `srgb8` space.
 pub fn pixel_rule(
@@ -277,22 +292,11 @@ pub fn pixel_rule(
     exposure: f32,
 ) -> PixelVerdict {
     use rayon::prelude::*;
-    let code = |v: f32| {
-        (crate::metrics::flip::srgb_encode((v * exposure).clamp(0.0, 1.0)) * 255.0).round() as f64
-    };
     let above = test
         .pixels
         .par_iter()
         .zip(&reference.pixels)
-        .filter(|(t, r)| {
-            (0..3).any(|k| {
-                let d = match rule.space {
-                    DiffSpace::Linear => (t[k] as f64 - r[k] as f64).abs(),
-                    DiffSpace::Srgb8 => (code(t[k]) - code(r[k])).abs(),
-                };
-                d > rule.channel
-            })
-        })
+        .filter(|(t, r)| breaks(rule, t, r, exposure))
         .count() as u64;
     let total = test.pixels.len() as u64;
     let allowed = match (rule.count, rule.fraction) {
@@ -309,14 +313,39 @@ pub fn pixel_rule(
     }
 }
 
+/// The pixels [`pixel_rule`] counts, as a mask (row-major, true = above the rule): the
+/// same predicate, for the viewer's map.
+pub fn pixel_rule_mask(
+    rule: &PixelRule,
+    test: &Image,
+    reference: &Image,
+    exposure: f32,
+) -> Vec<bool> {
+    use rayon::prelude::*;
+    test.pixels
+        .par_iter()
+        .zip(&reference.pixels)
+        .map(|(t, r)| breaks(rule, t, r, exposure))
+        .collect()
+}
+
 /// `v` rounded up to three significant digits (so that a limit written from a figure is
 /// never below it).
 fn up3(v: f64) -> f64 {
     if v <= 0.0 || !v.is_finite() {
         return v.max(0.0);
     }
-    let q = 10f64.powi(v.log10().floor() as i32 - 2);
-    (v / q).ceil() * q
+    // the double nearest the 3-digit decimal k·10^e (so the file shows `0.0141`, not
+    // `0.014100000000000001`), k raised until it is not below v
+    let e = v.log10().floor() as i32 - 2;
+    let mut k = (v / 10f64.powi(e)).ceil();
+    loop {
+        let d: f64 = format!("{k}e{e}").parse().expect("a number");
+        if d >= v {
+            return d;
+        }
+        k += 1.0;
+    }
 }
 
 /// A tolerance file that the verdicts' figures pass with `margin` to spare (`verify
@@ -334,7 +363,7 @@ pub fn ratchet(verdicts: &[super::Verdict], margin: f64, source: &str) -> String
     );
     for v in verdicts {
         let key = toml_key(&v.name);
-        let Some(c) = &v.comparison else {
+        let Some(limits) = limits_of(v, margin) else {
             let status = serde_json::to_value(v.status).expect("serializable");
             let _ = writeln!(
                 t,
@@ -344,31 +373,110 @@ pub fn ratchet(verdicts: &[super::Verdict], margin: f64, source: &str) -> String
             continue;
         };
         let _ = writeln!(t, "\n[scenes.{key}]");
-        let unreliable = c.specular.as_ref().is_some_and(|s| s.unreliable.is_some());
-        for (n, _, needs) in named::METRICS {
-            let skip = match needs {
-                named::Needs::Images => false,
-                named::Needs::AnyAov => c.mach.is_none(),
-                named::Needs::RefAov => c.specular.is_none() || unreliable,
-            };
-            let Some(&f) = v.figures.get(n) else { continue };
-            if skip || !f.is_finite() {
-                continue;
-            }
-            let limit = if n == "missed" {
-                f
-            } else {
-                up3(f * (1.0 + margin))
-            };
+        for (n, limit) in limits.figures {
             let _ = writeln!(t, "{n} = {limit:e}");
         }
-        let psnr = c.pixel.psnr_db;
-        if psnr.is_finite() {
-            let floor = ((psnr - 20.0 * (1.0 + margin).log10()) * 1000.0).floor() / 1000.0;
+        if let Some(floor) = limits.min_psnr {
             let _ = writeln!(t, "min_psnr = {floor}");
         }
     }
     t
+}
+
+/// The limits a scene's figures pass with a margin to spare.
+struct Limits {
+    figures: Vec<(&'static str, f64)>,
+    min_psnr: Option<f64>,
+}
+
+/// [`ratchet`]'s limits for one verdict (None: no figures, a missing or unreadable render).
+fn limits_of(v: &super::Verdict, margin: f64) -> Option<Limits> {
+    let c = v.comparison.as_ref()?;
+    let unreliable = c.specular.as_ref().is_some_and(|s| s.unreliable.is_some());
+    let mut figures = Vec::new();
+    for (n, _, needs) in named::METRICS {
+        let skip = match needs {
+            named::Needs::Images => false,
+            named::Needs::AnyAov => c.mach.is_none(),
+            named::Needs::RefAov => c.specular.is_none() || unreliable,
+        };
+        let Some(&f) = v.figures.get(n) else { continue };
+        if skip || !f.is_finite() {
+            continue;
+        }
+        let limit = if n == "missed" {
+            f
+        } else {
+            up3(f * (1.0 + margin))
+        };
+        figures.push((n, limit));
+    }
+    let psnr = c.pixel.psnr_db;
+    let min_psnr = psnr
+        .is_finite()
+        .then(|| ((psnr - 20.0 * (1.0 + margin).log10()) * 1000.0).floor() / 1000.0);
+    Some(Limits { figures, min_psnr })
+}
+
+/// The tolerance file `text` (`file` names it; empty: a new file) with scene `v`'s table
+/// `[scenes.NAME]` replaced by limits its figures pass with `margin` to spare (`verify
+/// --accept NAME`): [`ratchet`]'s, and besides them every fail threshold the scene has
+/// (from the command line, `[all]` or its own table) raised to its figure·(1 + margin), and
+/// a pixel rule it breaks given the count it measured. The rest of the file, its comments
+/// and order, is kept. The result is checked as a tolerance file.
+pub fn accept(text: &str, file: &str, v: &super::Verdict, margin: f64) -> Result<String, String> {
+    use toml_edit::{DocumentMut, InlineTable, Item, Table, value};
+    let limits = limits_of(v, margin).ok_or_else(|| {
+        format!(
+            "scene {}: no figures to accept ({}): only a render that was read and measured can be",
+            v.name,
+            v.failures.first().map_or("not judged", |f| f.as_str())
+        )
+    })?;
+    let mut doc: DocumentMut = text.parse().map_err(|e| format!("{file}: {e}"))?;
+    let mut t = Table::new();
+    for (n, l) in &limits.figures {
+        t.insert(n, value(*l));
+    }
+    // a threshold the ratchet leaves out (an unreliable estimate's) still holds the scene
+    for (n, l) in v.thresholds.metrics() {
+        let f = v.figures.get(n).copied().unwrap_or(0.0);
+        if !t.contains_key(n) && f > l {
+            t.insert(n, value(up3(f * (1.0 + margin))));
+        }
+    }
+    if let Some(m) = limits.min_psnr {
+        t.insert("min_psnr", value(m));
+    }
+    if let Some(p) = &v.pixels
+        && !p.pass
+    {
+        let mut r = InlineTable::new();
+        r.insert("channel", p.rule.channel.into());
+        r.insert("space", p.rule.space.word().into());
+        r.insert("count", (p.above as i64).into());
+        t.insert("pixels", value(r));
+    }
+    if !doc.contains_key("scenes") {
+        let mut s = Table::new();
+        s.set_implicit(true);
+        doc.insert("scenes", Item::Table(s));
+    }
+    let scenes = doc["scenes"]
+        .as_table_mut()
+        .ok_or_else(|| format!("{file}: scenes is not a table"))?;
+    // the scene's own warning levels stay (they do not fail it)
+    if let Some(w) = scenes.get(&v.name).and_then(|s| s.get("warn")).cloned() {
+        t.insert("warn", w);
+    }
+    t.decor_mut().set_prefix(format!(
+        "\n# accepted by refshade verify --accept from this run's figures, {:.0}% above them\n",
+        margin * 100.0
+    ));
+    scenes.insert(&v.name, Item::Table(t));
+    let out = doc.to_string();
+    Tolerances::parse(&out, file)?;
+    Ok(out)
 }
 
 /// A scene name as a TOML key (quoted unless bare-key characters only).
@@ -507,5 +615,11 @@ mod tests {
             ..rule(3.5, Some(0), None)
         };
         assert_eq!(pixel_rule(&s, &t, &r, 1.0).above, 2);
+        // the viewer's mask marks the pixels counted
+        assert_eq!(pixel_rule_mask(&s, &t, &r, 1.0), [false, true, false, true]);
+        assert_eq!(
+            pixel_rule_mask(&rule(0.025, Some(2), None), &t, &r, 1.0),
+            [false, true, false, true]
+        );
     }
 }

@@ -116,6 +116,9 @@ pub struct SceneResult {
     pub thumbnails: Vec<(String, Vec<u8>)>,
     /// Warnings of reading the pair (an encoding that looks wrong, clipped pixels).
     pub warnings: Vec<String>,
+    /// The scene's viewer page (with the thumbnails), its links to its neighbours not yet
+    /// set ([`super::view::with_nav`]).
+    pub page: Option<String>,
 }
 
 /// A verification whose inputs are checked: the suite finished and whole, the tolerance
@@ -209,13 +212,19 @@ impl Job {
         let limits = self.tolerances.for_scene(name, &o.thresholds);
         let render = self.renders.get(name);
         let mut v = Verdict::new(name, render.cloned(), &limits);
-        let out = |v: Verdict, thumbnails, warnings| SceneResult {
-            verdict: Verdict {
-                seconds: t0.elapsed().as_secs_f64(),
-                ..v
-            },
-            thumbnails,
-            warnings,
+        let out = |v: Verdict, thumbnails, warnings: Vec<String>, pair: Option<&Pair>| {
+            let page = o
+                .thumbnails
+                .then(|| crate::viewer::page::case_page(&self.case(&v, pair, &warnings)));
+            SceneResult {
+                verdict: Verdict {
+                    seconds: t0.elapsed().as_secs_f64(),
+                    ..v
+                },
+                thumbnails,
+                warnings,
+                page,
+            }
         };
         let Some(file) = render else {
             v.status = Status::Missing;
@@ -224,7 +233,7 @@ impl Job {
                 o.pattern.describe(name),
                 o.renders.display()
             ));
-            return out(v, Vec::new(), Vec::new());
+            return out(v, Vec::new(), Vec::new(), None);
         };
         let ref_dir = suite::resolve(&o.references, name);
         let result = pair::read_pair(
@@ -246,7 +255,7 @@ impl Job {
             Err(e) => {
                 v.status = Status::Error;
                 v.failures.push(e.to_string());
-                return out(v, Vec::new(), Vec::new());
+                return out(v, Vec::new(), Vec::new(), None);
             }
         };
         v.judge(&c, &p.test, &p.reference.image, o.measures.exposure);
@@ -265,11 +274,12 @@ impl Job {
             files = thumbs;
         }
         v.comparison = Some(c);
-        out(v, files, p.warnings)
+        let warnings = p.warnings.clone();
+        out(v, files, warnings, Some(&p))
     }
 
     /// The command that makes `file` (below the renders folder) the baseline's.
-    fn accept_command(&self, base: &Path, file: &str) -> String {
+    fn accept_baseline_command(&self, base: &Path, file: &str) -> String {
         let to = suite::resolve(base, file);
         let cp = format!(
             "cp {} {}",
@@ -293,7 +303,7 @@ impl Job {
         let Some(base) = &self.options.baseline else {
             return;
         };
-        let accept = self.accept_command(base, file);
+        let accept = self.accept_baseline_command(base, file);
         let Some(old_file) = earlier else {
             v.against_baseline(&p.test, None, accept);
             return;
@@ -363,6 +373,19 @@ impl Job {
         for r in results {
             files.extend(r.thumbnails.iter().cloned());
         }
+        // the pages, linked in the index's order (failures first, then by name)
+        let mut order: Vec<&Verdict> = verdicts.iter().collect();
+        order.sort_by(|a, b| (a.status, &a.name).cmp(&(b.status, &b.name)));
+        let order: Vec<&str> = order.iter().map(|v| v.name.as_str()).collect();
+        for r in results {
+            if let Some(page) = &r.page {
+                let name = &r.verdict.name;
+                files.push((
+                    super::view::case_file(name),
+                    super::view::with_nav(page, name, &order).into_bytes(),
+                ));
+            }
+        }
         files
     }
 }
@@ -431,11 +454,12 @@ fn thumbnail(width: u32, height: u32, rgb: Vec<u8>) -> Vec<u8> {
     io::encode_png(im.width(), im.height(), &px, io::PngEncoding::Srgb)
 }
 
-/// Writes [`Job::outputs`]' files below `out` all or none (the folders it made, `out` and
-/// `out/images`, removed again on failure; every file written to a temporary and renamed).
+/// Writes [`Job::outputs`]' files below `out` all or none (the folders it made, `out`,
+/// `out/images` and `out/cases`, removed again on failure; every file written to a
+/// temporary and renamed).
 pub fn write_outputs(out: &Path, files: &[(String, Vec<u8>)]) -> Result<(), GoldenError> {
     let mut created = Vec::new();
-    for d in [out.to_path_buf(), out.join("images")] {
+    for d in [out.to_path_buf(), out.join("images"), out.join("cases")] {
         if !d.is_dir() {
             std::fs::create_dir(&d)
                 .map_err(|e| gerr(format!("{}: cannot create the folder: {e}", d.display())))?;

@@ -60,7 +60,8 @@ impl Scale {
         [c.r, c.g, c.b]
     }
 
-    fn ends(self) -> (f32, f32) {
+    /// The values at the two ends of the scale.
+    pub fn ends(self) -> (f32, f32) {
         match self {
             Scale::Signed { range } => (-range, range),
             Scale::Magnitude { max } | Scale::Flip { max } => (0.0, max),

@@ -456,6 +456,8 @@ pub enum Written {
     Json,
     /// TOML.
     Toml,
+    /// HTML.
+    Html,
 }
 
 impl Written {
@@ -465,6 +467,7 @@ impl Written {
             Written::Exr => "exr",
             Written::Json => "json",
             Written::Toml => "toml",
+            Written::Html => "html",
         }
     }
 }

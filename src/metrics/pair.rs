@@ -65,6 +65,54 @@ pub struct ReadSettings {
     pub ref_encoding: Encoding,
 }
 
+impl TestReading {
+    /// The command-line words that read a test image this way (`compare`'s and `verify`'s
+    /// flags; the defaults left out).
+    pub fn words(&self) -> Vec<String> {
+        use clap::ValueEnum;
+        let name = |v: Option<clap::builder::PossibleValue>| {
+            v.map_or_else(String::new, |p| p.get_name().to_string())
+        };
+        let mut w = Vec::new();
+        if self.test_encoding != Encoding::Linear {
+            w.extend([
+                "--test-encoding".into(),
+                name(self.test_encoding.to_possible_value()),
+            ]);
+        }
+        if self.alpha != AlphaMode::Over {
+            w.extend(["--alpha".into(), name(self.alpha.to_possible_value())]);
+        }
+        if let Some([r, g, b]) = self.background {
+            w.extend(["--background".into(), format!("{r:?},{g:?},{b:?}")]);
+        }
+        if self.flip_y {
+            w.push("--flip-y".into());
+        }
+        w
+    }
+}
+
+impl MeasureSettings {
+    /// The command-line words of these settings (the defaults left out).
+    pub fn words(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.ppd != crate::metrics::flip::DEFAULT_PPD {
+            w.extend(["--ppd".into(), format!("{:?}", self.ppd)]);
+        }
+        if self.exposure != 1.0 {
+            w.extend(["--exposure".into(), format!("{:?}", self.exposure)]);
+        }
+        if self.kink_threshold != crate::metrics::mach::DEFAULT_KINK_THRESHOLD {
+            w.extend([
+                "--kink-threshold".into(),
+                format!("{:?}", self.kink_threshold),
+            ]);
+        }
+        w
+    }
+}
+
 impl ReadSettings {
     /// A linear reference read beside a test read as `test` says (EXR references).
     pub fn linear_reference(test: TestReading) -> Self {

@@ -75,6 +75,10 @@ pub struct Specular {
     pub peak_ratio: Option<f64>,
     /// Reference highlights, largest energy first.
     pub highlights: Vec<Highlight>,
+    /// Per pixel, the index into `highlights` of the region it lies in (`u32::MAX`: none);
+    /// empty when there are no highlights. For the viewer's region map.
+    #[serde(skip)]
+    pub regions: Vec<u32>,
     /// How many of them the test missed.
     pub missed: usize,
     /// Test highlights outside every reference region.
@@ -188,6 +192,45 @@ fn centroid(s: &[f64], w: usize, members: &[usize]) -> Option<[f64; 2]> {
     (m0 > 0.0).then(|| [mx / m0, my / m0])
 }
 
+/// The highlight of region `m` (its pixels' indices): energies, peaks, shapes and the
+/// centroid shift of the test's specular luminance `st` against the reference's `sr`.
+fn highlight(sr: &[f64], st: &[f64], w: usize, m: &[usize], ppd: f64) -> Highlight {
+    let er: f64 = m.iter().map(|&i| sr[i]).sum();
+    let et: f64 = m.iter().map(|&i| st[i]).sum();
+    let pr = m.iter().map(|&i| sr[i]).fold(0.0, f64::max);
+    let pt = m.iter().map(|&i| st[i]).fold(0.0, f64::max);
+    let (ct, cr) = (centroid(st, w, m), centroid(sr, w, m));
+    // the shapes report the energy-weighted centroids, whose distance is the shift
+    // (their moments are taken about the centroid of their own weighting)
+    let rs = shape(sr, w, m, THRESHOLD * pr).expect("a region holds a core pixel");
+    let rs = Shape {
+        centroid: cr.unwrap_or(rs.centroid),
+        ..rs
+    };
+    let ts = shape(st, w, m, THRESHOLD * pt)
+        .filter(|_| pt > 0.0)
+        .map(|s| Shape {
+            centroid: ct.unwrap_or(s.centroid),
+            ..s
+        });
+    let shift = match (ct, cr) {
+        (Some(a), Some(b)) => Some(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()),
+        _ => None,
+    };
+    Highlight {
+        pixels: m.len(),
+        reference_energy: er,
+        energy_ratio: et / er,
+        peak_ratio: pt / pr,
+        reference: rs,
+        test: ts,
+        centroid_shift_px: shift,
+        centroid_shift_deg: shift.map(|s| s / ppd),
+        centroid_shift_relative: shift.map(|s| s / rs.size_px.max(0.5)),
+        missed: et < MISSED_BELOW * er,
+    }
+}
+
 /// Compares the specular AOV of a test render with the reference's (same size).
 pub fn specular(test: &Image, reference: &Image, ppd: f64) -> Specular {
     specular_above(test, reference, ppd, 0.0)
@@ -236,6 +279,7 @@ pub fn specular_above(test: &Image, reference: &Image, ppd: f64, floor: f64) -> 
             energy_ratio: None,
             peak_ratio: None,
             highlights: Vec::new(),
+            regions: Vec::new(),
             missed: 0,
             spurious,
             ppd,
@@ -254,46 +298,22 @@ pub fn specular_above(test: &Image, reference: &Image, ppd: f64, floor: f64) -> 
             members[l as usize].push(i);
         }
     }
-    let mut highlights: Vec<Highlight> = members
+    let mut highlights: Vec<(usize, Highlight)> = members
         .iter()
-        .map(|m| {
-            let er: f64 = m.iter().map(|&i| sr[i]).sum();
-            let et: f64 = m.iter().map(|&i| st[i]).sum();
-            let pr = m.iter().map(|&i| sr[i]).fold(0.0, f64::max);
-            let pt = m.iter().map(|&i| st[i]).fold(0.0, f64::max);
-            let (ct, cr) = (centroid(&st, w, m), centroid(&sr, w, m));
-            // the shapes report the energy-weighted centroids, whose distance is the shift
-            // (their moments are taken about the centroid of their own weighting)
-            let rs = shape(&sr, w, m, THRESHOLD * pr).expect("a region holds a core pixel");
-            let rs = Shape {
-                centroid: cr.unwrap_or(rs.centroid),
-                ..rs
-            };
-            let ts = shape(&st, w, m, THRESHOLD * pt)
-                .filter(|_| pt > 0.0)
-                .map(|s| Shape {
-                    centroid: ct.unwrap_or(s.centroid),
-                    ..s
-                });
-            let shift = match (ct, cr) {
-                (Some(a), Some(b)) => Some(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()),
-                _ => None,
-            };
-            Highlight {
-                pixels: m.len(),
-                reference_energy: er,
-                energy_ratio: et / er,
-                peak_ratio: pt / pr,
-                reference: rs,
-                test: ts,
-                centroid_shift_px: shift,
-                centroid_shift_deg: shift.map(|s| s / ppd),
-                centroid_shift_relative: shift.map(|s| s / rs.size_px.max(0.5)),
-                missed: et < MISSED_BELOW * er,
-            }
-        })
+        .enumerate()
+        .map(|(label, m)| (label, highlight(&sr, &st, w, m, ppd)))
         .collect();
-    highlights.sort_by(|a, b| b.reference_energy.total_cmp(&a.reference_energy));
+    highlights.sort_by(|a, b| b.1.reference_energy.total_cmp(&a.1.reference_energy));
+    // each pixel's region as its highlight's place in the sorted list
+    let mut rank = vec![u32::MAX; n];
+    for (place, (label, _)) in highlights.iter().enumerate() {
+        rank[*label] = place as u32;
+    }
+    let regions: Vec<u32> = labels
+        .iter()
+        .map(|&l| if l == u32::MAX { l } else { rank[l as usize] })
+        .collect();
+    let highlights: Vec<Highlight> = highlights.into_iter().map(|(_, h)| h).collect();
     let test_core: Vec<bool> = st
         .iter()
         .map(|&v| v >= (THRESHOLD * max_r).max(floor))
@@ -312,6 +332,7 @@ pub fn specular_above(test: &Image, reference: &Image, ppd: f64, floor: f64) -> 
         missed: highlights.iter().filter(|h| h.missed).count(),
         spurious: touches.iter().filter(|&&t| !t).count(),
         highlights,
+        regions,
         ppd,
         source: Source::TestAov,
         estimated: false,
@@ -374,6 +395,15 @@ mod tests {
         );
         let s = specular(&t, &r, 67.0);
         assert_eq!(s.highlights.len(), 2);
+        // each pixel's region is its highlight's place in the list: the counts agree
+        for (k, h) in s.highlights.iter().enumerate() {
+            let n = s.regions.iter().filter(|&&l| l == k as u32).count();
+            assert_eq!(n, h.pixels, "highlight {k}");
+        }
+        assert_eq!(
+            s.regions.iter().filter(|&&l| l == u32::MAX).count(),
+            120 * 80 - s.highlights.iter().map(|h| h.pixels).sum::<usize>()
+        );
         let long = s
             .highlights
             .iter()

@@ -41,16 +41,23 @@ const TITLE_H: u32 = 20;
 impl Map {
     /// The panel's title, as a person reads it.
     pub fn title(&self) -> &'static str {
-        match self.name {
-            "signed" => "signed: Y test - Y ref",
-            "absolute" => "absolute: max |test - ref|",
-            "flip" => "FLIP",
-            "mach_kink" => "Mach kink excess",
-            "mach_band" => "Mach band response",
-            other => other,
-        }
+        title_of(self.name)
     }
 }
+
+/// The title of map `name`.
+fn title_of(name: &'static str) -> &'static str {
+    TITLES.iter().find(|t| t.0 == name).map_or(name, |t| t.1)
+}
+
+/// Each map's title, by name.
+const TITLES: [(&str, &str); 5] = [
+    ("signed", "signed: Y test - Y ref"),
+    ("absolute", "absolute: max |test - ref|"),
+    ("flip", "FLIP"),
+    ("mach_kink", "Mach kink excess"),
+    ("mach_band", "Mach band response"),
+];
 
 /// The map's picture under a line with its [`Map::title`] (Hack, 14 px, through
 /// [`crate::report::canvas`]): what `compare --heatmap` puts side by side, so each panel
@@ -80,66 +87,86 @@ pub fn panels(c: &Comparison) -> Picture {
     crate::image::heatmap::side_by_side(&pics)
 }
 
-/// The heatmaps of `c`: signed luminance difference (red = test too bright, blue = too
-/// dark), absolute error (max over channels), FLIP (0..1), and with AOVs the Mach kink excess
-/// and band response (black = not near an interior edge). Scales run to the 99th percentile
-/// of each map's non-zero magnitudes (FLIP: to 1).
-pub fn heatmaps(c: &Comparison) -> Vec<Map> {
-    let [w, h] = c.size;
+/// A map of a comparison, before it is drawn: its values and scale.
+pub struct MapData<'a> {
+    /// File-name stem: `signed`, `absolute`, `flip`, `mach_kink`, `mach_band`.
+    pub name: &'static str,
+    /// Its title, as a person reads it.
+    pub title: &'static str,
+    /// What it shows and in which unit.
+    pub caption: &'static str,
+    /// One value per pixel, row-major.
+    pub values: &'a [f32],
+    /// How the values become colours.
+    pub scale: Scale,
+}
+
+/// The maps of `c`: signed luminance difference (red = test too bright, blue = too dark),
+/// absolute error (max over channels), FLIP (0..1), and with AOVs the Mach kink excess and
+/// band response (0 = not near an interior edge). Scales run to the 99th percentile of each
+/// map's non-zero magnitudes (FLIP: to 1). What [`heatmaps`] draws and the viewer shows.
+pub fn maps(c: &Comparison) -> Vec<MapData<'_>> {
     let mut out = vec![
-        Map {
+        MapData {
             name: "signed",
+            title: title_of("signed"),
             caption: "Y_test - Y_ref (linear luminance); red: too bright, blue: too dark; scale to the p99 of |values|",
-            picture: heatmap(
-                &c.signed,
-                w,
-                h,
-                Scale::Signed {
-                    range: scale_top(&c.signed),
-                },
-            ),
+            values: &c.signed,
+            scale: Scale::Signed {
+                range: scale_top(&c.signed),
+            },
         },
-        Map {
+        MapData {
             name: "absolute",
+            title: title_of("absolute"),
             caption: "max over R, G, B of |t - r| (linear); scale to p99",
-            picture: heatmap(
-                &c.absolute,
-                w,
-                h,
-                Scale::Magnitude {
-                    max: scale_top(&c.absolute),
-                },
-            ),
+            values: &c.absolute,
+            scale: Scale::Magnitude {
+                max: scale_top(&c.absolute),
+            },
         },
-        Map {
+        MapData {
             name: "flip",
+            title: title_of("flip"),
             caption: "FLIP per pixel (0 = no visible difference, 1 = largest)",
-            picture: heatmap(&c.flip.map, w, h, Scale::Flip { max: 1.0 }),
+            values: &c.flip.map,
+            scale: Scale::Flip { max: 1.0 },
         },
     ];
     if let Some(m) = &c.mach {
-        out.push(Map {
+        out.push(MapData {
             name: "mach_kink",
+            title: title_of("mach_kink"),
             caption: "Mach kink excess max(|kappa_t| - |kappa_r|, 0) at interior edges, contrast per degree",
-            picture: heatmap(
-                &m.geometric.map,
-                w,
-                h,
-                Scale::Magnitude { max: scale_top(&m.geometric.map) },
-            ),
+            values: &m.geometric.map,
+            scale: Scale::Magnitude {
+                max: scale_top(&m.geometric.map),
+            },
         });
-        out.push(Map {
+        out.push(MapData {
             name: "mach_band",
+            title: title_of("mach_band"),
             caption: "Mach band response max_j |DoG_j * (L*_t - L*_r)| near interior edges, Delta L*",
-            picture: heatmap(
-                &m.perceptual.map,
-                w,
-                h,
-                Scale::Magnitude { max: scale_top(&m.perceptual.map) },
-            ),
+            values: &m.perceptual.map,
+            scale: Scale::Magnitude {
+                max: scale_top(&m.perceptual.map),
+            },
         });
     }
     out
+}
+
+/// The heatmaps of `c`: every map of [`maps`] drawn with its colour bar and scale.
+pub fn heatmaps(c: &Comparison) -> Vec<Map> {
+    let [w, h] = c.size;
+    maps(c)
+        .into_iter()
+        .map(|m| Map {
+            name: m.name,
+            caption: m.caption,
+            picture: heatmap(m.values, w, h, m.scale),
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -166,8 +166,16 @@ Viewing condition {ppd} pixels per degree; display scale {scale} (the scene's to
     for e in &r.entries {
         let _ = writeln!(
             s,
-            "<figure><img src=\"images/{l}.png\" width=\"{w}\" height=\"{h}\" alt=\"{l}\"><figcaption>{l}</figcaption></figure>",
-            l = esc(&e.label)
+            "<figure><img src=\"images/{l}.png\" width=\"{w}\" height=\"{h}\" alt=\"{l}\"><figcaption>{l}{v}</figcaption></figure>",
+            l = esc(&e.label),
+            v = if e.comparison.is_some() {
+                format!(
+                    " · <a href=\"view/{}.html\">in the viewer</a>",
+                    esc(&e.label)
+                )
+            } else {
+                String::new()
+            }
         );
     }
     s.push_str("</div>\n");
@@ -198,7 +206,11 @@ Viewing condition {ppd} pixels per degree; display scale {scale} (the scene's to
     }
     s.push_str("</ul>\n<h2>Heatmaps</h2>\n");
     for (label, list) in maps {
-        let _ = writeln!(s, "<h3>{}</h3>\n<div class=\"grid\">", esc(label));
+        let _ = writeln!(
+            s,
+            "<h3>{l} <a href=\"view/{l}.html\" style=\"font-size:13px;font-weight:normal\">in the viewer: zoom, A/B, pixel values</a></h3>\n<div class=\"grid\">",
+            l = esc(label)
+        );
         for (name, caption) in list {
             let _ = writeln!(
                 s,

@@ -311,8 +311,40 @@ fn against(reference: &Entry, test: &Image, aovs: &Aovs, scale: f32, ppd: f64) -
     .expect("renders of one scene have one size and finite values")
 }
 
+/// The viewer's page of entry `e` against the report's reference (`entries[0]`): every
+/// named figure (no limits: a report judges nothing), the maps, the largest errors.
+fn viewer_case(r: &Report, e: &Entry, c: &Comparison) -> crate::viewer::Case {
+    use crate::viewer::{Case, Figure, Images, Nav};
+    let mut figures: Vec<Figure> = crate::metrics::named::METRICS
+        .iter()
+        .filter_map(|(n, _, _)| Some(Figure::plain(*n, crate::metrics::named::value(c, n)?)))
+        .collect();
+    figures.push(Figure::plain("psnr_db", c.pixel.psnr_db));
+    figures.push(Figure::plain("render_ms", 1e3 * e.render_s));
+    let reference = &r.entries[0];
+    Case {
+        name: e.label.clone(),
+        status: None,
+        title: format!("refshade report: {} against the reference", e.label),
+        about: format!(
+            "{} ({}×{}): {} against the f64 ray-cast reference, both rendered by refshade report",
+            r.scene.path, r.image_size[0], r.image_size[1], e.label
+        ),
+        figures,
+        notes: Vec::new(),
+        commands: Vec::new(),
+        images: Some(Images::new(&e.image, &reference.image, c, Vec::new())),
+        nav: Nav {
+            index: Some("../index.html".into()),
+            previous: None,
+            next: None,
+        },
+    }
+}
+
 /// Every file of a report, by path relative to its folder: `index.html`, `report.json`,
-/// `report.md`, `profile.svg`, `images/LABEL.png`, `heatmaps/LABEL-MAP.png`.
+/// `report.md`, `profile.svg`, `images/LABEL.png`, `heatmaps/LABEL-MAP.png`, the viewer's
+/// `view/LABEL.html` per compared entry.
 pub fn files(r: &Report) -> Vec<(String, Vec<u8>)> {
     let [w, h] = r.image_size;
     let mut out = Vec::new();
@@ -346,6 +378,10 @@ pub fn files(r: &Report) -> Vec<(String, Vec<u8>)> {
             maps.push((
                 e.label.clone(),
                 list.iter().map(|m| (m.name, m.caption)).collect::<Vec<_>>(),
+            ));
+            out.push((
+                format!("view/{}.html", e.label),
+                crate::viewer::page::case_page(&viewer_case(r, e, c)).into_bytes(),
             ));
         }
     }

@@ -1,5 +1,9 @@
 //! Shared helpers: scenes from TOML text, renders, assertions.
+
 #![allow(dead_code)]
+
+#[cfg(unix)]
+pub mod cdp;
 
 use std::path::Path;
 
