@@ -396,8 +396,19 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
     br.key("0");
     br.key("3");
     keep("viewer-verify-split.png", &br.screenshot());
+    // the accept command, as its copy button puts it on the clipboard
+    br.call(
+        "Browser.grantPermissions",
+        serde_json::json!({ "permissions": ["clipboardReadWrite", "clipboardSanitizedWrite"] }),
+    );
+    br.page(
+        "Emulation.setFocusEmulationEnabled",
+        serde_json::json!({ "enabled": true }),
+    );
     let accept = br.eval(
-        "(function(){var p=Array.prototype.filter.call(document.querySelectorAll('#commands pre'),function(e){return e.previousElementSibling.textContent.indexOf('accept')===0});return p.length?p[0].textContent:null})()",
+        "(function(){var p=Array.prototype.filter.call(document.querySelectorAll('#commands pre'),function(e){return e.previousElementSibling.textContent.indexOf('accept')===0});\
+         if(!p.length)return null;document.querySelector('button[data-for=\"'+p[0].id+'\"]').click();\
+         return new Promise(function(ok){setTimeout(function(){navigator.clipboard.readText().then(ok,function(e){ok('clipboard: '+e)})},200)})})()",
     );
     let accept = accept
         .as_str()
