@@ -80,14 +80,49 @@ fn shown_as(shown: &[f64], stored: [f32; 3], what: &str) {
     }
 }
 
-/// `compare --html` of a Gouraud render against the reference, driven like a user: the flip
-/// key swaps the panes' image, the readout at a zoomed pixel shows the EXRs' floats, the
-/// exposure control scales the shown codes by 2^E, and "next largest error" lands on
-/// `compare --json`'s `max_at`.
-#[test]
-fn a_compare_page_flips_reads_out_the_exr_values_and_jumps_to_max_at() {
-    let d = tempfile::tempdir().unwrap();
-    let dir = d.path();
+fn panes(b: &mut Browser) -> Value {
+    b.eval("refshadeViewer.panes()")
+}
+
+fn attr(b: &mut Browser, name: &str) -> Value {
+    b.eval(&format!("document.body.getAttribute('{name}')"))
+}
+
+/// Opens a viewer page and waits until it has decoded its data (or failed to).
+fn open_case(b: &mut Browser, page: &Path) {
+    b.open(
+        page,
+        "document.body.getAttribute('data-viewer')!=='loading'",
+    );
+    assert_eq!(attr(b, "data-viewer"), "ready", "{}", page.display());
+}
+
+/// The pixel the mouse is over, as `[x, y]`.
+fn hovered(b: &mut Browser) -> [u32; 2] {
+    let h = b.eval("refshadeViewer.state.hover");
+    [h[0].as_u64().unwrap() as u32, h[1].as_u64().unwrap() as u32]
+}
+
+/// The 8-bit codes pane 0 shows at `(x, y)`.
+fn codes(b: &mut Browser, x: u32, y: u32) -> Vec<i64> {
+    b.eval(&format!("refshadeViewer.shown(0,{x},{y})"))
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_i64().unwrap())
+        .collect()
+}
+
+/// In the linear transfer a value `v` is shown as `round(255·clamp(v·2^E))`.
+fn linear_codes(v: [f32; 3], ev: f64) -> Vec<i64> {
+    v.iter()
+        .map(|&c| (255.0 * (c as f64 * 2f64.powf(ev)).clamp(0.0, 1.0)).round() as i64)
+        .collect()
+}
+
+/// A Gouraud render of a small icosphere scene and its reference, as EXRs, compared with
+/// `--html g.html --json g.json` (failing its flip limit); returns the JSON's `max_at`.
+fn compared_case(dir: &Path) -> Value {
     std::fs::write(
         dir.join("s.toml"),
         crate::common::icosphere_scene(160, 120, 2, 0.5, [0.05, 0.05, 0.1]),
@@ -129,101 +164,110 @@ fn a_compare_page_flips_reads_out_the_exr_values_and_jumps_to_max_at() {
         ],
     ));
     let j: Value = serde_json::from_slice(&std::fs::read(dir.join("g.json")).unwrap()).unwrap();
-    let max_at = &j["comparison"]["pixel"]["max_at"];
-    let (t, r) = (exr(&dir.join("g.exr")), exr(&dir.join("ref.exr")));
-    let mut b = Browser::start(dir, 1280, 900);
-    b.open(
-        &dir.join("g.html"),
-        "document.body.getAttribute('data-viewer')!=='loading'",
-    );
-    assert_eq!(b.eval("document.body.getAttribute('data-viewer')"), "ready");
-    assert_eq!(b.eval("document.body.getAttribute('data-status')"), "fail");
-    keep("viewer-compare.png", &b.screenshot());
-    // A/B: the flip key shows the reference, again the test
-    assert_eq!(
-        b.eval("refshadeViewer.panes()"),
-        serde_json::json!(["test"])
-    );
+    j["comparison"]["pixel"]["max_at"].clone()
+}
+
+/// A/B: the flip key shows the reference, pressed again the test.
+fn flip_swaps_test_and_reference(b: &mut Browser) {
+    assert_eq!(panes(b), serde_json::json!(["test"]));
     b.key("f");
-    assert_eq!(
-        b.eval("refshadeViewer.panes()"),
-        serde_json::json!(["reference"])
-    );
+    assert_eq!(panes(b), serde_json::json!(["reference"]));
     b.key("f");
-    assert_eq!(
-        b.eval("refshadeViewer.panes()"),
-        serde_json::json!(["test"])
-    );
-    // zoom to a lit pixel of the sphere, 32 screen pixels per pixel; hover it
-    let (x, y) = (70u32, 50u32);
+    assert_eq!(panes(b), serde_json::json!(["test"]));
+}
+
+/// Zoomed to pixel `(x, y)` at 32 screen pixels per pixel and hovered, the readout shows
+/// the test's and the reference's floats and their difference.
+fn readout_at_zoomed_pixel(b: &mut Browser, t: &Image, r: &Image, (x, y): (u32, u32)) {
     b.eval(&format!("refshadeViewer.zoomTo({x},{y},32)"));
-    let (sx, sy) = screen_of(&mut b, x, y);
+    let (sx, sy) = screen_of(b, x, y);
     b.mouse_to(sx, sy);
-    assert_eq!(
-        b.eval("refshadeViewer.state.hover"),
-        serde_json::json!([x, y])
-    );
+    assert_eq!(hovered(b), [x, y]);
     let i = (y * t.width + x) as usize;
-    shown_as(&row(&mut b, "test"), t.pixels[i], "test");
-    shown_as(&row(&mut b, "reference"), r.pixels[i], "reference");
+    shown_as(&row(b, "test"), t.pixels[i], "test");
+    shown_as(&row(b, "reference"), r.pixels[i], "reference");
     let diff: [f32; 3] = std::array::from_fn(|k| t.pixels[i][k] - r.pixels[i][k]);
-    shown_as(&row(&mut b, "test − ref"), diff, "difference");
-    keep("viewer-zoomed.png", &b.screenshot());
-    // the sRGB transfer shows what refshade's own sRGB PNGs hold there: the page computes
-    // in f64, `to_srgb8` in f32, so a value within f32 rounding of a code's boundary may
-    // round to the neighbouring code: 1 code of slack, no more
-    let srgb = refshade::metrics::flip::to_srgb8(&t, 1.0);
-    let got = b.eval(&format!("refshadeViewer.shown(0,{x},{y})"));
+    shown_as(&row(b, "test − ref"), diff, "difference");
+}
+
+/// The sRGB transfer shows what refshade's own sRGB PNGs hold at `(x, y)`: the page
+/// computes in f64, `to_srgb8` in f32, so a value within f32 rounding of a code's boundary
+/// may round to the neighbouring code: 1 code of slack, no more.
+fn srgb_codes_match_refshades(b: &mut Browser, t: &Image, (x, y): (u32, u32)) {
+    let srgb = refshade::metrics::flip::to_srgb8(t, 1.0);
+    let i = (y * t.width + x) as usize;
+    let got = codes(b, x, y);
     for k in 0..3 {
-        let (g, w) = (got[k].as_i64().unwrap(), srgb[3 * i + k] as i64);
+        let w = srgb[3 * i + k] as i64;
         assert!(
-            (g - w).abs() <= 1,
-            "sRGB code {k}: shown {g}, refshade's {w}"
+            (got[k] - w).abs() <= 1,
+            "sRGB code {k}: shown {}, refshade's {w}",
+            got[k]
         );
     }
-    // exposure: in the linear transfer the shown code is round(255·clamp(v·2^E))
+}
+
+/// In the linear transfer, two presses of `]` (+1 EV) double the codes shown at `(x, y)`
+/// exactly (the pixel is chosen not to clip). Leaves the page in the linear transfer at +1
+/// EV; returns the page's starting exposure.
+fn exposure_raises_codes_by_2_to_the_e(b: &mut Browser, t: &Image, (x, y): (u32, u32)) -> f64 {
     b.key("t");
     assert_eq!(b.eval("refshadeViewer.state.transfer"), "linear");
-    let shown = |b: &mut Browser| -> Vec<i64> {
-        b.eval(&format!("refshadeViewer.shown(0,{x},{y})"))
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_i64().unwrap())
-            .collect()
-    };
-    let want = |e: f64| -> Vec<i64> {
-        t.pixels[i]
-            .iter()
-            .map(|&v| (255.0 * (v as f64 * 2f64.powf(e)).clamp(0.0, 1.0)).round() as i64)
-            .collect()
-    };
+    let v = t.pixels[(y * t.width + x) as usize];
     let ev0 = b.eval("refshadeViewer.state.ev").as_f64().unwrap();
-    assert_eq!(shown(&mut b), want(ev0));
+    assert_eq!(codes(b, x, y), linear_codes(v, ev0));
     b.key("]");
     b.key("]");
     assert_eq!(
         b.eval("refshadeViewer.state.ev").as_f64().unwrap(),
         ev0 + 1.0
     );
-    let at1 = shown(&mut b);
-    assert_eq!(at1, want(ev0 + 1.0));
+    assert_eq!(codes(b, x, y), linear_codes(v, ev0 + 1.0));
     assert!(
-        t.pixels[i].iter().all(|&v| v < 0.5),
-        "the pixel does not clip at +1 EV: {:?}",
-        t.pixels[i]
+        v.iter().all(|&c| c < 0.5),
+        "the pixel does not clip at +1 EV: {v:?}"
     );
-    keep("viewer-exposure.png", &b.screenshot());
-    // jump to the largest error: `max_at`, and the readout there
+    ev0
+}
+
+/// `n` jumps to the largest error, which is `max_at`, and the readout there shows the
+/// test's floats; returns the pixel.
+fn first_jump_lands_on_max_at(b: &mut Browser, max_at: &Value, t: &Image) -> [u32; 2] {
     b.key("n");
     let hover = b.eval("refshadeViewer.state.hover");
-    assert_eq!(&hover, max_at, "the first jump lands on compare's max_at");
-    let at = [
-        hover[0].as_u64().unwrap() as u32,
-        hover[1].as_u64().unwrap() as u32,
-    ];
-    let k = (at[1] * t.width + at[0]) as usize;
-    shown_as(&row(&mut b, "test"), t.pixels[k], "test at max_at");
+    assert_eq!(&hover, max_at, "the first jump lands on max_at");
+    let at = hovered(b);
+    shown_as(
+        &row(b, "test"),
+        t.pixels[(at[1] * t.width + at[0]) as usize],
+        "test at max_at",
+    );
+    at
+}
+
+/// `compare --html` of a Gouraud render against the reference, driven like a user: the flip
+/// key swaps the panes' image, the readout at a zoomed pixel shows the EXRs' floats, the
+/// exposure control scales the shown codes by 2^E, and "next largest error" lands on
+/// `compare --json`'s `max_at`.
+#[test]
+fn a_compare_page_flips_reads_out_the_exr_values_and_jumps_to_max_at() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    let max_at = compared_case(dir);
+    let (t, r) = (exr(&dir.join("g.exr")), exr(&dir.join("ref.exr")));
+    let mut b = Browser::start(dir, 1280, 900);
+    open_case(&mut b, &dir.join("g.html"));
+    assert_eq!(attr(&mut b, "data-status"), "fail");
+    keep("viewer-compare.png", &b.screenshot());
+    flip_swaps_test_and_reference(&mut b);
+    // a lit pixel of the sphere
+    let lit = (70u32, 50u32);
+    readout_at_zoomed_pixel(&mut b, &t, &r, lit);
+    keep("viewer-zoomed.png", &b.screenshot());
+    srgb_codes_match_refshades(&mut b, &t, lit);
+    let ev0 = exposure_raises_codes_by_2_to_the_e(&mut b, &t, lit);
+    keep("viewer-exposure.png", &b.screenshot());
+    first_jump_lands_on_max_at(&mut b, &max_at, &t);
     // side by side: test, reference and a map, one view (back to sRGB at the page's
     // exposure, the whole image)
     b.key("t");
@@ -231,22 +275,19 @@ fn a_compare_page_flips_reads_out_the_exr_values_and_jumps_to_max_at() {
     b.key("2");
     b.key("0");
     assert_eq!(
-        b.eval("refshadeViewer.panes()"),
+        panes(&mut b),
         serde_json::json!(["test", "reference", "signed"])
     );
     keep("viewer-side-by-side.png", &b.screenshot());
 }
 
-/// `verify -o` of a failing suite: the index links each scene's page; on the failing
-/// scene's page the flip key and the largest-error jump work as on `compare`'s (the jump
-/// lands on verify.json's `max_at`, the readout shows the render's EXR floats), the masks
-/// of the rule that failed it are there, and the accept command the page prints, run as
-/// printed, rewrites the tolerance file (its comment and `[all]` kept) so that the scene
-/// passes the next `verify`.
-#[test]
-fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() {
-    let d = tempfile::tempdir().unwrap();
-    let dir = d.path();
+/// The team's tolerance file of the failing suite: a comment, a flip limit and a pixel rule.
+const TEAM_TOLERANCES: &str = "# the team's limits\n[all]\nflip = 0.01\npixels = { channel = 2, space = \"srgb8\", count = 10 }\n";
+
+/// A suite of two icosphere scenes (a: Phong, passes; b: Gouraud on a finer sphere, fails
+/// the team's limits), its references in refs/, renders in renders/, `verify -o out` run
+/// (exit 1, `see it:` printed); returns b's entry of verify.json.
+fn failing_suite(dir: &Path) -> Value {
     std::fs::create_dir_all(dir.join("suite")).unwrap();
     std::fs::create_dir_all(dir.join("renders")).unwrap();
     let a = crate::common::icosphere_scene(120, 90, 2, 0.5, [0.05, 0.05, 0.1]);
@@ -270,8 +311,7 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
             ],
         ));
     }
-    let tol = "# the team's limits\n[all]\nflip = 0.01\npixels = { channel = 2, space = \"srgb8\", count = 10 }\n";
-    std::fs::write(dir.join("tol.toml"), tol).unwrap();
+    std::fs::write(dir.join("tol.toml"), TEAM_TOLERANCES).unwrap();
     let o = refshade(
         dir,
         &[
@@ -299,39 +339,34 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
     assert!(index.contains("href=\"cases/b.html\"") && index.contains("href=\"cases/a.html\""));
     let v: Value =
         serde_json::from_slice(&std::fs::read(dir.join("out/verify.json")).unwrap()).unwrap();
-    let b_json = v["scenes"]
+    let b = v["scenes"]
         .as_array()
         .unwrap()
         .iter()
         .find(|s| s["name"] == "b")
         .unwrap()
         .clone();
-    assert_eq!(b_json["status"], "fail");
-    let max_at = &b_json["comparison"]["pixel"]["max_at"];
-    let t = exr(&dir.join("renders/b.exr"));
+    assert_eq!(b["status"], "fail");
+    b
+}
 
-    let mut br = Browser::start(dir, 1280, 900);
+/// The index's "failures only" box leaves only b's row.
+fn index_filter_leaves_the_failure(br: &mut Browser, dir: &Path) {
     br.open(
         &dir.join("out/index.html"),
         "document.readyState==='complete'",
     );
     keep("viewer-verify-index.png", &br.screenshot());
-    // the filter: failures only leaves b
     br.eval("document.getElementById('failing').click()");
     assert_eq!(
         br.eval("Array.prototype.filter.call(document.querySelectorAll('#scenes tr[data-status]'),function(r){return !r.hidden}).map(function(r){return r.id})"),
         serde_json::json!(["b"])
     );
-    br.open(
-        &dir.join("out/cases/b.html"),
-        "document.body.getAttribute('data-viewer')!=='loading'",
-    );
-    assert_eq!(
-        br.eval("document.body.getAttribute('data-viewer')"),
-        "ready"
-    );
-    assert_eq!(br.eval("document.body.getAttribute('data-status')"), "fail");
-    // the failing figures are marked over their limits
+}
+
+/// The failing figure is marked over its limit, and the maps include the judging rule's
+/// mask beside the images and the differences.
+fn failure_is_marked_with_its_rules_mask(br: &mut Browser) {
     assert_eq!(
         br.eval("document.querySelector('#figures tr[data-figure=\"flip\"]').className"),
         "over"
@@ -350,53 +385,29 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
             "{l} in {layers}"
         );
     }
-    br.key("f");
-    assert_eq!(
-        br.eval("refshadeViewer.panes()"),
-        serde_json::json!(["reference"])
-    );
-    br.key("n");
-    let hover = br.eval("refshadeViewer.state.hover");
-    assert_eq!(&hover, max_at);
-    let at = [
-        hover[0].as_u64().unwrap() as u32,
-        hover[1].as_u64().unwrap() as u32,
-    ];
-    shown_as(
-        &row(&mut br, "test"),
-        t.pixels[(at[1] * t.width + at[0]) as usize],
-        "test at max_at",
-    );
-    // the pixel rule's mask says yes at the largest error
-    let rule =
-        br.eval("document.querySelector('#readout tr[data-row=\"pixel rule\"] td').textContent");
-    assert_eq!(rule, "yes");
-    // exposure on this page too: −1 EV in the linear transfer halves the codes shown (of
-    // the reference: the pane shows it since the flip)
-    let r = exr(&dir.join("refs/b/reference.exr"));
+}
+
+/// Shown the reference (after a flip), −1 EV in the linear transfer halves its codes at
+/// `at` exactly; the page is put back to sRGB at its exposure.
+fn exposure_lowers_the_references_codes(br: &mut Browser, r: &Image, at: [u32; 2]) {
     br.key("t");
     let ev0 = br.eval("refshadeViewer.state.ev").as_f64().unwrap();
     br.key("[");
     br.key("[");
-    let shown: Vec<i64> = br
-        .eval(&format!("refshadeViewer.shown(0,{},{})", at[0], at[1]))
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_i64().unwrap())
-        .collect();
     let v = r.pixels[(at[1] * r.width + at[0]) as usize];
-    let want: Vec<i64> = v
-        .iter()
-        .map(|&c| (255.0 * (c as f64 * 2f64.powf(ev0 - 1.0)).clamp(0.0, 1.0)).round() as i64)
-        .collect();
-    assert_eq!(shown, want, "{v:?} at {} EV", ev0 - 1.0);
+    assert_eq!(
+        codes(br, at[0], at[1]),
+        linear_codes(v, ev0 - 1.0),
+        "{v:?} at {} EV",
+        ev0 - 1.0
+    );
     br.key("t");
     br.eval(&format!("refshadeViewer.setExposure({ev0})"));
-    br.key("0");
-    br.key("3");
-    keep("viewer-verify-split.png", &br.screenshot());
-    // the accept command, as its copy button puts it on the clipboard
+}
+
+/// The accept command as the page's copy button puts it on the clipboard (Chromium's
+/// clipboard permission granted, the page given focus).
+fn copied_accept_command(br: &mut Browser) -> String {
     br.call(
         "Browser.grantPermissions",
         serde_json::json!({ "permissions": ["clipboardReadWrite", "clipboardSanitizedWrite"] }),
@@ -410,16 +421,15 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
          if(!p.length)return null;document.querySelector('button[data-for=\"'+p[0].id+'\"]').click();\
          return new Promise(function(ok){setTimeout(function(){navigator.clipboard.readText().then(ok,function(e){ok('clipboard: '+e)})},200)})})()",
     );
-    let accept = accept
+    accept
         .as_str()
         .expect("an accept command on the page")
-        .to_string();
-    assert!(
-        accept.ends_with("--tolerances tol.toml --accept b"),
-        "{accept}"
-    );
-    // the folder copied elsewhere (a CI artifact downloaded) works as it is: nothing the
-    // pages need lies outside it
+        .to_string()
+}
+
+/// The output folder copied elsewhere (a CI artifact downloaded), the original deleted:
+/// the copy's case page and index load, since nothing they need lies outside it.
+fn copied_folder_works_alone(br: &mut Browser, dir: &Path) {
     let copy = dir.join("artifact/verify");
     for sub in ["cases", "images"] {
         std::fs::create_dir_all(copy.join(sub)).unwrap();
@@ -433,25 +443,22 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
         }
     }
     std::fs::remove_dir_all(dir.join("out")).unwrap();
-    br.open(
-        &copy.join("cases/b.html"),
-        "document.body.getAttribute('data-viewer')!=='loading'",
-    );
-    assert_eq!(
-        br.eval("document.body.getAttribute('data-viewer')"),
-        "ready"
-    );
+    open_case(br, &copy.join("cases/b.html"));
     br.open(
         &copy.join("index.html"),
         "document.body.getAttribute('data-status')",
     );
     assert_eq!(
-        br.eval("document.body.getAttribute('data-status')"),
+        attr(br, "data-status"),
         "ok",
         "the index's thumbnails load from the copy"
     );
-    drop(br);
-    // run as printed, with refshade on PATH
+}
+
+/// The accept command run by `sh` as copied, with refshade on PATH: the team's file is
+/// kept, `[scenes.b]` (only) is added, and the next `verify` passes. A name not in the
+/// suite is then refused before anything is written.
+fn accept_command_makes_the_suite_pass(dir: &Path, accept: &str) {
     let bin = Path::new(env!("CARGO_BIN_EXE_refshade")).parent().unwrap();
     let path = format!(
         "{}:{}",
@@ -459,14 +466,17 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
         std::env::var("PATH").unwrap_or_default()
     );
     let o = std::process::Command::new("sh")
-        .args(["-c", &accept])
+        .args(["-c", accept])
         .current_dir(dir)
         .env("PATH", path)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let file = std::fs::read_to_string(dir.join("tol.toml")).unwrap();
-    assert!(file.starts_with(tol), "the team's file kept: {file}");
+    assert!(
+        file.starts_with(TEAM_TOLERANCES),
+        "the team's file kept: {file}"
+    );
     assert!(
         file.contains("[scenes.b]") && !file.contains("[scenes.a]"),
         "{file}"
@@ -481,7 +491,6 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
         "{}",
         String::from_utf8_lossy(&o.stdout)
     );
-    // a name not in the suite is refused before anything is written
     let o = refshade(
         dir,
         &[
@@ -497,6 +506,45 @@ fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() 
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no scene zz"));
     assert_eq!(std::fs::read_to_string(dir.join("tol.toml")).unwrap(), file);
+}
+
+/// `verify -o` of a failing suite: the index links each scene's page; on the failing
+/// scene's page the flip key and the largest-error jump work as on `compare`'s (the jump
+/// lands on verify.json's `max_at`, the readout shows the render's EXR floats), the masks
+/// of the rule that failed it are there, and the accept command the page prints, run as
+/// printed, rewrites the tolerance file (its comment and `[all]` kept) so that the scene
+/// passes the next `verify`.
+#[test]
+fn a_failing_verify_page_reads_out_jumps_and_its_accept_command_makes_it_pass() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    let b_json = failing_suite(dir);
+    let max_at = &b_json["comparison"]["pixel"]["max_at"];
+    let t = exr(&dir.join("renders/b.exr"));
+    let mut br = Browser::start(dir, 1280, 900);
+    index_filter_leaves_the_failure(&mut br, dir);
+    open_case(&mut br, &dir.join("out/cases/b.html"));
+    assert_eq!(attr(&mut br, "data-status"), "fail");
+    failure_is_marked_with_its_rules_mask(&mut br);
+    br.key("f");
+    assert_eq!(panes(&mut br), serde_json::json!(["reference"]));
+    let at = first_jump_lands_on_max_at(&mut br, max_at, &t);
+    // the pixel rule's mask says yes at the largest error
+    let rule =
+        br.eval("document.querySelector('#readout tr[data-row=\"pixel rule\"] td').textContent");
+    assert_eq!(rule, "yes");
+    exposure_lowers_the_references_codes(&mut br, &exr(&dir.join("refs/b/reference.exr")), at);
+    br.key("0");
+    br.key("3");
+    keep("viewer-verify-split.png", &br.screenshot());
+    let accept = copied_accept_command(&mut br);
+    assert!(
+        accept.ends_with("--tolerances tol.toml --accept b"),
+        "{accept}"
+    );
+    copied_folder_works_alone(&mut br, dir);
+    drop(br);
+    accept_command_makes_the_suite_pass(dir, &accept);
 }
 
 /// `report -o`: each compared entry has its viewer page, linked from the index, which
@@ -523,17 +571,8 @@ fn a_report_links_a_viewer_page_per_comparison() {
             index.contains(&format!("href=\"view/{label}.html\"")),
             "{label}"
         );
-        let page = dir.join(format!("rep/view/{label}.html"));
-        b.open(
-            &page,
-            "document.body.getAttribute('data-viewer')!=='loading'",
-        );
-        assert_eq!(
-            b.eval("document.body.getAttribute('data-viewer')"),
-            "ready",
-            "{label}"
-        );
-        assert_eq!(b.eval("document.body.getAttribute('data-status')"), "none");
+        open_case(&mut b, &dir.join(format!("rep/view/{label}.html")));
+        assert_eq!(attr(&mut b, "data-status"), "none");
         b.key("n");
         let max_abs = e["comparison"]["pixel"]["max_abs"].as_f64().unwrap();
         let hover = b.eval("refshadeViewer.state.hover");
