@@ -32,6 +32,8 @@ mod gpu;
 mod hostile_images;
 /// Normals under transforms.
 mod normals;
+/// The parallel OBJ reader against tobj: real, generated and fuzzed files.
+mod obj_reader;
 /// Outputs: devices, FIFOs, links, stdout, extensions, signals during the write.
 mod outputs;
 /// Other renderers' images: formats, encodings, alpha, the measures without their AOVs.

@@ -1,4 +1,6 @@
-//! Wavefront OBJ + MTL in (through tobj), and OBJ out.
+//! Wavefront OBJ + MTL in (a parallel reader; tobj for what it declines), and OBJ out.
+
+mod fast;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -68,32 +70,54 @@ pub fn load(path: &Path) -> Result<ObjData, ObjError> {
 /// [`load`] of an OBJ already in memory, as if read from `path` (which names it in errors
 /// and locates its MTL).
 pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
-    let err = |line: Option<usize>, message: String| ObjError {
-        path: path.to_owned(),
-        line,
-        message,
-    };
-    let text = std::str::from_utf8(bytes).map_err(|e| {
-        err(
-            None,
-            format!(
-                "not UTF-8 text (byte {}): is this an OBJ file?",
-                e.valid_up_to()
-            ),
-        )
-    })?;
-    // Positions and normals keep their own indices (not tobj's single index, which would
-    // split a vertex wherever its faces use different `vt`/`vn`): a vertex is an OBJ `v`,
-    // so smooth normals with weld = false still average across texture seams.
-    let opts = tobj::LoadOptions {
-        single_index: false,
-        triangulate: true,
-        ignore_points: true,
-        ignore_lines: true,
+    parse_by(bytes, path, Reader::Parallel(fast::CHUNK_BYTES))
+        .expect("the parallel reader falls back on tobj")
+}
+
+/// The OBJ read by tobj alone: the test oracle of [`parse`].
+#[doc(hidden)]
+pub fn parse_with_tobj(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
+    parse_by(bytes, path, Reader::Tobj).expect("tobj reads every file")
+}
+
+/// The OBJ read by the parallel reader alone, cut into chunks of about `chunk_bytes`
+/// (whole lines); `None` where it declines (and [`parse`] has tobj read the file). For
+/// tests: a small chunk puts chunk boundaries everywhere.
+#[doc(hidden)]
+pub fn parse_parallel(
+    bytes: &[u8],
+    path: &Path,
+    chunk_bytes: usize,
+) -> Option<Result<ObjData, ObjError>> {
+    parse_by(bytes, path, Reader::ParallelOnly(chunk_bytes.max(1)))
+}
+
+/// Which reader [`parse_by`] uses.
+#[derive(Clone, Copy)]
+enum Reader {
+    /// The parallel reader (chunks of this many bytes), tobj where it declines.
+    Parallel(usize),
+    /// The parallel reader, `None` where it declines.
+    ParallelOnly(usize),
+    /// tobj alone.
+    Tobj,
+}
+
+fn parse_by(bytes: &[u8], path: &Path, how: Reader) -> Option<Result<ObjData, ObjError>> {
+    let text = match std::str::from_utf8(bytes) {
+        Ok(t) => t,
+        Err(e) => {
+            return Some(Err(ObjError {
+                path: path.to_owned(),
+                line: None,
+                message: format!(
+                    "not UTF-8 text (byte {}): is this an OBJ file?",
+                    e.valid_up_to()
+                ),
+            }));
+        }
     };
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let mut warnings = Vec::new();
-    let mut reader = std::io::Cursor::new(text.as_bytes());
     // the MTL read through the record, so that the files hashed are the ones `mtllib` names
     let mtl_read = std::cell::RefCell::new(crate::inputs::Inputs::default());
     let load_mtl = |p: &Path| match crate::inputs::read(&dir.join(p)) {
@@ -103,47 +127,98 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
         }
         Err(_) => Err(tobj::LoadError::OpenFileFailed),
     };
+    // the parallel reader, or tobj where it declines, so that a result or an error is tobj's
+    let read = match how {
+        Reader::Parallel(chunk) => match fast::read(text, chunk, &load_mtl) {
+            Some(r) => Ok(r),
+            None => read_with_tobj(text, path, &load_mtl),
+        },
+        Reader::ParallelOnly(chunk) => Ok(fast::read(text, chunk, &load_mtl)?),
+        Reader::Tobj => read_with_tobj(text, path, &load_mtl),
+    };
+    Some(read.and_then(|(asm, mtl)| finish(asm, mtl, text, path, &dir, mtl_read.into_inner())))
+}
+
+/// tobj's read of the OBJ: positions and normals keep their own indices (not tobj's single
+/// index, which would split a vertex wherever its faces use different `vt`/`vn`): a vertex
+/// is an OBJ `v`, so smooth normals with weld = false still average across texture seams.
+fn read_with_tobj(
+    text: &str,
+    path: &Path,
+    load_mtl: impl Fn(&Path) -> tobj::MTLLoadResult,
+) -> Result<(Assembly, fast::MtlResult), ObjError> {
+    let opts = tobj::LoadOptions {
+        single_index: false,
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let mut reader = std::io::Cursor::new(text.as_bytes());
     let (models, mtl) = tobj::load_obj_buf(&mut reader, &opts, load_mtl).map_err(|e| {
-        let line = find_bad_line(&text);
-        err(
-            line.as_ref().map(|(l, _)| *l),
-            match line {
+        let line = find_bad_line(text);
+        ObjError {
+            path: path.to_owned(),
+            line: line.as_ref().map(|(l, _)| *l),
+            message: match line {
                 Some((_, why)) => format!("{e}: {why}"),
                 None => e.to_string(),
             },
-        )
-    })?;
-    let mtl = match mtl {
-        Ok(m) => m,
-        Err(e) => {
-            let lib = text.lines().find_map(|l| {
-                let mut w = l.split_whitespace();
-                (w.next() == Some("mtllib"))
-                    .then(|| w.collect::<Vec<_>>().join(" "))
-                    .filter(|n| !n.is_empty())
-            });
-            match lib.map(|n| dir.join(n)) {
-                // a missing MTL is not fatal: the materials default (the scene may set them)
-                Some(p) if !p.exists() => warnings.push(format!(
-                    "{}: its MTL {} does not exist; material defaults apply",
-                    path.display(),
-                    p.display()
-                )),
-                // one that is there but cannot be read is a broken input
-                Some(p) => return Err(mtl_error(&p, &e)),
-                None => {}
-            }
-            Vec::new()
         }
+    })?;
+    let mut asm = Assembly::new();
+    asm.convert(&models, mtl.as_deref().unwrap_or_default());
+    Ok((asm, mtl))
+}
+
+/// After either reader: the MTL's outcome (a missing file warned of, a broken one an
+/// error), the numbers checked finite, the normals kept if every face had them.
+fn finish(
+    asm: Assembly,
+    mtl: fast::MtlResult,
+    text: &str,
+    path: &Path,
+    dir: &Path,
+    inputs: crate::inputs::Inputs,
+) -> Result<ObjData, ObjError> {
+    let err = |line: Option<usize>, message: String| ObjError {
+        path: path.to_owned(),
+        line,
+        message,
     };
-    let (mut data, normals, normal_triangles, all_normals) = convert(&models, &mtl);
+    let mut warnings = Vec::new();
+    if let Err(e) = mtl {
+        let lib = text.lines().find_map(|l| {
+            let mut w = l.split_whitespace();
+            (w.next() == Some("mtllib"))
+                .then(|| w.collect::<Vec<_>>().join(" "))
+                .filter(|n| !n.is_empty())
+        });
+        match lib.map(|n| dir.join(n)) {
+            // a missing MTL is not fatal: the materials default (the scene may set them)
+            Some(p) if !p.exists() => warnings.push(format!(
+                "{}: its MTL {} does not exist; material defaults apply",
+                path.display(),
+                p.display()
+            )),
+            // one that is there but cannot be read is a broken input
+            Some(p) => return Err(mtl_error(&p, &e)),
+            None => {}
+        }
+    }
+    let Assembly {
+        mut data,
+        normals,
+        normal_triangles,
+        all_normals,
+        ..
+    } = asm;
     if data.mesh.positions.iter().any(|p| !p.is_finite()) {
-        let line = first_non_finite(&text, "v");
+        let line = first_non_finite(text, "v");
         return Err(err(line, "a vertex position is not a finite number".into()));
     }
     if all_normals && !normals.is_empty() {
         if normals.iter().any(|n| !n.is_finite()) {
-            let line = first_non_finite(&text, "vn");
+            let line = first_non_finite(text, "vn");
             return Err(err(line, "a vertex normal is not a finite number".into()));
         }
         data.mesh.normals = Some(normals);
@@ -153,81 +228,110 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
         return Err(err(None, "the OBJ has no faces (an empty mesh)".into()));
     }
     data.warnings = warnings;
-    data.inputs = mtl_read.into_inner();
+    data.inputs = inputs;
     Ok(data)
 }
 
-/// tobj's models as one source mesh (positions and triangles offset per model, one material
-/// slot per MTL material used, in order of first use), with the `vn` normals and their
-/// triangles, and whether every face had them.
-fn convert(
-    models: &[tobj::Model],
-    mtl: &[tobj::Material],
-) -> (ObjData, Vec<DVec3>, Vec<[u32; 3]>, bool) {
-    let mut data = ObjData::default();
-    let mut material_slot: Vec<Option<u32>> = vec![None; mtl.len()];
-    let mut no_material: Option<u32> = None;
-    let mut all_normals = true;
-    let mut normals = Vec::new();
-    let mut normal_triangles = Vec::new();
-    // sized once: on a 5M-triangle mesh, growing by doubling faulted in fresh pages for
-    // every copy
-    let total = |f: fn(&tobj::Mesh) -> usize| models.iter().map(|m| f(&m.mesh) / 3).sum();
-    data.mesh
-        .positions
-        .reserve_exact(total(|m| m.positions.len()));
-    data.mesh
-        .triangles
-        .reserve_exact(total(|m| m.indices.len()));
-    data.mesh
-        .material_ids
-        .reserve_exact(total(|m| m.indices.len()));
-    normals.reserve_exact(total(|m| m.normals.len()));
-    normal_triangles.reserve_exact(total(|m| m.normal_indices.len()));
-    for model in models {
-        let m = &model.mesh;
-        let base = data.mesh.positions.len() as u32;
-        let slot = match m.material_id {
-            Some(id) if id < mtl.len() => *material_slot[id].get_or_insert_with(|| {
-                let t = &mtl[id];
-                data.materials.push(Some(MtlMaterial {
-                    ka: t.ambient.map(|c| c.map(|x| x as f64)),
-                    kd: t.diffuse.map(|c| c.map(|x| x as f64)),
-                    ks: t.specular.map(|c| c.map(|x| x as f64)),
-                    ns: t.shininess.map(|x| x as f64),
-                    ke: t.unknown_param.get("Ke").and_then(|s| parse3(s)),
-                }));
-                data.materials.len() as u32 - 1
-            }),
-            _ => *no_material.get_or_insert_with(|| {
-                data.materials.push(None);
-                data.materials.len() as u32 - 1
-            }),
-        };
-        for p in m.positions.chunks_exact(3) {
-            data.mesh
-                .positions
-                .push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
-        }
-        if !m.normals.is_empty() && m.normal_indices.len() == m.indices.len() {
-            let nbase = normals.len() as u32;
-            for n in m.normals.chunks_exact(3) {
-                normals.push(DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64));
-            }
-            for t in m.normal_indices.chunks_exact(3) {
-                normal_triangles.push([nbase + t[0], nbase + t[1], nbase + t[2]]);
-            }
-        } else if !m.indices.is_empty() {
-            all_normals = false;
-        }
-        for t in m.indices.chunks_exact(3) {
-            data.mesh
-                .triangles
-                .push([base + t[0], base + t[1], base + t[2]]);
-            data.mesh.material_ids.push(slot);
+/// The mesh being gathered from a reader's models: positions and triangles offset per
+/// model, one material slot per MTL material used (in order of first use, faces without a
+/// known material sharing one), the `vn` normals and their triangles, and whether every face
+/// had them.
+struct Assembly {
+    data: ObjData,
+    normals: Vec<DVec3>,
+    normal_triangles: Vec<[u32; 3]>,
+    all_normals: bool,
+    material_slot: Vec<Option<u32>>,
+    no_material: Option<u32>,
+}
+
+impl Assembly {
+    fn new() -> Self {
+        Assembly {
+            data: ObjData::default(),
+            normals: Vec::new(),
+            normal_triangles: Vec::new(),
+            all_normals: true,
+            material_slot: Vec::new(),
+            no_material: None,
         }
     }
-    (data, normals, normal_triangles, all_normals)
+
+    /// The slot of a model's material (`material_id` into `mtl`, as tobj gives it).
+    fn slot(&mut self, material_id: Option<usize>, mtl: &[tobj::Material]) -> u32 {
+        let materials = &mut self.data.materials;
+        match material_id {
+            Some(id) if id < mtl.len() => {
+                if self.material_slot.len() < mtl.len() {
+                    self.material_slot.resize(mtl.len(), None);
+                }
+                *self.material_slot[id].get_or_insert_with(|| {
+                    materials.push(Some(mtl_material(&mtl[id])));
+                    materials.len() as u32 - 1
+                })
+            }
+            _ => *self.no_material.get_or_insert_with(|| {
+                materials.push(None);
+                materials.len() as u32 - 1
+            }),
+        }
+    }
+
+    /// tobj's models, appended.
+    fn convert(&mut self, models: &[tobj::Model], mtl: &[tobj::Material]) {
+        // sized once: on a 5M-triangle mesh, growing by doubling faulted in fresh pages for
+        // every copy
+        let total = |f: fn(&tobj::Mesh) -> usize| models.iter().map(|m| f(&m.mesh) / 3).sum();
+        let mesh = &mut self.data.mesh;
+        mesh.positions.reserve_exact(total(|m| m.positions.len()));
+        mesh.triangles.reserve_exact(total(|m| m.indices.len()));
+        mesh.material_ids.reserve_exact(total(|m| m.indices.len()));
+        self.normals.reserve_exact(total(|m| m.normals.len()));
+        self.normal_triangles
+            .reserve_exact(total(|m| m.normal_indices.len()));
+        for model in models {
+            let m = &model.mesh;
+            let slot = self.slot(m.material_id, mtl);
+            let mesh = &mut self.data.mesh;
+            let base = mesh.positions.len() as u32;
+            for p in m.positions.chunks_exact(3) {
+                mesh.positions
+                    .push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+            }
+            if !m.normals.is_empty() && m.normal_indices.len() == m.indices.len() {
+                let nbase = self.normals.len() as u32;
+                for n in m.normals.chunks_exact(3) {
+                    self.normals
+                        .push(DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64));
+                }
+                for t in m.normal_indices.chunks_exact(3) {
+                    self.normal_triangles
+                        .push([nbase + t[0], nbase + t[1], nbase + t[2]]);
+                }
+            } else if !m.indices.is_empty() {
+                self.all_normals = false;
+            }
+            for t in m.indices.chunks_exact(3) {
+                mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
+                mesh.material_ids.push(slot);
+            }
+        }
+    }
+}
+
+/// An MTL material's coefficients. tobj 4 reads `Ke` as `emissive`; older files' `Ke` in
+/// `unknown_param` is read too.
+fn mtl_material(t: &tobj::Material) -> MtlMaterial {
+    MtlMaterial {
+        ka: t.ambient.map(|c| c.map(|x| x as f64)),
+        kd: t.diffuse.map(|c| c.map(|x| x as f64)),
+        ks: t.specular.map(|c| c.map(|x| x as f64)),
+        ns: t.shininess.map(|x| x as f64),
+        ke: t
+            .emissive
+            .map(|c| c.map(|x| x as f64))
+            .or_else(|| t.unknown_param.get("Ke").and_then(|s| parse3(s))),
+    }
 }
 
 fn parse3(s: &str) -> Option<[f64; 3]> {

@@ -1,0 +1,107 @@
+//! Reading an OBJ mesh, side by side: refshade's parallel reader (`geometry::obj::parse`,
+//! the file cut at line ends and parsed on every thread) against tobj alone
+//! (`parse_with_tobj`, its oracle), on the same bytes in memory, both giving the same
+//! `ObjData`.
+//!
+//! Meshes: a 1,310,720-triangle icosphere written by `obj::write_source` (positions only,
+//! shortest round-trip numbers), the same with a `vn` per vertex and `f a//a` faces, the
+//! Stanford bunny (../shared/meshes, when there), and `$REFSHADE_BIG_OBJ` (e.g. the peers'
+//! 5.2M-triangle `gen_meshes.py --subdiv 9`) when set. After the criterion runs, the medians
+//! of five alternating runs are printed as a ratio.
+
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use refshade::geometry::Shape;
+use refshade::geometry::obj::{parse, parse_with_tobj, write_source};
+
+// the allocator of the binary (src/main.rs), so the figures are what the CLI does
+#[global_allocator]
+static GLOBAL: refshade::alloc::Allocator = refshade::alloc::Allocator;
+
+fn meshes() -> Vec<(String, PathBuf, Vec<u8>)> {
+    let ico = Shape::Icosphere {
+        radius: 1.0,
+        subdivisions: 8,
+    }
+    .mesh();
+    let mut plain = ico.clone();
+    plain.normals = None;
+    let mut out = vec![
+        (
+            "icosphere 1.3M".to_string(),
+            PathBuf::from("icosphere.obj"),
+            write_source(&plain, "icosphere, 8 subdivisions").into_bytes(),
+        ),
+        (
+            "icosphere 1.3M with vn".to_string(),
+            PathBuf::from("icosphere-vn.obj"),
+            write_source(&ico, "icosphere, 8 subdivisions, vn").into_bytes(),
+        ),
+    ];
+    let bunny = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes/stanford-bunny.obj");
+    if let Ok(b) = std::fs::read(&bunny) {
+        out.push(("bunny 69k".to_string(), bunny, b));
+    }
+    if let Some(p) = std::env::var_os("REFSHADE_BIG_OBJ") {
+        let p = PathBuf::from(p);
+        let b = std::fs::read(&p).expect("REFSHADE_BIG_OBJ");
+        out.push((format!("{}", p.display()), p, b));
+    }
+    out
+}
+
+fn triangles(bytes: &[u8], path: &Path, tobj: bool) -> usize {
+    let r = if tobj {
+        parse_with_tobj(bytes, path)
+    } else {
+        parse(bytes, path)
+    };
+    r.expect("a valid OBJ").mesh.triangles.len()
+}
+
+fn bench(c: &mut Criterion) {
+    let meshes = meshes();
+    let mut g = c.benchmark_group("OBJ read");
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(10))
+        .warm_up_time(Duration::from_secs(1));
+    for (name, path, bytes) in &meshes {
+        g.bench_function(format!("{name}: parallel reader"), |b| {
+            b.iter(|| black_box(triangles(bytes, path, false)))
+        });
+        g.bench_function(format!("{name}: tobj"), |b| {
+            b.iter(|| black_box(triangles(bytes, path, true)))
+        });
+    }
+    g.finish();
+    let threads = rayon::current_num_threads();
+    for (name, path, bytes) in &meshes {
+        let (mut fast, mut tobj) = (Vec::new(), Vec::new());
+        for _ in 0..5 {
+            let t = Instant::now();
+            black_box(triangles(bytes, path, false));
+            fast.push(t.elapsed().as_secs_f64());
+            let t = Instant::now();
+            black_box(triangles(bytes, path, true));
+            tobj.push(t.elapsed().as_secs_f64());
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (f, t) = (median(&mut fast), median(&mut tobj));
+        println!(
+            "OBJ read, {name} ({:.1} MB), medians of 5 alternating runs on {threads} threads: \
+             parallel reader {f:.3} s ({:.0} MB/s), tobj {t:.3} s: {:.2}× tobj's time",
+            bytes.len() as f64 / 1e6,
+            bytes.len() as f64 / 1e6 / f,
+            f / t
+        );
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
