@@ -101,8 +101,6 @@ struct Model {
 struct Plan<'a> {
     chunks: Vec<Chunk<'a>>,
     models: Vec<Model>,
-    /// The materials, as tobj would return them.
-    mtl: MtlResult,
 }
 
 /// Why the reader declines (never shown: tobj then reads the file).
@@ -117,8 +115,7 @@ pub(super) fn read(
     chunk_bytes: usize,
     load_mtl: impl Fn(&Path) -> tobj::MTLLoadResult,
 ) -> Option<(Assembly, MtlResult)> {
-    let mut plan = plan(text, chunk_bytes, load_mtl)?;
-    let mtl = std::mem::replace(&mut plan.mtl, Ok(Vec::new()));
+    let (plan, mtl) = plan(text, chunk_bytes, load_mtl)?;
     let mut asm = Assembly::new();
     plan.gather(mtl.as_deref().unwrap_or_default(), &mut asm)
         .ok()?;
@@ -126,12 +123,13 @@ pub(super) fn read(
 }
 
 /// Parses `text` on all threads and cuts it into tobj's models, loading each `mtllib` with
-/// `load_mtl` in file order as tobj does; `None` if tobj must read it.
+/// `load_mtl` in file order as tobj does (the materials returned as tobj returns them);
+/// `None` if tobj must read it.
 fn plan<'a>(
     text: &'a str,
     chunk_bytes: usize,
     load_mtl: impl Fn(&Path) -> tobj::MTLLoadResult,
-) -> Option<Plan<'a>> {
+) -> Option<(Plan<'a>, MtlResult)> {
     use rayon::prelude::*;
     let pieces = split(text, chunk_bytes);
     let chunks: Vec<Chunk<'a>> = pieces
@@ -142,11 +140,10 @@ fn plan<'a>(
     let mut plan = Plan {
         chunks,
         models: Vec::new(),
-        mtl: Ok(Vec::new()),
     };
     plan.resolve_relative().ok()?;
-    plan.cut_models(load_mtl).ok()?;
-    Some(plan)
+    let mtl = plan.cut_models(load_mtl);
+    Some((plan, mtl))
 }
 
 /// `text` cut after the first `\n` past every `chunk` bytes.
@@ -171,51 +168,6 @@ fn split(text: &str, chunk: usize) -> Vec<&str> {
 /// Is `b` white space as `str::split_whitespace` has it, for an ASCII byte?
 fn is_space(b: u8) -> bool {
     matches!(b, b'\t' | b'\n' | 0x0b | 0x0c | b'\r' | b' ')
-}
-
-/// The words of a line as `str::split_whitespace` gives them: a byte cursor for ASCII
-/// lines, the standard library's for the rest (Unicode white space).
-enum Words<'a> {
-    Ascii { s: &'a str, i: usize },
-    Unicode(std::str::SplitWhitespace<'a>),
-}
-
-impl<'a> Words<'a> {
-    /// `ascii`: the caller knows the line is ASCII.
-    fn new(line: &'a str, ascii: bool) -> Self {
-        if ascii {
-            Words::Ascii { s: line, i: 0 }
-        } else {
-            Words::Unicode(line.split_whitespace())
-        }
-    }
-}
-
-impl<'a> Iterator for Words<'a> {
-    type Item = &'a str;
-    fn next(&mut self) -> Option<&'a str> {
-        match self {
-            Words::Unicode(w) => w.next(),
-            Words::Ascii { s, i } => {
-                let b = s.as_bytes();
-                let mut k = *i;
-                while k < b.len() && is_space(b[k]) {
-                    k += 1;
-                }
-                if k == b.len() {
-                    *i = k;
-                    return None;
-                }
-                let start = k;
-                while k < b.len() && !is_space(b[k]) {
-                    k += 1;
-                }
-                *i = k;
-                // cut at ASCII bytes: char boundaries
-                s.get(start..k)
-            }
-        }
-    }
 }
 
 /// Three numbers, as tobj's `parse_floatn(…, 3)` takes them (the standard library's f64
@@ -345,9 +297,15 @@ impl<'a> Chunk<'a> {
         Ok(())
     }
 
-    /// One line (without its `\n` or `\r\n`), as tobj's `parse_obj_line` reads it.
-    fn line(&mut self, line: &'a str, ascii: bool) -> R<()> {
-        self.words(&mut Words::new(line, ascii), || line)
+    /// One line (without its `\n` or `\r\n`) of a chunk that is not all ASCII, as tobj's
+    /// `parse_obj_line` reads it: the byte cursor for an ASCII line (a chunk of one line),
+    /// the standard library's Unicode white space for the rest.
+    fn line(&mut self, line: &'a str) -> R<()> {
+        if line.is_ascii() {
+            self.words(&mut Cursor { s: line, i: 0 }, || line)
+        } else {
+            self.words(&mut line.split_whitespace(), || line)
+        }
     }
 
     /// A line's words as tobj's `parse_obj_line` reads them (`line`: the whole line, which
@@ -447,7 +405,7 @@ fn parse_chunk(text: &str) -> R<Chunk<'_>> {
     } else {
         for line in text.split_terminator('\n') {
             let line = line.strip_suffix('\r').unwrap_or(line);
-            c.line(line, line.is_ascii())?;
+            c.line(line)?;
         }
     }
     Ok(c)
@@ -518,8 +476,9 @@ impl Plan<'_> {
 
     /// Walks the events in file order as tobj walks the lines: a model ends at an `o`/`g`
     /// (if it has faces), at a `usemtl` that changes the material (if it has faces) and at
-    /// the end of the file (always); each `mtllib` is loaded where it stands.
-    fn cut_models(&mut self, load_mtl: impl Fn(&Path) -> tobj::MTLLoadResult) -> R<()> {
+    /// the end of the file (always); each `mtllib` is loaded where it stands. Returns the
+    /// materials as tobj would.
+    fn cut_models(&mut self, load_mtl: impl Fn(&Path) -> tobj::MTLLoadResult) -> MtlResult {
         let mut mats = Materials::default();
         let mut mat_id: Option<usize> = None;
         let mut base = Mark::default();
@@ -571,8 +530,7 @@ impl Plan<'_> {
         }
         pop(base, &mut start, &mut vt_max, mat_id);
         self.models = models;
-        self.mtl = mats.into_result();
-        Ok(())
+        mats.into_result()
     }
 
     /// Gathers each model's vertices in order of first use (tobj's per-model index maps)
