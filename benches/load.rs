@@ -8,14 +8,19 @@
 //! Stanford bunny (../shared/meshes, when there), and `$REFSHADE_BIG_OBJ` (e.g. the peers'
 //! 5.2M-triangle `gen_meshes.py --subdiv 9`) when set. After the criterion runs, the medians
 //! of five alternating runs are printed as a ratio.
+//!
+//! Then the step after reading, `normals::build` (smooth normals: weld, average, split
+//! vertices), in parallel against its sequential oracle `build_sequential`, both giving the
+//! same bits: on each mesh above with uniform weighting and no crease, and with a 30° crease.
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use refshade::geometry::Shape;
+use refshade::geometry::normals::{build, build_sequential};
 use refshade::geometry::obj::{parse, parse_with_tobj, write_source};
+use refshade::geometry::{NormalOptions, NormalSource, Shape, SourceMesh, Weighting};
 
 // the allocator of the binary (src/main.rs), so the figures are what the CLI does
 #[global_allocator]
@@ -62,13 +67,80 @@ fn triangles(bytes: &[u8], path: &Path, tobj: bool) -> usize {
     r.expect("a valid OBJ").mesh.triangles.len()
 }
 
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 fn bench(c: &mut Criterion) {
     let meshes = meshes();
+    read(c, &meshes);
+    normals(c, &meshes);
+}
+
+/// Smooth normals as the peers' timing scenes ask for them (uniform, welded), without and
+/// with creases.
+fn smooth(crease_deg: f64) -> NormalOptions {
+    NormalOptions {
+        source: NormalSource::Smooth,
+        weighting: Weighting::Uniform,
+        crease_deg,
+        weld: true,
+    }
+}
+
+fn normals(c: &mut Criterion, meshes: &[(String, PathBuf, Vec<u8>)]) {
+    let sources: Vec<(String, SourceMesh)> = meshes
+        .iter()
+        .map(|(name, path, bytes)| (name.clone(), parse(bytes, path).expect("a valid OBJ").mesh))
+        .collect();
+    let mut g = c.benchmark_group("normals");
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(10))
+        .warm_up_time(Duration::from_secs(1));
+    for (name, src) in &sources {
+        for crease in [180.0, 30.0] {
+            let o = smooth(crease);
+            g.bench_function(format!("{name}, crease {crease}: parallel"), |b| {
+                b.iter(|| black_box(build(src, &o).unwrap().positions.len()))
+            });
+            g.bench_function(format!("{name}, crease {crease}: sequential"), |b| {
+                b.iter(|| black_box(build_sequential(src, &o).unwrap().positions.len()))
+            });
+        }
+    }
+    g.finish();
+    let threads = rayon::current_num_threads();
+    for (name, src) in &sources {
+        for crease in [180.0, 30.0] {
+            let o = smooth(crease);
+            let (mut par, mut seq) = (Vec::new(), Vec::new());
+            for _ in 0..5 {
+                let t = Instant::now();
+                black_box(build(src, &o).unwrap());
+                par.push(t.elapsed().as_secs_f64());
+                let t = Instant::now();
+                black_box(build_sequential(src, &o).unwrap());
+                seq.push(t.elapsed().as_secs_f64());
+            }
+            let (p, s) = (median(&mut par), median(&mut seq));
+            println!(
+                "normals::build, {name} ({} triangles), crease {crease}, medians of 5 \
+                 alternating runs on {threads} threads: parallel {p:.3} s, sequential {s:.3} s: \
+                 {:.2}× the sequential time",
+                src.triangles.len(),
+                p / s
+            );
+        }
+    }
+}
+
+fn read(c: &mut Criterion, meshes: &[(String, PathBuf, Vec<u8>)]) {
     let mut g = c.benchmark_group("OBJ read");
     g.sample_size(10)
         .measurement_time(Duration::from_secs(10))
         .warm_up_time(Duration::from_secs(1));
-    for (name, path, bytes) in &meshes {
+    for (name, path, bytes) in meshes {
         g.bench_function(format!("{name}: parallel reader"), |b| {
             b.iter(|| black_box(triangles(bytes, path, false)))
         });
@@ -78,7 +150,7 @@ fn bench(c: &mut Criterion) {
     }
     g.finish();
     let threads = rayon::current_num_threads();
-    for (name, path, bytes) in &meshes {
+    for (name, path, bytes) in meshes {
         let (mut fast, mut tobj) = (Vec::new(), Vec::new());
         for _ in 0..5 {
             let t = Instant::now();
@@ -88,10 +160,6 @@ fn bench(c: &mut Criterion) {
             black_box(triangles(bytes, path, true));
             tobj.push(t.elapsed().as_secs_f64());
         }
-        let median = |v: &mut Vec<f64>| {
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2]
-        };
         let (f, t) = (median(&mut fast), median(&mut tobj));
         println!(
             "OBJ read, {name} ({:.1} MB), medians of 5 alternating runs on {threads} threads: \

@@ -8,6 +8,8 @@ use glam::DVec3;
 
 use super::{Mesh, SourceMesh};
 
+mod parallel;
+
 /// Where vertex normals come from (`normals` in the scene).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -63,6 +65,18 @@ pub enum NormalError {
 /// A corner whose normal would be zero or undefined (a vertex whose averaged normal
 /// vanishes, a zero `vn`) takes the normal of its face instead (research §4.6).
 pub fn build(src: &SourceMesh, opt: &NormalOptions) -> Result<Mesh, NormalError> {
+    build_with(src, opt, true)
+}
+
+/// [`build`] by its sequential steps alone, the parallel steps' oracle: the same bits.
+/// Public for `benches/load.rs`, which sets the two side by side.
+#[doc(hidden)]
+pub fn build_sequential(src: &SourceMesh, opt: &NormalOptions) -> Result<Mesh, NormalError> {
+    build_with(src, opt, false)
+}
+
+/// [`build`] with its weld parallel or sequential (the tests hold one to the other).
+fn build_with(src: &SourceMesh, opt: &NormalOptions, parallel: bool) -> Result<Mesh, NormalError> {
     use rayon::prelude::*;
     let unit_face: Vec<DVec3> = src
         .triangles
@@ -71,8 +85,9 @@ pub fn build(src: &SourceMesh, opt: &NormalOptions) -> Result<Mesh, NormalError>
         .collect();
     // Welded smooth meshes share a vertex wherever position, normal and material agree.
     let topo = match (opt.source, opt.weld) {
+        (NormalSource::Smooth, true) if parallel => parallel::weld(&src.positions),
         (NormalSource::Smooth, true) => weld(&src.positions),
-        _ => (0..src.positions.len() as u32).collect(),
+        _ => (0..src.positions.len() as u32).into_par_iter().collect(),
     };
     Ok(match opt.source {
         NormalSource::File => {
@@ -93,10 +108,15 @@ pub fn build(src: &SourceMesh, opt: &NormalOptions) -> Result<Mesh, NormalError>
             )
         }
         NormalSource::Smooth => {
-            let corners = smooth(src, opt, &topo, &unit_face);
-            assemble(src, &topo, |t, k| corners[t][k], &unit_face)
+            let groups = smooth(src, opt, &topo, &unit_face);
+            assemble(src, &topo, |t, k| groups[t][k], &unit_face)
         }
     })
+}
+
+/// A vector's bits as a map key, −0 and +0 equal.
+fn bits_key(n: DVec3) -> [u64; 3] {
+    n.to_array().map(|x| (x + 0.0).to_bits())
 }
 
 fn face_cross(src: &SourceMesh, t: &[u32; 3]) -> DVec3 {
@@ -111,11 +131,7 @@ fn weld(positions: &[DVec3]) -> Vec<u32> {
     positions
         .iter()
         .enumerate()
-        .map(|(i, p)| {
-            *seen
-                .entry(p.to_array().map(|x| (x + 0.0).to_bits()))
-                .or_insert(i as u32)
-        })
+        .map(|(i, p)| *seen.entry(bits_key(*p)).or_insert(i as u32))
         .collect()
 }
 
@@ -187,7 +203,7 @@ fn assemble(
         triangles: Vec::with_capacity(src.triangles.len()),
         material_ids: src.material_ids.clone(),
     };
-    let bits = |n: DVec3| n.to_array().map(|x| (x + 0.0).to_bits());
+    let bits = bits_key;
     for (t, tri) in src.triangles.iter().enumerate() {
         let mat = src.material_ids.get(t).copied().unwrap_or(0);
         let mut out = [0u32; 3];
@@ -254,40 +270,10 @@ fn smooth(
         }
     } else {
         let cos_crease = opt.crease_deg.to_radians().cos();
-        let mut edges: HashMap<(u32, u32), Vec<(usize, usize, usize)>> = HashMap::default();
-        for t in 0..n_tris {
-            let v = tri_topo(t);
-            for k in 0..3 {
-                let (a, b) = (v[k], v[(k + 1) % 3]);
-                if a != b {
-                    let (ka, kb) = if a < b {
-                        (k, (k + 1) % 3)
-                    } else {
-                        ((k + 1) % 3, k)
-                    };
-                    edges
-                        .entry((a.min(b), a.max(b)))
-                        .or_default()
-                        .push((t, ka, kb));
-                }
-            }
-        }
-        for list in edges.values() {
-            for i in 0..list.len() {
-                for j in i + 1..list.len() {
-                    let (t1, a1, b1) = list[i];
-                    let (t2, a2, b2) = list[j];
-                    let (n1, n2) = (unit_face[t1], unit_face[t2]);
-                    if n1 == DVec3::ZERO || n2 == DVec3::ZERO {
-                        continue;
-                    }
-                    // dihedral angle ≤ crease  ⇔  n1·n2 ≥ cos(crease)
-                    if n1.dot(n2) >= cos_crease {
-                        uf.union(t1 * 3 + a1, t2 * 3 + a2);
-                        uf.union(t1 * 3 + b1, t2 * 3 + b2);
-                    }
-                }
-            }
+        if n_tris * 3 <= u32::MAX as usize {
+            join_across_edges(src, topo, unit_face, cos_crease, &mut uf);
+        } else {
+            join_across_edges_by_map(src, topo, unit_face, cos_crease, &mut uf);
         }
     }
     let mut sum = vec![DVec3::ZERO; n_tris * 3];
@@ -313,6 +299,106 @@ fn smooth(
             })
         })
         .collect()
+}
+
+/// Joins, for each edge no sharper than the crease (`n1·n2 ≥ cos_crease` between the unit
+/// normals of two triangles sharing it), the two triangles' corners at each of its ends.
+///
+/// The half-edges are sorted by their edge (a key of its two topological vertices), so
+/// each edge's triangles lie side by side; the groups the unions make do not depend on the
+/// order they are made in.
+fn join_across_edges(
+    src: &SourceMesh,
+    topo: &[u32],
+    unit_face: &[DVec3],
+    cos_crease: f64,
+    uf: &mut UnionFind,
+) {
+    use rayon::prelude::*;
+    // (edge key, corner at the lower vertex, corner at the higher), corners below 2³²
+    let mut half: Vec<(u64, u32, u32)> = src
+        .triangles
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(t, tri)| {
+            let v = tri.map(|i| topo[i as usize]);
+            (0..3).filter_map(move |k| {
+                let (a, b) = (v[k], v[(k + 1) % 3]);
+                let (ca, cb) = ((3 * t + k) as u32, (3 * t + (k + 1) % 3) as u32);
+                match a.cmp(&b) {
+                    std::cmp::Ordering::Less => Some(((a as u64) << 32 | b as u64, ca, cb)),
+                    std::cmp::Ordering::Greater => Some(((b as u64) << 32 | a as u64, cb, ca)),
+                    std::cmp::Ordering::Equal => None,
+                }
+            })
+        })
+        .collect();
+    half.par_sort_unstable_by_key(|h| h.0);
+    for run in half.chunk_by(|x, y| x.0 == y.0) {
+        for (i, &(_, a1, b1)) in run.iter().enumerate() {
+            for &(_, a2, b2) in &run[i + 1..] {
+                let (n1, n2) = (unit_face[a1 as usize / 3], unit_face[a2 as usize / 3]);
+                if n1 == DVec3::ZERO || n2 == DVec3::ZERO {
+                    continue;
+                }
+                // dihedral angle ≤ crease  ⇔  n1·n2 ≥ cos(crease)
+                if n1.dot(n2) >= cos_crease {
+                    uf.union(a1 as usize, a2 as usize);
+                    uf.union(b1 as usize, b2 as usize);
+                }
+            }
+        }
+    }
+}
+
+/// [`join_across_edges`] by a map from each edge to its triangles: its oracle, and the way
+/// past 2³² corners.
+fn join_across_edges_by_map(
+    src: &SourceMesh,
+    topo: &[u32],
+    unit_face: &[DVec3],
+    cos_crease: f64,
+    uf: &mut UnionFind,
+) {
+    let tri_topo = |t: usize| src.triangles[t].map(|i| topo[i as usize]);
+    let n_tris = src.triangles.len();
+    // (triangle, its corner at the lower vertex, at the higher) for each edge
+    type Sides = Vec<(usize, usize, usize)>;
+    let mut edges: HashMap<(u32, u32), Sides> = HashMap::default();
+    for t in 0..n_tris {
+        let v = tri_topo(t);
+        for k in 0..3 {
+            let (a, b) = (v[k], v[(k + 1) % 3]);
+            if a != b {
+                let (ka, kb) = if a < b {
+                    (k, (k + 1) % 3)
+                } else {
+                    ((k + 1) % 3, k)
+                };
+                edges
+                    .entry((a.min(b), a.max(b)))
+                    .or_default()
+                    .push((t, ka, kb));
+            }
+        }
+    }
+    for list in edges.values() {
+        for i in 0..list.len() {
+            for j in i + 1..list.len() {
+                let (t1, a1, b1) = list[i];
+                let (t2, a2, b2) = list[j];
+                let (n1, n2) = (unit_face[t1], unit_face[t2]);
+                if n1 == DVec3::ZERO || n2 == DVec3::ZERO {
+                    continue;
+                }
+                // dihedral angle ≤ crease  ⇔  n1·n2 ≥ cos(crease)
+                if n1.dot(n2) >= cos_crease {
+                    uf.union(t1 * 3 + a1, t2 * 3 + a2);
+                    uf.union(t1 * 3 + b1, t2 * 3 + b2);
+                }
+            }
+        }
+    }
 }
 
 struct UnionFind(Vec<usize>);
@@ -508,7 +594,7 @@ mod tests {
                     };
                     let corners = smooth(src, &o, &topo, &unit_face);
                     let slow = assemble(src, &topo, |t, k| corners[t][k], &unit_face);
-                    assert_eq!(fast, slow, "{weighting:?} weld={weld_on}");
+                    assert!(same_bits(&fast, &slow), "{weighting:?} weld={weld_on}");
                 }
             }
         }
@@ -581,5 +667,215 @@ mod tests {
             assert_eq!(got.triangles, triangles);
             assert!(got.positions.len() > 8, "seams and creases split vertices");
         }
+    }
+
+    /// A mesh meant to break the parallel steps: repeated positions (and −0 against +0),
+    /// several materials, opposed and zero-area faces, a fan of 40 faces about one vertex
+    /// (past the 32 keys a vertex keeps in a list), unused vertices, `vn` indexed apart.
+    /// The two meshes hold the same bits (`==` on f64 would take −0 for +0).
+    fn same_bits(a: &Mesh, b: &Mesh) -> bool {
+        let bits = |v: &[DVec3]| {
+            v.iter()
+                .map(|&p| p.to_array().map(f64::to_bits))
+                .collect::<Vec<_>>()
+        };
+        bits(&a.positions) == bits(&b.positions)
+            && bits(&a.normals) == bits(&b.normals)
+            && a.triangles == b.triangles
+            && a.material_ids == b.material_ids
+    }
+
+    fn hostile_soup() -> SourceMesh {
+        let mut soup = SourceMesh::default();
+        let mut x = 987654321u64;
+        let mut r = move || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((x >> 33) % 5) as f64 * 0.5 - 1.0
+        };
+        for i in 0..300 {
+            let mut p = DVec3::new(r(), r(), r());
+            if i % 11 == 0 {
+                p.x = -0.0; // r() gives +0 elsewhere: the weld must join them
+            }
+            soup.positions.push(p);
+        }
+        let n = soup.positions.len() as u32 - 10; // the last ten unused
+        for t in 0..2000u32 {
+            let tri = [t % n, (t * 7 + 3) % n, (t * 13 + 5) % n];
+            soup.triangles.push(tri);
+            soup.material_ids.push(t % 4);
+            if t % 17 == 0 {
+                soup.triangles.push([tri[0], tri[2], tri[1]]);
+                soup.material_ids.push(t % 4);
+            }
+        }
+        soup.triangles.push([0, 0, 1]);
+        soup.material_ids.push(0);
+        let centre = soup.positions.len() as u32;
+        soup.positions.push(DVec3::new(0.1, 0.2, 0.3));
+        for k in 0..40u32 {
+            let a = f64::from(k) * std::f64::consts::TAU / 40.0;
+            soup.positions
+                .push(DVec3::new(a.cos(), a.sin(), 0.05 * f64::from(k % 3)));
+        }
+        for k in 0..40u32 {
+            soup.triangles
+                .push([centre, centre + 1 + k, centre + 1 + (k + 1) % 40]);
+            soup.material_ids.push(k % 2);
+        }
+        let m = soup.positions.len();
+        soup.normals = Some(
+            (0..m / 2)
+                .map(|i| DVec3::new(i as f64, 1.0, (i % 3) as f64 - 1.0))
+                .chain([DVec3::ZERO])
+                .collect(),
+        );
+        soup.normal_triangles = Some(
+            (0..soup.triangles.len() as u32)
+                .map(|t| [t % 7, (t * 5) % (m as u32 / 2), m as u32 / 2])
+                .collect(),
+        );
+        soup
+    }
+
+    /// The parallel steps (sharded weld, corners listed by vertex, per-vertex sums, the
+    /// numbering by blocks) give the sequential steps' mesh to the bit, for every source,
+    /// weighting, weld and crease, on 1, 2 and 3 threads.
+    #[test]
+    fn parallel_steps_give_the_sequential_bits() {
+        let mut big = Shape::Icosphere {
+            radius: 1.0,
+            subdivisions: 6, // 81,920 triangles: many blocks of corners and shards
+        }
+        .mesh();
+        big.material_ids = (0..big.triangles.len() as u32)
+            .map(|t| (t / 1000) % 3)
+            .collect();
+        let meshes = [
+            hostile_soup(),
+            big,
+            Shape::Torus {
+                major_radius: 1.0,
+                minor_radius: 0.3,
+                segments: 12,
+                rings: 8,
+            }
+            .mesh(),
+        ];
+        let sources = [
+            NormalSource::File,
+            NormalSource::Smooth,
+            NormalSource::Faceted,
+        ];
+        let weightings = [Weighting::Uniform, Weighting::Area, Weighting::Angle];
+        for (m, src) in meshes.iter().enumerate() {
+            for source in sources {
+                for weighting in weightings {
+                    for weld_on in [true, false] {
+                        for crease in [180.0, 30.0] {
+                            let o = opts(source, weighting, crease, weld_on);
+                            let slow = build_with(src, &o, false).unwrap();
+                            for threads in [1, 2, 3] {
+                                let pool = rayon::ThreadPoolBuilder::new()
+                                    .num_threads(threads)
+                                    .build()
+                                    .unwrap();
+                                let fast = pool.install(|| build_with(src, &o, true)).unwrap();
+                                assert!(
+                                    same_bits(&fast, &slow),
+                                    "mesh {m} {o:?} on {threads} threads: {} vs {} vertices",
+                                    fast.positions.len(),
+                                    slow.positions.len()
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The sharded weld finds each position's first vertex, as the one map does, on a mesh
+    /// of many shards with every position repeated.
+    #[test]
+    fn sorted_edges_join_the_corners_the_edge_map_joins() {
+        // A union-find root is its group's least corner whatever the union order, so the
+        // two joins agree exactly when every corner's root does.
+        let mut bent = Shape::Icosphere {
+            radius: 1.0,
+            subdivisions: 4,
+        }
+        .mesh();
+        for (i, p) in bent.positions.iter_mut().enumerate() {
+            *p *= 1.0 + 0.3 * ((i * 7919) % 13) as f64 / 13.0; // bumps: edges of every angle
+        }
+        let meshes = [
+            hostile_soup(),
+            bent,
+            Shape::Cube {
+                size: 1.0,
+                subdivisions: 2,
+            }
+            .mesh(),
+        ];
+        for (m, src) in meshes.iter().enumerate() {
+            let unit_face: Vec<DVec3> = src
+                .triangles
+                .iter()
+                .map(|t| face_cross(src, t).normalize_or_zero())
+                .collect();
+            for weld_on in [true, false] {
+                let topo: Vec<u32> = if weld_on {
+                    weld(&src.positions)
+                } else {
+                    (0..src.positions.len() as u32).collect()
+                };
+                let mut joined = 0;
+                for crease in [0.0f64, 10.0, 30.0, 60.0, 90.0, 179.0] {
+                    let cos = crease.to_radians().cos();
+                    let n = src.triangles.len() * 3;
+                    let (mut a, mut b) = (UnionFind::new(n), UnionFind::new(n));
+                    join_across_edges(src, &topo, &unit_face, cos, &mut a);
+                    join_across_edges_by_map(src, &topo, &unit_face, cos, &mut b);
+                    for c in 0..n {
+                        assert_eq!(a.find(c), b.find(c), "mesh {m} crease {crease} corner {c}");
+                    }
+                    joined = joined.max((0..n).filter(|&c| a.find(c) != c).count());
+                }
+                assert!(
+                    joined > 0,
+                    "mesh {m}: no corners joined, the test tests nothing"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn sharded_weld_is_the_one_map_weld() {
+        let ico = Shape::Icosphere {
+            radius: 1.0,
+            subdivisions: 6,
+        }
+        .mesh();
+        let mut positions = ico.positions.clone();
+        // again backwards, and again with every zero coordinate −0
+        positions.extend(ico.positions.iter().rev());
+        let minus_zero =
+            |p: &DVec3| DVec3::from_array(p.to_array().map(|x| if x == 0.0 { -0.0 } else { x }));
+        positions.extend(ico.positions.iter().map(minus_zero));
+        assert!(
+            positions
+                .iter()
+                .any(|p| p.x.to_bits() == (-0.0f64).to_bits())
+        );
+        let got = parallel::weld(&positions);
+        assert_eq!(got, weld(&positions));
+        assert!(
+            got[ico.positions.len()..]
+                .iter()
+                .all(|&i| (i as usize) < ico.positions.len())
+        );
     }
 }
