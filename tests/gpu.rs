@@ -1454,3 +1454,55 @@ fn sweep_with_gpu_has_the_gpu_methods_in_every_configuration() {
             .any(|r| r["method"] == "gpu-phong")
     );
 }
+
+/// Every adapter wgpu finds, on each API, either draws a frame or is refused before any
+/// work: an adapter that cannot render a target's format (wgpu's GL backend without
+/// `EXT_color_buffer_float` cannot render `Rgba32Float`) is never chosen by default, and
+/// asked for by name it is an error naming the format, with no image written.
+#[test]
+fn an_adapter_that_cannot_render_the_targets_is_refused_by_name() {
+    use refshade::gpu::BackendChoice;
+    let Some(g) = device() else { return };
+    assert!(
+        g.adapter.unrenderable.is_empty(),
+        "the default choice can render every target: {}",
+        g.adapter.line()
+    );
+    let d = tempfile::tempdir().unwrap();
+    let mut tried = 0;
+    for (backend, flag) in [(BackendChoice::Vulkan, "vulkan"), (BackendChoice::Gl, "gl")] {
+        for a in gpu::device::list_adapters(Some(backend)) {
+            tried += 1;
+            let out = d.path().join(format!("{flag}-{tried}.png"));
+            let o = refshade(
+                d.path(),
+                &[
+                    "gpu",
+                    "--backend",
+                    flag,
+                    "--adapter",
+                    &a.name,
+                    "--width",
+                    "32",
+                    "--height",
+                    "24",
+                    "-o",
+                    out.to_str().unwrap(),
+                ],
+            );
+            let err = String::from_utf8_lossy(&o.stderr);
+            if a.unrenderable.is_empty() {
+                assert!(o.status.success(), "{}: {err}", a.line());
+                assert!(out.exists(), "{}", a.line());
+            } else {
+                assert!(!o.status.success(), "{} drew a frame it cannot render", a.line());
+                assert!(err.contains("cannot render to"), "{err}");
+                for f in &a.unrenderable {
+                    assert!(err.contains(f.as_str()), "{f}: {err}");
+                }
+                assert!(!out.exists(), "{}: an image was left behind", a.line());
+            }
+        }
+    }
+    assert!(tried > 0, "the default adapter is on Vulkan or GL here");
+}

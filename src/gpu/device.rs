@@ -4,6 +4,8 @@ use std::sync::{Arc, Mutex};
 
 use serde::Serialize;
 
+use super::pipeline::Target;
+
 /// A graphics API wgpu can drive.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -49,6 +51,10 @@ pub struct AdapterSummary {
     /// The adapter has `@builtin(primitive_index)` (then Gouraud and Phong are drawn
     /// indexed, one vertex invocation per vertex).
     pub primitive_index: bool,
+    /// The formats among the frame's targets (32-bit float colour, 32-bit integer ids,
+    /// 32-bit float depth) that the adapter cannot render to; an adapter with any is
+    /// never opened (GL drivers without `EXT_color_buffer_float`, e.g.).
+    pub unrenderable: Vec<String>,
     /// The limits that decide how a frame is drawn: the largest image side, colour
     /// attachments and their bytes per sample (the passes), and the storage buffer binding
     /// size (the draws).
@@ -102,6 +108,10 @@ impl AdapterSummary {
             timestamp_query: f.contains(wgpu::Features::TIMESTAMP_QUERY),
             pipeline_statistics: f.contains(wgpu::Features::PIPELINE_STATISTICS_QUERY),
             primitive_index: f.contains(wgpu::Features::PRIMITIVE_INDEX),
+            unrenderable: unrenderable(adapter)
+                .iter()
+                .map(|f| format!("{f:?}"))
+                .collect(),
             limits: LimitsSummary::of(&adapter.limits()),
         }
     }
@@ -118,8 +128,16 @@ impl AdapterSummary {
     pub fn details(&self) -> String {
         let l = &self.limits;
         let yn = |b: bool| if b { "yes" } else { "no" };
+        let unusable = if self.unrenderable.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; unusable: cannot render to {}",
+                self.unrenderable.join(", ")
+            )
+        };
         format!(
-            "timestamps {}, pipeline statistics {}, primitive index {}; image side <= {}, {} colour attachments of <= {} bytes per sample, storage bindings <= {} MiB",
+            "timestamps {}, pipeline statistics {}, primitive index {}; image side <= {}, {} colour attachments of <= {} bytes per sample, storage bindings <= {} MiB{unusable}",
             yn(self.timestamp_query),
             yn(self.pipeline_statistics),
             yn(self.primitive_index),
@@ -129,6 +147,24 @@ impl AdapterSummary {
             l.max_storage_buffer_binding_size >> 20
         )
     }
+}
+
+/// The formats a frame renders to ([`Target::ALL`]'s and the depth buffer's) that `adapter`
+/// does not allow as render attachments.
+fn unrenderable(adapter: &wgpu::Adapter) -> Vec<wgpu::TextureFormat> {
+    let mut formats: Vec<wgpu::TextureFormat> = Target::ALL.iter().map(|t| t.format()).collect();
+    formats.push(wgpu::TextureFormat::Depth32Float);
+    formats.sort_by_key(|f| format!("{f:?}"));
+    formats.dedup();
+    formats
+        .into_iter()
+        .filter(|&f| {
+            !adapter
+                .get_texture_format_features(f)
+                .allowed_usages
+                .contains(wgpu::TextureUsages::RENDER_ATTACHMENT)
+        })
+        .collect()
 }
 
 /// Why no device could be opened, or a device failed.
@@ -157,6 +193,19 @@ pub enum GpuError {
     /// The driver refused to open a device, or reported an error.
     #[error("the GPU driver reported: {0}")]
     Driver(String),
+    /// The adapter cannot render to a format the frame needs.
+    #[error(
+        "the GPU adapter {adapter} cannot render to {}, which refshade's frame writes (f32 \
+         colour and depth, u32 ids); choose another with --adapter or --backend (refshade gpu \
+         --list-adapters lists them)",
+        .formats.join(", ")
+    )]
+    Unusable {
+        /// The adapter's line ([`AdapterSummary::line`]).
+        adapter: String,
+        /// The formats it cannot render to.
+        formats: Vec<String>,
+    },
     /// The device was lost (reset, removed, or a timeout).
     #[error("the GPU device was lost: {0}")]
     Lost(String),
@@ -255,12 +304,13 @@ impl Gpu {
             let inst = instance(backends);
             adapters = pollster::block_on(inst.enumerate_adapters(backends));
             found.extend(adapters.iter().map(|a| AdapterSummary::of(a).line()));
-            let any = adapters.iter().any(|a| {
-                filter
-                    .name
-                    .as_ref()
-                    .is_none_or(|n| a.get_info().name.to_lowercase().contains(&n.to_lowercase()))
-            });
+            // a tier whose adapters cannot render the frame gives way to the next
+            let any =
+                adapters.iter().any(|a| {
+                    filter.name.as_ref().is_none_or(|n| {
+                        a.get_info().name.to_lowercase().contains(&n.to_lowercase())
+                    }) && unrenderable(a).is_empty()
+                });
             if any {
                 break;
             }
@@ -283,7 +333,9 @@ impl Gpu {
                 wgpu::DeviceType::Other => 3,
                 wgpu::DeviceType::Cpu => 4,
             };
-            (ty, (i.backend == wgpu::Backend::Gl) as u8)
+            // one that cannot render the frame's targets last (then refused, by name)
+            let unusable = !unrenderable(a).is_empty();
+            (unusable, ty, (i.backend == wgpu::Backend::Gl) as u8)
         };
         let chosen = adapters
             .into_iter()
@@ -308,6 +360,12 @@ impl Gpu {
 
     fn open_adapter(adapter: wgpu::Adapter, lower: Option<wgpu::Limits>) -> Result<Gpu, GpuError> {
         let summary = AdapterSummary::of(&adapter);
+        if !summary.unrenderable.is_empty() {
+            return Err(GpuError::Unusable {
+                adapter: summary.line(),
+                formats: summary.unrenderable,
+            });
+        }
         let optional = wgpu::Features::TIMESTAMP_QUERY
             | wgpu::Features::PIPELINE_STATISTICS_QUERY
             | wgpu::Features::PRIMITIVE_INDEX;

@@ -226,14 +226,7 @@ pub fn render(gpu: &Gpu, scene: &Scene, opt: &GpuOptions) -> Result<GpuOutput, G
 
     let t2 = Instant::now();
     let targets: &[Target] = if opt.aovs {
-        &[
-            Target::Beauty,
-            Target::TriangleId,
-            Target::EmissiveDepth,
-            Target::AmbientNx,
-            Target::DiffuseNy,
-            Target::SpecularNz,
-        ]
+        &Target::ALL
     } else {
         &[Target::Beauty]
     };

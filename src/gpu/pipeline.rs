@@ -27,6 +27,16 @@ pub enum Target {
 }
 
 impl Target {
+    /// Every target a frame may draw (the beauty image alone, or all of them with AOVs).
+    pub const ALL: [Target; 6] = [
+        Target::Beauty,
+        Target::TriangleId,
+        Target::EmissiveDepth,
+        Target::AmbientNx,
+        Target::DiffuseNy,
+        Target::SpecularNz,
+    ];
+
     /// The texture format.
     pub fn format(self) -> wgpu::TextureFormat {
         match self {
