@@ -1495,7 +1495,11 @@ fn an_adapter_that_cannot_render_the_targets_is_refused_by_name() {
                 assert!(o.status.success(), "{}: {err}", a.line());
                 assert!(out.exists(), "{}", a.line());
             } else {
-                assert!(!o.status.success(), "{} drew a frame it cannot render", a.line());
+                assert!(
+                    !o.status.success(),
+                    "{} drew a frame it cannot render",
+                    a.line()
+                );
                 assert!(err.contains("cannot render to"), "{err}");
                 for f in &a.unrenderable {
                     assert!(err.contains(f.as_str()), "{f}: {err}");
