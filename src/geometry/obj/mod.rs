@@ -444,48 +444,50 @@ fn find_bad_line(text: &str) -> Option<(usize, String)> {
 /// positions, `f`), with shortest round-trip numbers, so that [`parse`] gives back the same
 /// positions, normals and triangles bit for bit (one material: no `usemtl`).
 pub fn write_source(mesh: &SourceMesh, comment: &str) -> String {
-    let mut s = String::with_capacity(mesh.positions.len() * 80 + mesh.triangles.len() * 30);
+    let normals = mesh
+        .normals
+        .as_deref()
+        .filter(|_| mesh.normal_triangles.is_none());
+    write_obj(&mesh.positions, normals, &mesh.triangles, comment)
+}
+
+/// Writes a mesh as OBJ text: `v` and `vn` per vertex, `f v//vn` per triangle, so another
+/// tool renders exactly these triangles with exactly these normals. Coordinates are printed
+/// with the shortest digits that read back to the same `f64`.
+pub fn write(mesh: &Mesh, comment: &str) -> String {
+    write_obj(
+        &mesh.positions,
+        Some(&mesh.normals),
+        &mesh.triangles,
+        comment,
+    )
+}
+
+/// `v` lines, `vn` lines indexed like them (if any), `f` lines; `{:e}` prints the shortest
+/// digits that read back to the same `f64`.
+fn write_obj(
+    positions: &[DVec3],
+    normals: Option<&[DVec3]>,
+    triangles: &[[u32; 3]],
+    comment: &str,
+) -> String {
+    let mut s = String::with_capacity(positions.len() * 80 + triangles.len() * 30);
     for line in comment.lines() {
         let _ = writeln!(s, "# {line}");
     }
-    for p in &mesh.positions {
+    for p in positions {
         let _ = writeln!(s, "v {:e} {:e} {:e}", p.x, p.y, p.z);
     }
-    let normals = mesh
-        .normals
-        .as_ref()
-        .filter(|_| mesh.normal_triangles.is_none());
     for n in normals.into_iter().flatten() {
         let _ = writeln!(s, "vn {:e} {:e} {:e}", n.x, n.y, n.z);
     }
-    for t in &mesh.triangles {
+    for t in triangles {
         let [a, b, c] = t.map(|i| i + 1);
         if normals.is_some() {
             let _ = writeln!(s, "f {a}//{a} {b}//{b} {c}//{c}");
         } else {
             let _ = writeln!(s, "f {a} {b} {c}");
         }
-    }
-    s
-}
-
-/// Writes a mesh as OBJ text: `v` and `vn` per vertex, `f v//vn` per triangle, so another
-/// tool renders exactly these triangles with exactly these normals. Coordinates are printed
-/// with 17 significant digits (round-trip exact for `f64`).
-pub fn write(mesh: &Mesh, comment: &str) -> String {
-    let mut s = String::with_capacity(mesh.positions.len() * 80 + mesh.triangles.len() * 30);
-    for line in comment.lines() {
-        let _ = writeln!(s, "# {line}");
-    }
-    for p in &mesh.positions {
-        let _ = writeln!(s, "v {:e} {:e} {:e}", p.x, p.y, p.z);
-    }
-    for n in &mesh.normals {
-        let _ = writeln!(s, "vn {:e} {:e} {:e}", n.x, n.y, n.z);
-    }
-    for t in &mesh.triangles {
-        let [a, b, c] = t.map(|i| i + 1);
-        let _ = writeln!(s, "f {a}//{a} {b}//{b} {c}//{c}");
     }
     s
 }
