@@ -707,12 +707,18 @@ fn forget_temporary(tmp: &Path) {
 
 /// Removes every temporary not yet moved into place (a signal's handler calls it before
 /// the process exits): how many there were.
+///
+/// The list stays locked afterwards, for good: a writer on another thread that is about to
+/// start a temporary waits on the lock until the process is gone, instead of creating a file
+/// between this cleanup and the exit (which left one behind about one run in three).
 pub fn remove_temporaries() -> usize {
     let mut t = temporaries().lock().unwrap_or_else(|e| e.into_inner());
     for p in t.iter() {
         let _ = std::fs::remove_file(p);
     }
-    std::mem::take(&mut *t).len()
+    let n = std::mem::take(&mut *t).len();
+    std::mem::forget(t);
+    n
 }
 
 /// Where an output goes, by what is at its path now.
@@ -773,12 +779,16 @@ fn write_temp(path: &Path, source: Source) -> Result<Option<PathBuf>, FileError>
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = parent_dir(&target).join(format!(".{name}.refshade-tmp-{}", std::process::id()));
-    temporaries()
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .push(tmp.clone());
     let res = (|| {
-        let mut f = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
+        // created and listed under one lock: a signal's cleanup (which keeps the lock) sees
+        // every temporary that exists, and none is created after it
+        let file = {
+            let mut t = temporaries().lock().unwrap_or_else(|e| e.into_inner());
+            let file = File::create(&tmp)?;
+            t.push(tmp.clone());
+            file
+        };
+        let mut f = BufWriter::with_capacity(1 << 20, file);
         write_source(&mut f, source)?;
         f.into_inner().map_err(|e| e.into_error())?.sync_all()
     })();
