@@ -24,6 +24,7 @@
 #![warn(missing_docs)]
 
 pub mod alloc;
+pub mod cache;
 pub mod cli;
 pub mod experiments;
 pub mod geometry;

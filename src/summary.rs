@@ -155,6 +155,9 @@ pub struct RenderSummary {
     pub outputs: Vec<String>,
     /// Warnings from loading.
     pub warnings: Vec<String>,
+    /// What the mesh and frame cache did (absent when it was off or not asked).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub cache: Vec<crate::cache::Event>,
 }
 
 /// Per-object information of a scene.

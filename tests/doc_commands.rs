@@ -21,6 +21,11 @@ enum How {
 
 /// The blocks, by their file and first line.
 const BLOCKS: &[(&str, &str, How)] = &[
+    (
+        "docs/cache.md",
+        "export REFSHADE_CACHE_DIR=",
+        How::Test("the_cache_recipe_runs_as_written"),
+    ),
     ("README.md", "cargo run --release -- render", How::CiRun),
     (
         "docs/outside-renderers.md",
@@ -212,6 +217,45 @@ fn block(file: &str, start: &str) -> String {
         .find(|(f, b)| f == file && b.starts_with(start))
         .map(|(_, b)| b)
         .unwrap_or_else(|| panic!("{file}: no block starts with {start:?}"))
+}
+
+/// docs/cache.md's recipe on an OBJ scene: the first render writes both entries, the second
+/// reads both, and the three PNGs are the same bytes.
+#[test]
+fn the_cache_recipe_runs_as_written() {
+    let dir = tempfile::tempdir().unwrap();
+    crate::cache::write_sphere(dir.path(), 48, 24);
+    std::fs::write(dir.path().join("scene.toml"), crate::cache::SCENE).unwrap();
+    run(
+        dir.path(),
+        &block("docs/cache.md", "export REFSHADE_CACHE_DIR="),
+    );
+    let outcomes = |f: &str| -> Vec<(String, String)> {
+        let j: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.path().join(f)).unwrap()).unwrap();
+        j["cache"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| {
+                (
+                    e["kind"].as_str().unwrap().into(),
+                    e["outcome"].as_str().unwrap().into(),
+                )
+            })
+            .collect()
+    };
+    let pairs = |a: &str, b: &str| {
+        vec![
+            ("mesh".to_string(), a.to_string()),
+            ("frame".into(), b.into()),
+        ]
+    };
+    assert_eq!(outcomes("first.json"), pairs("written", "written"));
+    assert_eq!(outcomes("second.json"), pairs("hit", "hit"));
+    let png = |f: &str| std::fs::read(dir.path().join(f)).unwrap();
+    assert!(png("first.png") == png("second.png") && png("second.png") == png("fresh.png"));
+    assert!(dir.path().join("refshade-cache/v1").is_dir());
 }
 
 /// docs/outside-renderers.md's first recipe: a scene (the built-in one), another renderer's

@@ -4,6 +4,8 @@ mod common;
 
 /// A bare mesh as a scene: framing, the recorded scene, errors.
 mod bare_mesh;
+/// The cache of prepared meshes and frames: hits, misses, damage, limits.
+mod cache;
 /// The binary: exit codes, messages, output files.
 mod cli;
 /// The closed-form scenes of the reference renderer.

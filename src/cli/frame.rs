@@ -20,6 +20,8 @@ use crate::summary::{self, RenderSummary, SceneInfo, Timings};
 pub(super) struct FrameArgs {
     /// The scene file (default: the built-in scene); an OBJ or glTF file is a scene too.
     pub(super) scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub(super) cache: super::CacheArgs,
     /// glTF scenes: the camera (its index, its or its node's name, or `frame` for
     /// refshade's framing rule; default: the first perspective camera).
     #[arg(long)]
@@ -148,6 +150,7 @@ pub(super) fn summary_of(
         image_sha256: out.image.checksum(),
         outputs,
         warnings: scene.warnings.clone(),
+        cache: crate::cache::take_events_noted(),
     }
 }
 

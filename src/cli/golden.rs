@@ -18,6 +18,8 @@ pub(super) struct ReferencesArgs {
     /// path below the folder given, without the extension (`lights/spot`), or a file's
     /// stem: two with one name are an error.
     scenes: Vec<PathBuf>,
+    #[command(flatten)]
+    pub(super) cache: super::CacheArgs,
     /// The reference folder (created if missing).
     #[arg(short, long)]
     output: PathBuf,

@@ -43,7 +43,7 @@ impl GpuSelect {
 #[derive(Args, Debug)]
 pub(super) struct GpuArgs {
     #[command(flatten)]
-    frame: FrameArgs,
+    pub(super) frame: FrameArgs,
     /// Override render.shading.
     #[arg(long, value_enum)]
     shading: Option<crate::scene::ShadingMode>,

@@ -30,6 +30,15 @@ pub struct Cli {
     command: Command,
 }
 
+/// The cache of prepared meshes and BVHs, for every command that loads a scene.
+#[derive(clap::Args, Debug, Default, Clone, Copy)]
+pub(super) struct CacheArgs {
+    /// Neither read nor write the cache of prepared meshes and BVHs (docs/cache.md; its
+    /// folder: REFSHADE_CACHE_DIR, else the platform's cache folder + refshade).
+    #[arg(long)]
+    pub(super) no_cache: bool,
+}
+
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Ray-cast the reference image of a scene (no SCENE: the built-in default scene).
@@ -79,6 +88,8 @@ enum Command {
         /// later one wins. A bare word is a string (`render.model=lambert`).
         #[arg(long = "set", value_name = "PATH=VALUE")]
         set: Vec<crate::scene::overrides::Override>,
+        #[command(flatten)]
+        cache: CacheArgs,
     },
     /// Write a glTF file's scene as the scene format (the TOML, and its meshes as OBJ in
     /// OUTPUT-STEM-meshes/ beside it) by the rules of docs/gltf.md; rendering what is written
@@ -92,6 +103,8 @@ enum Command {
         /// The camera (its index, its or its node's name, or `frame`).
         #[arg(long)]
         camera: Option<String>,
+        #[command(flatten)]
+        cache: CacheArgs,
     },
     /// Write one object's final triangles (world space, with the normals in use) as OBJ.
     Mesh {
@@ -103,10 +116,30 @@ enum Command {
         /// The OBJ file to write.
         #[arg(short, long)]
         output: PathBuf,
+        #[command(flatten)]
+        cache: CacheArgs,
     },
 }
 
 impl Command {
+    /// The command's cache settings (none for the commands that load no scene).
+    fn cache(&self) -> CacheArgs {
+        match self {
+            Command::Render(a) => a.frame.cache,
+            Command::Raster(a) => a.frame.cache,
+            Command::Gpu(a) => a.frame.cache,
+            Command::Report(a) => a.cache,
+            Command::Sweep(a) => a.cache,
+            Command::References(a) => a.cache,
+            Command::Check { cache, .. }
+            | Command::Convert { cache, .. }
+            | Command::Mesh { cache, .. } => *cache,
+            Command::Compare(_) | Command::Verify(_) | Command::Experiments(_) => {
+                CacheArgs::default()
+            }
+        }
+    }
+
     /// Whether the command allocates and frees frame-sized buffers over and over (every
     /// comparison does), so that keeping freed memory (`alloc::keep_freed_memory`) saves
     /// the kernel re-zeroing it. The one-frame commands allocate each buffer once: for
@@ -151,6 +184,11 @@ pub fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
+    crate::cache::configure(if cli.command.cache().no_cache {
+        None
+    } else {
+        crate::cache::Config::from_env().map_err(anyhow::Error::msg)?
+    });
     if cli.command.reuses_frame_buffers() {
         crate::alloc::keep_freed_memory();
     }
@@ -164,16 +202,20 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Experiments(a) => experiments::experiments(&a),
         Command::References(a) => golden::references(&a),
         Command::Verify(a) => golden::verify(&a),
-        Command::Check { scene, camera, set } => inspect::check(&scene, camera.as_deref(), &set),
+        Command::Check {
+            scene, camera, set, ..
+        } => inspect::check(&scene, camera.as_deref(), &set),
         Command::Convert {
             scene,
             output,
             camera,
+            ..
         } => inspect::convert(&scene, &output, camera.as_deref()),
         Command::Mesh {
             scene,
             object,
             output,
+            ..
         } => inspect::mesh(&scene, object, &output),
     }
 }

@@ -13,6 +13,8 @@ use crate::image::io::OutputSet;
 pub(super) struct ReportArgs {
     /// The scene file (default: the built-in scene); an OBJ or glTF file is a scene too.
     pub(super) scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub(super) cache: super::CacheArgs,
     /// glTF scenes: the camera (its index, its or its node's name, or `frame`).
     #[arg(long)]
     pub(super) camera: Option<String>,

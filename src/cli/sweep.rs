@@ -15,6 +15,8 @@ use crate::sweep::{self, Level, Method, SweepOptions, TruthChoice};
 pub(super) struct SweepArgs {
     /// The scene file (default: the built-in scene).
     scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub(super) cache: super::CacheArgs,
     /// The folder to write: sweep.csv (row by row), sweep.json and the plots (created if
     /// missing; an earlier sweep's files there are replaced).
     #[arg(short, long)]

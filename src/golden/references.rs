@@ -100,6 +100,11 @@ fn record(scene: &Scene, out: &raycast::RenderOutput, outputs: &[String]) -> Vec
         image_sha256: out.image.checksum(),
         outputs: outputs.to_vec(),
         warnings: scene.warnings.clone(),
+        // the run's, not the scene's: noted on stderr, kept out of the record
+        cache: {
+            crate::cache::take_events_noted();
+            Vec::new()
+        },
     };
     let mut v = serde_json::to_value(&s).expect("serializable");
     if let Some(o) = v.as_object_mut() {

@@ -13,6 +13,8 @@ use obvhs::bvh2::{Bvh2, node::Bvh2Node};
 use obvhs::ploc::{PlocBuilder, SortPrecision};
 use rayon::prelude::*;
 
+use crate::cache::Slab;
+
 mod collapse;
 mod lanes;
 mod traverse;
@@ -43,18 +45,21 @@ const LEAF: u32 = 1 << 31;
 /// One node of the 8-wide tree, structure-of-arrays so that the eight slab tests of a node
 /// are a handful of vector instructions. Empty slots have an inverted box (min = +∞,
 /// max = −∞), which every ray misses.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C, align(64))]
 struct Node8 {
     /// `[min x, min y, min z, max x, max y, max z]`, one lane per child.
     bounds: [Row; 6],
     /// Inner child: its node index. Leaf: `LEAF | block index`.
     child: [u32; WIDTH],
+    /// Zero: the padding to the alignment made explicit, so that a node is plain bytes (a
+    /// cache entry holds the nodes as they are in memory).
+    pad: [u32; 8],
 }
 
 /// The triangles of one leaf (obvhs leaves hold 1 to 8), one lane each, so that a leaf is
 /// one 8-wide watertight test.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C, align(32))]
 struct TriBlock {
     /// `corner[k][axis]`: coordinate `axis` of corner `k`, per lane.
@@ -65,6 +70,8 @@ struct TriBlock {
     valid: u32,
     /// Leaf-order index of lane 0 (the lanes follow consecutively).
     first_slot: u32,
+    /// Zero: the padding made explicit (see [`Node8::pad`]).
+    pad: [u32; 6],
 }
 
 /// The BVH and the triangles in traversal order.
@@ -75,15 +82,25 @@ struct TriBlock {
 /// triangles at once. The results are those of the scalar tests, lane by lane (the same
 /// operations in the same order, no contraction), so ids do not depend on the SIMD width.
 pub struct Accel {
-    nodes: Vec<Node8>,
-    blocks: Vec<TriBlock>,
+    nodes: Slab<Node8>,
+    blocks: Slab<TriBlock>,
     /// Scene-global ids of the triangles in the tree, in leaf (depth-first) order.
-    leaf_order: Vec<u32>,
+    leaf_order: Slab<u32>,
     /// Stack entries a traversal can need: (WIDTH − 1) per level of the wide tree, plus one
     /// (each visit pops one entry and pushes at most WIDTH).
     stack_size: usize,
     /// Root box (for a ray that misses the whole scene, one test).
     root: Aabb,
+}
+
+/// The scalars of an [`Accel`] in a cache entry (its arrays are the entry's sections).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub(crate) struct AccelMeta {
+    nodes: usize,
+    blocks: usize,
+    triangles: usize,
+    stack_size: usize,
+    root: [[f32; 3]; 2],
 }
 
 /// A ray in f32 for traversal.
@@ -245,9 +262,9 @@ impl Accel {
         if keep.is_empty() {
             return (
                 Accel {
-                    nodes: Vec::new(),
-                    blocks: Vec::new(),
-                    leaf_order: Vec::new(),
+                    nodes: Slab::default(),
+                    blocks: Slab::default(),
+                    leaf_order: Slab::default(),
                     stack_size: 0,
                     root: Aabb::INVALID,
                 },
@@ -276,11 +293,82 @@ impl Accel {
         let accel = Accel {
             stack_size: (WIDTH - 1) * wide.depth + 1,
             root,
-            nodes: wide.nodes,
-            blocks: collapse::blocks(&wide.spans, &wide.leaf_order, &triangle),
-            leaf_order: wide.leaf_order,
+            nodes: wide.nodes.into(),
+            blocks: collapse::blocks(&wide.spans, &wide.leaf_order, &triangle).into(),
+            leaf_order: wide.leaf_order.into(),
         };
         (accel, start.elapsed())
+    }
+
+    /// The tree as a cache entry holds it: its three arrays as bytes (nodes, triangle
+    /// blocks, leaf order) and its scalars.
+    pub(crate) fn to_sections(&self) -> ([&[u8]; 3], AccelMeta) {
+        (
+            [
+                bytemuck::cast_slice(&self.nodes),
+                bytemuck::cast_slice(&self.blocks),
+                bytemuck::cast_slice(&self.leaf_order),
+            ],
+            AccelMeta {
+                nodes: self.nodes.len(),
+                blocks: self.blocks.len(),
+                triangles: self.leaf_order.len(),
+                stack_size: self.stack_size,
+                root: [self.root.min.to_array(), self.root.max.to_array()],
+            },
+        )
+    }
+
+    /// The tree [`Accel::to_sections`] gave, read in place from a mapped cache entry
+    /// (`sections`: byte offset and length of each array), over a scene of `triangle_count`
+    /// triangles. `None` if the arrays do not fit `meta` or any link, id or slot is out of
+    /// range (checked here, so that a well-formed entry of another scene cannot make the
+    /// traversal index past an array).
+    pub(crate) fn from_sections(
+        map: &std::sync::Arc<memmap2::Mmap>,
+        sections: &[(usize, usize)],
+        meta: &AccelMeta,
+        triangle_count: usize,
+    ) -> Option<Accel> {
+        let [n, b, l] = sections[..] else { return None };
+        let fits = |(_, len): (usize, usize), count: usize, size: usize| len == count * size;
+        if !fits(n, meta.nodes, size_of::<Node8>())
+            || !fits(b, meta.blocks, size_of::<TriBlock>())
+            || !fits(l, meta.triangles, 4)
+        {
+            return None;
+        }
+        let accel = Accel {
+            nodes: Slab::mapped(map, n.0, meta.nodes)?,
+            blocks: Slab::mapped(map, b.0, meta.blocks)?,
+            leaf_order: Slab::mapped(map, l.0, meta.triangles)?,
+            stack_size: meta.stack_size,
+            root: Aabb::new(meta.root[0].into(), meta.root[1].into()),
+        };
+        let (nodes, blocks, slots) = (
+            accel.nodes.len(),
+            accel.blocks.len(),
+            accel.leaf_order.len(),
+        );
+        let links_ok = accel.nodes.par_chunks(CHUNK).all(|c| {
+            c.iter().flat_map(|node| node.child).all(|c| {
+                if c & LEAF != 0 {
+                    ((c & !LEAF) as usize) < blocks
+                } else {
+                    (c as usize) < nodes
+                }
+            })
+        });
+        let blocks_ok = accel.blocks.par_chunks(CHUNK).all(|c| {
+            c.iter().all(|t| {
+                (t.first_slot as usize + t.valid.count_ones() as usize) <= slots
+                    && (0..WIDTH)
+                        .all(|i| t.valid & (1 << i) == 0 || (t.id[i] as usize) < triangle_count)
+            })
+        });
+        let ids_ok = crate::cache::all_below(&accel.leaf_order, triangle_count);
+        let depth_ok = accel.stack_size <= (WIDTH - 1) * 64 + 1 && (nodes > 0) == (slots > 0);
+        (links_ok && blocks_ok && ids_ok && depth_ok && slots <= triangle_count).then_some(accel)
     }
 
     /// Number of triangles in the tree.
@@ -527,7 +615,7 @@ mod tests {
         assert_eq!(one.len(), keep.len());
         for threads in [2, 3] {
             let other = build_on(threads, &tris);
-            assert_eq!(one.leaf_order, other.leaf_order);
+            assert_eq!(*one.leaf_order, *other.leaf_order);
             assert_eq!(one.stack_size, other.stack_size);
             assert_same_nodes(&one.nodes, &other.nodes);
         }

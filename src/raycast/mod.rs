@@ -3,6 +3,7 @@
 
 pub mod accel;
 pub mod analytic;
+mod frame;
 pub mod render;
 pub mod triangle;
 

@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use super::accel::{Accel, Hit, PACKET, Ray};
 use super::triangle::barycentric_f64;
+use crate::cache::Slab;
 use crate::image::{Aovs, FrameSlices, Image, frame_buffers_beside, split_frame};
 use crate::math::{AsV3, Rgb, V3};
 use crate::progress::Progress;
@@ -120,21 +121,17 @@ pub struct RenderOutput {
     pub render_s: f64,
 }
 
-/// The scene's geometry, lights and materials in the render space, and the BVH over it.
-///
-/// The per-triangle and per-vertex arrays used after a hit are laid out in the BVH's leaf
-/// order ([`Accel::leaf_order`]; vertices renumbered by first use in that order), not in
-/// file order: adjacent pixels then read adjacent memory. With file order, refining and
-/// shading a hit cost more than finding it on a 1.3M-triangle mesh (cache misses).
+/// The scene's geometry, lights and materials in the render space, and the BVH over it
+/// (the geometry and BVH: [`FrameGeometry`], which says how they are laid out).
 struct Prepared {
     /// Vertex positions, in first-use order of `triangles`.
-    positions: Vec<DVec3>,
+    positions: Slab<DVec3>,
     /// Vertex normals, same order.
-    normals: Vec<DVec3>,
+    normals: Slab<DVec3>,
     /// Per BVH slot: its corners, as indices into `positions` / `normals`.
-    triangles: Vec<[u32; 3]>,
+    triangles: Slab<[u32; 3]>,
     /// Per BVH slot: index into `materials`.
-    material_of: Vec<u32>,
+    material_of: Slab<u32>,
     /// Triangles in the scene (including degenerate ones, which have no slot).
     triangle_count: usize,
     /// First triangle id of each object (and the total at the end).
@@ -165,108 +162,47 @@ fn prepare(
         Space::View => view_from_world,
         Space::World => DMat4::IDENTITY,
     };
-    let mut p = Prepared {
-        positions: Vec::new(),
-        normals: Vec::new(),
-        triangles: Vec::with_capacity(scene.triangle_count()),
-        material_of: Vec::new(),
-        object_start: Vec::new(),
-        materials: Vec::new(),
-        lights: scene
-            .lights
-            .iter()
-            .map(|l| l.transformed(&frame_from_world))
-            .collect(),
-        materials32: Vec::new(),
-        lights32: Vec::new(),
-        accel: Accel::build(&[]).0,
-        bvh_build: std::time::Duration::ZERO,
-        analytic: None,
-        triangle_count: 0,
+    let analytic = match truth {
+        Truth::Analytic => {
+            let mut material_base = Vec::with_capacity(scene.objects.len());
+            let mut base = 0u32;
+            for o in &scene.objects {
+                material_base.push(base);
+                base += o.materials.len() as u32;
+            }
+            Some(super::analytic::AnalyticScene::new(
+                scene,
+                &frame_from_world,
+                &material_base,
+            )?)
+        }
+        Truth::Mesh => None,
+    };
+    let g = super::frame::frame_geometry(scene, space, &frame_from_world);
+    let materials = scene.all_materials();
+    let lights: Vec<Light<f64>> = scene
+        .lights
+        .iter()
+        .map(|l| l.transformed(&frame_from_world))
+        .collect();
+    Ok(Prepared {
+        degenerate: (g.triangle_count - g.accel.len()) as u64,
+        positions: g.positions,
+        normals: g.normals,
+        triangles: g.triangles,
+        material_of: g.material_of,
+        triangle_count: g.triangle_count,
+        object_start: g.object_start,
+        materials32: materials.iter().map(|m| m.cast()).collect(),
+        lights32: lights.iter().map(|l| l.cast()).collect(),
+        materials,
+        lights,
+        accel: g.accel,
+        bvh_build: g.bvh_build,
+        analytic,
         eye: frame_from_world.transform_point3(scene.camera.eye),
         frame_from_view: frame_from_world * view_from_world.inverse(),
-        degenerate: 0,
-    };
-    let mut material_base = Vec::new();
-    let vertex_count: usize = scene.objects.iter().map(|o| o.mesh.positions.len()).sum();
-    p.positions.reserve_exact(vertex_count);
-    // What the BVH needs first (positions and triangles); the normals and materials are
-    // joined after it is built, so that they are not held through obvhs's build, where the
-    // memory peaks.
-    for o in &scene.objects {
-        // moved into the frame straight into the joined arrays (what `Object::mesh_in`
-        // computes, without its copy of the mesh)
-        let m = frame_from_world * o.world_from_object;
-        let base = p.positions.len() as u32;
-        material_base.push(p.materials.len() as u32);
-        p.object_start.push(p.triangles.len() as u32);
-        p.positions
-            .par_extend(o.mesh.positions.par_iter().map(|x| m.transform_point3(*x)));
-        p.triangles
-            .extend(o.mesh.triangles.iter().map(|t| t.map(|i| i + base)));
-        p.materials.extend_from_slice(&o.materials);
-    }
-    p.object_start.push(p.triangles.len() as u32);
-    p.materials32 = p.materials.iter().map(|m| m.cast()).collect();
-    p.lights32 = p.lights.iter().map(|l| l.cast()).collect();
-    (p.accel, p.bvh_build) = Accel::build_with(p.triangles.len(), |t| {
-        p.triangles[t].map(|i| p.positions[i as usize].as_vec3())
-    });
-    p.normals.reserve_exact(vertex_count);
-    p.material_of.reserve_exact(p.triangles.len());
-    for (o, &mat_base) in scene.objects.iter().zip(&material_base) {
-        let m = frame_from_world * o.world_from_object;
-        let cof = crate::geometry::cofactor(glam::DMat3::from_mat4(m));
-        p.normals.par_extend(
-            o.mesh
-                .normals
-                .par_iter()
-                .map(|n| crate::geometry::transform_normal(&cof, *n)),
-        );
-        p.material_of
-            .extend(o.mesh.material_ids.iter().map(|&i| i + mat_base));
-    }
-    p.triangle_count = p.triangles.len();
-    p.degenerate = (p.triangle_count - p.accel.len()) as u64;
-    lay_out_in_leaf_order(&mut p);
-    if truth == Truth::Analytic {
-        p.analytic = Some(super::analytic::AnalyticScene::new(
-            scene,
-            &frame_from_world,
-            &material_base,
-        )?);
-    }
-    Ok(p)
-}
-
-/// Lays the hit data out in the BVH's leaf order (see [`Prepared`]): the triangles in leaf
-/// order, the vertices renumbered by first use in it. The vertices' new order is found
-/// first, then each array is replaced by its reordered copy, so that at most one old array
-/// is held beside its copy.
-fn lay_out_in_leaf_order(p: &mut Prepared) {
-    let mut new_index = vec![u32::MAX; p.positions.len()];
-    let mut order: Vec<u32> = Vec::with_capacity(p.positions.len());
-    let leaf_order = p.accel.leaf_order();
-    let triangles: Vec<[u32; 3]> = leaf_order
-        .iter()
-        .map(|&id| {
-            p.triangles[id as usize].map(|v| {
-                let slot = &mut new_index[v as usize];
-                if *slot == u32::MAX {
-                    *slot = order.len() as u32;
-                    order.push(v);
-                }
-                *slot
-            })
-        })
-        .collect();
-    p.triangles = triangles;
-    p.material_of = leaf_order
-        .par_iter()
-        .map(|&id| p.material_of[id as usize])
-        .collect();
-    p.positions = order.par_iter().map(|&v| p.positions[v as usize]).collect();
-    p.normals = order.par_iter().map(|&v| p.normals[v as usize]).collect();
+    })
 }
 
 /// Geometry at a refined hit.

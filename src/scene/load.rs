@@ -778,14 +778,37 @@ fn shape_params(o: &file::ObjectFile) -> ShapeParams<'static> {
     ]
 }
 
-/// Where an object's triangles come from: the mesh, its source, its MTL materials and the
-/// name it goes by when it has none.
-type Source = (
-    geometry::SourceMesh,
-    ObjectSource,
-    Vec<Option<geometry::obj::MtlMaterial>>,
-    String,
-);
+/// An object's triangles as its source gives them: to have their normals built, or built
+/// already (a mesh-cache hit).
+enum Triangles {
+    Source(geometry::SourceMesh),
+    Built(geometry::Mesh),
+}
+
+/// Where an object's triangles come from: the triangles, their source, its MTL materials,
+/// the name it goes by when it has none, the key of what determines its mesh (for the
+/// frame cache; `None` for an in-memory mesh), and a mesh-cache entry to write once the
+/// normals are built.
+struct Source {
+    triangles: Triangles,
+    source: ObjectSource,
+    mtl: Vec<Option<geometry::obj::MtlMaterial>>,
+    display: String,
+    key: Option<[u8; 32]>,
+    pending: Option<crate::cache::mesh::Pending>,
+}
+
+/// The key of a mesh that is not cached itself, for the frame cache: its kind, what it was
+/// made from and its normal options.
+fn mesh_key(kind: &str, parts: &[&str], options: &NormalOptions) -> [u8; 32] {
+    let mut k = crate::cache::Key::new(crate::cache::Kind::Mesh);
+    k.text(kind);
+    for p in parts {
+        k.text(p);
+    }
+    k.text(&serde_json::to_string(options).expect("plain fields"))
+        .finish()
+}
 
 /// `mesh = "x.glb"`: the glTF's meshes as one object ([`super::gltf::mesh_object`]): all of
 /// the scene's, a `node`'s subtree, or one `mesh_index`.
@@ -794,7 +817,7 @@ fn gltf_mesh_source(
     o: &file::ObjectFile,
     m: &Spanned<String>,
     path: PathBuf,
-    i: usize,
+    (i, options): (usize, &NormalOptions),
     warnings: &mut Vec<String>,
 ) -> R<Source> {
     use super::gltf::MeshPick;
@@ -823,13 +846,26 @@ fn gltf_mesh_source(
             ),
         })?;
     warnings.extend(w);
+    let mut parts = vec![path.to_string_lossy().into_owned(), format!("{pick:?}")];
+    for f in read.files() {
+        parts.push(f.path.to_string_lossy().into_owned());
+        parts.push(f.sha256.clone());
+    }
+    let parts: Vec<&str> = parts.iter().map(String::as_str).collect();
+    let key = mesh_key("gltf", &parts, options);
     cx.inputs.borrow_mut().extend(read);
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let materials = materials.into_iter().map(Some).collect();
-    Ok((mesh, ObjectSource::File(path), materials, stem))
+    Ok(Source {
+        triangles: Triangles::Source(mesh),
+        source: ObjectSource::File(path),
+        mtl: materials.into_iter().map(Some).collect(),
+        display: stem,
+        key: Some(key),
+        pending: None,
+    })
 }
 
 /// `mesh = "…"`: the OBJ (and its MTL) read, no shape parameter allowed.
@@ -838,7 +874,7 @@ fn mesh_source(
     o: &file::ObjectFile,
     m: &Spanned<String>,
     params: &ShapeParams,
-    i: usize,
+    (i, options): (usize, &NormalOptions),
     warnings: &mut Vec<String>,
 ) -> R<Source> {
     let name = |f: &str| format!("object[{i}].{f}");
@@ -854,16 +890,18 @@ fn mesh_source(
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        return Ok((
-            mem.mesh.clone(),
-            mem.source.clone(),
-            mem.materials.clone(),
-            stem,
-        ));
+        return Ok(Source {
+            triangles: Triangles::Source(mem.mesh.clone()),
+            source: mem.source.clone(),
+            mtl: mem.materials.clone(),
+            display: stem,
+            key: None,
+            pending: None,
+        });
     }
     let path = cx.dir.join(m.get_ref());
     if super::gltf::is_gltf(&path) {
-        return gltf_mesh_source(cx, o, m, path, i, warnings);
+        return gltf_mesh_source(cx, o, m, path, (i, options), warnings);
     }
     for (f, s) in [
         ("node", o.node.as_ref().map(|s| s.span())),
@@ -877,7 +915,7 @@ fn mesh_source(
             ));
         }
     }
-    let data = geometry::obj::load(&path).map_err(|e| SceneError {
+    let obj_error = |e: geometry::obj::ObjError| SceneError {
         file: e.path.display().to_string(),
         line: e.line,
         field: None,
@@ -888,14 +926,113 @@ fn mesh_source(
             cx.file,
             cx.line_of(m.span().start)
         ),
-    })?;
-    warnings.extend(data.warnings.iter().cloned());
-    cx.inputs.borrow_mut().extend(data.inputs);
+    };
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    Ok((data.mesh, ObjectSource::File(path), data.materials, stem))
+    let Some(config) = crate::cache::config() else {
+        let data = geometry::obj::load(&path).map_err(obj_error)?;
+        warnings.extend(data.warnings.iter().cloned());
+        cx.inputs.borrow_mut().extend(data.inputs);
+        return Ok(Source {
+            triangles: Triangles::Source(data.mesh),
+            source: ObjectSource::File(path),
+            mtl: data.materials,
+            display: stem,
+            key: None,
+            pending: None,
+        });
+    };
+    cached_obj(cx, path, stem, config, options, warnings).map_err(obj_error)
+}
+
+/// An OBJ object with the mesh cache on: the file hashed, then its mesh from the cache, or
+/// (a miss) the OBJ read, with the entry to write once the normals are built. A file that
+/// cannot be hashed (not a regular file, unreadable) is read as without the cache, so that
+/// its error is the reader's.
+fn cached_obj(
+    cx: &Ctx,
+    path: PathBuf,
+    stem: String,
+    config: crate::cache::Config,
+    options: &NormalOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Source, geometry::obj::ObjError> {
+    use crate::cache::{Kind, Outcome, mesh};
+    let digest = mesh::file_digest(&path);
+    let key = digest.map(|d| mesh::key(&path, &d, options));
+    let rebuilt = match key.map(|k| mesh::load(&config, &k, &path)) {
+        Some(Ok(Some(hit))) => {
+            let key = key.expect("matched");
+            crate::cache::record(
+                Kind::Mesh,
+                config.entry_path(Kind::Mesh, &key),
+                Outcome::Hit,
+            );
+            warnings.extend(hit.warnings);
+            let geometry = obj_geometry_key(&key, &hit.inputs);
+            cx.inputs.borrow_mut().extend(hit.inputs);
+            return Ok(Source {
+                triangles: Triangles::Built(hit.mesh),
+                source: ObjectSource::File(path),
+                mtl: hit.materials,
+                display: stem,
+                key: Some(geometry),
+                pending: None,
+            });
+        }
+        Some(Err(why)) => Some(why),
+        _ => None,
+    };
+    // the bytes parsed are hashed again: a file changed since `digest` is not written under
+    // the old key
+    let ((data, read_digest), read) = crate::inputs::read_then(&path, |bytes| {
+        rayon::join(
+            || geometry::obj::parse(bytes, &path),
+            || mesh::digest(bytes),
+        )
+    })
+    .map_err(|e| geometry::obj::ObjError {
+        path: path.clone(),
+        line: None,
+        message: format!("cannot read the OBJ file: {e}"),
+    })?;
+    let data = data?;
+    let mut inputs = crate::inputs::Inputs::default();
+    inputs.push(read);
+    inputs.extend(data.inputs);
+    warnings.extend(data.warnings.iter().cloned());
+    cx.inputs.borrow_mut().extend(inputs.clone());
+    let key = key.filter(|_| digest == Some(read_digest));
+    let geometry = obj_geometry_key(&mesh::key(&path, &read_digest, options), &inputs);
+    Ok(Source {
+        triangles: Triangles::Source(data.mesh),
+        source: ObjectSource::File(path),
+        mtl: data.materials.clone(),
+        display: stem,
+        key: Some(geometry),
+        pending: key.map(|key| mesh::Pending {
+            config,
+            key,
+            materials: data.materials,
+            warnings: data.warnings,
+            inputs,
+            absent: data.absent,
+            rebuilt,
+        }),
+    })
+}
+
+/// An OBJ object's geometry key: its mesh key and the hashes of every file read (the MTL
+/// files decide which faces share a material slot, so they shape the frame too).
+fn obj_geometry_key(mesh_key: &[u8; 32], inputs: &crate::inputs::Inputs) -> [u8; 32] {
+    let mut k = crate::cache::Key::new(crate::cache::Kind::Mesh);
+    k.text("obj object").bytes(mesh_key);
+    for f in inputs.files() {
+        k.text(&f.sha256);
+    }
+    k.finish()
 }
 
 /// `shape = "…"` and its parameters (only the shape's own, each in range), generated.
@@ -905,7 +1042,7 @@ fn shape_source(
     k: &Spanned<ShapeKind>,
     params: &ShapeParams,
     span: &std::ops::Range<usize>,
-    i: usize,
+    (i, options): (usize, &NormalOptions),
 ) -> R<Source> {
     let name = |f: &str| format!("object[{i}].{f}");
     let kind = *k.get_ref();
@@ -974,12 +1111,19 @@ fn shape_source(
             ),
         ));
     }
-    Ok((
-        shape.mesh(),
-        ObjectSource::Shape(shape),
-        vec![None],
-        shape.name().to_string(),
-    ))
+    let key = mesh_key(
+        "shape",
+        &[&serde_json::to_string(&shape).expect("plain fields")],
+        options,
+    );
+    Ok(Source {
+        triangles: Triangles::Source(shape.mesh()),
+        source: ObjectSource::Shape(shape),
+        mtl: vec![None],
+        display: shape.name().to_string(),
+        key: Some(key),
+        pending: None,
+    })
 }
 
 /// `normals`, `weighting`, `crease_deg` (in [0, 180]) and `weld`, with their defaults.
@@ -1073,7 +1217,9 @@ fn object(
     let o = o.get_ref();
     let name = |f: &str| format!("object[{i}].{f}");
     let params = shape_params(o);
-    let (src, source, mtl, display) = match (&o.mesh, &o.shape) {
+    let normal_options = normal_options(cx, o, i)?;
+    let at = (i, &normal_options);
+    let src = match (&o.mesh, &o.shape) {
         (Some(m), Some(_)) => {
             return Err(cx.at(m, &name("mesh"), "give either `mesh` or `shape`, not both"));
         }
@@ -1084,7 +1230,7 @@ fn object(
                 "an object needs `mesh` (an OBJ file) or `shape`",
             ));
         }
-        (Some(m), None) => mesh_source(cx, o, m, &params, i, warnings)?,
+        (Some(m), None) => mesh_source(cx, o, m, &params, at, warnings)?,
         (None, Some(k)) => {
             if let Some(n) = o
                 .node
@@ -1098,14 +1244,31 @@ fn object(
                     "`node` and `mesh_index` pick from a glTF mesh, not a shape",
                 ));
             }
-            shape_source(cx, o, k, &params, &span, i)?
+            shape_source(cx, o, k, &params, &span, at)?
         }
     };
-    let normal_options = normal_options(cx, o, i)?;
-    let mesh = geometry::normals::build(&src, &normal_options).map_err(|e| {
-        let s = o.normals.as_ref().map(|s| s.span()).unwrap_or(span.clone());
-        cx.err(Some(s), &name("normals"), e.to_string())
-    })?;
+    let Source {
+        triangles,
+        source,
+        mtl,
+        display,
+        key,
+        pending,
+    } = src;
+    let mesh = match triangles {
+        Triangles::Built(mesh) => mesh,
+        Triangles::Source(src) => {
+            let mesh = geometry::normals::build(&src, &normal_options).map_err(|e| {
+                let s = o.normals.as_ref().map(|s| s.span()).unwrap_or(span.clone());
+                cx.err(Some(s), &name("normals"), e.to_string())
+            })?;
+            drop(src);
+            if let Some(p) = pending {
+                p.store(&mesh);
+            }
+            mesh
+        }
+    };
     let world_from_object = transform(cx, o, i)?;
     let materials = mtl
         .iter()
@@ -1130,6 +1293,7 @@ fn object(
         world_from_object,
         mesh,
         materials,
+        geometry_key: key,
     })
 }
 

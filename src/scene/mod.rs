@@ -175,6 +175,10 @@ pub struct Object {
     /// The materials `mesh.material_ids` index into (MTL values, then the scene's
     /// overrides field by field, then the format's defaults).
     pub materials: Vec<Material<f64>>,
+    /// SHA-256 of what determines `mesh` (its files' bytes or its shape, and its normal
+    /// options; see [`crate::cache`]): the frame cache's key is made of these. `None` for a
+    /// mesh given in memory, whose frame is never cached.
+    pub geometry_key: Option<[u8; 32]>,
 }
 
 impl Object {

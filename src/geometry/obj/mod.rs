@@ -11,7 +11,7 @@ use super::{Mesh, SourceMesh};
 
 /// The reflection coefficients an MTL file gives (absent fields stay `None`, so the scene's
 /// defaults apply to them).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MtlMaterial {
     /// MTL `Ka`.
     pub ka: Option<[f64; 3]>,
@@ -37,6 +37,8 @@ pub struct ObjData {
     pub warnings: Vec<String>,
     /// The files read: the OBJ (by [`load`]) and each `mtllib` target that was there.
     pub inputs: crate::inputs::Inputs,
+    /// The `mtllib` target named but missing (a warning, not an error).
+    pub absent: Vec<PathBuf>,
 }
 
 /// Why an OBJ could not be read.
@@ -186,6 +188,7 @@ fn finish(
         message,
     };
     let mut warnings = Vec::new();
+    let mut absent = Vec::new();
     if let Err(e) = mtl {
         let lib = text.lines().find_map(|l| {
             let mut w = l.split_whitespace();
@@ -195,11 +198,14 @@ fn finish(
         });
         match lib.map(|n| dir.join(n)) {
             // a missing MTL is not fatal: the materials default (the scene may set them)
-            Some(p) if !p.exists() => warnings.push(format!(
-                "{}: its MTL {} does not exist; material defaults apply",
-                path.display(),
-                p.display()
-            )),
+            Some(p) if !p.exists() => {
+                warnings.push(format!(
+                    "{}: its MTL {} does not exist; material defaults apply",
+                    path.display(),
+                    p.display()
+                ));
+                absent.push(p);
+            }
             // one that is there but cannot be read is a broken input
             Some(p) => return Err(mtl_error(&p, &e)),
             None => {}
@@ -229,6 +235,7 @@ fn finish(
     }
     data.warnings = warnings;
     data.inputs = inputs;
+    data.absent = absent;
     Ok(data)
 }
 

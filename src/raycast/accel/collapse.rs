@@ -360,6 +360,7 @@ fn node<'a>(
     Node8 {
         bounds: bounds.map(Row),
         child: links,
+        pad: [0; 8],
     }
 }
 
@@ -452,6 +453,7 @@ pub(super) fn blocks<F: Fn(usize) -> [Vec3; 3] + Sync>(
                 id,
                 valid: (1u32 << ids.len()) - 1,
                 first_slot: s.first,
+                pad: [0; 6],
             }
         })
         .collect()
@@ -507,10 +509,10 @@ mod tests {
         let one = super::super::build_on(1, &tris);
         for threads in [2, 3] {
             let other = super::super::build_on(threads, &tris);
-            assert_eq!(one.leaf_order, other.leaf_order);
+            assert_eq!(*one.leaf_order, *other.leaf_order);
             assert_eq!(one.stack_size, other.stack_size);
             super::super::assert_same_nodes(&one.nodes, &other.nodes);
-            for (a, b) in one.blocks.iter().zip(&other.blocks) {
+            for (a, b) in one.blocks.iter().zip(other.blocks.iter()) {
                 assert_eq!((a.id, a.valid, a.first_slot), (b.id, b.valid, b.first_slot));
             }
         }

@@ -18,7 +18,7 @@ use wide::f32x8;
 
 /// Eight f32, aligned for one 256-bit load: how a node's bounds and a block's corners are
 /// stored.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C, align(32))]
 pub(crate) struct Row(pub [f32; 8]);
 
