@@ -40,6 +40,8 @@ mod obj_reader;
 mod outputs;
 /// Other renderers' images: formats, encodings, alpha, the measures without their AOVs.
 mod outside;
+/// The PLY reader against an independent one; hostile files; PLY renders as OBJ.
+mod ply;
 /// A portable build renders the same bits as the native one.
 mod portable;
 /// Property tests of the illumination model.

@@ -1,10 +1,32 @@
-//! Triangle meshes: procedural shapes, OBJ files, vertex normals, transforms.
+//! Triangle meshes: procedural shapes, OBJ and PLY files, vertex normals, transforms.
 
 pub mod gltf;
 pub mod mesh;
 pub mod normals;
 pub mod obj;
+pub mod ply;
 pub mod shapes;
+
+/// A mesh file read by its extension: PLY (`.ply`), else OBJ.
+pub fn load_mesh_file(path: &std::path::Path) -> Result<obj::ObjData, obj::ObjError> {
+    if ply::is_ply(path) {
+        ply::load(path)
+    } else {
+        obj::load(path)
+    }
+}
+
+/// A mesh file's bytes read by its path's extension (as [`load_mesh_file`]).
+pub fn parse_mesh_file(
+    bytes: &[u8],
+    path: &std::path::Path,
+) -> Result<obj::ObjData, obj::ObjError> {
+    if ply::is_ply(path) {
+        ply::parse(bytes, path)
+    } else {
+        obj::parse(bytes, path)
+    }
+}
 
 pub use mesh::{Mesh, cofactor, model_matrix, transform_normal};
 pub use normals::{NormalOptions, NormalSource, Weighting};

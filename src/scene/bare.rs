@@ -52,10 +52,10 @@ pub const CREASE_DEG: f64 = 60.0;
 /// A bare mesh's material when its OBJ names none (fields of `[object.material]`).
 pub const DEFAULT_MATERIAL: &str = "kd = [0.7, 0.7, 0.7]\nks = [0.3, 0.3, 0.3]\nn = 32.0\n";
 
-/// True for a path that names a bare mesh (an `.obj` file), not a scene file.
+/// True for a path that names a bare mesh (an `.obj` or `.ply` file), not a scene file.
 pub fn is_bare_mesh(path: &Path) -> bool {
     path.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj") || e.eq_ignore_ascii_case("ply"))
 }
 
 impl Scene {
@@ -77,7 +77,7 @@ impl Scene {
         // the mesh is read once and its normals made once: the probe scene has the mesh and
         // a stand-in camera; the final settings come from a stand-in object (every value
         // through the same loader either way)
-        let data = crate::geometry::obj::load(&abs).map_err(|e| SceneError {
+        let data = crate::geometry::load_mesh_file(&abs).map_err(|e| SceneError {
             file: e.path.display().to_string(),
             line: e.line,
             field: None,

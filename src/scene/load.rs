@@ -911,7 +911,14 @@ fn mesh_source(
             return Err(cx.err(
                 Some(s),
                 &name(f),
-                format!("`{f}` picks from a glTF mesh (.gltf, .glb); this mesh is an OBJ"),
+                format!(
+                    "`{f}` picks from a glTF mesh (.gltf, .glb); this mesh is an {}",
+                    if geometry::ply::is_ply(&path) {
+                        "PLY"
+                    } else {
+                        "OBJ"
+                    }
+                ),
             ));
         }
     }
@@ -932,7 +939,7 @@ fn mesh_source(
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let Some(config) = crate::cache::config() else {
-        let data = geometry::obj::load(&path).map_err(obj_error)?;
+        let data = geometry::load_mesh_file(&path).map_err(obj_error)?;
         warnings.extend(data.warnings.iter().cloned());
         cx.inputs.borrow_mut().extend(data.inputs);
         return Ok(Source {
@@ -989,14 +996,21 @@ fn cached_obj(
     // the old key
     let ((data, read_digest), read) = crate::inputs::read_then(&path, |bytes| {
         rayon::join(
-            || geometry::obj::parse(bytes, &path),
+            || geometry::parse_mesh_file(bytes, &path),
             || mesh::digest(bytes),
         )
     })
     .map_err(|e| geometry::obj::ObjError {
         path: path.clone(),
         line: None,
-        message: format!("cannot read the OBJ file: {e}"),
+        message: format!(
+            "cannot read the {} file: {e}",
+            if geometry::ply::is_ply(&path) {
+                "PLY"
+            } else {
+                "OBJ"
+            }
+        ),
     })?;
     let data = data?;
     let mut inputs = crate::inputs::Inputs::default();
