@@ -490,3 +490,43 @@ fn the_folder_is_kept_within_its_limit() {
         "the mesh was used last: it stays"
     );
 }
+
+/// A bare mesh (an OBJ or a PLY given as the scene) has its frame cached too: its mesh is
+/// read by the bare-mesh rules, and its key is its file's hash.
+#[test]
+fn a_bare_mesh_hits_the_frame_cache() {
+    let c = case("bare");
+    let run = |args: &[&str]| -> Run {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_refshade"));
+        cmd.current_dir(&c.dir)
+            .args([
+                "render", "ball.obj", "--width", "80", "--height", "60", "-o", "b.png", "--json",
+                "out.json",
+            ])
+            .args(args)
+            .env("REFSHADE_CACHE_DIR", &c.cache)
+            .env("REFSHADE_CACHE_MIN_TRIANGLES", "0");
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let json = serde_json::from_slice(&std::fs::read(c.dir.join("out.json")).unwrap()).unwrap();
+        Run { json, out }
+    };
+    let fresh = run(&["--no-cache"]);
+    let first = run(&[]);
+    let second = run(&[]);
+    assert_eq!(first.cache(), [pair("frame", "written")]);
+    assert_eq!(second.cache(), [pair("frame", "hit")]);
+    assert_eq!(second.sha(), fresh.sha());
+    // the file edited: another key
+    let obj = std::fs::read_to_string(c.dir.join("ball.obj")).unwrap();
+    std::fs::write(
+        c.dir.join("ball.obj"),
+        obj.replacen("v 0 1 0\n", "v 0 1.1 0\n", 1),
+    )
+    .unwrap();
+    assert_eq!(run(&[]).cache(), [pair("frame", "written")]);
+}

@@ -215,9 +215,34 @@ fn check_all_styles(name: &str, positions: &[DVec3], faces: &[Vec<u32>]) {
             .unwrap_or_else(|e| panic!("{name} {s:?}: {e:?}"));
         let (pos, nrm, tris) = oracle(&bytes);
         let m: &SourceMesh = &ours.mesh;
-        assert_eq!(m.positions, pos, "{name} {s:?}: positions");
-        assert_eq!(m.triangles, tris, "{name} {s:?}: triangles");
-        assert_eq!(m.normals, nrm, "{name} {s:?}: normals");
+        // the same triangles in the same order, corner by corner (ours numbers the vertices
+        // by first use, the oracle keeps the file's numbers)
+        assert_eq!(m.triangles.len(), tris.len(), "{name} {s:?}: triangles");
+        let corners = |p: &[DVec3], t: &[[u32; 3]]| -> Vec<DVec3> {
+            t.iter().flatten().map(|&i| p[i as usize]).collect()
+        };
+        assert!(
+            corners(&m.positions, &m.triangles) == corners(&pos, &tris),
+            "{name} {s:?}: positions"
+        );
+        assert_eq!(m.normals.is_some(), nrm.is_some(), "{name} {s:?}: normals");
+        if let (Some(a), Some(b)) = (&m.normals, &nrm) {
+            assert!(
+                corners(a, &m.triangles) == corners(b, &tris),
+                "{name} {s:?}: normals"
+            );
+        }
+        // first-use numbering: corner k of the walk is a new vertex or an earlier one
+        let mut next = 0;
+        for &v in m.triangles.iter().flatten() {
+            assert!(v <= next, "{name} {s:?}: vertex {v} before {next}");
+            next = next.max(v + 1);
+        }
+        assert_eq!(
+            next as usize,
+            m.positions.len(),
+            "{name} {s:?}: unused vertices kept"
+        );
         assert!(m.normal_triangles.is_none() && m.material_ids.iter().all(|&i| i == 0));
         assert_eq!(ours.materials, vec![None]);
         // and the source, through the type written
@@ -229,7 +254,14 @@ fn check_all_styles(name: &str, positions: &[DVec3], faces: &[Vec<u32>]) {
             .iter()
             .map(|p| DVec3::new(round(p.x), round(p.y), round(p.z)))
             .collect();
-        assert_eq!(m.positions, want, "{name} {s:?}: against the source");
+        let src: Vec<[u32; 3]> = faces
+            .iter()
+            .flat_map(|q| (1..q.len() - 1).map(move |i| [q[0], q[i], q[i + 1]]))
+            .collect();
+        assert!(
+            corners(&m.positions, &m.triangles) == corners(&want, &src),
+            "{name} {s:?}: against the source"
+        );
     }
 }
 
@@ -315,7 +347,14 @@ fn the_parallel_ranges_give_the_oracles_triangles_on_any_thread_count() {
                 .build()
                 .unwrap();
             let got = pool.install(|| ply::parse(&bytes, Path::new("t.ply")).unwrap());
-            assert_eq!(got.mesh.triangles, want, "{threads} threads");
+            let corners = |p: &[DVec3], t: &[[u32; 3]]| -> Vec<DVec3> {
+                t.iter().flatten().map(|&i| p[i as usize]).collect()
+            };
+            let (pos, _, _) = oracle(&bytes);
+            assert!(
+                corners(&got.mesh.positions, &got.mesh.triangles) == corners(&pos, &want),
+                "{threads} threads"
+            );
         }
     }
 }

@@ -95,6 +95,8 @@ fn frame_dict<'py>(
         image_sha256: image.checksum(),
         outputs: Vec::new(),
         warnings: scene.warnings.clone(),
+        // the library leaves the cache off unless it is configured: what it did, if anything
+        cache: refshade::cache::take_events(),
     };
     let d = PyDict::new(py);
     d.set_item(

@@ -102,6 +102,7 @@ fn parse_with_arrays(
                 mesh: mesh.clone(),
                 source: refshade::scene::ObjectSource::File(PathBuf::from(key)),
                 materials: vec![None],
+                key: None,
             },
         );
     }

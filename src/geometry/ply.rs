@@ -4,7 +4,8 @@
 //! What is read: the `vertex` element's `x`, `y`, `z` (any scalar type, as f64), its `nx`,
 //! `ny`, `nz` when all three are there (the source's own normals), and the `face` element's
 //! list of vertex indices (`vertex_indices` or `vertex_index`), polygons fan-split as the OBJ
-//! reader splits them. Every other element and property (colours, texture coordinates,
+//! reader splits them, the vertices numbered by first use as the OBJ reader numbers them.
+//! Every other element and property (colours, texture coordinates,
 //! edges, a scanner's confidence) is skipped by its declared type. Every count is checked
 //! against the bytes that follow the header before anything is sized by it, and every
 //! error names the file and the header line, or the element record, where it is.
@@ -267,6 +268,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
     if triangles.is_empty() {
         return Err(err(None, "the PLY has no faces (an empty mesh)".into()));
     }
+    let (positions, normals) = number_by_first_use(&mut triangles, positions, normals);
     let material_ids = vec![0; triangles.len()];
     Ok(ObjData {
         mesh: SourceMesh {
@@ -281,6 +283,33 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjData, ObjError> {
         inputs: Default::default(),
         absent: Vec::new(),
     })
+}
+
+/// Renumbers the vertices by their first use in face order (as the OBJ reader and tobj
+/// number them; a vertex no face uses is dropped). Why: a file's own vertex order can be far
+/// from its faces' (a subdivided mesh lists each level's new vertices last), and building the
+/// normals then reads them all over memory: the 5.2M-triangle icosphere's normals took 3×
+/// as long in file order. The image does not change: a vertex's normal sums its faces in
+/// face order whatever its number, and the triangles keep their order and corners.
+fn number_by_first_use(
+    triangles: &mut [[u32; 3]],
+    positions: Vec<DVec3>,
+    normals: Option<Vec<DVec3>>,
+) -> (Vec<DVec3>, Option<Vec<DVec3>>) {
+    let mut new_index = vec![u32::MAX; positions.len()];
+    let mut order: Vec<u32> = Vec::with_capacity(positions.len());
+    for t in triangles.iter_mut() {
+        for v in t.iter_mut() {
+            let slot = &mut new_index[*v as usize];
+            if *slot == u32::MAX {
+                *slot = order.len() as u32;
+                order.push(*v);
+            }
+            *v = *slot;
+        }
+    }
+    let pick = |a: &[DVec3]| order.par_iter().map(|&v| a[v as usize]).collect();
+    (pick(&positions), normals.as_deref().map(pick))
 }
 
 type HeaderError = (usize, String);

@@ -93,6 +93,7 @@ impl Scene {
                 mesh: data.mesh,
                 source: super::ObjectSource::File(abs.clone()),
                 materials: data.materials,
+                key: Some(super::load::MemoryMesh::key_of("bare mesh", &data_inputs)),
             },
         );
         let with_sets = |text: String, sets: &[Override]| {

@@ -285,6 +285,7 @@ fn objects(doc: &mut Document, placed: &[Placed], prefix: &str) -> Result<Object
                             mesh: src,
                             source: origin,
                             materials: vec![None],
+                            key: Some(MemoryMesh::key_of(&key, &doc.inputs)),
                         },
                     );
                 }

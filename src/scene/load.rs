@@ -57,6 +57,22 @@ pub struct MemoryMesh {
     pub source: ObjectSource,
     /// The materials `mesh.material_ids` index into (`None`: the format's defaults).
     pub materials: Vec<Option<geometry::obj::MtlMaterial>>,
+    /// A hash of what made `mesh` (a bare mesh's file, a glTF's files and primitive), for
+    /// the frame cache; `None`: arrays from elsewhere, whose frames are not cached.
+    pub key: Option<[u8; 32]>,
+}
+
+impl MemoryMesh {
+    /// The key of a mesh made from the files `inputs` read, `what` saying which part of
+    /// them (a glTF primitive's name).
+    pub fn key_of(what: &str, inputs: &crate::inputs::Inputs) -> [u8; 32] {
+        let mut k = crate::cache::Key::new(crate::cache::Kind::Mesh);
+        k.text("memory").text(what);
+        for f in inputs.files() {
+            k.text(&f.path.to_string_lossy()).text(&f.sha256);
+        }
+        k.finish()
+    }
 }
 
 impl Ctx<'_> {
@@ -895,7 +911,9 @@ fn mesh_source(
             source: mem.source.clone(),
             mtl: mem.materials.clone(),
             display: stem,
-            key: None,
+            key: mem
+                .key
+                .map(|k| mesh_key("memory", &[&crate::inputs::hex(&k)], options)),
             pending: None,
         });
     }
