@@ -359,6 +359,50 @@ fn the_parallel_ranges_give_the_oracles_triangles_on_any_thread_count() {
     }
 }
 
+/// ASCII bodies of several 2 MiB ranges (the vertex element ending inside one): the oracle's
+/// mesh on 1 and 3 threads, and an error in the last face named by its line.
+#[test]
+fn ascii_ranges_join_in_order_and_number_their_lines() {
+    let (p, f) = quad_sphere(400, 200);
+    let s = Style {
+        encoding: Encoding::Ascii,
+        position: ScalarType::Double,
+        normals: true,
+        count: ScalarType::UChar,
+        index: ScalarType::Int,
+        extras: true,
+    };
+    let bytes = write(&p, Some(&p), &f, s);
+    assert!(
+        bytes.len() > 3 << 21,
+        "{} bytes: too few ranges",
+        bytes.len()
+    );
+    let (pos, _, tris) = oracle(&bytes);
+    let corners = |p: &[DVec3], t: &[[u32; 3]]| -> Vec<DVec3> {
+        t.iter().flatten().map(|&i| p[i as usize]).collect()
+    };
+    for threads in [1, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let got = pool.install(|| ply::parse(&bytes, Path::new("t.ply")).unwrap());
+        assert!(corners(&got.mesh.positions, &got.mesh.triangles) == corners(&pos, &tris));
+    }
+    // the last face's line made bad: its line number is the file's
+    let text = String::from_utf8(bytes).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let last_face = lines.len() - 3; // two `edge` records follow
+    assert!(lines[last_face].starts_with("3 ") || lines[last_face].starts_with("4 "));
+    let mut bad = lines.clone();
+    let broken = lines[last_face].replacen(' ', " x", 1);
+    bad[last_face] = &broken;
+    let e = ply::parse((bad.join("\n") + "\n").as_bytes(), Path::new("t.ply")).unwrap_err();
+    assert_eq!(e.line, Some(last_face + 1), "{e:?}");
+    assert!(e.message.contains("`x"), "{e:?}");
+}
+
 /// Hand-written files that are wrong, each refused with the header line or the record.
 #[test]
 fn hostile_files_are_refused_with_the_place_named() {

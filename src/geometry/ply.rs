@@ -628,32 +628,48 @@ impl Records<'_> {
         f: impl Fn(&[f64], usize) -> Result<T, String> + Sync,
     ) -> Result<(Vec<T>, usize, usize), ObjError> {
         let count = self.element.count;
-        // the lines of this element: find the end of its `count`-th non-blank line
-        let (end, lines) = nth_record_end(body, count)
-            .ok_or_else(|| self.error(count_records(body), None, "the file ends before it"))?;
-        let text = &body[..end];
-        // ranges cut at line ends, each with the record and line numbers it starts at
+        // the rest of the file cut at line ends into ranges, their records (non-blank lines)
+        // and lines counted in parallel; the element ends in the range where the count is
+        // reached (a sequential scan for it took a third of the read)
         let mut cuts = vec![0];
         let step = 1 << 21;
-        while *cuts.last().expect("one") + step < text.len() {
+        while *cuts.last().expect("one") + step < body.len() {
             let from = cuts.last().expect("one") + step;
-            match text[from..].iter().position(|&b| b == b'\n') {
+            match body[from..].iter().position(|&b| b == b'\n') {
                 Some(i) => cuts.push(from + i + 1),
                 None => break,
             }
         }
-        cuts.push(text.len());
-        let ranges: Vec<&[u8]> = cuts.windows(2).map(|w| &text[w[0]..w[1]]).collect();
-        let counts: Vec<(usize, usize)> = ranges
+        cuts.push(body.len());
+        let all: Vec<&[u8]> = cuts.windows(2).map(|w| &body[w[0]..w[1]]).collect();
+        let counts: Vec<(usize, usize)> = all
             .par_iter()
             .map(|r| (count_records(r), r.iter().filter(|&&b| b == b'\n').count()))
             .collect();
-        let mut starts = Vec::with_capacity(ranges.len());
-        let (mut rec, mut ln) = (0, first_line);
-        for &(r, l) in &counts {
+        let mut ranges = Vec::new();
+        let mut starts = Vec::new();
+        let (mut rec, mut ln, mut end, mut lines) = (0, first_line, 0, 0);
+        for (r, &(records, newlines)) in all.iter().zip(&counts) {
+            if rec == count {
+                break;
+            }
             starts.push((rec, ln));
-            rec += r;
-            ln += l;
+            if rec + records >= count {
+                let (e, l) = nth_record_end(r, count - rec).expect("counted");
+                ranges.push(&r[..e]);
+                (end, lines, rec) = (end + e, lines + l, count);
+                break;
+            }
+            ranges.push(*r);
+            (rec, ln, end, lines) = (
+                rec + records,
+                ln + newlines,
+                end + r.len(),
+                lines + newlines,
+            );
+        }
+        if rec < count {
+            return Err(self.error(rec, None, "the file ends before it"));
         }
         let parts: Vec<Result<Vec<T>, ObjError>> = ranges
             .par_iter()
@@ -751,9 +767,23 @@ impl Records<'_> {
                     };
                 }
                 let n = values[at] as usize;
-                polygon(&values[at + 1..at + 1 + n])
+                let idx = &values[at + 1..at + 1 + n];
+                // a triangle without a Vec of its own (one per face cost a fifth of the read)
+                if n == 3 {
+                    let t = index3([idx[0], idx[1], idx[2]])
+                        .ok_or_else(|| format!("vertex index {idx:?} is not a valid index"))?;
+                    return Ok((t, Vec::new()));
+                }
+                let mut tris = polygon(idx)?;
+                let first = tris.remove(0);
+                Ok((first, tris))
             })?;
-            return Ok((polys.into_iter().flatten().collect(), used, lines));
+            let mut out = Vec::with_capacity(polys.len());
+            for (first, rest) in polys {
+                out.push(first);
+                out.extend(rest);
+            }
+            return Ok((out, used, lines));
         }
         if let Some(t) = self.triangle_stride(body, list) {
             return Ok(t);
