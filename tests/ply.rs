@@ -562,3 +562,97 @@ fn a_ply_renders_as_the_obj_of_the_same_mesh() {
     );
     assert!(!d.join("bad.png").exists());
 }
+
+/// PLY files made by a real tool: Blender's own exporter (binary and ASCII, with normals and
+/// texture coordinates, vertices split by normal) beside its OBJ exporter's file of the same
+/// mesh. The three give the same triangles in the same order within the files' precision
+/// (the PLY's f32, the OBJ's six decimals), and the PLY renders as a bare mesh.
+#[test]
+fn a_blender_ply_reads_as_its_obj_and_renders() {
+    let blender = std::env::var_os("BLENDER").unwrap_or_else(|| "blender".into());
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/blender_ply.py");
+    let made = std::process::Command::new(&blender)
+        .args(["-b", "--factory-startup", "--python"])
+        .arg(&script)
+        .arg("--")
+        .arg(d)
+        .output();
+    let ok = made.as_ref().is_ok_and(|o| o.status.success()) && d.join("monkey.obj").exists();
+    if !ok {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must have Blender (.ci/run installs it): {:?}",
+            made.map(|o| String::from_utf8_lossy(&o.stderr).into_owned())
+        );
+        eprintln!("skipped: no Blender");
+        return;
+    }
+    let bin = ply::load(&d.join("monkey-binary.ply")).unwrap();
+    let ascii = ply::load(&d.join("monkey-ascii.ply")).unwrap();
+    let obj = refshade::geometry::obj::load(&d.join("monkey.obj")).unwrap();
+    let corners = |m: &SourceMesh| -> Vec<DVec3> {
+        m.triangles
+            .iter()
+            .flatten()
+            .map(|&i| m.positions[i as usize])
+            .collect()
+    };
+    let close = |a: &[DVec3], b: &[DVec3], tol: f64, what: &str| {
+        assert_eq!(a.len(), b.len(), "{what}: corner counts");
+        let worst = a
+            .iter()
+            .zip(b)
+            .map(|(p, q)| (*p - *q).abs().max_element())
+            .fold(0.0, f64::max);
+        assert!(worst <= tol, "{what}: corners differ by {worst:e}");
+    };
+    // a float printed with six decimals: within 5e-7, and the f32 itself within 1.2e-7
+    // of the true value on these |x| < 2 coordinates
+    close(
+        &corners(&bin.mesh),
+        &corners(&ascii.mesh),
+        1e-6,
+        "binary vs ASCII PLY",
+    );
+    close(
+        &corners(&bin.mesh),
+        &corners(&obj.mesh),
+        1e-6,
+        "binary PLY vs OBJ",
+    );
+    assert!(bin.mesh.normals.is_some(), "Blender wrote nx ny nz");
+    assert!(
+        bin.mesh.triangles.len() > 3000,
+        "{}",
+        bin.mesh.triangles.len()
+    );
+    let out = crate::common::refshade(
+        d,
+        &[
+            "render",
+            "monkey-binary.ply",
+            "--width",
+            "120",
+            "--height",
+            "90",
+            "-o",
+            "m.png",
+            "--json",
+            "m.json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("m.json")).unwrap()).unwrap();
+    assert!(
+        j["counts"]["hit_pixels"].as_u64().unwrap() > 1000,
+        "{}",
+        j["counts"]
+    );
+}
