@@ -146,21 +146,20 @@ fn pair(kind: &str, outcome: &str) -> (String, String) {
 
 /// `refshade render scene.toml` with the cache in `c.cache`, written at any size.
 fn render(c: &Case, extra: &[&str]) -> Run {
-    render_with(c, extra, &[("REFSHADE_CACHE_MIN_TRIANGLES", "0")])
+    render_with(
+        c,
+        "scene.toml",
+        extra,
+        &[("REFSHADE_CACHE_MIN_TRIANGLES", "0")],
+    )
 }
 
-fn render_with(c: &Case, extra: &[&str], env: &[(&str, &str)]) -> Run {
+/// `refshade render SCENE` with the cache in `c.cache` and the environment `env`.
+fn render_with(c: &Case, scene: &str, extra: &[&str], env: &[(&str, &str)]) -> Run {
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_refshade"));
     cmd.current_dir(&c.dir)
         .args([
-            "render",
-            "scene.toml",
-            "-o",
-            "out.png",
-            "--exr",
-            "out.exr",
-            "--json",
-            "out.json",
+            "render", scene, "-o", "out.png", "--exr", "out.exr", "--json", "out.json",
         ])
         .args(extra)
         .env("REFSHADE_CACHE_DIR", &c.cache);
@@ -419,7 +418,7 @@ fn a_damaged_entry_is_rebuilt_never_used() {
 #[test]
 fn small_scenes_are_not_written_by_default() {
     let c = case("small");
-    let r = render_with(&c, &[], &[]);
+    let r = render_with(&c, "scene.toml", &[], &[]);
     assert_eq!(r.cache(), [pair("mesh", "small"), pair("frame", "small")]);
     assert!(entries(&c, "mesh").is_empty() && entries(&c, "frame").is_empty());
 }
@@ -476,7 +475,12 @@ fn the_folder_is_kept_within_its_limit() {
         ("REFSHADE_CACHE_MAX_BYTES", limit.as_str()),
     ];
     std::thread::sleep(std::time::Duration::from_millis(20));
-    let r = render_with(&c, &["--set", "camera.eye=[0.5,0.4,3.0]"], &env);
+    let r = render_with(
+        &c,
+        "scene.toml",
+        &["--set", "camera.eye=[0.5,0.4,3.0]"],
+        &env,
+    );
     assert_eq!(r.cache(), [pair("mesh", "hit"), pair("frame", "written")]);
     let frames = entries(&c, "frame");
     assert_eq!(frames.len(), 1, "{frames:?}");
@@ -497,23 +501,13 @@ fn the_folder_is_kept_within_its_limit() {
 fn a_bare_mesh_hits_the_frame_cache() {
     let c = case("bare");
     let run = |args: &[&str]| -> Run {
-        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_refshade"));
-        cmd.current_dir(&c.dir)
-            .args([
-                "render", "ball.obj", "--width", "80", "--height", "60", "-o", "b.png", "--json",
-                "out.json",
-            ])
-            .args(args)
-            .env("REFSHADE_CACHE_DIR", &c.cache)
-            .env("REFSHADE_CACHE_MIN_TRIANGLES", "0");
-        let out = cmd.output().unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let json = serde_json::from_slice(&std::fs::read(c.dir.join("out.json")).unwrap()).unwrap();
-        Run { json, out }
+        let args = [args, &["--width", "80", "--height", "60"]].concat();
+        render_with(
+            &c,
+            "ball.obj",
+            &args,
+            &[("REFSHADE_CACHE_MIN_TRIANGLES", "0")],
+        )
     };
     let fresh = run(&["--no-cache"]);
     let first = run(&[]);

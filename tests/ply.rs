@@ -134,6 +134,12 @@ fn write(positions: &[DVec3], normals: Option<&[DVec3]>, faces: &[Vec<u32>], s: 
     out
 }
 
+/// Every triangle's corner positions in order: a mesh as its triangles draw it, whatever
+/// the vertices' numbering.
+fn corners(p: &[DVec3], t: &[[u32; 3]]) -> Vec<DVec3> {
+    t.iter().flatten().map(|&i| p[i as usize]).collect()
+}
+
 /// What the independent reader gives: positions, normals (nx, ny, nz) and the faces
 /// fan-split as (v0, vi, vi+1).
 fn oracle(bytes: &[u8]) -> (Vec<DVec3>, Option<Vec<DVec3>>, Vec<[u32; 3]>) {
@@ -218,9 +224,6 @@ fn check_all_styles(name: &str, positions: &[DVec3], faces: &[Vec<u32>]) {
         // the same triangles in the same order, corner by corner (ours numbers the vertices
         // by first use, the oracle keeps the file's numbers)
         assert_eq!(m.triangles.len(), tris.len(), "{name} {s:?}: triangles");
-        let corners = |p: &[DVec3], t: &[[u32; 3]]| -> Vec<DVec3> {
-            t.iter().flatten().map(|&i| p[i as usize]).collect()
-        };
         assert!(
             corners(&m.positions, &m.triangles) == corners(&pos, &tris),
             "{name} {s:?}: positions"
@@ -347,9 +350,6 @@ fn the_parallel_ranges_give_the_oracles_triangles_on_any_thread_count() {
                 .build()
                 .unwrap();
             let got = pool.install(|| ply::parse(&bytes, Path::new("t.ply")).unwrap());
-            let corners = |p: &[DVec3], t: &[[u32; 3]]| -> Vec<DVec3> {
-                t.iter().flatten().map(|&i| p[i as usize]).collect()
-            };
             let (pos, _, _) = oracle(&bytes);
             assert!(
                 corners(&got.mesh.positions, &got.mesh.triangles) == corners(&pos, &want),
@@ -379,9 +379,6 @@ fn ascii_ranges_join_in_order_and_number_their_lines() {
         bytes.len()
     );
     let (pos, _, tris) = oracle(&bytes);
-    let corners = |p: &[DVec3], t: &[[u32; 3]]| -> Vec<DVec3> {
-        t.iter().flatten().map(|&i| p[i as usize]).collect()
-    };
     for threads in [1, 3] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -592,13 +589,7 @@ fn a_blender_ply_reads_as_its_obj_and_renders() {
     let bin = ply::load(&d.join("monkey-binary.ply")).unwrap();
     let ascii = ply::load(&d.join("monkey-ascii.ply")).unwrap();
     let obj = refshade::geometry::obj::load(&d.join("monkey.obj")).unwrap();
-    let corners = |m: &SourceMesh| -> Vec<DVec3> {
-        m.triangles
-            .iter()
-            .flatten()
-            .map(|&i| m.positions[i as usize])
-            .collect()
-    };
+    let drawn = |m: &SourceMesh| corners(&m.positions, &m.triangles);
     let close = |a: &[DVec3], b: &[DVec3], tol: f64, what: &str| {
         assert_eq!(a.len(), b.len(), "{what}: corner counts");
         let worst = a
@@ -611,14 +602,14 @@ fn a_blender_ply_reads_as_its_obj_and_renders() {
     // a float printed with six decimals: within 5e-7, and the f32 itself within 1.2e-7
     // of the true value on these |x| < 2 coordinates
     close(
-        &corners(&bin.mesh),
-        &corners(&ascii.mesh),
+        &drawn(&bin.mesh),
+        &drawn(&ascii.mesh),
         1e-6,
         "binary vs ASCII PLY",
     );
     close(
-        &corners(&bin.mesh),
-        &corners(&obj.mesh),
+        &drawn(&bin.mesh),
+        &drawn(&obj.mesh),
         1e-6,
         "binary PLY vs OBJ",
     );
