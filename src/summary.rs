@@ -155,8 +155,9 @@ pub struct RenderSummary {
     pub outputs: Vec<String>,
     /// Warnings from loading.
     pub warnings: Vec<String>,
-    /// What the mesh and frame cache did (absent when it was off or not asked).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    /// What the mesh and frame cache did, per entry (empty when it was off): always
+    /// present, so that every path's record (the command line's, the Python package's) has
+    /// the same fields.
     pub cache: Vec<crate::cache::Event>,
 }
 
