@@ -12,9 +12,18 @@
 //! error); residuals are the root mean square of log t about each power law, as a factor
 //! (`exp(rms)`), and of the relative error about the log-like fit.
 //!
-//! `cargo bench --bench growth` (about 4 minutes on 2 cores; 8.4 GB at the largest mesh).
+//! Then the whole process (`growth/process.rs`): load, BVH build, render and time to the PNG
+//! of `refshade render` on OBJ files of the same icospheres, without the cache, writing it and
+//! hitting it, with peak memory per triangle, and `docs/images/growth-process.svg`.
+//!
+//! `cargo bench --bench growth` (both parts), `-- frames` or `-- process` (one). The frames
+//! take about 4 minutes on 2 cores (8.4 GB at the largest mesh); the processes about 5.
 
 use std::time::Instant;
+
+// benches/growth/process.rs: not benches/process.rs, which cargo would take for a bench
+#[path = "growth/process.rs"]
+mod process;
 
 use plotters::prelude::*;
 use refshade::raster::{self, RasterOptions};
@@ -134,6 +143,61 @@ fn log_like(points: &[(f64, f64)]) -> (f64, f64, f64) {
 
 type Series = Vec<Vec<(f64, f64)>>;
 
+/// One log–log panel of `data` (a series per label, each `(x, seconds)`).
+fn panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    data: &Series,
+    labels: &[&str],
+    xlabel: &str,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let colours = [
+        BLACK,
+        RGBColor(120, 120, 120),
+        BLUE,
+        RED,
+        RGBColor(0, 140, 0),
+        RGBColor(200, 120, 0),
+    ];
+    let xs: Vec<f64> = data[0].iter().map(|p| p.0).collect();
+    let ys: Vec<f64> = data.iter().flatten().map(|p| p.1).collect();
+    let (x0, x1) = (xs[0] / 1.5, xs[xs.len() - 1] * 1.5);
+    let (y0, y1) = (
+        ys.iter().copied().fold(f64::MAX, f64::min) / 1.5,
+        ys.iter().copied().fold(0.0, f64::max) * 1.5,
+    );
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+    chart
+        .configure_mesh()
+        // 1, 2 and 5 times powers of ten, as 1e4 rather than 10000.0
+        .x_label_formatter(&|v| refshade::sweep::plots::log_tick(*v))
+        .y_label_formatter(&|v| refshade::sweep::plots::log_tick(*v))
+        .x_desc(xlabel)
+        .y_desc("seconds (median)")
+        .draw()?;
+    for (k, series) in data.iter().enumerate() {
+        let c = colours[k % colours.len()];
+        chart
+            .draw_series(LineSeries::new(series.iter().copied(), c.stroke_width(2)))?
+            .label(labels[k])
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+        chart.draw_series(series.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 fn plot(
     by_tris: &Series,
     by_pixels: &Series,
@@ -142,63 +206,121 @@ fn plot(
     let root = SVGBackend::new(path, (1100, 460)).into_drawing_area();
     root.fill(&WHITE)?;
     let (left, right) = root.split_horizontally(550);
-    let colours = [
-        BLACK,
-        RGBColor(120, 120, 120),
-        BLUE,
-        RED,
-        RGBColor(0, 140, 0),
-    ];
-    for (area, data, xlabel) in [
-        (&left, by_tris, "triangles (1920x1080)"),
-        (&right, by_pixels, "pixels (20,480 triangles)"),
-    ] {
-        let xs: Vec<f64> = data[0].iter().map(|p| p.0).collect();
-        let ys: Vec<f64> = data.iter().flatten().map(|p| p.1).collect();
-        let (x0, x1) = (xs[0] / 1.5, xs[xs.len() - 1] * 1.5);
-        let (y0, y1) = (
-            ys.iter().copied().fold(f64::MAX, f64::min) / 1.5,
-            ys.iter().copied().fold(0.0, f64::max) * 1.5,
-        );
-        let mut chart = ChartBuilder::on(area)
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(60)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
-        chart
-            .configure_mesh()
-            // 1, 2 and 5 times powers of ten, as 1e4 rather than 10000.0
-            .x_label_formatter(&|v| refshade::sweep::plots::log_tick(*v))
-            .y_label_formatter(&|v| refshade::sweep::plots::log_tick(*v))
-            .x_desc(xlabel)
-            .y_desc("seconds (median)")
-            .draw()?;
-        for (k, series) in data.iter().enumerate() {
-            let c = colours[k];
-            chart
-                .draw_series(LineSeries::new(series.iter().copied(), c.stroke_width(2)))?
-                .label(SERIES[k])
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
-            chart.draw_series(series.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
-    }
+    panel(&left, by_tris, &SERIES, "triangles (1920x1080)")?;
+    panel(&right, by_pixels, &SERIES, "pixels (20,480 triangles)")?;
     root.present()?;
     Ok(())
 }
 
+/// The whole-process series of [`process_growth`].
+const PROCESS_SERIES: [&str; 6] = [
+    "load (load_s)",
+    "BVH build (bvh_build_s)",
+    "render (render_s)",
+    "to the PNG, --no-cache",
+    "to the PNG, first (writes the cache)",
+    "to the PNG, second (cache hit)",
+];
+
+/// Load, build, render and time to the PNG of whole `refshade render` processes against
+/// triangles (subdivisions 5 to 10), with peak memory per triangle; the table, the fits and
+/// `docs/images/growth-process.svg`.
+fn process_growth() {
+    use process::{Mode, median, run, write_case};
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let cache = dir.path().join("cache");
+    let mut series: Series = vec![Vec::new(); PROCESS_SERIES.len()];
+    let mut rows = Vec::new();
+    for sub in 5..=10u32 {
+        let (scene, n, bytes) = write_case(dir.path(), sub);
+        let reps = if n >= 1 << 20 { 3 } else { 5 };
+        let mut runs: [Vec<process::Run>; 3] = Default::default();
+        for _ in 0..reps {
+            for (k, mode) in [Mode::NoCache, Mode::FirstWrite, Mode::Hit].into_iter().enumerate() {
+                runs[k].push(run(&scene, dir.path(), &cache, mode));
+            }
+        }
+        let [cold, first, hit] = runs.map(|r| median(&r));
+        let n = n as f64;
+        for (k, t) in [cold.load, cold.bvh, cold.render, cold.wall, first.wall, hit.wall]
+            .into_iter()
+            .enumerate()
+        {
+            series[k].push((n, t));
+        }
+        eprintln!(
+            "{n:>10} triangles: load {:.3} build {:.3} render {:.3} | no cache {:.3} first {:.3} hit {:.3} s",
+            cold.load, cold.bvh, cold.render, cold.wall, first.wall, hit.wall
+        );
+        rows.push((n, bytes, cold, first, hit));
+        // the OBJ and the entries of this size are not needed by the next
+        let _ = std::fs::remove_dir_all(&cache);
+        let _ = std::fs::remove_file(dir.path().join(format!("icosphere-{sub}.obj")));
+    }
+    let per_tri = |r: &process::Run, n: f64| {
+        r.peak
+            .map(|p| format!("{:.0}", p / n))
+            .unwrap_or_else(|| "–".into())
+    };
+    println!(
+        "\n| triangles | OBJ MB | load | BVH build | render | to the PNG, no cache | first (writes) | hit | peak B/triangle, no cache | peak B/triangle, hit |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for (n, bytes, cold, first, hit) in &rows {
+        println!(
+            "| {n} | {:.0} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |",
+            *bytes as f64 / 1e6,
+            cold.load,
+            cold.bvh,
+            cold.render,
+            cold.wall,
+            first.wall,
+            hit.wall,
+            per_tri(cold, *n),
+            per_tri(hit, *n)
+        );
+    }
+    // the small meshes measure the process's fixed cost, not the growth: fit from 3e5 up
+    println!("\n| series | exponent vs triangles, 327,680 to 20,971,520 | residual |");
+    println!("|---|---|---|");
+    for (k, s) in series.iter().enumerate() {
+        let big: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.0 >= 3e5).collect();
+        let (e, r) = power_law(&big);
+        println!("| {} | {e:.3} | ×{r:.3} |", PROCESS_SERIES[k]);
+    }
+    let out = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/images/growth-process.svg");
+    let drawn = (|| -> Result<(), Box<dyn std::error::Error>> {
+        let root = SVGBackend::new(out, (700, 480)).into_drawing_area();
+        root.fill(&WHITE)?;
+        panel(&root, &series, &PROCESS_SERIES, "triangles (OBJ, 1920x1080)")?;
+        root.present()?;
+        Ok(())
+    })();
+    match drawn {
+        Ok(()) => eprintln!("wrote {out}"),
+        Err(e) => eprintln!("plot: {e}"),
+    }
+}
+
 fn main() {
-    if std::env::args().any(|a| a == "--list" || a == "--test") {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "--list" || a == "--test") {
         // `cargo test --benches` and criterion's listing: nothing to do
         return;
     }
+    // `cargo bench --bench growth -- frames` or `-- process`: one part; no word, both
+    let words: Vec<&String> = args.iter().filter(|a| !a.starts_with('-')).collect();
+    let wants = |part: &str| words.is_empty() || words.iter().any(|w| *w == part);
+    if wants("frames") {
+        frames_growth();
+    }
+    if wants("process") {
+        process_growth();
+    }
+}
+
+/// The frames against triangles and pixels (issue 17): tables, fits and `docs/images/growth.svg`.
+fn frames_growth() {
     // the fits, checked on exact data first: t = 3·x^1.5 and t = 2 + 0.5·log2 x
     let exact: Vec<(f64, f64)> = [1e3, 1e4, 1e5]
         .iter()
