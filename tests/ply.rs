@@ -448,6 +448,14 @@ fn hostile_files_are_refused_with_the_place_named() {
         (format!("{tri}0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n"), None, "not a finite number"),
         (format!("{tri}0 0 0\n1 0 0\n0 1 0\n\n\n\n"), None, "the file ends before it"),
         (format!("{tri}0 0 0\n1 0 0\n0 1 0\n3 0 1 -2\n"), Some(13), "not a valid index"),
+        // a line of Unicode white space (no-break space, em space) is not blank in PLY's
+        // ASCII: it is a record, and not a number
+        (format!("{tri}0 0 0\n\u{a0}\n1 0 0\n0 1 0\n3 0 1 2\n"), Some(11), "is not a number"),
+        (format!("{tri}0 0 0\n1 0 0\n0 1 0\n\u{2003}\n3 0 1 2\n"), Some(13), "is not a number"),
+        // an index past i64 and one with a sign: the integer reader's edges
+        (format!("{tri}0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n"), Some(13), "is not a number (int)"),
+        (format!("{tri}0 0 0\n1 0 0\n0 1 0\n3 0 1 +-2\n"), Some(13), "is not a number (int)"),
+        (format!("{tri}0 0 0\n1 0 0\n0 1 0\n3 0 1 4294967296\n"), Some(13), "outside a int's range"),
     ];
     for (text, line, needle) in cases {
         let e = match ply::parse(text.as_bytes(), Path::new("bad.ply")) {

@@ -512,7 +512,22 @@ impl Records<'_> {
             let n = l.normal.map(|[a, b, c]| DVec3::new(v(a), v(b), v(c)));
             (p, n)
         };
-        let (pairs, used, lines) = self.scalar_records(body, line, pick)?;
+        if self.format == Format::Ascii {
+            // each range's positions and normals straight into its own arrays, joined in
+            // parallel (a record list then an unzip copied every vertex twice more)
+            type Acc = (Vec<DVec3>, Vec<DVec3>);
+            let (parts, used, lines) = self.ascii_records(body, line, |values, acc: &mut Acc| {
+                let (p, n) = pick(&|i| values[i]);
+                acc.0.push(p);
+                acc.1.extend(n);
+                Ok(())
+            })?;
+            let (ps, ns): (Vec<Vec<DVec3>>, Vec<Vec<DVec3>>) = parts.into_iter().unzip();
+            let p = join(ps);
+            let n = l.normal.map(|_| join(ns));
+            return Ok((p, n, used, lines));
+        }
+        let (pairs, used, lines) = self.scalar_records(body, pick)?;
         let (p, n): (Vec<DVec3>, Vec<Option<DVec3>>) = pairs.into_par_iter().unzip();
         let n = l
             .normal
@@ -520,18 +535,15 @@ impl Records<'_> {
         Ok((p, n, used, lines))
     }
 
-    /// Records of scalars only (binary: a fixed size), each mapped by `f` from a getter of its
-    /// properties by index; in parallel by ranges of records.
+    /// Binary records of scalars only (a fixed size), each mapped by `f` from a getter of
+    /// its properties by index; in parallel by ranges of records.
     fn scalar_records<T: Send>(
         &self,
         body: &[u8],
-        line: usize,
         f: impl Fn(&dyn Fn(usize) -> f64) -> T + Sync,
     ) -> Result<(Vec<T>, usize, usize), ObjError> {
         let e = self.element;
-        if self.format == Format::Ascii {
-            return self.ascii_records(body, line, |values, _| Ok(f(&|i| values[i])));
-        }
+        debug_assert!(self.format != Format::Ascii, "ASCII vertices are read by `vertices`");
         let Some(size) = e.fixed_size() else {
             // a list in the vertex element: decoded one record at a time
             let mut out = Vec::with_capacity(e.count);
@@ -618,15 +630,16 @@ impl Records<'_> {
         Ok((values, lists, at))
     }
 
-    /// ASCII records, one per non-blank line, each mapped by `f` from its values (a list's
-    /// count, then its items, in place): parsed in parallel by ranges of lines. Returns the
-    /// records, the bytes and the lines used.
-    fn ascii_records<T: Send>(
+    /// ASCII records, one per non-blank line, each given to `f` with its values (a list's
+    /// count, then its items, in place) and the accumulator of its range: parsed in
+    /// parallel by ranges of lines. Returns the ranges' accumulators in file order, the
+    /// bytes and the lines used.
+    fn ascii_records<A: Default + Send>(
         &self,
         body: &[u8],
         first_line: usize,
-        f: impl Fn(&[f64], usize) -> Result<T, String> + Sync,
-    ) -> Result<(Vec<T>, usize, usize), ObjError> {
+        f: impl Fn(&[f64], &mut A) -> Result<(), String> + Sync,
+    ) -> Result<(Vec<A>, usize, usize), ObjError> {
         let count = self.element.count;
         // the rest of the file cut at line ends into ranges, their records (non-blank lines)
         // and lines counted in parallel; the element ends in the range where the count is
@@ -642,10 +655,17 @@ impl Records<'_> {
         }
         cuts.push(body.len());
         let all: Vec<&[u8]> = cuts.windows(2).map(|w| &body[w[0]..w[1]]).collect();
-        let counts: Vec<(usize, usize)> = all
-            .par_iter()
-            .map(|r| (count_records(r), r.iter().filter(|&&b| b == b'\n').count()))
-            .collect();
+        // counted a few ranges at a time until the element's count is reached, so that the
+        // vertex element does not count the face element's lines too
+        let mut counts: Vec<(usize, usize)> = Vec::with_capacity(all.len());
+        let batch = 2 * rayon::current_num_threads().max(1);
+        let mut counted = 0;
+        while counts.len() < all.len() && counted < count {
+            let next = &all[counts.len()..(counts.len() + batch).min(all.len())];
+            let c: Vec<(usize, usize)> = next.par_iter().map(|r| count_lines(r)).collect();
+            counted += c.iter().map(|x| x.0).sum::<usize>();
+            counts.extend(c);
+        }
         let mut ranges = Vec::new();
         let mut starts = Vec::new();
         let (mut rec, mut ln, mut end, mut lines) = (0, first_line, 0, 0);
@@ -671,19 +691,21 @@ impl Records<'_> {
         if rec < count {
             return Err(self.error(rec, None, "the file ends before it"));
         }
-        let parts: Vec<Result<Vec<T>, ObjError>> = ranges
+        let parts: Vec<Result<A, ObjError>> = ranges
             .par_iter()
             .zip(starts)
             .map(|(range, (mut rec, mut ln))| {
-                let mut out = Vec::new();
+                let mut out = A::default();
                 let mut values = Vec::new();
                 for raw in range.split(|&b| b == b'\n') {
-                    let line = std::str::from_utf8(raw).unwrap_or("\u{fffd}");
-                    if !line.trim().is_empty() {
+                    // blank as `count_lines` counts it: ASCII white space only (a line of
+                    // Unicode spaces is a record, and not a number)
+                    if !raw.iter().all(u8::is_ascii_whitespace) {
+                        let line = std::str::from_utf8(raw).unwrap_or("\u{fffd}");
                         values.clear();
                         self.ascii_values(line, &mut values)
                             .map_err(|m| self.error(rec, Some(ln), &m))?;
-                        out.push(f(&values, rec).map_err(|m| self.error(rec, Some(ln), &m))?);
+                        f(&values, &mut out).map_err(|m| self.error(rec, Some(ln), &m))?;
                         rec += 1;
                     }
                     ln += 1;
@@ -691,10 +713,7 @@ impl Records<'_> {
                 Ok(out)
             })
             .collect();
-        let mut out = Vec::with_capacity(count);
-        for p in parts {
-            out.extend(p?);
-        }
+        let out = parts.into_iter().collect::<Result<Vec<A>, _>>()?;
         Ok((out, end, lines))
     }
 
@@ -756,7 +775,7 @@ impl Records<'_> {
         let props = &self.element.properties;
         if self.format == Format::Ascii {
             let start: usize = 0;
-            let (polys, used, lines) = self.ascii_records(body, line, |values, _| {
+            let (parts, used, lines) = self.ascii_records(body, line, |values, out: &mut Vec<[u32; 3]>| {
                 // the list's position among the values: every property before it is one
                 // value, or a list of its own
                 let mut at = start;
@@ -772,18 +791,13 @@ impl Records<'_> {
                 if n == 3 {
                     let t = index3([idx[0], idx[1], idx[2]])
                         .ok_or_else(|| format!("vertex index {idx:?} is not a valid index"))?;
-                    return Ok((t, Vec::new()));
+                    out.push(t);
+                    return Ok(());
                 }
-                let mut tris = polygon(idx)?;
-                let first = tris.remove(0);
-                Ok((first, tris))
+                out.extend(polygon(idx)?);
+                Ok(())
             })?;
-            let mut out = Vec::with_capacity(polys.len());
-            for (first, rest) in polys {
-                out.push(first);
-                out.extend(rest);
-            }
-            return Ok((out, used, lines));
+            return Ok((join(parts), used, lines));
         }
         if let Some(t) = self.triangle_stride(body, list) {
             return Ok(t);
@@ -838,7 +852,7 @@ impl Records<'_> {
     /// Skips an element that is not read (its bytes and lines).
     fn skip(&self, body: &[u8], line: usize) -> Result<(usize, usize), ObjError> {
         if self.format == Format::Ascii {
-            let (_, used, lines) = self.ascii_records(body, line, |_, _| Ok(()))?;
+            let (_, used, lines) = self.ascii_records(body, line, |_, _: &mut ()| Ok(()))?;
             return Ok((used, lines));
         }
         if let Some(size) = self.element.fixed_size() {
@@ -854,6 +868,13 @@ impl Records<'_> {
         }
         Ok((at, 0))
     }
+}
+
+/// The ranges' arrays as one, in order (copied in parallel).
+fn join<T: Send + Sync + Copy>(parts: Vec<Vec<T>>) -> Vec<T> {
+    let mut out = Vec::with_capacity(parts.iter().map(Vec::len).sum());
+    out.par_extend(parts.par_iter().flat_map_iter(|p| p.iter().copied()));
+    out
 }
 
 /// One ASCII word as a value of type `s`.
@@ -877,9 +898,7 @@ fn ascii_word(w: &str, s: Scalar) -> Result<f64, String> {
         Scalar::I32 => "int",
         Scalar::U32 => "uint",
     };
-    let v = w
-        .parse::<i64>()
-        .map_err(|_| format!("`{w}` is not a number ({name})"))?;
+    let v = parse_i64(w).ok_or_else(|| format!("`{w}` is not a number ({name})"))?;
     let (lo, hi) = match s {
         Scalar::I8 => (i8::MIN as i64, i8::MAX as i64),
         Scalar::U8 => (0, u8::MAX as i64),
@@ -892,6 +911,18 @@ fn ascii_word(w: &str, s: Scalar) -> Result<f64, String> {
         return Err(format!("{v} is outside a {name}'s range"));
     }
     Ok(v as f64)
+}
+
+/// `w` as `i64::from_str` reads it: plain digits (the indices and counts of nearly every
+/// file) read in place, any other word by `str::parse`, so every word gets `parse`'s value
+/// or its refusal (`parse` was a sixth of an ASCII read).
+fn parse_i64(w: &str) -> Option<i64> {
+    let b = w.as_bytes();
+    // 18 digits are below 2^63: no overflow to check
+    if !b.is_empty() && b.len() <= 18 && b.iter().all(u8::is_ascii_digit) {
+        return Some(b.iter().fold(0i64, |v, &d| v * 10 + i64::from(d - b'0')));
+    }
+    w.parse().ok()
 }
 
 /// Three vertex indices as u32, if each is a whole number in range.
@@ -918,11 +949,20 @@ fn polygon(idx: &[f64]) -> Result<Vec<[u32; 3]>, String> {
         .collect()
 }
 
-/// The number of non-blank lines of `b`.
-fn count_records(b: &[u8]) -> usize {
-    b.split(|&c| c == b'\n')
-        .filter(|l| l.iter().any(|c| !c.is_ascii_whitespace()))
-        .count()
+/// The non-blank lines of `b` (a line with anything but ASCII white space) and its line
+/// ends, in one pass.
+fn count_lines(b: &[u8]) -> (usize, usize) {
+    let (mut records, mut newlines, mut blank) = (0, 0, true);
+    for &c in b {
+        if c == b'\n' {
+            newlines += 1;
+            records += usize::from(!blank);
+            blank = true;
+        } else if !c.is_ascii_whitespace() {
+            blank = false;
+        }
+    }
+    (records + usize::from(!blank), newlines)
 }
 
 /// The byte just past the `n`-th non-blank line of `b` (its `\n` included) and the lines
@@ -947,4 +987,58 @@ fn nth_record_end(b: &[u8], n: usize) -> Option<(usize, usize)> {
         at = end + 1;
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn integers_read_as_str_parse_reads_them() {
+        for w in [
+            "0",
+            "7",
+            "007",
+            "123456789012345678",
+            "999999999999999999",
+            "9223372036854775807",
+            "9223372036854775808",
+            "00000000000000000000001",
+            "-1",
+            "+1",
+            "-0",
+            "-",
+            "+",
+            "",
+            "+-1",
+            "1.0",
+            "1e3",
+            "\u{661}",
+        ] {
+            assert_eq!(parse_i64(w), w.parse::<i64>().ok(), "{w:?}");
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn any_word_reads_as_str_parse_reads_it(w in "[-+0-9x.]{0,22}") {
+            prop_assert_eq!(parse_i64(&w), w.parse::<i64>().ok());
+        }
+
+        /// The one-pass count against its definition: non-blank pieces between `\n`s, and
+        /// the `\n`s.
+        #[test]
+        fn line_counts_are_the_pieces_with_something_in_them(b in proptest::collection::vec(
+            prop_oneof![Just(b'\n'), Just(b' '), Just(b'\r'), Just(b'\t'), Just(0x0b), Just(b'1'), Just(0xa0)],
+            0..64,
+        )) {
+            let records = b
+                .split(|&c| c == b'\n')
+                .filter(|l| l.iter().any(|c| !c.is_ascii_whitespace()))
+                .count();
+            let newlines = b.iter().filter(|&&c| c == b'\n').count();
+            prop_assert_eq!(count_lines(&b), (records, newlines));
+        }
+    }
 }
