@@ -35,11 +35,11 @@ pub struct Hit {
     pub t: f32,
 }
 
-/// Children per node of the wide tree, and triangles per leaf block.
+/// Children per node of the wide tree, and most triangles per leaf.
 const WIDTH: usize = 8;
 
 /// Marks a child slot that is a leaf; the other bits are then the index of its
-/// [`TriBlock`].
+/// leaf ([`Accel::leaf`]).
 const LEAF: u32 = 1 << 31;
 
 /// One node of the 8-wide tree, structure-of-arrays so that the eight slab tests of a node
@@ -50,40 +50,69 @@ const LEAF: u32 = 1 << 31;
 struct Node8 {
     /// `[min x, min y, min z, max x, max y, max z]`, one lane per child.
     bounds: [Row; 6],
-    /// Inner child: its node index. Leaf: `LEAF | block index`.
+    /// Inner child: its node index. Leaf: `LEAF | leaf index`.
     child: [u32; WIDTH],
     /// Zero: the padding to the alignment made explicit, so that a node is plain bytes (a
     /// cache entry holds the nodes as they are in memory).
     pad: [u32; 8],
 }
 
-/// The triangles of one leaf (obvhs leaves hold 1 to 8), one lane each, so that a leaf is
-/// one 8-wide watertight test.
-#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
-#[repr(C, align(32))]
-struct TriBlock {
-    /// `corner[k][axis]`: coordinate `axis` of corner `k`, per lane.
-    corner: [[Row; 3]; 3],
-    /// Scene-global triangle id per lane.
-    id: [u32; WIDTH],
-    /// Bit i set when lane i holds a triangle.
-    valid: u32,
-    /// Leaf-order index of lane 0 (the lanes follow consecutively).
-    first_slot: u32,
-    /// Zero: the padding made explicit (see [`Node8::pad`]).
-    pad: [u32; 6],
+/// A leaf as the triangle test reads it: its triangles are `leaf_order[first .. first + n]`
+/// (obvhs leaves hold 1 to 8), one lane each, and their corners in f32 are `rows`: nine rows
+/// of `n` values (row `3k + axis`: coordinate `axis` of corner `k`), so that a leaf is one
+/// 8-wide watertight test. Eight lanes are loaded from a row wherever it starts; the lanes
+/// past `n` hold the next rows' values (or the padding) and are masked off.
+///
+/// Why packed: 8-lane blocks of a fixed 352 bytes held 4.5 triangles on average (78 bytes a
+/// triangle on the 5.2M-triangle icosphere, a third of the frame's memory and of its cache
+/// entry); packed, a triangle takes its 36 bytes and a leaf is contiguous.
+#[derive(Clone, Copy)]
+struct LeafRef<'a> {
+    rows: &'a [f32],
+    n: usize,
+    first: u32,
+    ids: &'a [u32],
+}
+
+impl<'a> LeafRef<'a> {
+    /// Row `3k + axis`, eight lanes from its start.
+    #[inline(always)]
+    fn row(&self, k: usize, axis: usize) -> &'a [f32; WIDTH] {
+        let at = (3 * k + axis) * self.n;
+        self.rows[at..at + WIDTH].try_into().expect("eight lanes")
+    }
+
+    /// The lanes that hold a triangle.
+    #[inline(always)]
+    fn valid(&self) -> u32 {
+        (1u32 << self.n) - 1
+    }
+
+    /// Corner `k` of the triangle in `lane`.
+    #[inline(always)]
+    fn corner(&self, k: usize, lane: usize) -> Vec3 {
+        Vec3::new(
+            self.row(k, 0)[lane],
+            self.row(k, 1)[lane],
+            self.row(k, 2)[lane],
+        )
+    }
 }
 
 /// The BVH and the triangles in traversal order.
 ///
 /// obvhs builds a binary tree (PLOC, leaves of up to 8 triangles); we collapse
-/// it into an 8-wide tree, as Embree does on AVX2 machines, and store each leaf's triangles
-/// as one 8-lane block: a node visit tests eight boxes at once and a leaf visit eight
-/// triangles at once. The results are those of the scalar tests, lane by lane (the same
+/// it into an 8-wide tree, as Embree does on AVX2 machines, and store each leaf's triangles'
+/// corners packed row by row ([`LeafRef`]): a node visit tests eight boxes at once and a leaf
+/// visit its (up to eight) triangles at once. The results are those of the scalar tests, lane by lane (the same
 /// operations in the same order, no contraction), so ids do not depend on the SIMD width.
 pub struct Accel {
     nodes: Slab<Node8>,
-    blocks: Slab<TriBlock>,
+    /// Per leaf: its triangles' first slot in `leaf_order` and their number.
+    leaves: Slab<collapse::Span>,
+    /// The leaves' corners (see [`LeafRef`]): 9 values per slot, leaf after leaf in slot
+    /// order, then [`WIDTH`] zeros, so that eight lanes can be loaded from any row.
+    corners: Slab<f32>,
     /// Scene-global ids of the triangles in the tree, in leaf (depth-first) order.
     leaf_order: Slab<u32>,
     /// Stack entries a traversal can need: (WIDTH − 1) per level of the wide tree, plus one
@@ -97,7 +126,7 @@ pub struct Accel {
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct AccelMeta {
     nodes: usize,
-    blocks: usize,
+    leaves: usize,
     triangles: usize,
     stack_size: usize,
     root: [[f32; 3]; 2],
@@ -263,7 +292,8 @@ impl Accel {
             return (
                 Accel {
                     nodes: Slab::default(),
-                    blocks: Slab::default(),
+                    leaves: Slab::default(),
+                    corners: vec![0.0; WIDTH].into(),
                     leaf_order: Slab::default(),
                     stack_size: 0,
                     root: Aabb::INVALID,
@@ -294,24 +324,26 @@ impl Accel {
             stack_size: (WIDTH - 1) * wide.depth + 1,
             root,
             nodes: wide.nodes.into(),
-            blocks: collapse::blocks(&wide.spans, &wide.leaf_order, &triangle).into(),
+            corners: collapse::corners(&wide.spans, &wide.leaf_order, &triangle).into(),
+            leaves: wide.spans.into(),
             leaf_order: wide.leaf_order.into(),
         };
         (accel, start.elapsed())
     }
 
-    /// The tree as a cache entry holds it: its three arrays as bytes (nodes, triangle
-    /// blocks, leaf order) and its scalars.
-    pub(crate) fn to_sections(&self) -> ([&[u8]; 3], AccelMeta) {
+    /// The tree as a cache entry holds it: its four arrays as bytes (nodes, leaves,
+    /// corners, leaf order) and its scalars.
+    pub(crate) fn to_sections(&self) -> ([&[u8]; 4], AccelMeta) {
         (
             [
                 bytemuck::cast_slice(&self.nodes),
-                bytemuck::cast_slice(&self.blocks),
+                bytemuck::cast_slice(&self.leaves),
+                bytemuck::cast_slice(&self.corners),
                 bytemuck::cast_slice(&self.leaf_order),
             ],
             AccelMeta {
                 nodes: self.nodes.len(),
-                blocks: self.blocks.len(),
+                leaves: self.leaves.len(),
                 triangles: self.leaf_order.len(),
                 stack_size: self.stack_size,
                 root: [self.root.min.to_array(), self.root.max.to_array()],
@@ -330,45 +362,61 @@ impl Accel {
         meta: &AccelMeta,
         triangle_count: usize,
     ) -> Option<Accel> {
-        let [n, b, l] = sections[..] else { return None };
+        let [n, b, c, l] = sections[..] else {
+            return None;
+        };
         let fits = |(_, len): (usize, usize), count: usize, size: usize| len == count * size;
         if !fits(n, meta.nodes, size_of::<Node8>())
-            || !fits(b, meta.blocks, size_of::<TriBlock>())
+            || !fits(b, meta.leaves, size_of::<collapse::Span>())
+            || !fits(c, 9 * meta.triangles + WIDTH, 4)
             || !fits(l, meta.triangles, 4)
         {
             return None;
         }
         let accel = Accel {
             nodes: Slab::mapped(map, n.0, meta.nodes)?,
-            blocks: Slab::mapped(map, b.0, meta.blocks)?,
+            leaves: Slab::mapped(map, b.0, meta.leaves)?,
+            corners: Slab::mapped(map, c.0, 9 * meta.triangles + WIDTH)?,
             leaf_order: Slab::mapped(map, l.0, meta.triangles)?,
             stack_size: meta.stack_size,
             root: Aabb::new(meta.root[0].into(), meta.root[1].into()),
         };
-        let (nodes, blocks, slots) = (
+        let (nodes, leaves, slots) = (
             accel.nodes.len(),
-            accel.blocks.len(),
+            accel.leaves.len(),
             accel.leaf_order.len(),
         );
         let links_ok = accel.nodes.par_chunks(CHUNK).all(|c| {
             c.iter().flat_map(|node| node.child).all(|c| {
                 if c & LEAF != 0 {
-                    ((c & !LEAF) as usize) < blocks
+                    ((c & !LEAF) as usize) < leaves
                 } else {
                     (c as usize) < nodes
                 }
             })
         });
-        let blocks_ok = accel.blocks.par_chunks(CHUNK).all(|c| {
-            c.iter().all(|t| {
-                (t.first_slot as usize + t.valid.count_ones() as usize) <= slots
-                    && (0..WIDTH)
-                        .all(|i| t.valid & (1 << i) == 0 || (t.id[i] as usize) < triangle_count)
+        // a leaf's rows must lie in the corners (its slots in the leaf order)
+        let leaves_ok = accel.leaves.par_chunks(CHUNK).all(|c| {
+            c.iter().all(|s| {
+                (1..=WIDTH as u32).contains(&s.count) && s.first as usize + s.count as usize <= slots
             })
         });
         let ids_ok = crate::cache::all_below(&accel.leaf_order, triangle_count);
         let depth_ok = accel.stack_size <= (WIDTH - 1) * 64 + 1 && (nodes > 0) == (slots > 0);
-        (links_ok && blocks_ok && ids_ok && depth_ok && slots <= triangle_count).then_some(accel)
+        (links_ok && leaves_ok && ids_ok && depth_ok && slots <= triangle_count).then_some(accel)
+    }
+
+    /// Leaf `index` as the triangle test reads it.
+    #[inline(always)]
+    fn leaf(&self, index: u32) -> LeafRef<'_> {
+        let s = self.leaves[index as usize];
+        let (first, n) = (s.first as usize, s.count as usize);
+        LeafRef {
+            rows: &self.corners[9 * first..9 * (first + n) + WIDTH],
+            n,
+            first: s.first,
+            ids: &self.leaf_order[first..first + n],
+        }
     }
 
     /// Number of triangles in the tree.

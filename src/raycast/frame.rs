@@ -81,6 +81,9 @@ pub(super) fn frame_geometry(
 /// space. `None` when an object's mesh has no key (given in memory).
 fn key(scene: &Scene, space: Space, frame_from_world: &DMat4) -> Option<[u8; 32]> {
     let mut k = Key::new(Kind::Frame);
+    // the sections' layout (2: packed leaves, 2026-12-24): an entry of another layout is
+    // another key even where the build's identity would not tell them apart
+    k.text("frame layout 2");
     k.text(&format!("{space:?}"));
     k.numbers(&frame_from_world.to_cols_array());
     for o in &scene.objects {
@@ -129,7 +132,7 @@ fn store(config: &Config, key: &[u8; 32], g: &FrameGeometry, rebuilt: Option<Str
         );
         return;
     }
-    let ([nodes, blocks, order], accel) = g.accel.to_sections();
+    let ([nodes, leaves, corners, order], accel) = g.accel.to_sections();
     let meta = Meta {
         vertices: g.positions.len(),
         slots: g.triangles.len(),
@@ -149,7 +152,8 @@ fn store(config: &Config, key: &[u8; 32], g: &FrameGeometry, rebuilt: Option<Str
             bytemuck::cast_slice(&g.triangles),
             bytemuck::cast_slice(&g.material_of),
             nodes,
-            blocks,
+            leaves,
+            corners,
             order,
         ],
         rebuilt,

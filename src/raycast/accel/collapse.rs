@@ -10,7 +10,7 @@
 //!
 //! Which binary subtrees become leaves is obvhs's SAH leaf collapse ([`leaf_sizes`]), decided
 //! here rather than by rewriting the tree. The collapse writes each leaf's triangle ids and
-//! their span; the 8-lane blocks of corners ([`blocks`]) are made after the binary tree is
+//! their span; the leaves' packed corners ([`corners`]) are made after the binary tree is
 //! dropped.
 
 use std::mem::MaybeUninit;
@@ -19,13 +19,13 @@ use glam::Vec3;
 use obvhs::bvh2::Bvh2;
 use rayon::prelude::*;
 
-use super::{LEAF, Node8, Row, TriBlock, WIDTH};
+use super::{LEAF, Node8, Row, WIDTH};
 
 /// The wide tree, laid out.
 pub(super) struct Wide {
     pub nodes: Vec<Node8>,
-    /// Each leaf block's triangles in [`Wide::leaf_order`] (the blocks themselves are made
-    /// by [`blocks`]).
+    /// Each leaf's triangles in [`Wide::leaf_order`] (their corners are laid out by
+    /// [`corners`]).
     pub spans: Vec<Span>,
     /// Scene-global ids of the triangles, in leaf order.
     pub leaf_order: Vec<u32>,
@@ -33,9 +33,11 @@ pub(super) struct Wide {
     pub depth: usize,
 }
 
-/// A leaf block's triangles: `leaf_order[first .. first + count]`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(super) struct Span {
+/// A leaf's triangles: `leaf_order[first .. first + count]` (plain bytes: a cache entry holds
+/// the leaves as they are in memory).
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub(crate) struct Span {
     pub first: u32,
     pub count: u32,
 }
@@ -426,38 +428,52 @@ impl Binary<'_> {
     }
 }
 
-/// The blocks of `spans`, each its triangles' corners lane by lane (made once the binary
-/// tree is gone, so that the two are never held together: on the 5.2M-triangle mesh they are
-/// 335 and 410 MB).
-pub(super) fn blocks<F: Fn(usize) -> [Vec3; 3] + Sync>(
+/// The leaves' corners ([`super::LeafRef`]: each leaf's nine rows of its triangles'
+/// coordinates, leaf after leaf in slot order), then [`WIDTH`] zeros; made once the binary
+/// tree is gone, so that the two are never held together.
+pub(super) fn corners<F: Fn(usize) -> [Vec3; 3] + Sync>(
     spans: &[Span],
     leaf_order: &[u32],
     tris: &F,
-) -> Vec<TriBlock> {
-    spans
-        .par_iter()
-        .map(|s| {
+) -> Vec<f32> {
+    // the collapse lays leaves and triangles out in the same depth-first order, so the
+    // leaves' rows, joined in leaf order, are in slot order
+    let tiled = spans.first().is_none_or(|s| s.first == 0)
+        && spans.windows(2).all(|w| w[0].first + w[0].count == w[1].first)
+        && spans.last().is_none_or(|s| (s.first + s.count) as usize == leaf_order.len());
+    assert!(tiled, "the leaves tile the leaf order");
+    let mut out = vec![0.0f32; 9 * leaf_order.len() + WIDTH];
+    // runs of leaves, each given its own part of `out` (the leaves' rows are contiguous)
+    let runs: Vec<&[Span]> = spans.chunks(CHUNK_LEAVES).collect();
+    let mut parts = Vec::with_capacity(runs.len());
+    let mut rest = &mut out[..];
+    for run in &runs {
+        let len: usize = run.iter().map(|s| 9 * s.count as usize).sum();
+        let (part, tail) = rest.split_at_mut(len);
+        parts.push(part);
+        rest = tail;
+    }
+    runs.into_par_iter().zip(parts).for_each(|(run, part)| {
+        let mut at = 0;
+        for s in run {
             let ids = &leaf_order[s.first as usize..][..s.count as usize];
-            let mut corner = [[[0.0f32; WIDTH]; 3]; 3];
-            let mut id = [u32::MAX; WIDTH];
+            let n = ids.len();
+            let rows = &mut part[at..at + 9 * n];
             for (lane, &prim) in ids.iter().enumerate() {
-                for (c, p) in tris(prim as usize).iter().enumerate() {
+                for (k, p) in tris(prim as usize).iter().enumerate() {
                     for axis in 0..3 {
-                        corner[c][axis][lane] = p[axis];
+                        rows[(3 * k + axis) * n + lane] = p[axis];
                     }
                 }
-                id[lane] = prim;
             }
-            TriBlock {
-                corner: corner.map(|c| c.map(Row)),
-                id,
-                valid: (1u32 << ids.len()) - 1,
-                first_slot: s.first,
-                pad: [0; 6],
-            }
-        })
-        .collect()
+            at += 9 * n;
+        }
+    });
+    out
 }
+
+/// Leaves per parallel item of [`corners`].
+const CHUNK_LEAVES: usize = 4096;
 
 #[cfg(test)]
 mod tests {
@@ -512,9 +528,9 @@ mod tests {
             assert_eq!(*one.leaf_order, *other.leaf_order);
             assert_eq!(one.stack_size, other.stack_size);
             super::super::assert_same_nodes(&one.nodes, &other.nodes);
-            for (a, b) in one.blocks.iter().zip(other.blocks.iter()) {
-                assert_eq!((a.id, a.valid, a.first_slot), (b.id, b.valid, b.first_slot));
-            }
+            assert_eq!(*one.leaves, *other.leaves);
+            let bits = |c: &[f32]| c.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&one.corners), bits(&other.corners));
         }
         // and the tree is a working one: every triangle's centroid ray finds a hit
         for i in (0..tris.len()).step_by(997) {

@@ -33,6 +33,8 @@ pub(crate) trait Lanes8:
     + Neg<Output = Self>
 {
     fn load(row: &Row) -> Self;
+    /// Eight values at any alignment.
+    fn load_unaligned(x: &[f32; 8]) -> Self;
     fn splat(x: f32) -> Self;
     fn to_array(self) -> [f32; 8];
     /// `a < b ? a : b` per lane.
@@ -57,6 +59,10 @@ impl Lanes8 for f32x8 {
     #[inline(always)]
     fn load(row: &Row) -> Self {
         f32x8::new(row.0)
+    }
+    #[inline(always)]
+    fn load_unaligned(x: &[f32; 8]) -> Self {
+        f32x8::new(*x)
     }
     #[inline(always)]
     fn splat(x: f32) -> Self {
@@ -128,6 +134,10 @@ mod avx {
         #[inline(always)]
         fn load(row: &Row) -> Self {
             unsafe { Avx(_mm256_load_ps(row.0.as_ptr())) }
+        }
+        #[inline(always)]
+        fn load_unaligned(x: &[f32; 8]) -> Self {
+            unsafe { Avx(_mm256_loadu_ps(x.as_ptr())) }
         }
         #[inline(always)]
         fn splat(x: f32) -> Self {

@@ -7,7 +7,7 @@ use glam::Vec3;
 use obvhs::aabb::Aabb;
 
 use super::lanes::{Lanes8, Row};
-use super::{Accel, Hit, LEAF, Node8, PACKET, Ray, TriBlock, WIDTH};
+use super::{Accel, Hit, LEAF, LeafRef, Node8, PACKET, Ray, WIDTH};
 use crate::raycast::triangle::{Shear, dominant_axis};
 
 /// `[V::splat(x[0]), V::splat(x[1]), V::splat(x[2])]`, without `map`'s closure (compiled out
@@ -100,10 +100,10 @@ impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
     /// [`Shear::intersect`]; a lane with an edge function exactly 0 is redone by the scalar
     /// test, which has the exact f64 fallback.
     #[inline(always)]
-    fn intersect(&self, b: &TriBlock, t_max: f32, mask: u32) -> (u32, [f32; WIDTH]) {
+    fn intersect(&self, b: &LeafRef, t_max: f32, mask: u32) -> (u32, [f32; WIDTH]) {
         let (kx, ky, kz) = (Self::KX, Self::KY, KZ);
         let [sx, sy, sz] = self.s;
-        let p = |k: usize, axis: usize| V::load(&b.corner[k][axis]) - self.org[axis];
+        let p = |k: usize, axis: usize| V::load_unaligned(b.row(k, axis)) - self.org[axis];
         let (az, bz, cz) = (p(0, kz), p(1, kz), p(2, kz));
         let ax = p(0, kx) - sx * az;
         let ay = p(0, ky) - sy * az;
@@ -133,13 +133,7 @@ impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
         while rest != 0 {
             let lane = rest.trailing_zeros() as usize;
             rest &= rest - 1;
-            let corner = |k: usize| {
-                Vec3::new(
-                    b.corner[k][0].0[lane],
-                    b.corner[k][1].0[lane],
-                    b.corner[k][2].0[lane],
-                )
-            };
+            let corner = |k: usize| b.corner(k, lane);
             if let Some(h) = self
                 .scalar
                 .intersect(corner(0), corner(1), corner(2), t_max)
@@ -157,12 +151,12 @@ impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
     /// id, so that the answer does not depend on the order blocks are visited in),
     /// shrinking `t_max` to it.
     #[inline(always)]
-    fn closest_in(&self, b: &TriBlock, t_max: &mut f32, best: &mut Option<Hit>) {
-        let (mut hits, t) = self.intersect(b, *t_max, b.valid);
+    fn closest_in(&self, b: &LeafRef, t_max: &mut f32, best: &mut Option<Hit>) {
+        let (mut hits, t) = self.intersect(b, *t_max, b.valid());
         while hits != 0 {
             let lane = hits.trailing_zeros() as usize;
             hits &= hits - 1;
-            let (t, id) = (t[lane], b.id[lane]);
+            let (t, id) = (t[lane], b.ids[lane]);
             let better = match best {
                 Some(h) => t < h.t || (t == h.t && id < h.triangle),
                 None => t <= *t_max,
@@ -170,7 +164,7 @@ impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
             if better {
                 *best = Some(Hit {
                     triangle: id,
-                    slot: b.first_slot + lane as u32,
+                    slot: b.first + lane as u32,
                     t,
                 });
                 *t_max = t;
@@ -414,11 +408,11 @@ impl Accel {
                 if admitted == 0 {
                     continue;
                 }
-                let b = &self.blocks[(entry & !LEAF) as usize];
+                let b = self.leaf(entry & !LEAF);
                 while admitted != 0 {
                     let r = admitted.trailing_zeros() as usize;
                     admitted &= admitted - 1;
-                    sheared[r].closest_in(b, &mut limit[r], &mut best[r]);
+                    sheared[r].closest_in(&b, &mut limit[r], &mut best[r]);
                 }
                 t_bound = limit[..n].iter().fold(0.0f32, |a, &b| a.max(b));
                 continue;
@@ -488,7 +482,7 @@ impl Accel {
             }
             if entry & LEAF != 0 {
                 let index = entry & !LEAF;
-                if leaf.visit(&self.blocks[index as usize], t_max) {
+                if leaf.visit(&self.leaf(index), t_max) {
                     return;
                 }
                 continue;
@@ -519,7 +513,7 @@ impl Accel {
 /// baseline code).
 trait Leaf {
     /// Tests `block`, may shrink `t_max`; `true` stops the traversal.
-    fn visit(&mut self, block: &TriBlock, t_max: &mut f32) -> bool;
+    fn visit(&mut self, leaf: &LeafRef, t_max: &mut f32) -> bool;
 }
 
 /// The closest hit so far.
@@ -530,7 +524,7 @@ struct Closest<V, const K: usize> {
 
 impl<V: Lanes8, const K: usize> Leaf for Closest<V, K> {
     #[inline(always)]
-    fn visit(&mut self, b: &TriBlock, t_max: &mut f32) -> bool {
+    fn visit(&mut self, b: &LeafRef, t_max: &mut f32) -> bool {
         self.sheared.closest_in(b, t_max, &mut self.best);
         false
     }
@@ -545,10 +539,10 @@ struct Any<V, const K: usize> {
 
 impl<V: Lanes8, const K: usize> Leaf for Any<V, K> {
     #[inline(always)]
-    fn visit(&mut self, b: &TriBlock, t_max: &mut f32) -> bool {
-        let mut mask = b.valid;
-        for lane in 0..WIDTH {
-            if b.id[lane] == self.ignore {
+    fn visit(&mut self, b: &LeafRef, t_max: &mut f32) -> bool {
+        let mut mask = b.valid();
+        for (lane, &id) in b.ids.iter().enumerate() {
+            if id == self.ignore {
                 mask &= !(1 << lane);
             }
         }
