@@ -307,11 +307,17 @@ impl Accel {
             .map(|k| binary_tree(k, &triangle))
             .collect();
         let sizes: Vec<Vec<u8>> = trees.par_iter().map(leaf_sizes).collect();
-        let binaries: Vec<collapse::Binary> = (0..parts.len())
+        let ids: Vec<Vec<u32>> = trees
+            .iter()
+            .zip(&parts)
+            .map(|(t, k)| collapse::scene_ids(t, k))
+            .collect();
+        drop(parts);
+        let binaries: Vec<collapse::Binary> = (0..trees.len())
             .map(|p| collapse::Binary {
                 bvh: &trees[p],
                 sizes: &sizes[p],
-                keep: &parts[p],
+                ids: &ids[p],
             })
             .collect();
         let wide = collapse::wide(&binaries);
@@ -319,7 +325,7 @@ impl Accel {
             .iter()
             .fold(Aabb::empty(), |r, t| r.union(t.nodes[0].aabb()));
         drop(binaries);
-        drop((trees, sizes, parts));
+        drop((trees, sizes, ids));
         let accel = Accel {
             stack_size: (WIDTH - 1) * wide.depth + 1,
             root,
@@ -617,18 +623,20 @@ mod tests {
             let triangle = |i: usize| tris[i];
             let bvh = binary_tree(&keep, &triangle);
             let sizes = leaf_sizes(&bvh);
+            let ids = collapse::scene_ids(&bvh, &keep);
             let ours = collapse::wide(&[collapse::Binary {
                 bvh: &bvh,
                 sizes: &sizes,
-                keep: &keep,
+                ids: &ids,
             }]);
             let mut collapsed = bvh.clone();
             obvhs::bvh2::leaf_collapser::collapse(&mut collapsed, WIDTH as u32, 3.0);
             let leaves: Vec<u8> = collapsed.nodes.iter().map(|n| n.prim_count as u8).collect();
+            let their_ids = collapse::scene_ids(&collapsed, &keep);
             let theirs = collapse::wide(&[collapse::Binary {
                 bvh: &collapsed,
                 sizes: &leaves,
-                keep: &keep,
+                ids: &their_ids,
             }]);
             same_wide(&ours, &theirs);
             if n == 20_000 {

@@ -274,11 +274,23 @@ pub(super) fn leaf_sizes(bvh: &Bvh2, max_prims: u32, traversal_cost: f32) -> Vec
 }
 
 /// What the collapse reads: the binary tree, its leaves ([`leaf_sizes`]) and the
-/// scene-global id of each of its primitives.
+/// scene-global id of each entry of its `primitive_indices` ([`scene_ids`]).
 pub(super) struct Binary<'a> {
     pub bvh: &'a Bvh2,
     pub sizes: &'a [u8],
-    pub keep: &'a [u32],
+    pub ids: &'a [u32],
+}
+
+/// The scene-global id of each entry of `bvh.primitive_indices`, whose values index `keep`.
+///
+/// Why before the collapse: looked up leaf by leaf during the depth-first walk, each id was
+/// a dependent random read into `keep` (a tenth of the 5.2M-triangle build); mapped here in
+/// one parallel pass, the reads are independent and overlap.
+pub(super) fn scene_ids(bvh: &Bvh2, keep: &[u32]) -> Vec<u32> {
+    bvh.primitive_indices
+        .par_iter()
+        .map(|&p| keep[p as usize])
+        .collect()
 }
 
 /// The wide tree over the scene's parts: the root's node, then its subtrees collapsed in
@@ -389,14 +401,15 @@ impl Binary<'_> {
         (index as u32, depth)
     }
 
-    /// The primitives of the leaf that binary node `k` is or becomes, left subtree first
-    /// (the order obvhs's collapse gives them), into `prims`; returns their number.
+    /// The scene ids of the primitives of the leaf that binary node `k` is or becomes, left
+    /// subtree first (the order obvhs's collapse gives them), into `prims`; returns their
+    /// number.
     fn gather(&self, k: usize, prims: &mut [u32; WIDTH], n: usize) -> usize {
         let node = &self.bvh.nodes[k];
         if node.is_leaf() {
             let first = node.first_index as usize;
             let count = node.prim_count as usize;
-            prims[n..n + count].copy_from_slice(&self.bvh.primitive_indices[first..first + count]);
+            prims[n..n + count].copy_from_slice(&self.ids[first..first + count]);
             n + count
         } else {
             let n = self.gather(node.first_index as usize, prims, n);
@@ -416,8 +429,8 @@ impl Binary<'_> {
             "a leaf holds what it was sized"
         );
         let first = out.triangles.base as u32;
-        for &p in &prims[..n] {
-            out.triangles.push(self.keep[p as usize]);
+        for &id in &prims[..n] {
+            out.triangles.push(id);
         }
         let index = out.blocks.push(Span {
             first,
@@ -496,10 +509,11 @@ mod tests {
             let keep: Vec<u32> = (0..n as u32).collect();
             let bvh = super::super::binary_tree(&keep, &|i| tris[i]);
             let sizes = super::super::leaf_sizes(&bvh);
+            let ids = super::scene_ids(&bvh, &keep);
             let part = super::Binary {
                 bvh: &bvh,
                 sizes: &sizes,
-                keep: &keep,
+                ids: &ids,
             };
             let (kids, count) = super::kids(&bvh, &sizes, 0);
             let want: Vec<(usize, usize)> = kids[..count].iter().map(|&k| (0, k)).collect();
