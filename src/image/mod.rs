@@ -269,9 +269,15 @@ impl Image {
         let mut h = Sha256::new();
         h.update(self.width.to_le_bytes());
         h.update(self.height.to_le_bytes());
-        for p in &self.pixels {
-            for v in p {
-                h.update(v.to_le_bytes());
+        if cfg!(target_endian = "little") {
+            // the values' little-endian bytes are their bytes in memory: one update of the
+            // whole buffer (an update per 4-byte value took three times as long at 1080p)
+            h.update(bytemuck::cast_slice::<[f32; 3], u8>(&self.pixels));
+        } else {
+            for p in &self.pixels {
+                for v in p {
+                    h.update(v.to_le_bytes());
+                }
             }
         }
         h.finalize().iter().map(|b| format!("{b:02x}")).collect()
@@ -287,6 +293,28 @@ pub fn to_byte(v: f32) -> u8 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_checksum_is_sha256_of_the_little_endian_values() {
+        use sha2::{Digest, Sha256};
+        let mut img = Image::new(3, 2);
+        let odd = [0.0, -0.0, f32::NAN, f32::MIN_POSITIVE / 2.0, -1.5, f32::INFINITY];
+        for (i, p) in img.pixels.iter_mut().enumerate() {
+            *p = [odd[i], odd[(i + 1) % 6] * 3.0, i as f32 / 7.0];
+        }
+        // the definition, value by value
+        let mut h = Sha256::new();
+        h.update(3u32.to_le_bytes());
+        h.update(2u32.to_le_bytes());
+        for p in &img.pixels {
+            for v in p {
+                h.update(v.to_le_bytes());
+            }
+        }
+        let want: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        assert_eq!(img.checksum(), want);
+    }
+
     use super::*;
 
     #[test]
