@@ -236,15 +236,25 @@ fn process_growth() {
         let reps = if n >= 1 << 20 { 3 } else { 5 };
         let mut runs: [Vec<process::Run>; 3] = Default::default();
         for _ in 0..reps {
-            for (k, mode) in [Mode::NoCache, Mode::FirstWrite, Mode::Hit].into_iter().enumerate() {
+            for (k, mode) in [Mode::NoCache, Mode::FirstWrite, Mode::Hit]
+                .into_iter()
+                .enumerate()
+            {
                 runs[k].push(run(&scene, dir.path(), &cache, mode));
             }
         }
         let [cold, first, hit] = runs.map(|r| median(&r));
         let n = n as f64;
-        for (k, t) in [cold.load, cold.bvh, cold.render, cold.wall, first.wall, hit.wall]
-            .into_iter()
-            .enumerate()
+        for (k, t) in [
+            cold.load,
+            cold.bvh,
+            cold.render,
+            cold.wall,
+            first.wall,
+            hit.wall,
+        ]
+        .into_iter()
+        .enumerate()
         {
             series[k].push((n, t));
         }
@@ -288,11 +298,19 @@ fn process_growth() {
         let (e, r) = power_law(&big);
         println!("| {} | {e:.3} | ×{r:.3} |", PROCESS_SERIES[k]);
     }
-    let out = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/images/growth-process.svg");
+    let out = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/docs/images/growth-process.svg"
+    );
     let drawn = (|| -> Result<(), Box<dyn std::error::Error>> {
         let root = SVGBackend::new(out, (700, 480)).into_drawing_area();
         root.fill(&WHITE)?;
-        panel(&root, &series, &PROCESS_SERIES, "triangles (OBJ, 1920x1080)")?;
+        panel(
+            &root,
+            &series,
+            &PROCESS_SERIES,
+            "triangles (OBJ, 1920x1080)",
+        )?;
         root.present()?;
         Ok(())
     })();

@@ -78,7 +78,11 @@ fn wait_with_peak(child: std::process::Child) -> (bool, Option<f64>) {
     let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
     assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
     // Linux gives kibibytes, macOS bytes
-    let unit = if cfg!(target_os = "macos") { 1.0 } else { 1024.0 };
+    let unit = if cfg!(target_os = "macos") {
+        1.0
+    } else {
+        1024.0
+    };
     let ok = libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0;
     (ok, Some(usage.ru_maxrss as f64 * unit))
 }
@@ -136,7 +140,10 @@ pub fn run(scene: &Path, work: &Path, cache: &Path, mode: Mode) -> Run {
     };
     // a measurement of the wrong path would be a wrong figure: the record says which it took
     match expected {
-        None => assert!(outcomes.is_empty(), "--no-cache used the cache: {outcomes:?}"),
+        None => assert!(
+            outcomes.is_empty(),
+            "--no-cache used the cache: {outcomes:?}"
+        ),
         Some(o) => assert!(
             !outcomes.is_empty() && outcomes.iter().all(|x| *x == o),
             "expected every entry {o}, got {outcomes:?}"

@@ -516,12 +516,13 @@ impl Records<'_> {
             // each range's positions and normals straight into its own arrays, joined in
             // parallel (a record list then an unzip copied every vertex twice more)
             type Acc = (Vec<DVec3>, Vec<DVec3>);
-            let (parts, used, lines) = self.ascii_records(body, line, |values, acc: &mut Acc| {
-                let (p, n) = pick(&|i| values[i]);
-                acc.0.push(p);
-                acc.1.extend(n);
-                Ok(())
-            })?;
+            let (parts, used, lines) =
+                self.ascii_records(body, line, |values, acc: &mut Acc| {
+                    let (p, n) = pick(&|i| values[i]);
+                    acc.0.push(p);
+                    acc.1.extend(n);
+                    Ok(())
+                })?;
             let (ps, ns): (Vec<Vec<DVec3>>, Vec<Vec<DVec3>>) = parts.into_iter().unzip();
             let p = join(ps);
             let n = l.normal.map(|_| join(ns));
@@ -543,7 +544,10 @@ impl Records<'_> {
         f: impl Fn(&dyn Fn(usize) -> f64) -> T + Sync,
     ) -> Result<(Vec<T>, usize, usize), ObjError> {
         let e = self.element;
-        debug_assert!(self.format != Format::Ascii, "ASCII vertices are read by `vertices`");
+        debug_assert!(
+            self.format != Format::Ascii,
+            "ASCII vertices are read by `vertices`"
+        );
         let Some(size) = e.fixed_size() else {
             // a list in the vertex element: decoded one record at a time
             let mut out = Vec::with_capacity(e.count);
@@ -775,28 +779,29 @@ impl Records<'_> {
         let props = &self.element.properties;
         if self.format == Format::Ascii {
             let start: usize = 0;
-            let (parts, used, lines) = self.ascii_records(body, line, |values, out: &mut Vec<[u32; 3]>| {
-                // the list's position among the values: every property before it is one
-                // value, or a list of its own
-                let mut at = start;
-                for p in &props[..list] {
-                    at += match p {
-                        Property::Scalar(..) => 1,
-                        Property::List(..) => 1 + values[at] as usize,
-                    };
-                }
-                let n = values[at] as usize;
-                let idx = &values[at + 1..at + 1 + n];
-                // a triangle without a Vec of its own (one per face cost a fifth of the read)
-                if n == 3 {
-                    let t = index3([idx[0], idx[1], idx[2]])
-                        .ok_or_else(|| format!("vertex index {idx:?} is not a valid index"))?;
-                    out.push(t);
-                    return Ok(());
-                }
-                out.extend(polygon(idx)?);
-                Ok(())
-            })?;
+            let (parts, used, lines) =
+                self.ascii_records(body, line, |values, out: &mut Vec<[u32; 3]>| {
+                    // the list's position among the values: every property before it is one
+                    // value, or a list of its own
+                    let mut at = start;
+                    for p in &props[..list] {
+                        at += match p {
+                            Property::Scalar(..) => 1,
+                            Property::List(..) => 1 + values[at] as usize,
+                        };
+                    }
+                    let n = values[at] as usize;
+                    let idx = &values[at + 1..at + 1 + n];
+                    // a triangle without a Vec of its own (one per face cost a fifth of the read)
+                    if n == 3 {
+                        let t = index3([idx[0], idx[1], idx[2]])
+                            .ok_or_else(|| format!("vertex index {idx:?} is not a valid index"))?;
+                        out.push(t);
+                        return Ok(());
+                    }
+                    out.extend(polygon(idx)?);
+                    Ok(())
+                })?;
             return Ok((join(parts), used, lines));
         }
         if let Some(t) = self.triangle_stride(body, list) {

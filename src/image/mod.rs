@@ -298,7 +298,14 @@ mod tests {
     fn the_checksum_is_sha256_of_the_little_endian_values() {
         use sha2::{Digest, Sha256};
         let mut img = Image::new(3, 2);
-        let odd = [0.0, -0.0, f32::NAN, f32::MIN_POSITIVE / 2.0, -1.5, f32::INFINITY];
+        let odd = [
+            0.0,
+            -0.0,
+            f32::NAN,
+            f32::MIN_POSITIVE / 2.0,
+            -1.5,
+            f32::INFINITY,
+        ];
         for (i, p) in img.pixels.iter_mut().enumerate() {
             *p = [odd[i], odd[(i + 1) % 6] * 3.0, i as f32 / 7.0];
         }

@@ -404,7 +404,8 @@ impl Accel {
         // a leaf's rows must lie in the corners (its slots in the leaf order)
         let leaves_ok = accel.leaves.par_chunks(CHUNK).all(|c| {
             c.iter().all(|s| {
-                (1..=WIDTH as u32).contains(&s.count) && s.first as usize + s.count as usize <= slots
+                (1..=WIDTH as u32).contains(&s.count)
+                    && s.first as usize + s.count as usize <= slots
             })
         });
         let ids_ok = crate::cache::all_below(&accel.leaf_order, triangle_count);

@@ -452,8 +452,12 @@ pub(super) fn corners<F: Fn(usize) -> [Vec3; 3] + Sync>(
     // the collapse lays leaves and triangles out in the same depth-first order, so the
     // leaves' rows, joined in leaf order, are in slot order
     let tiled = spans.first().is_none_or(|s| s.first == 0)
-        && spans.windows(2).all(|w| w[0].first + w[0].count == w[1].first)
-        && spans.last().is_none_or(|s| (s.first + s.count) as usize == leaf_order.len());
+        && spans
+            .windows(2)
+            .all(|w| w[0].first + w[0].count == w[1].first)
+        && spans
+            .last()
+            .is_none_or(|s| (s.first + s.count) as usize == leaf_order.len());
     assert!(tiled, "the leaves tile the leaf order");
     let mut out = vec![0.0f32; 9 * leaf_order.len() + WIDTH];
     // runs of leaves, each given its own part of `out` (the leaves' rows are contiguous)
