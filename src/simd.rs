@@ -120,3 +120,20 @@ macro_rules! fast_path {
     };
 }
 pub(crate) use fast_path;
+
+/// Asks the memory for the cache line of `x` ahead of its use (no effect where the CPU has
+/// no such hint). For loops whose loads are cache misses at addresses known a few
+/// iterations early.
+#[inline(always)]
+pub(crate) fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is in every x86-64 CPU, and a prefetch reads nothing and cannot fault
+    // (the address is a live reference's)
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+            (x as *const T).cast(),
+        )
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}

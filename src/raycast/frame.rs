@@ -220,6 +220,10 @@ fn build(scene: &Scene, frame_from_world: &DMat4) -> FrameGeometry {
     }
 }
 
+/// Triangles ahead of the numbering whose vertices' entries are asked for (a few hundred
+/// nanoseconds of memory latency at a few nanoseconds a triangle).
+const NUMBER_AHEAD: usize = 8;
+
 /// The joined arrays as built, in id order.
 struct Arrays {
     positions: Vec<DVec3>,
@@ -232,21 +236,31 @@ impl Arrays {
     /// Reorders triangles into `leaf_order` (the BVH slots; degenerate triangles, which
     /// have none, are dropped) and vertices by first use in that order.
     fn lay_out_in_leaf_order(&mut self, leaf_order: &[u32]) {
+        // the triangles gathered into leaf order first, in parallel (independent random
+        // reads), then numbered in one sequential pass that reads them in order and asks
+        // for its lookups ahead: on the 5.2M mesh the one pass doing both was 0.2–0.4 s
+        let mut triangles: Vec<[u32; 3]> = leaf_order
+            .par_iter()
+            .map(|&id| self.triangles[id as usize])
+            .collect();
+        self.triangles = Vec::new();
         let mut new_index = vec![u32::MAX; self.positions.len()];
         let mut order: Vec<u32> = Vec::with_capacity(self.positions.len());
-        let triangles: Vec<[u32; 3]> = leaf_order
-            .iter()
-            .map(|&id| {
-                self.triangles[id as usize].map(|v| {
-                    let slot = &mut new_index[v as usize];
-                    if *slot == u32::MAX {
-                        *slot = order.len() as u32;
-                        order.push(v);
-                    }
-                    *slot
-                })
-            })
-            .collect();
+        for i in 0..triangles.len() {
+            if let Some(ahead) = triangles.get(i + NUMBER_AHEAD) {
+                for &v in ahead {
+                    crate::simd::prefetch(&new_index[v as usize]);
+                }
+            }
+            triangles[i] = triangles[i].map(|v| {
+                let slot = &mut new_index[v as usize];
+                if *slot == u32::MAX {
+                    *slot = order.len() as u32;
+                    order.push(v);
+                }
+                *slot
+            });
+        }
         self.triangles = triangles;
         self.material_of = leaf_order
             .par_iter()
