@@ -222,6 +222,19 @@ const PROCESS_SERIES: [&str; 6] = [
     "to the PNG, second (cache hit)",
 ];
 
+/// The [`PROCESS_SERIES`] of one mesh, from its median runs without the cache, writing it
+/// and hitting it.
+fn figures(cold: &process::Run, first: &process::Run, hit: &process::Run) -> [f64; 6] {
+    [
+        cold.load,
+        cold.bvh,
+        cold.render,
+        cold.wall,
+        first.wall,
+        hit.wall,
+    ]
+}
+
 /// Load, build, render and time to the PNG of whole `refshade render` processes against
 /// triangles (subdivisions 5 to 10), with peak memory per triangle; the table, the fits and
 /// `docs/images/growth-process.svg`.
@@ -245,22 +258,13 @@ fn process_growth() {
         }
         let [cold, first, hit] = runs.map(|r| median(&r));
         let n = n as f64;
-        for (k, t) in [
-            cold.load,
-            cold.bvh,
-            cold.render,
-            cold.wall,
-            first.wall,
-            hit.wall,
-        ]
-        .into_iter()
-        .enumerate()
-        {
+        let f = figures(&cold, &first, &hit);
+        for (k, t) in f.into_iter().enumerate() {
             series[k].push((n, t));
         }
         eprintln!(
             "{n:>10} triangles: load {:.3} build {:.3} render {:.3} | no cache {:.3} first {:.3} hit {:.3} s",
-            cold.load, cold.bvh, cold.render, cold.wall, first.wall, hit.wall
+            f[0], f[1], f[2], f[3], f[4], f[5]
         );
         rows.push((n, bytes, cold, first, hit));
         // the OBJ and the entries of this size are not needed by the next
@@ -277,15 +281,11 @@ fn process_growth() {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for (n, bytes, cold, first, hit) in &rows {
+        let f = figures(cold, first, hit).map(|t| format!("{t:.3}"));
         println!(
-            "| {n} | {:.0} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |",
+            "| {n} | {:.0} | {} | {} | {} |",
             *bytes as f64 / 1e6,
-            cold.load,
-            cold.bvh,
-            cold.render,
-            cold.wall,
-            first.wall,
-            hit.wall,
+            f.join(" | "),
             per_tri(cold, *n),
             per_tri(hit, *n)
         );
