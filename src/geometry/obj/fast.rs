@@ -728,18 +728,9 @@ impl Numbering {
     /// Asks the memory for index `i`'s entry (no effect where the CPU has no such hint).
     #[inline(always)]
     fn prefetch(&self, i: u32) {
-        #[cfg(target_arch = "x86_64")]
         if let Some(e) = self.entries.get(i as usize) {
-            // SAFETY: SSE is in every x86-64 CPU, and a prefetch reads nothing and cannot
-            // fault (the address is an element's anyway)
-            unsafe {
-                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                    e.as_ptr().cast(),
-                )
-            };
+            crate::simd::prefetch(e);
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = i;
     }
 
     /// The model-local number of index `i`, and whether it is new.
