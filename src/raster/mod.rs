@@ -7,8 +7,10 @@
 //! fixed-point setup ([`setup`]); triangles binned into horizontal bands of [`BAND`] rows
 //! (set up once to bin them, and again in each band they reach, so no piece is stored);
 //! per band (in parallel) a visibility pass — edge functions with the top-left rule at pixel
-//! centres, a less-than depth test on −1/w (a "w-buffer": unlike NDC z its f32 precision does
-//! not depend on the near plane) with ties to the smaller triangle id — then
+//! centres, each row's covered run solved exactly in integers rather than tested pixel by
+//! pixel ([`Spans`]), a less-than depth test on −1/w (a "w-buffer": unlike NDC z its f32
+//! precision does not depend on the near plane) eight pixels at a time ([`depth_run`]) with
+//! ties to the smaller triangle id — then
 //! a resolve pass that shades each pixel's visible triangle once (deferred shading: no
 //! evaluation is spent on hidden fragments). No back-face culling: `render.two_sided`
 //! decides how back faces are lit, as in the reference.
@@ -33,6 +35,9 @@ use setup::{Screen, Setup, SetupCounts, edge, is_top_left};
 /// Rows per band: the unit of binning and of parallel work (a band's depth and id buffers,
 /// 1920 × 32 × 8 bytes, stay in the L2 cache).
 pub const BAND: u32 = 32;
+
+/// Pixels of a covered run depth-tested side by side (8 f32 lanes: one AVX2 register).
+const LANES: usize = 8;
 
 /// Options of one rasterized frame.
 #[derive(Clone, Copy, Debug)]
@@ -569,6 +574,72 @@ fn edges_at(s: &Setup, x: u32, y: u32) -> [i64; 3] {
     [edge(v1, v2, p), edge(v2, v0, p), edge(v0, v1, p)]
 }
 
+/// The depth test along one covered run of piece `pi`: at the run's pixel `j`, the piece
+/// takes `depth[j]` and `winner[j]` where its depth is smaller; `e` are the edge functions
+/// `E_1, E_2` at the run's first pixel and `step` their increments per pixel.
+///
+/// The depth is `q = 1/w` interpolated with the screen-space barycentrics
+/// `λ_k = E_k · (1/area)`: 1/w is affine in screen space (exact to interpolate linearly)
+/// and keeps f32's relative precision at every distance; larger is nearer, so `−q` (as
+/// [`ordered`] bits) is the depth that sorts. The band's pieces come in triangle order, so
+/// an equal depth keeps the earlier piece: the smaller triangle id, whatever order the
+/// pieces are drawn in.
+///
+/// [`LANES`] pixels at a time: `E + j·s` is formed in f64, exact while every term is an
+/// integer below 2⁵³ (checked per run; a run past it takes the i64 loop), so each lane's
+/// `E as f32` and the f32 arithmetic after it are those of one pixel at a time.
+#[inline(always)]
+fn depth_run(
+    s: &Setup,
+    pi: u32,
+    depth: &mut [u32],
+    winner: &mut [u32],
+    e: [i64; 2],
+    step: [i64; 2],
+) {
+    let d1 = s.inv_w[1] - s.inv_w[0];
+    let d2 = s.inv_w[2] - s.inv_w[0];
+    let n = depth.len();
+    let at = |e1: f32, e2: f32| {
+        let l1 = e1 * s.inv_area;
+        let l2 = e2 * s.inv_area;
+        ordered(-(s.inv_w[0] + l1 * d1 + l2 * d2))
+    };
+    // the initial u32::MAX loses to an equal depth only while no piece has won
+    let take = |d: u32, old: u32, w: u32| d < old || (d == old && w == u32::MAX);
+    const EXACT: i64 = 1 << 52;
+    let fits = |e: i64, st: i64| e.abs() < EXACT && st.abs() * (n as i64) < EXACT;
+    let mut j0 = 0;
+    if fits(e[0], step[0]) && fits(e[1], step[1]) {
+        let (e1, e2) = (e[0] as f64, e[1] as f64);
+        let (s1, s2) = (step[0] as f64, step[1] as f64);
+        while j0 + LANES <= n {
+            let mut d = [0u32; LANES];
+            for (k, dk) in d.iter_mut().enumerate() {
+                let j = (j0 + k) as f64;
+                *dk = at((e1 + j * s1) as f32, (e2 + j * s2) as f32);
+            }
+            let (dep, win) = (&mut depth[j0..j0 + LANES], &mut winner[j0..j0 + LANES]);
+            for k in 0..LANES {
+                let t = take(d[k], dep[k], win[k]);
+                dep[k] = if t { d[k] } else { dep[k] };
+                win[k] = if t { pi } else { win[k] };
+            }
+            j0 += LANES;
+        }
+    }
+    let (mut e1, mut e2) = (e[0] + j0 as i64 * step[0], e[1] + j0 as i64 * step[1]);
+    for j in j0..n {
+        let d = at(e1 as f32, e2 as f32);
+        if take(d, depth[j], winner[j]) {
+            depth[j] = d;
+            winner[j] = pi;
+        }
+        e1 += step[0];
+        e2 += step[1];
+    }
+}
+
 /// The bits of a (non-NaN) f32 as a u32 that sorts in the same order (−0 taken as +0).
 #[inline(always)]
 fn ordered(z: f32) -> u32 {
@@ -584,33 +655,137 @@ fn ordered(z: f32) -> u32 {
 /// (the top-left rule on its edges), with the three edge functions there.
 #[inline(always)]
 fn for_each_fragment(s: &Setup, y0: u32, y1: u32, mut f: impl FnMut(u32, u32, [i64; 3])) {
+    for sp in spans(s, y0, y1) {
+        let mut e = sp.e;
+        for x in sp.x0..=sp.x1 {
+            f(x, sp.y, e);
+            for k in 0..3 {
+                e[k] += sp.step[k];
+            }
+        }
+    }
+}
+
+/// One row's covered run of a piece: pixels `x0..=x1` of row `y`, the edge functions at
+/// `x0` and their increments per pixel in x.
+#[derive(Clone, Copy)]
+struct Span {
+    y: u32,
+    x0: u32,
+    x1: u32,
+    e: [i64; 3],
+    step: [i64; 3],
+}
+
+/// The rows of `y0..=y1` that have covered pixel centres, each with its covered run (a row
+/// of a triangle covers one run: the set where three affine functions are ≥ 0 is convex).
+///
+/// With `e = E − bias` an edge's value at the bounding box's first column (`bias` 1 for an
+/// edge that is not top-left: a centre exactly on it is not covered) and `s` its step per
+/// pixel in x, pixel `j` of the row is inside the edge iff `e + j·s ≥ 0`: `j ≥ −⌊e/s⌋` for
+/// `s > 0`, `j ≤ ⌊e/(−s)⌋` for `s < 0`. The floor is stepped from row to row exactly in
+/// integers (`e` grows by the edge's y step, whose quotient and remainder are taken once),
+/// so a piece costs three divisions, not three a row. The pixels are those of testing
+/// every centre of the bounding box (a test holds the two to each other). An iterator, not
+/// a callback, so that its loop body is compiled into the caller's AVX2 copy (a closure is
+/// compiled on its own, without).
+struct Spans {
+    y: u32,
+    y_end: u32,
+    xa: u32,
+    last: i64,
+    /// Per edge: `e = E − bias` at the current row's first column.
+    e: [i64; 3],
+    bias: [i64; 3],
+    step_x: [i64; 3],
+    step_y: [i64; 3],
+    /// Per edge: `⌊e/|s|⌋` and `e mod |s|` at the current row (unused where `s = 0`),
+    /// and the y step's quotient and remainder by `|s|`.
+    q: [i64; 3],
+    r: [i64; 3],
+    dq: [i64; 3],
+    dr: [i64; 3],
+}
+
+#[inline(always)]
+fn spans(s: &Setup, y0: u32, y1: u32) -> Spans {
     let ya = s.bbox[1].max(y0);
     let yb = s.bbox[3].min(y1);
-    if ya > yb {
-        return;
-    }
     let (xa, xb) = (s.bbox[0], s.bbox[2]);
     let [v0, v1, v2] = s.v;
     // edge k is opposite vertex k; its increments per pixel step in x and y
     let ends = [(v1, v2), (v2, v0), (v0, v1)];
     let step_x = ends.map(|(a, b)| -(b[1] - a[1]) * setup::ONE);
     let step_y = ends.map(|(a, b)| (b[0] - a[0]) * setup::ONE);
-    // a centre exactly on an edge counts only for top-left edges: E − bias ≥ 0
-    let bias = ends.map(|(a, b)| if is_top_left(a, b) { 0 } else { 1 });
-    let mut row_e = edges_at(s, xa, ya);
-    for y in ya..=yb {
-        let mut e = row_e;
-        for x in xa..=xb {
-            if e[0] >= bias[0] && e[1] >= bias[1] && e[2] >= bias[2] {
-                f(x, y, e);
-            }
+    let bias = ends.map(|(a, b)| i64::from(!is_top_left(a, b)));
+    let mut sp = Spans {
+        y: ya,
+        y_end: yb,
+        xa,
+        last: xb as i64 - xa as i64,
+        e: [0; 3],
+        bias,
+        step_x,
+        step_y,
+        q: [0; 3],
+        r: [0; 3],
+        dq: [0; 3],
+        dr: [0; 3],
+    };
+    if ya > yb {
+        return sp;
+    }
+    let e0 = edges_at(s, xa, ya);
+    for k in 0..3 {
+        sp.e[k] = e0[k] - bias[k];
+        let d = step_x[k].abs();
+        if d != 0 {
+            (sp.q[k], sp.r[k]) = (sp.e[k].div_euclid(d), sp.e[k].rem_euclid(d));
+            (sp.dq[k], sp.dr[k]) = (step_y[k].div_euclid(d), step_y[k].rem_euclid(d));
+        }
+    }
+    sp
+}
+
+impl Iterator for Spans {
+    type Item = Span;
+    #[inline(always)]
+    fn next(&mut self) -> Option<Span> {
+        while self.y <= self.y_end {
+            let y = self.y;
+            let (e, q) = (self.e, self.q);
+            self.y += 1;
+            let (mut lo, mut hi) = (0i64, self.last);
             for k in 0..3 {
-                e[k] += step_x[k];
+                let st = self.step_x[k];
+                if st > 0 {
+                    lo = lo.max(-q[k]);
+                } else if st < 0 {
+                    hi = hi.min(q[k]);
+                } else if e[k] < 0 {
+                    hi = -1;
+                }
+                // the next row: e += step_y, its floor and remainder stepped alike
+                self.e[k] += self.step_y[k];
+                self.q[k] += self.dq[k];
+                self.r[k] += self.dr[k];
+                if self.r[k] >= st.abs() && st != 0 {
+                    self.r[k] -= st.abs();
+                    self.q[k] += 1;
+                }
+            }
+            if lo <= hi {
+                return Some(Span {
+                    y,
+                    x0: self.xa + lo as u32,
+                    x1: self.xa + hi as u32,
+                    // the edge values themselves (bias added back) at the run's first pixel
+                    e: [0, 1, 2].map(|k| e[k] + self.bias[k] + lo * self.step_x[k]),
+                    step: self.step_x,
+                });
             }
         }
-        for k in 0..3 {
-            row_e[k] += step_y[k];
-        }
+        None
     }
 }
 
@@ -642,8 +817,8 @@ pub fn coverage(scene: &Scene) -> Vec<u32> {
 struct BandBuffers {
     /// The band's pieces, in triangle order.
     pieces: Vec<Setup>,
-    /// Per pixel: the depth test's key.
-    keys: Vec<u64>,
+    /// Per pixel: the nearest depth so far, as [`ordered`] bits of `−1/w`.
+    depth: Vec<u32>,
     /// Per pixel: the visible piece, or `u32::MAX`.
     winner: Vec<u32>,
 }
@@ -675,33 +850,27 @@ impl BandContext<'_> {
             let tri = prep.triangles[t as usize].map(|i| prep.clip[i as usize]);
             self.screen.setup(t, tri, &mut buf.pieces);
         }
-        // The depth test as one integer minimum: key = (−1/w as ordered bits) << 32 | piece.
-        // The band's pieces are in triangle order, so equal depths go to the smaller
-        // triangle id, whatever order the pieces are drawn in.
-        let keys = &mut buf.keys;
-        keys.clear();
-        keys.resize(n, u64::MAX);
-        let mut fragments = 0u64;
-        for (pi, s) in buf.pieces.iter().enumerate() {
-            let y_end = y_base + rows as u32 - 1;
-            for_each_fragment(s, y_base, y_end, |x, y, e| {
-                fragments += 1;
-                let l1 = e[1] as f32 * s.inv_area;
-                let l2 = e[2] as f32 * s.inv_area;
-                // 1/w is affine in screen space (exact to interpolate linearly) and keeps
-                // f32's relative precision at every distance; larger is nearer, so its
-                // negation is the depth that sorts
-                let q =
-                    s.inv_w[0] + l1 * (s.inv_w[1] - s.inv_w[0]) + l2 * (s.inv_w[2] - s.inv_w[0]);
-                let key = (ordered(-q) as u64) << 32 | pi as u64;
-                let i = (y - y_base) as usize * w + x as usize;
-                if key < keys[i] {
-                    keys[i] = key;
-                }
-            });
-        }
+        buf.depth.clear();
+        buf.depth.resize(n, u32::MAX);
         buf.winner.clear();
-        buf.winner.extend(keys.iter().map(|&k| k as u32));
+        buf.winner.resize(n, u32::MAX);
+        let mut fragments = 0u64;
+        let y_end = y_base + rows as u32 - 1;
+        for (pi, s) in buf.pieces.iter().enumerate() {
+            for sp in spans(s, y_base, y_end) {
+                fragments += u64::from(sp.x1 - sp.x0 + 1);
+                let run = (sp.y - y_base) as usize * w + sp.x0 as usize
+                    ..=(sp.y - y_base) as usize * w + sp.x1 as usize;
+                depth_run(
+                    s,
+                    pi as u32,
+                    &mut buf.depth[run.clone()],
+                    &mut buf.winner[run],
+                    [sp.e[1], sp.e[2]],
+                    [sp.step[1], sp.step[2]],
+                );
+            }
+        }
         let (covered, evals) = self.resolve(y_base, &buf.pieces, &buf.winner, out);
         (fragments, covered, evals)
     }
@@ -809,12 +978,142 @@ impl BandContext<'_> {
 #[cfg(test)]
 mod tests {
     use super::ordered;
-    use super::{Interpolation, edges_at, setup, weights};
+    use super::{Interpolation, LANES, depth_run, edges_at, is_top_left, setup, spans, weights};
     use glam::DVec4;
 
     /// Random slivers, tiny and huge triangles, some cut by the near plane: at every pixel
     /// centre the snapped coverage takes (edge functions ≥ 0), the weights are a convex
     /// combination, so an interpolated value stays in the range of the vertex values.
+    /// Random pieces: triangles from slivers to ones far past the screen (clipped to the
+    /// guard band, where the edge functions pass 2⁵³), in both windings, some with a
+    /// horizontal or vertical edge.
+    fn random_pieces(screen: &setup::Screen, n: u32) -> Vec<setup::Setup> {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pieces = Vec::new();
+        for t in 0..n {
+            let scale = [0.01, 0.1, 1.0, 40.0, 3e4][t as usize % 5];
+            let mut p = [[0.0f64; 2]; 3];
+            for v in &mut p {
+                *v = [(rnd() - 0.5) * 2.0 * scale, (rnd() - 0.5) * 2.0 * scale];
+            }
+            if t % 5 == 0 {
+                p[1][1] = p[0][1]; // a horizontal edge
+            } else if t % 5 == 1 {
+                p[2][0] = p[1][0]; // a vertical edge
+            }
+            let clip = p.map(|[x, y]| {
+                let w = 0.5 + 2.0 * rnd();
+                DVec4::new(x * w, y * w, 0.1 * w, w)
+            });
+            screen.setup(t, clip, &mut pieces);
+        }
+        pieces
+    }
+
+    /// The covered runs the spans solve for are exactly the bounding box's centres that pass
+    /// the three edge tests with the top-left rule, with the edge values there.
+    #[test]
+    fn spans_are_the_centres_the_edge_tests_take() {
+        let screen = setup::Screen::new(97, 61);
+        let pieces = random_pieces(&screen, 3000);
+        let mut pixels = 0u64;
+        for s in &pieces {
+            let [v0, v1, v2] = s.v;
+            let ends = [(v1, v2), (v2, v0), (v0, v1)];
+            let bias = ends.map(|(a, b)| if is_top_left(a, b) { 0 } else { 1 });
+            let mut want = Vec::new();
+            for y in s.bbox[1]..=s.bbox[3] {
+                for x in s.bbox[0]..=s.bbox[2] {
+                    let e = edges_at(s, x, y);
+                    if (0..3).all(|k| e[k] >= bias[k]) {
+                        want.push((x, y, e));
+                    }
+                }
+            }
+            let mut got = Vec::new();
+            // a band's rows only: the spans start mid-piece too
+            for (y0, y1) in [(0, 60), (7, 38)] {
+                got.clear();
+                for sp in spans(s, y0, y1) {
+                    let mut e = sp.e;
+                    for x in sp.x0..=sp.x1 {
+                        got.push((x, sp.y, e));
+                        for k in 0..3 {
+                            e[k] += sp.step[k];
+                        }
+                    }
+                }
+                let band: Vec<_> = want
+                    .iter()
+                    .copied()
+                    .filter(|p| p.1 >= y0 && p.1 <= y1)
+                    .collect();
+                assert_eq!(got, band, "piece {s:?}, rows {y0}..={y1}");
+            }
+            pixels += want.len() as u64;
+        }
+        assert!(pixels > 10_000, "{pixels}");
+    }
+
+    /// The depth test's lanes give each pixel the key of the per-pixel formula (the piece
+    /// with the smallest `(ordered(−q), piece)`), on runs both short and long, with edge
+    /// values both inside f64's exact integers and past them.
+    #[test]
+    fn depth_lanes_give_the_per_pixel_minimum() {
+        let screen = setup::Screen::new(97, 61);
+        let pieces = random_pieces(&screen, 1500);
+        let (w, h) = (97usize, 61usize);
+        let mut depth = vec![u32::MAX; w * h];
+        let mut winner = vec![u32::MAX; w * h];
+        let mut key = vec![u64::MAX; w * h];
+        let (mut long, mut past) = (0, 0);
+        for (pi, s) in pieces.iter().enumerate() {
+            for sp in spans(s, 0, h as u32 - 1) {
+                let row = sp.y as usize * w;
+                let run = row + sp.x0 as usize..=row + sp.x1 as usize;
+                long += usize::from(run.clone().count() >= LANES);
+                past += usize::from(sp.e[1].abs().max(sp.e[2].abs()) >= 1 << 52);
+                depth_run(
+                    s,
+                    pi as u32,
+                    &mut depth[run.clone()],
+                    &mut winner[run],
+                    [sp.e[1], sp.e[2]],
+                    [sp.step[1], sp.step[2]],
+                );
+                let mut e = sp.e;
+                for x in sp.x0..=sp.x1 {
+                    let l1 = e[1] as f32 * s.inv_area;
+                    let l2 = e[2] as f32 * s.inv_area;
+                    let q = s.inv_w[0]
+                        + l1 * (s.inv_w[1] - s.inv_w[0])
+                        + l2 * (s.inv_w[2] - s.inv_w[0]);
+                    let k = (ordered(-q) as u64) << 32 | pi as u64;
+                    let i = row + x as usize;
+                    key[i] = key[i].min(k);
+                    for j in 0..3 {
+                        e[j] += sp.step[j];
+                    }
+                }
+            }
+        }
+        for i in 0..w * h {
+            let want = (key[i] >> 32) as u32;
+            if key[i] == u64::MAX {
+                assert_eq!(winner[i], u32::MAX);
+            } else {
+                assert_eq!((depth[i], winner[i]), (want, key[i] as u32), "pixel {i}");
+            }
+        }
+        assert!(long > 100 && past > 0, "{long} long runs, {past} past 2^52");
+    }
+
     #[test]
     fn interpolation_weights_are_convex_wherever_coverage_is_taken() {
         let mut x = 0x9e37_79b9_7f4a_7c15u64;
