@@ -36,7 +36,8 @@ use setup::{Screen, Setup, SetupCounts, edge, is_top_left};
 /// 1920 × 32 × 8 bytes, stay in the L2 cache).
 pub const BAND: u32 = 32;
 
-/// Pixels of a covered run depth-tested side by side (8 f32 lanes: one AVX2 register).
+/// Pixels depth-tested, or given their interpolation weights, side by side (8 f32 lanes:
+/// one AVX2 register).
 const LANES: usize = 8;
 
 /// Options of one rasterized frame.
@@ -514,50 +515,85 @@ fn rgb(c: Rgb<f32>) -> [f32; 3] {
     [c.r, c.g, c.b]
 }
 
-/// The interpolation weights of the original triangle's vertices at pixel `(x, y)`: the
-/// piece's screen-space barycentrics from its unsnapped vertices (a snapped piece whose
-/// exact area is 0 or negative falls back to the snapped ones), 1/w-corrected for
-/// perspective, mapped through the clipped vertices' own barycentrics.
+/// [`weights_lanes`] at one pixel.
+#[cfg(test)]
+fn weights(s: &Setup, x: u32, y: u32, interpolation: Interpolation) -> [f32; 3] {
+    weights_lanes::<1>(s, x, y, interpolation).map(|[w]| w)
+}
+
+/// The interpolation weights of the original triangle's vertices at the `N` pixels
+/// `(x + j, y)`, `j < N`, as three rows of `N` lanes: the piece's screen-space barycentrics
+/// from its unsnapped vertices (a snapped piece whose exact area is 0 or negative falls
+/// back to the snapped ones), 1/w-corrected for perspective, mapped through the clipped
+/// vertices' own barycentrics.
 ///
 /// Coverage is decided on the snapped vertices, so a covered pixel centre can lie up to the
 /// snap (1/512 px) outside the unsnapped triangle, where its barycentrics are slightly
 /// negative: they are clamped at 0 and renormalized, so the weights are a convex combination
 /// (each ≥ 0, summing to 1 to f32 rounding) and an interpolated value never leaves the range
 /// of the vertex values (Gouraud's terms would otherwise dip below zero at grazing light).
+///
+/// Every lane takes the same operations in the same order, so the bits are those of one
+/// pixel at a time; written lane by lane so the compiler keeps each step in vector
+/// registers. Lanes past the pixels a caller uses are computed and ignored.
 #[inline(always)]
-fn weights(s: &Setup, x: u32, y: u32, interpolation: Interpolation) -> [f32; 3] {
-    let l = if s.inv_exact_area > 0.0 {
-        let c = [x as f64 + 0.5, y as f64 + 0.5];
+fn weights_lanes<const N: usize>(
+    s: &Setup,
+    x: u32,
+    y: u32,
+    interpolation: Interpolation,
+) -> [[f32; N]; 3] {
+    let mut l = [[0.0f32; N]; 3];
+    if s.inv_exact_area > 0.0 {
         let [v0, v1, v2] = s.exact;
-        let l1 = setup::edge_f64(v2, v0, c) * s.inv_exact_area;
-        let l2 = setup::edge_f64(v0, v1, c) * s.inv_exact_area;
-        [(1.0 - l1 - l2) as f32, l1 as f32, l2 as f32]
+        let cy = y as f64 + 0.5;
+        for j in 0..N {
+            let c = [(x + j as u32) as f64 + 0.5, cy];
+            let l1 = setup::edge_f64(v2, v0, c) * s.inv_exact_area;
+            let l2 = setup::edge_f64(v0, v1, c) * s.inv_exact_area;
+            l[0][j] = (1.0 - l1 - l2) as f32;
+            l[1][j] = l1 as f32;
+            l[2][j] = l2 as f32;
+        }
     } else {
-        let e = edges_at(s, x, y);
-        [
-            e[0] as f32 * s.inv_area,
-            e[1] as f32 * s.inv_area,
-            e[2] as f32 * s.inv_area,
-        ]
-    };
-    let l = l.map(|v| v.max(0.0));
-    let q = match interpolation {
-        Interpolation::Perspective => [l[0] * s.inv_w[0], l[1] * s.inv_w[1], l[2] * s.inv_w[2]],
-        Interpolation::Screen => l,
-    };
-    let sum = q[0] + q[1] + q[2];
-    // (a covered centre has a weight > 0: the snapped and unsnapped triangles overlap
-    // there up to the snap; an all-zero sum would mean a centre outside both)
-    let inv = if sum > 0.0 { 1.0 / sum } else { 0.0 };
-    let l = q.map(|v| v * inv);
+        for j in 0..N {
+            let e = edges_at(s, x + j as u32, y);
+            for k in 0..3 {
+                l[k][j] = e[k] as f32 * s.inv_area;
+            }
+        }
+    }
+    for row in &mut l {
+        for v in row.iter_mut() {
+            *v = v.max(0.0);
+        }
+    }
+    if interpolation == Interpolation::Perspective {
+        for (k, row) in l.iter_mut().enumerate() {
+            for v in row.iter_mut() {
+                *v *= s.inv_w[k];
+            }
+        }
+    }
+    for j in 0..N {
+        let sum = l[0][j] + l[1][j] + l[2][j];
+        // (a covered centre has a weight > 0: the snapped and unsnapped triangles overlap
+        // there up to the snap; an all-zero sum would mean a centre outside both)
+        let inv = if sum > 0.0 { 1.0 / sum } else { 0.0 };
+        for row in &mut l {
+            row[j] *= inv;
+        }
+    }
     if s.identity {
         return l;
     }
     // barycentrics in the original triangle (convex combinations of convex ones)
-    let mut b = [0.0f32; 3];
-    for (k, lk) in l.iter().enumerate() {
-        for j in 0..3 {
-            b[j] += lk * s.bary[k][j];
+    let mut b = [[0.0f32; N]; 3];
+    for j in 0..N {
+        for k in 0..3 {
+            for (i, bi) in b.iter_mut().enumerate() {
+                bi[j] += l[k][j] * s.bary[k][i];
+            }
         }
     }
     b
@@ -875,110 +911,133 @@ impl BandContext<'_> {
         (fragments, covered, evals)
     }
 
-    /// Shades every pixel of the band once, from its visible piece.
+    /// Shades every pixel of the band once, from its visible piece, in row order: each run
+    /// of up to [`LANES`] pixels of a row won by one piece has its interpolation weights
+    /// computed side by side from that piece's constants ([`weights_lanes`]).
     #[inline(always)]
     fn resolve(
         &self,
         y_base: u32,
         pieces: &[Setup],
         winner: &[u32],
-        out: FrameSlices,
+        mut out: FrameSlices,
     ) -> (u64, u64) {
         let w = self.width as usize;
-        let prep = self.prep;
+        let background = rgb(self.background);
+        let flat_only = self.opt.shading == ShadingMode::Flat && !self.opt.aovs;
         let (mut covered, mut evals) = (0u64, 0u64);
-        let (mut row, mut col) = (0usize, usize::MAX);
-        for (i, &pi) in winner.iter().enumerate() {
-            col = col.wrapping_add(1);
-            if col == w {
-                (row, col) = (row + 1, 0);
-            }
-            if pi == u32::MAX {
-                out.beauty[i] = rgb(self.background);
-                if self.opt.aovs {
-                    out.terms[4][i] = rgb(self.background);
-                }
-                continue;
-            }
-            covered += 1;
-            let s = &pieces[pi as usize];
-            let (x, y) = (col as u32, y_base + row as u32);
-            if self.opt.shading == ShadingMode::Flat && !self.opt.aovs {
-                // one colour per triangle: no interpolation needed
-                out.beauty[i] = rgb(self.lit.front[s.triangle as usize].total());
-                continue;
-            }
-            let beta = weights(s, x, y, self.opt.interpolation);
-            let t = s.triangle as usize;
-            let [i0, i1, i2] = prep.triangles[t].map(|v| v as usize);
-            let interp = |a: &[V3<f32>]| a[i0] * beta[0] + a[i1] * beta[1] + a[i2] * beta[2];
-            let aovs = self.opt.aovs;
-            // the position is needed to shade (Phong) and for the depth AOV only
-            let p = if aovs || self.opt.shading == ShadingMode::Phong {
-                interp(&prep.pos)
-            } else {
-                V3::zero()
-            };
-            let front = prep.front[t];
-            let (terms, n) = match self.opt.shading {
-                ShadingMode::Flat => (self.lit.front[t], self.shader.orient(prep.face[t], front)),
-                ShadingMode::Gouraud => {
-                    let back = !front && self.shader.two_sided;
-                    let total = if back {
-                        &self.lit.back_total
-                    } else {
-                        &self.lit.front_total
-                    };
-                    out.beauty[i] =
-                        rgb(total[i0] * beta[0] + total[i1] * beta[1] + total[i2] * beta[2]);
-                    if !aovs {
-                        continue;
+        for (r, row) in winner.chunks_exact(w).enumerate() {
+            let y = y_base + r as u32;
+            let mut x = 0;
+            while x < w {
+                let pi = row[x];
+                let i = r * w + x;
+                if pi == u32::MAX {
+                    out.beauty[i] = background;
+                    if self.opt.aovs {
+                        out.terms[4][i] = background;
                     }
-                    let side = if back {
-                        &self.lit.back
-                    } else {
-                        &self.lit.front
-                    };
-                    let mut terms = Terms::zero();
-                    terms.add_scaled(&side[i0], beta[0]);
-                    terms.add_scaled(&side[i1], beta[1]);
-                    terms.add_scaled(&side[i2], beta[2]);
-                    let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
-                    (terms, self.shader.orient(n, front))
+                    x += 1;
+                    continue;
                 }
-                ShadingMode::Phong => {
-                    // interpolated normals that cancel fall back to the face normal, as in
-                    // the reference
-                    let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
-                    let n = self.shader.orient(n, front);
-                    let m = &prep.materials[prep.material_of[t] as usize];
-                    evals += 1;
-                    (self.shader.eval(m, p, n), n)
+                let s = &pieces[pi as usize];
+                if flat_only {
+                    // one colour per triangle: no interpolation needed
+                    out.beauty[i] = rgb(self.lit.front[s.triangle as usize].total());
+                    covered += 1;
+                    x += 1;
+                    continue;
                 }
-            };
-            if self.opt.shading != ShadingMode::Gouraud {
-                out.beauty[i] = rgb(terms.total());
-            }
-            if self.opt.aovs {
-                out.terms[0][i] = rgb(terms.emissive);
-                out.terms[1][i] = rgb(terms.ambient);
-                out.terms[2][i] = rgb(terms.diffuse);
-                out.terms[3][i] = rgb(terms.specular);
-                out.terms[4][i] = [0.0; 3];
-                out.id[i] = s.triangle;
-                out.obj[i] = prep.object_of(s.triangle);
-                out.depth[i] = p.length();
-                out.normal[i] = [n.x, n.y, n.z];
+                let end = (x + LANES).min(w);
+                let n = row[x..end].iter().take_while(|&&p| p == pi).count();
+                let beta = weights_lanes::<LANES>(s, x as u32, y, self.opt.interpolation);
+                for j in 0..n {
+                    let b = [beta[0][j], beta[1][j], beta[2][j]];
+                    evals += self.shade(s, i + j, b, &mut out);
+                }
+                covered += n as u64;
+                x += n;
             }
         }
         (covered, evals)
+    }
+
+    /// Shades pixel `i` of the band, covered by piece `s` with interpolation weights
+    /// `beta`; returns the illumination evaluations made (0 or 1).
+    #[inline(always)]
+    fn shade(&self, s: &Setup, i: usize, beta: [f32; 3], out: &mut FrameSlices) -> u64 {
+        let prep = self.prep;
+        let t = s.triangle as usize;
+        let [i0, i1, i2] = prep.triangles[t].map(|v| v as usize);
+        let interp = |a: &[V3<f32>]| a[i0] * beta[0] + a[i1] * beta[1] + a[i2] * beta[2];
+        let aovs = self.opt.aovs;
+        // the position is needed to shade (Phong) and for the depth AOV only
+        let p = if aovs || self.opt.shading == ShadingMode::Phong {
+            interp(&prep.pos)
+        } else {
+            V3::zero()
+        };
+        let front = prep.front[t];
+        let mut evals = 0;
+        let (terms, n) = match self.opt.shading {
+            ShadingMode::Flat => (self.lit.front[t], self.shader.orient(prep.face[t], front)),
+            ShadingMode::Gouraud => {
+                let back = !front && self.shader.two_sided;
+                let total = if back {
+                    &self.lit.back_total
+                } else {
+                    &self.lit.front_total
+                };
+                out.beauty[i] =
+                    rgb(total[i0] * beta[0] + total[i1] * beta[1] + total[i2] * beta[2]);
+                if !aovs {
+                    return 0;
+                }
+                let side = if back {
+                    &self.lit.back
+                } else {
+                    &self.lit.front
+                };
+                let mut terms = Terms::zero();
+                terms.add_scaled(&side[i0], beta[0]);
+                terms.add_scaled(&side[i1], beta[1]);
+                terms.add_scaled(&side[i2], beta[2]);
+                let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
+                (terms, self.shader.orient(n, front))
+            }
+            ShadingMode::Phong => {
+                // interpolated normals that cancel fall back to the face normal, as in
+                // the reference
+                let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
+                let n = self.shader.orient(n, front);
+                let m = &prep.materials[prep.material_of[t] as usize];
+                evals = 1;
+                (self.shader.eval(m, p, n), n)
+            }
+        };
+        if self.opt.shading != ShadingMode::Gouraud {
+            out.beauty[i] = rgb(terms.total());
+        }
+        if aovs {
+            out.terms[0][i] = rgb(terms.emissive);
+            out.terms[1][i] = rgb(terms.ambient);
+            out.terms[2][i] = rgb(terms.diffuse);
+            out.terms[3][i] = rgb(terms.specular);
+            out.terms[4][i] = [0.0; 3];
+            out.id[i] = s.triangle;
+            out.obj[i] = prep.object_of(s.triangle);
+            out.depth[i] = p.length();
+            out.normal[i] = [n.x, n.y, n.z];
+        }
+        evals
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::ordered;
-    use super::{Interpolation, LANES, depth_run, edges_at, is_top_left, setup, spans, weights};
+    use super::{Interpolation, LANES, depth_run, edges_at, is_top_left, setup, spans};
+    use super::{weights, weights_lanes};
     use glam::DVec4;
 
     /// Random slivers, tiny and huge triangles, some cut by the near plane: at every pixel
@@ -1059,6 +1118,33 @@ mod tests {
             pixels += want.len() as u64;
         }
         assert!(pixels > 10_000, "{pixels}");
+    }
+
+    /// The weights of a row's pixels side by side are bit for bit those of each pixel on its
+    /// own, for clipped pieces (mapped through their barycentrics) and unclipped ones alike.
+    #[test]
+    fn weight_lanes_are_the_single_pixel_bits() {
+        let screen = setup::Screen::new(97, 61);
+        let pieces = random_pieces(&screen, 1500);
+        let (mut lanes, mut clipped) = (0u64, 0u64);
+        for s in &pieces {
+            clipped += u64::from(!s.identity);
+            for sp in spans(s, 0, 60) {
+                for mode in [Interpolation::Perspective, Interpolation::Screen] {
+                    let b = weights_lanes::<LANES>(s, sp.x0, sp.y, mode);
+                    for j in 0..LANES.min((sp.x1 - sp.x0 + 1) as usize) {
+                        let one = weights(s, sp.x0 + j as u32, sp.y, mode);
+                        let got = [b[0][j], b[1][j], b[2][j]];
+                        assert_eq!(got.map(f32::to_bits), one.map(f32::to_bits), "{s:?}");
+                        lanes += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            lanes > 10_000 && clipped > 10,
+            "{lanes} lanes, {clipped} clipped"
+        );
     }
 
     /// The depth test's lanes give each pixel the key of the per-pixel formula (the piece
