@@ -951,15 +951,53 @@ impl BandContext<'_> {
                 let end = (x + LANES).min(w);
                 let n = row[x..end].iter().take_while(|&&p| p == pi).count();
                 let beta = weights_lanes::<LANES>(s, x as u32, y, self.opt.interpolation);
-                for j in 0..n {
-                    let b = [beta[0][j], beta[1][j], beta[2][j]];
-                    evals += self.shade(s, i + j, b, &mut out);
+                if self.opt.shading == ShadingMode::Phong && !self.opt.aovs {
+                    // the run's positions and normals from one read of its triangle's
+                    // vertices, then the model pixel by pixel
+                    let t = s.triangle as usize;
+                    let (p, nrm) = self.phong_inputs(t, &beta);
+                    let m = &self.prep.materials[self.prep.material_of[t] as usize];
+                    for j in 0..n {
+                        out.beauty[i + j] = rgb(self.shader.eval(m, p[j], nrm[j]).total());
+                    }
+                    evals += n as u64;
+                } else {
+                    for j in 0..n {
+                        let b = [beta[0][j], beta[1][j], beta[2][j]];
+                        evals += self.shade(s, i + j, b, &mut out);
+                    }
                 }
                 covered += n as u64;
                 x += n;
             }
         }
         (covered, evals)
+    }
+
+    /// Phong's inputs at `N` pixels of triangle `t` with interpolation weights `beta` (three
+    /// rows of lanes): the interpolated view-space position `P`, and the interpolated normal
+    /// normalized and oriented for the side seen (one that cancels falls back to the face
+    /// normal, as in the reference).
+    #[inline(always)]
+    fn phong_inputs<const N: usize>(
+        &self,
+        t: usize,
+        beta: &[[f32; N]; 3],
+    ) -> ([V3<f32>; N], [V3<f32>; N]) {
+        let prep = self.prep;
+        let [i0, i1, i2] = prep.triangles[t].map(|v| v as usize);
+        let (pa, pb, pc) = (prep.pos[i0], prep.pos[i1], prep.pos[i2]);
+        let (na, nb, nc) = (prep.nrm[i0], prep.nrm[i1], prep.nrm[i2]);
+        let (face, front) = (prep.face[t], prep.front[t]);
+        let mut p = [V3::zero(); N];
+        let mut n = [V3::zero(); N];
+        for j in 0..N {
+            let b = [beta[0][j], beta[1][j], beta[2][j]];
+            p[j] = pa * b[0] + pb * b[1] + pc * b[2];
+            let m = (na * b[0] + nb * b[1] + nc * b[2]).try_normalize();
+            n[j] = self.shader.orient(m.unwrap_or(face), front);
+        }
+        (p, n)
     }
 
     /// Shades pixel `i` of the band, covered by piece `s` with interpolation weights
@@ -1006,10 +1044,7 @@ impl BandContext<'_> {
                 (terms, self.shader.orient(n, front))
             }
             ShadingMode::Phong => {
-                // interpolated normals that cancel fall back to the face normal, as in
-                // the reference
-                let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
-                let n = self.shader.orient(n, front);
+                let (_, [n]) = self.phong_inputs(t, &beta.map(|b| [b]));
                 let m = &prep.materials[prep.material_of[t] as usize];
                 evals = 1;
                 (self.shader.eval(m, p, n), n)
