@@ -961,6 +961,11 @@ impl BandContext<'_> {
                         out.beauty[i + j] = rgb(self.shader.eval(m, p[j], nrm[j]).total());
                     }
                     evals += n as u64;
+                } else if self.opt.shading == ShadingMode::Gouraud && !self.opt.aovs {
+                    let c = self.gouraud_colours(s.triangle as usize, &beta);
+                    for j in 0..n {
+                        out.beauty[i + j] = rgb(c[j]);
+                    }
                 } else {
                     for j in 0..n {
                         let b = [beta[0][j], beta[1][j], beta[2][j]];
@@ -972,6 +977,21 @@ impl BandContext<'_> {
             }
         }
         (covered, evals)
+    }
+
+    /// Gouraud's colours at `N` pixels of triangle `t` with interpolation weights `beta`:
+    /// the lit vertices' totals (of the side seen) interpolated.
+    #[inline(always)]
+    fn gouraud_colours<const N: usize>(&self, t: usize, beta: &[[f32; N]; 3]) -> [Rgb<f32>; N] {
+        let prep = self.prep;
+        let back = !prep.front[t] && self.shader.two_sided;
+        let total = if back {
+            &self.lit.back_total
+        } else {
+            &self.lit.front_total
+        };
+        let [a, b, c] = prep.triangles[t].map(|v| total[v as usize]);
+        std::array::from_fn(|j| a * beta[0][j] + b * beta[1][j] + c * beta[2][j])
     }
 
     /// Phong's inputs at `N` pixels of triangle `t` with interpolation weights `beta` (three
@@ -1021,13 +1041,8 @@ impl BandContext<'_> {
             ShadingMode::Flat => (self.lit.front[t], self.shader.orient(prep.face[t], front)),
             ShadingMode::Gouraud => {
                 let back = !front && self.shader.two_sided;
-                let total = if back {
-                    &self.lit.back_total
-                } else {
-                    &self.lit.front_total
-                };
-                out.beauty[i] =
-                    rgb(total[i0] * beta[0] + total[i1] * beta[1] + total[i2] * beta[2]);
+                let [c] = self.gouraud_colours(t, &beta.map(|b| [b]));
+                out.beauty[i] = rgb(c);
                 if !aovs {
                     return 0;
                 }
