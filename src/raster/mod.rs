@@ -1027,26 +1027,28 @@ impl BandContext<'_> {
         let prep = self.prep;
         let t = s.triangle as usize;
         let [i0, i1, i2] = prep.triangles[t].map(|v| v as usize);
-        let interp = |a: &[V3<f32>]| a[i0] * beta[0] + a[i1] * beta[1] + a[i2] * beta[2];
         let aovs = self.opt.aovs;
-        // the position is needed to shade (Phong) and for the depth AOV only
-        let p = if aovs || self.opt.shading == ShadingMode::Phong {
-            interp(&prep.pos)
-        } else {
-            V3::zero()
-        };
         let front = prep.front[t];
         let mut evals = 0;
-        let (terms, n) = match self.opt.shading {
-            ShadingMode::Flat => (self.lit.front[t], self.shader.orient(prep.face[t], front)),
+        // the interpolated position and normal (the position for Phong's model and the depth
+        // AOV, the normal for Phong's model and the normal AOV)
+        let one = beta.map(|b| [b]);
+        let (terms, n, p) = match self.opt.shading {
+            ShadingMode::Flat => {
+                let p = prep.pos[i0] * beta[0] + prep.pos[i1] * beta[1] + prep.pos[i2] * beta[2];
+                (
+                    self.lit.front[t],
+                    self.shader.orient(prep.face[t], front),
+                    p,
+                )
+            }
             ShadingMode::Gouraud => {
-                let back = !front && self.shader.two_sided;
-                let [c] = self.gouraud_colours(t, &beta.map(|b| [b]));
+                let [c] = self.gouraud_colours(t, &one);
                 out.beauty[i] = rgb(c);
                 if !aovs {
                     return 0;
                 }
-                let side = if back {
+                let side = if !front && self.shader.two_sided {
                     &self.lit.back
                 } else {
                     &self.lit.front
@@ -1055,14 +1057,14 @@ impl BandContext<'_> {
                 terms.add_scaled(&side[i0], beta[0]);
                 terms.add_scaled(&side[i1], beta[1]);
                 terms.add_scaled(&side[i2], beta[2]);
-                let n = interp(&prep.nrm).try_normalize().unwrap_or(prep.face[t]);
-                (terms, self.shader.orient(n, front))
+                let ([p], [n]) = self.phong_inputs(t, &one);
+                (terms, n, p)
             }
             ShadingMode::Phong => {
-                let (_, [n]) = self.phong_inputs(t, &beta.map(|b| [b]));
+                let ([p], [n]) = self.phong_inputs(t, &one);
                 let m = &prep.materials[prep.material_of[t] as usize];
                 evals = 1;
-                (self.shader.eval(m, p, n), n)
+                (self.shader.eval(m, p, n), n, p)
             }
         };
         if self.opt.shading != ShadingMode::Gouraud {
