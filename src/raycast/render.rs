@@ -253,7 +253,7 @@ impl Prepared {
     }
 
     /// The f64 surface point of an f32 hit along `eye + t·dir`.
-    #[inline]
+    #[inline(always)]
     fn refine(&self, dir: DVec3, hit: Hit) -> SurfaceHit {
         let [i0, i1, i2] = self.triangles[hit.slot as usize];
         let (a, b, c) = (
@@ -479,13 +479,39 @@ impl Reference {
                     .accel
                     .intersect_packet(origin, &f32_dirs[..chunk.len()], f32::INFINITY);
             counts.primary_rays += chunk.len() as u64;
-            for (dir, hit) in dirs.iter().zip(hits) {
-                out.push(hit.map(|h| self.shade(*dir, &self.prep.refine(*dir, h), counts)));
-            }
+            self.shade_hits(dirs, &hits, counts, out);
+        }
+    }
+
+    crate::simd::fast_path! {
+        /// Refines and shades each primary ray's hit of one packet, in order, into `out`.
+        fn shade_hits(
+            &self,
+            dirs: &[DVec3],
+            hits: &[Option<Hit>; PACKET],
+            counts: &mut Counts,
+            out: &mut Vec<Option<Sample>>,
+        ) -> () = shade_hits_here, shade_hits_avx2
+    }
+
+    #[inline(always)]
+    fn shade_hits_here(
+        &self,
+        dirs: &[DVec3],
+        hits: &[Option<Hit>; PACKET],
+        counts: &mut Counts,
+        out: &mut Vec<Option<Sample>>,
+    ) {
+        for (dir, hit) in dirs.iter().zip(hits) {
+            out.push(match hit {
+                Some(h) => Some(self.shade(*dir, &self.prep.refine(*dir, *h), counts)),
+                None => None,
+            });
         }
     }
 
     /// Shades the refined hit of the primary ray along `dir`.
+    #[inline(always)]
     fn shade(&self, dir: DVec3, hit: &SurfaceHit, counts: &mut Counts) -> Sample {
         let rs = &self.render;
         let front = hit.ng.dot(-dir) >= 0.0;

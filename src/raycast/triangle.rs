@@ -129,7 +129,7 @@ impl ShearedRay {
 /// The same test in `f64`, without rejection: barycentrics `(b0, b1, b2)` of the point where
 /// the line `org + t·dir` meets the triangle's plane, and `t`. Used to refine a hit found in
 /// `f32` to full precision. `None` if the triangle is degenerate as seen along the ray.
-#[inline]
+#[inline(always)]
 pub fn barycentric_f64(
     org: DVec3,
     dir: DVec3,

@@ -198,63 +198,26 @@ pub fn illuminate<T: Real>(
     if !diffuse && specular.is_none() {
         return out;
     }
-    let SurfacePoint { p, n, v } = *point;
+    let at = Lit {
+        m,
+        point,
+        diffuse,
+        specular,
+    };
     for (li, light) in lights.iter().enumerate() {
-        let mut each = |sample: usize, l: V3<T>, distance: Option<T>, weight: T, i_p: Rgb<T>| {
-            let n_dot_l = n.dot(l);
-            if !(n_dot_l > T::ZERO) {
-                return; // a light behind the surface lights nothing
-            }
-            let f_att = match (light.attenuation, distance) {
-                (Some(c), Some(d)) => terms::attenuation(c, d),
-                _ => T::ONE,
-            };
-            let w = weight * f_att;
-            if !(w > T::ZERO) {
-                return;
-            }
-            let s = LightSample {
-                light: li,
-                sample,
-                l,
-                distance,
-            };
-            if !visible(&s) {
-                return;
-            }
-            let i = i_p * w;
-            if diffuse {
-                out.diffuse += m.kd.hadamard(i) * terms::lambert(n_dot_l);
-            }
-            if let Some(kind) = specular {
-                let (cos, delta) = match kind {
-                    Specular::Phong => terms::phong_cos(n, l, v, n_dot_l),
-                    Specular::Blinn => terms::blinn_cos(n, l, v),
-                };
-                let spec = terms::specular_power(cos, delta, m.shininess);
-                if spec > T::ZERO {
-                    out.specular += m.ks.hadamard(i) * spec;
-                }
-            }
-        };
-        // L and d for a positional sample; a sample at the point itself has no direction
-        // and is skipped (it cannot be given a meaningful N·L).
-        let towards = |q: V3<T>| -> Option<(V3<T>, T)> {
-            let to = q - p;
-            let d = to.length();
-            if d > T::ZERO && (T::ONE / d).is_finite() {
-                Some((to * (T::ONE / d), d))
-            } else {
-                None
-            }
-        };
         match &light.emitter {
             Emitter::Directional { direction } => {
-                each(0, -*direction, None, T::ONE, light.intensity)
+                let s = LightSample {
+                    light: li,
+                    sample: 0,
+                    l: -*direction,
+                    distance: None,
+                };
+                at.add(&mut out, light, &s, T::ONE, light.intensity, visible)
             }
             Emitter::Point { position } => {
-                if let Some((l, d)) = towards(*position) {
-                    each(0, l, Some(d), T::ONE, light.intensity)
+                if let Some(s) = towards(point.p, *position, li, 0) {
+                    at.add(&mut out, light, &s, T::ONE, light.intensity, visible)
                 }
             }
             Emitter::Spot {
@@ -263,22 +226,98 @@ pub fn illuminate<T: Real>(
                 cos_cutoff,
                 exponent,
             } => {
-                if let Some((l, d)) = towards(*position) {
-                    let spot = terms::spot_factor(axis.dot(-l), *cos_cutoff, *exponent);
+                if let Some(s) = towards(point.p, *position, li, 0) {
+                    let spot = terms::spot_factor(axis.dot(-s.l), *cos_cutoff, *exponent);
                     if spot > T::ZERO {
-                        each(0, l, Some(d), spot, light.intensity)
+                        at.add(&mut out, light, &s, spot, light.intensity, visible)
                     }
                 }
             }
             Emitter::Area { samples } => {
                 let i_p = light.intensity * (T::ONE / T::from_f64(samples.len() as f64));
                 for (si, q) in samples.iter().enumerate() {
-                    if let Some((l, d)) = towards(*q) {
-                        each(si, l, Some(d), T::ONE, i_p)
+                    if let Some(s) = towards(point.p, *q, li, si) {
+                        at.add(&mut out, light, &s, T::ONE, i_p, visible)
                     }
                 }
             }
         }
     }
     out
+}
+
+/// The sample of a positional light at `q` as seen from `p`: `L = (q − p)/|q − p|` and
+/// `d = |q − p|`; `None` for a sample at the point itself, which has no direction (it
+/// cannot be given a meaningful `N·L`).
+#[inline(always)]
+fn towards<T: Real>(p: V3<T>, q: V3<T>, light: usize, sample: usize) -> Option<LightSample<T>> {
+    let to = q - p;
+    let d = to.length();
+    if d > T::ZERO && (T::ONE / d).is_finite() {
+        Some(LightSample {
+            light,
+            sample,
+            l: to * (T::ONE / d),
+            distance: Some(d),
+        })
+    } else {
+        None
+    }
+}
+
+/// What one surface point's light samples are added with: its material, its `N` and `V`,
+/// and which of the two sums the plan keeps.
+struct Lit<'a, T> {
+    m: &'a Material<T>,
+    point: &'a SurfacePoint<T>,
+    diffuse: bool,
+    specular: Option<Specular>,
+}
+
+impl<T: Real> Lit<'_, T> {
+    /// Adds light sample `s` (of `light`, weighted by `weight`, intensity `i_p`) to the
+    /// diffuse and specular sums: `f_att·weight·I_p·[kd·max(0, N·L) + ks·spec]`, nothing
+    /// where `N·L ≤ 0`, the weight vanishes, or `visible` says the sample is shadowed.
+    // always: a function of its own, not a closure, so that the AVX2 copies compile it too
+    #[inline(always)]
+    fn add(
+        &self,
+        out: &mut Terms<T>,
+        light: &Light<T>,
+        s: &LightSample<T>,
+        weight: T,
+        i_p: Rgb<T>,
+        visible: &mut impl FnMut(&LightSample<T>) -> bool,
+    ) {
+        let (m, n, v) = (self.m, self.point.n, self.point.v);
+        let n_dot_l = n.dot(s.l);
+        if !(n_dot_l > T::ZERO) {
+            return; // a light behind the surface lights nothing
+        }
+        let f_att = match (light.attenuation, s.distance) {
+            (Some(c), Some(d)) => terms::attenuation(c, d),
+            _ => T::ONE,
+        };
+        let w = weight * f_att;
+        if !(w > T::ZERO) {
+            return;
+        }
+        if !visible(s) {
+            return;
+        }
+        let i = i_p * w;
+        if self.diffuse {
+            out.diffuse += m.kd.hadamard(i) * terms::lambert(n_dot_l);
+        }
+        if let Some(kind) = self.specular {
+            let (cos, delta) = match kind {
+                Specular::Phong => terms::phong_cos(n, s.l, v, n_dot_l),
+                Specular::Blinn => terms::blinn_cos(n, s.l, v),
+            };
+            let spec = terms::specular_power(cos, delta, m.shininess);
+            if spec > T::ZERO {
+                out.specular += m.ks.hadamard(i) * spec;
+            }
+        }
+    }
 }
