@@ -524,3 +524,28 @@ fn a_bare_mesh_hits_the_frame_cache() {
     .unwrap();
     assert_eq!(run(&[]).cache(), [pair("frame", "written")]);
 }
+
+/// A render writes its images first and its frame entry after them (the image does not
+/// wait for the cache), and its JSON record, written last, says the entry was written.
+///
+/// File times tick coarsely (a few ms on Linux), so the frame is large enough that tracing
+/// and encoding it, which an entry written first would precede, take many ticks.
+#[test]
+fn the_frame_entry_is_written_after_the_images() {
+    let c = case("after");
+    let run = render(&c, &["--width", "1600", "--height", "1200"]);
+    assert_eq!(
+        run.cache(),
+        [pair("mesh", "written"), pair("frame", "written")]
+    );
+    let modified = |p: &Path| std::fs::metadata(p).unwrap().modified().unwrap();
+    let frame = entries(&c, "frame");
+    assert_eq!(frame.len(), 1);
+    for image in ["out.png", "out.exr"] {
+        assert!(
+            modified(&frame[0]) >= modified(&c.dir.join(image)),
+            "the frame entry was written before {image}"
+        );
+    }
+    assert!(modified(&c.dir.join("out.json")) >= modified(&frame[0]));
+}

@@ -298,6 +298,87 @@ pub fn store(
     record(kind, path, outcome);
 }
 
+/// [`store`] of sections that own their bytes ([`Slab`]s sharing the renderer's arrays):
+/// queued while a [`Deferred`] is alive, so that the entry is written after the command's
+/// own outputs, else written now.
+pub fn store_owned(
+    config: &Config,
+    kind: Kind,
+    key: &[u8; 32],
+    json: Vec<u8>,
+    sections: Vec<Slab<u8>>,
+    rebuilt: Option<String>,
+) {
+    let entry = Queued {
+        config: config.clone(),
+        kind,
+        key: *key,
+        json,
+        sections,
+        rebuilt,
+    };
+    match QUEUED.lock().unwrap_or_else(|e| e.into_inner()).as_mut() {
+        Some(queue) => queue.push(entry),
+        None => entry.write(),
+    }
+}
+
+/// An entry waiting to be written.
+struct Queued {
+    config: Config,
+    kind: Kind,
+    key: [u8; 32],
+    json: Vec<u8>,
+    sections: Vec<Slab<u8>>,
+    rebuilt: Option<String>,
+}
+
+impl Queued {
+    fn write(self) {
+        let sections: Vec<&[u8]> = self.sections.iter().map(|s| &s[..]).collect();
+        store(
+            &self.config,
+            self.kind,
+            &self.key,
+            &self.json,
+            &sections,
+            self.rebuilt,
+        );
+    }
+}
+
+/// `Some` while a [`Deferred`] is alive: the entries [`store_owned`] queued.
+static QUEUED: Mutex<Option<Vec<Queued>>> = Mutex::new(None);
+
+/// While alive, the entries [`store_owned`] is given wait in memory, to be written by
+/// [`Deferred::flush`]: a render writes its PNG first and its cache entries after, so the
+/// user's image does not wait for them (writing the 5.2M-triangle frame's 497 MB took longer
+/// than tracing it). Dropped without a flush (the command failed), the queue is discarded:
+/// an entry not written is only a later rebuild.
+pub struct Deferred(());
+
+impl Deferred {
+    /// Starts queueing.
+    pub fn begin() -> Deferred {
+        *QUEUED.lock().unwrap_or_else(|e| e.into_inner()) = Some(Vec::new());
+        Deferred(())
+    }
+
+    /// Writes the queued entries, in the order they were queued, and stops queueing.
+    pub fn flush(self) {
+        let queued = QUEUED.lock().unwrap_or_else(|e| e.into_inner()).take();
+        for entry in queued.into_iter().flatten() {
+            entry.write();
+        }
+    }
+}
+
+impl Drop for Deferred {
+    fn drop(&mut self) {
+        QUEUED.lock().unwrap_or_else(|e| e.into_inner()).take();
+    }
+}
+
 /// Removes the least recently used entries (by modification time, which a hit renews)
 /// until the folder holds at most `max_bytes`, never `keep` (the entry just written).
 fn evict(config: &Config, keep: &std::path::Path) {
@@ -322,5 +403,56 @@ fn evict(config: &Config, keep: &std::path::Path) {
         if path != keep && std::fs::remove_file(&path).is_ok() {
             total -= len;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// While a `Deferred` is alive an entry waits in memory; a flush writes it, a drop
+    /// without one discards it; with none alive it is written at once. (No other unit test
+    /// writes entries, so the process-wide queue is this test's alone.)
+    #[test]
+    fn deferred_entries_wait_for_the_flush_and_a_drop_discards_them() {
+        let dir = std::env::temp_dir().join(format!("refshade-deferred-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = Config {
+            dir: dir.clone(),
+            min_triangles: 0,
+            max_bytes: DEFAULT_MAX_BYTES,
+        };
+        let values: Slab<u32> = vec![7u32, 8, 9].into();
+        let put = |key: &[u8; 32]| {
+            store_owned(
+                &config,
+                Kind::Frame,
+                key,
+                b"{}".to_vec(),
+                vec![values.bytes()],
+                None,
+            )
+        };
+        let exists = |key: &[u8; 32]| config.entry_path(Kind::Frame, key).exists();
+        let (k1, k2, k3) = ([1u8; 32], [2u8; 32], [3u8; 32]);
+
+        let d = Deferred::begin();
+        put(&k1);
+        assert!(!exists(&k1), "written while deferred");
+        d.flush();
+        assert!(exists(&k1), "not written by the flush");
+        let m = entry::open(&config.entry_path(Kind::Frame, &k1), &k1).unwrap();
+        let written: &[u8] = &m.map[m.sections[0].0..][..12];
+        assert_eq!(written, bytemuck::cast_slice::<u32, u8>(&values[..]));
+
+        let d = Deferred::begin();
+        put(&k2);
+        drop(d);
+        assert!(!exists(&k2), "a dropped queue was written");
+
+        put(&k3);
+        assert!(exists(&k3), "not written at once without a Deferred");
+        let _ = std::fs::remove_dir_all(&dir);
+        take_events();
     }
 }

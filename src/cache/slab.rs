@@ -1,14 +1,18 @@
 //! [`Slab`]: an immutable array that is either owned or a section of a memory-mapped cache
 //! entry, read the same way.
 
+use std::any::Any;
 use std::ops::Deref;
 use std::sync::Arc;
 
 use bytemuck::Pod;
 
-/// What keeps a slab's memory alive.
-enum Keep<T> {
-    Owned(#[allow(dead_code)] Vec<T>),
+/// What keeps a slab's memory alive: a `Vec` built in this process (shared, so that a
+/// slab's bytes can be kept for a cache write after the renderer is done with it), or a
+/// mapping.
+#[derive(Clone)]
+enum Keep {
+    Owned(#[allow(dead_code)] Arc<dyn Any + Send + Sync>),
     Mapped(#[allow(dead_code)] Arc<memmap2::Mmap>),
 }
 
@@ -21,7 +25,7 @@ enum Keep<T> {
 pub struct Slab<T> {
     ptr: *const T,
     len: usize,
-    _keep: Keep<T>,
+    _keep: Keep,
 }
 
 // SAFETY: a slab is never written after it is made; the memory it points to is owned by
@@ -31,17 +35,17 @@ unsafe impl<T: Sync> Sync for Slab<T> {}
 // SAFETY: as above; moving the slab moves the owner of the memory with it.
 unsafe impl<T: Send + Sync> Send for Slab<T> {}
 
-impl<T> From<Vec<T>> for Slab<T> {
+impl<T: Send + Sync + 'static> From<Vec<T>> for Slab<T> {
     fn from(v: Vec<T>) -> Self {
         Slab {
             ptr: v.as_ptr(),
             len: v.len(),
-            _keep: Keep::Owned(v),
+            _keep: Keep::Owned(Arc::new(v)),
         }
     }
 }
 
-impl<T> Default for Slab<T> {
+impl<T: Send + Sync + 'static> Default for Slab<T> {
     fn default() -> Self {
         Vec::new().into()
     }
@@ -61,6 +65,18 @@ impl<T: Pod> Slab<T> {
             len: values.len(),
             _keep: Keep::Mapped(Arc::clone(map)),
         })
+    }
+}
+
+impl<T: Pod> Slab<T> {
+    /// The same memory as bytes, kept alive as long as either slab is (no copy).
+    pub fn bytes(&self) -> Slab<u8> {
+        let bytes: &[u8] = bytemuck::cast_slice(self);
+        Slab {
+            ptr: bytes.as_ptr(),
+            len: bytes.len(),
+            _keep: self._keep.clone(),
+        }
     }
 }
 

@@ -336,6 +336,8 @@ pub(super) fn run_frame(
     let (pool, threads) = worker_pool(a.threads)?;
     // what the JSON says of the objects, before `compute` may release their meshes
     let objects = summary::objects(&scene);
+    // the frame's cache entry is written after the images, so they do not wait for it
+    let deferred = crate::cache::Deferred::begin();
     let out = pool.install(|| compute(&mut scene, a.aov.is_some()))?;
 
     let t_write = Instant::now();
@@ -372,6 +374,8 @@ pub(super) fn run_frame(
         return Err(e.into());
     }
     let write_s = t_write.elapsed().as_secs_f64();
+    // before the JSON, which records what the cache did
+    pool.install(|| deferred.flush());
     if let Some(p) = &a.json {
         let t = Timings {
             load_s,

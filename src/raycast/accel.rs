@@ -339,13 +339,13 @@ impl Accel {
 
     /// The tree as a cache entry holds it: its four arrays as bytes (nodes, leaves,
     /// corners, leaf order) and its scalars.
-    pub(crate) fn to_sections(&self) -> ([&[u8]; 4], AccelMeta) {
+    pub(crate) fn to_sections(&self) -> ([Slab<u8>; 4], AccelMeta) {
         (
             [
-                bytemuck::cast_slice(&self.nodes),
-                bytemuck::cast_slice(&self.leaves),
-                bytemuck::cast_slice(&self.corners),
-                bytemuck::cast_slice(&self.leaf_order),
+                self.nodes.bytes(),
+                self.leaves.bytes(),
+                self.corners.bytes(),
+                self.leaf_order.bytes(),
             ],
             AccelMeta {
                 nodes: self.nodes.len(),

@@ -141,16 +141,17 @@ fn store(config: &Config, key: &[u8; 32], g: &FrameGeometry, rebuilt: Option<Str
         accel,
     };
     let json = serde_json::to_vec(&meta).expect("plain fields");
-    cache::store(
+    // the sections share the frame's arrays: a deferred write keeps them, not a copy
+    cache::store_owned(
         config,
         Kind::Frame,
         key,
-        &json,
-        &[
-            bytemuck::cast_slice(&g.positions),
-            bytemuck::cast_slice(&g.normals),
-            bytemuck::cast_slice(&g.triangles),
-            bytemuck::cast_slice(&g.material_of),
+        json,
+        vec![
+            g.positions.bytes(),
+            g.normals.bytes(),
+            g.triangles.bytes(),
+            g.material_of.bytes(),
             nodes,
             leaves,
             corners,
