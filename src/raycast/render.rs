@@ -593,6 +593,9 @@ impl Reference {
     }
 }
 
+/// Rows traced together by [`render`]: its packets are tiles `BAND` rows tall.
+const BAND: u32 = 4;
+
 /// Renders the reference image of `scene`: `spp × spp` samples per pixel at the cell
 /// centres `(x + (i + ½)/spp, y + (j + ½)/spp)`, their terms averaged (misses count as
 /// background). Every pixel is a pure function of its coordinates, so the result is
@@ -672,19 +675,23 @@ fn trace_frame(frame: PreparedFrame, opt: &RayCastOptions) -> RenderOutput {
     let progress = Progress::new(h as u64, "ray casting", opt.progress);
 
     let f = |c: Rgb<f64>| c.to_f64_array().map(|v| v as f32);
-    let rows = split_frame(&mut image, aovs.as_mut(), w as usize);
-
-    // pixels per packet group: all their samples traced together (at least one pixel)
-    let group = (PACKET / (n * n) as usize).max(1) as u32;
-    let row = |out: FrameSlices| -> Counts {
-        let y = out.index as u32;
+    // bands of BAND rows, so that a packet is a tile of neighbouring rays (BAND tall, `group`
+    // pixels wide) rather than a strip along one row: a tile's rays part ways in the tree
+    // later. Which rays share a packet changes no hit (ties go to the smaller id).
+    let rows = split_frame(&mut image, aovs.as_mut(), (w * BAND) as usize);
+    // pixel columns per packet tile: all their samples traced together (at least one)
+    let group = (PACKET / (n * n * BAND) as usize).max(1) as u32;
+    let band = |out: FrameSlices| -> Counts {
+        let y0 = out.index as u32 * BAND;
+        let band_rows = (out.beauty.len() / w as usize) as u32;
         let mut counts = Counts::default();
-        let mut points = Vec::with_capacity((group * n * n) as usize);
+        let mut points = Vec::with_capacity((group * band_rows * n * n) as usize);
         let mut samples = Vec::with_capacity(points.capacity());
-        for x in 0..w {
-            if x % group == 0 {
-                points.clear();
-                for px in x..(x + group).min(w) {
+        for x0 in (0..w).step_by(group as usize) {
+            let x1 = (x0 + group).min(w);
+            points.clear();
+            for y in y0..y0 + band_rows {
+                for px in x0..x1 {
                     for j in 0..n {
                         for i in 0..n {
                             let sx = px as f64 + (i as f64 + 0.5) / n as f64;
@@ -693,65 +700,70 @@ fn trace_frame(frame: PreparedFrame, opt: &RayCastOptions) -> RenderOutput {
                         }
                     }
                 }
-                reference.sample_many(&points, &mut counts, &mut samples);
             }
-            let first = ((x % group) * n * n) as usize;
-            let mut pixel_samples = samples[first..first + (n * n) as usize].iter();
-            let xi = x as usize;
-            let mut terms = Terms::zero();
-            let mut bg = Rgb::zero();
-            let mut centre = None;
-            let mut any_hit = false;
-            for j in 0..n {
-                for i in 0..n {
-                    match pixel_samples.next().unwrap() {
-                        Some(s) => {
-                            any_hit = true;
-                            terms.add_scaled(&s.terms, inv_count);
-                            if centre_sample == Some((i, j)) {
-                                centre = Some(*s);
+            reference.sample_many(&points, &mut counts, &mut samples);
+            for (r, y) in (y0..y0 + band_rows).enumerate() {
+                for x in x0..x1 {
+                    let first = ((r as u32 * (x1 - x0) + (x - x0)) * n * n) as usize;
+                    let mut pixel_samples = samples[first..first + (n * n) as usize].iter();
+                    let xi = r * w as usize + x as usize;
+                    let mut terms = Terms::zero();
+                    let mut bg = Rgb::zero();
+                    let mut centre = None;
+                    let mut any_hit = false;
+                    for j in 0..n {
+                        for i in 0..n {
+                            match pixel_samples.next().unwrap() {
+                                Some(s) => {
+                                    any_hit = true;
+                                    terms.add_scaled(&s.terms, inv_count);
+                                    if centre_sample == Some((i, j)) {
+                                        centre = Some(*s);
+                                    }
+                                }
+                                None => bg += background * inv_count,
                             }
                         }
-                        None => bg += background * inv_count,
+                    }
+                    if opt.aovs && centre_sample.is_none() {
+                        // even spp: the ids, depth and normal come from one extra pixel-centre
+                        // ray
+                        let mut extra = Counts::default();
+                        centre = reference.sample(x as f64 + 0.5, y as f64 + 0.5, &mut extra);
+                        counts.primary_rays += 1;
+                    }
+                    if any_hit {
+                        counts.hit_pixels += 1;
+                    }
+                    out.beauty[xi] = f(terms.total() + bg);
+                    if opt.aovs {
+                        let parts = [
+                            terms.emissive,
+                            terms.ambient,
+                            terms.diffuse,
+                            terms.specular,
+                            bg,
+                        ];
+                        for (k, t) in parts.into_iter().enumerate() {
+                            out.terms[k][xi] = f(t);
+                        }
+                        if let Some(s) = centre {
+                            out.id[xi] = s.triangle;
+                            out.obj[xi] = s.object;
+                            out.depth[xi] = s.t as f32;
+                            out.normal[xi] = s.n.to_array().map(|v| v as f32);
+                        }
                     }
                 }
             }
-            if opt.aovs && centre_sample.is_none() {
-                // even spp: the ids, depth and normal come from one extra pixel-centre ray
-                let mut extra = Counts::default();
-                centre = reference.sample(x as f64 + 0.5, y as f64 + 0.5, &mut extra);
-                counts.primary_rays += 1;
-            }
-            if any_hit {
-                counts.hit_pixels += 1;
-            }
-            out.beauty[xi] = f(terms.total() + bg);
-            if opt.aovs {
-                let parts = [
-                    terms.emissive,
-                    terms.ambient,
-                    terms.diffuse,
-                    terms.specular,
-                    bg,
-                ];
-                for (k, t) in parts.into_iter().enumerate() {
-                    out.terms[k][xi] = f(t);
-                }
-                if let Some(s) = centre {
-                    out.id[xi] = s.triangle;
-                    out.obj[xi] = s.object;
-                    out.depth[xi] = s.t as f32;
-                    out.normal[xi] = s.n.to_array().map(|v| v as f32);
-                }
-            }
         }
-        progress.inc(1);
+        progress.inc(band_rows as u64);
         counts
     };
 
     let mut counts = rows
         .into_par_iter()
-        .map(row)
+        .map(band)
         .reduce(Counts::default, |mut a, b| {
             a += b;
             a
