@@ -153,6 +153,12 @@ pub const PACKET: usize = 16;
 /// bunny's 69K triangles build in about 25 ms) keep the one tree.
 const HALVES_FROM: usize = 1 << 17;
 
+/// Scenes of at least this many triangles are cut in four (each half in two, as
+/// [`halves`] cuts the whole), and the quarters built two at a time: both cores stay busy
+/// as with halves, and only half the scene's PLOC buffers (about 100 bytes a triangle) are
+/// held at once, where the build's memory peaks.
+const QUARTERS_FROM: usize = 1 << 21;
+
 /// Triangles per chunk of the passes over the mesh (fixed, so that what the chunks give does
 /// not depend on the thread count).
 const CHUNK: usize = 1 << 14;
@@ -225,6 +231,42 @@ fn halves<F: Fn(usize) -> [Vec3; 3] + Sync>(
     }
 }
 
+/// The bounds of the box centres (times two, as [`kept`] gives them) of triangles `ids`.
+fn centre_bounds<F: Fn(usize) -> [Vec3; 3] + Sync>(ids: &[u32], triangle: &F) -> Aabb {
+    ids.par_chunks(CHUNK)
+        .map(|ids| {
+            let mut centres = Aabb::empty();
+            for &i in ids {
+                let [a, b, c] = triangle(i as usize);
+                centres.extend((a.min(b).min(c) + a.max(b).max(c)).into());
+            }
+            centres
+        })
+        .reduce(Aabb::empty, |a, b| a.union(&b))
+}
+
+/// The parts obvhs builds: [`halves`], and from `quarters_from` ([`QUARTERS_FROM`])
+/// triangles each half cut in two the same way (the low half's quarters first).
+fn parts<F: Fn(usize) -> [Vec3; 3] + Sync>(
+    keep: Vec<u32>,
+    centres: &Aabb,
+    triangle: &F,
+    quarters_from: usize,
+) -> Vec<Vec<u32>> {
+    let whole = keep.len();
+    let halves = halves(keep, centres, triangle);
+    if whole < quarters_from || halves.len() < 2 {
+        return halves;
+    }
+    halves
+        .into_iter()
+        .flat_map(|h| {
+            let c = centre_bounds(&h, triangle);
+            self::halves(h, &c, triangle)
+        })
+        .collect()
+}
+
 /// obvhs's binary tree over the triangles `keep` names (`primitive_indices` index `keep`),
 /// built as its `build_bvh2` with the fast preset builds it — PLOC with a search distance of
 /// 6 (1 for the first two levels), 64-bit Morton codes — without the preset's reinsertion,
@@ -286,6 +328,16 @@ impl Accel {
         count: usize,
         triangle: F,
     ) -> (Accel, Duration) {
+        Self::build_cut(count, triangle, QUARTERS_FROM)
+    }
+
+    /// [`Accel::build_with`], cutting the scene in quarters from `quarters_from` triangles
+    /// (the tests cut small scenes).
+    fn build_cut<F: Fn(usize) -> [Vec3; 3] + Sync>(
+        count: usize,
+        triangle: F,
+        quarters_from: usize,
+    ) -> (Accel, Duration) {
         let start = std::time::Instant::now();
         let (keep, centres) = kept(count, &triangle);
         if keep.is_empty() {
@@ -301,11 +353,13 @@ impl Accel {
                 start.elapsed(),
             );
         }
-        let parts = halves(keep, &centres, &triangle);
-        let trees: Vec<Bvh2> = parts
-            .par_iter()
-            .map(|k| binary_tree(k, &triangle))
-            .collect();
+        let parts = parts(keep, &centres, &triangle, quarters_from);
+        // two builds at a time (see QUARTERS_FROM)
+        let mut trees: Vec<Bvh2> = Vec::with_capacity(parts.len());
+        for pair in parts.chunks(2) {
+            let built: Vec<Bvh2> = pair.par_iter().map(|k| binary_tree(k, &triangle)).collect();
+            trees.extend(built);
+        }
         let sizes: Vec<Vec<u8>> = trees.par_iter().map(leaf_sizes).collect();
         let ids: Vec<Vec<u32>> = trees
             .iter()
@@ -676,6 +730,47 @@ mod tests {
             assert_eq!(one.stack_size, other.stack_size);
             assert_same_nodes(&one.nodes, &other.nodes);
         }
+        for _ in 0..200 {
+            let ray = random_ray(&mut rng);
+            let got = one
+                .intersect(&ray, f32::INFINITY)
+                .map(|h| Hit { slot: 0, ..h });
+            assert_eq!(got, brute_closest(&tris, &ray), "ray {ray:?}");
+        }
+    }
+
+    #[test]
+    fn quartered_scenes_hit_as_brute_force_for_any_thread_count() {
+        // from `QUARTERS_FROM` triangles (lowered here) each half is cut again and the
+        // quarters built two at a time: they must partition the kept triangles, the tree
+        // must not depend on the pool, and rays must find what brute force finds
+        let mut rng = StdRng::seed_from_u64(31);
+        let tris = soup(&mut rng, HALVES_FROM * 3);
+        let triangle = |i: usize| tris[i];
+        let quarters_from = HALVES_FROM * 2;
+        let (keep, centres) = kept(tris.len(), &triangle);
+        let parts = parts(keep.clone(), &centres, &triangle, quarters_from);
+        assert_eq!(parts.len(), 4);
+        assert!(parts.iter().all(|p| p.windows(2).all(|w| w[0] < w[1])));
+        let mut all = parts.concat();
+        all.sort_unstable();
+        assert_eq!(all, keep);
+        let build = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| Accel::build_cut(tris.len(), triangle, quarters_from).0)
+        };
+        let one = build(1);
+        assert_eq!(one.len(), keep.len());
+        for threads in [2, 3] {
+            let other = build(threads);
+            assert_eq!(*one.leaf_order, *other.leaf_order);
+            assert_same_nodes(&one.nodes, &other.nodes);
+        }
+        // not the halves' tree: the cut is there
+        assert_ne!(*one.leaf_order, *Accel::build(&tris).0.leaf_order);
         for _ in 0..200 {
             let ray = random_ray(&mut rng);
             let got = one
