@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use super::accel::{Accel, AccelMeta};
 use super::render::Space;
 use crate::cache::{self, Config, Key, Kind, Outcome, Slab};
+use crate::geometry::Mesh;
 use crate::scene::Scene;
 
 /// What the reference traces: the frame's geometry and its BVH.
@@ -53,15 +54,16 @@ pub(super) fn frame_geometry(
     scene: &Scene,
     space: Space,
     frame_from_world: &DMat4,
+    meshes: Meshes,
 ) -> FrameGeometry {
     let Some((config, key)) =
         cache::config().and_then(|c| Some((c, key(scene, space, frame_from_world)?)))
     else {
-        return build(scene, frame_from_world);
+        return build(scene, frame_from_world, meshes);
     };
     let path = config.entry_path(Kind::Frame, &key);
     let rebuilt = match cache::lookup(&config, Kind::Frame, &key) {
-        Ok(Some(m)) => match from_entry(&m, scene) {
+        Ok(Some(m)) => match from_entry(&m, scene, meshes.triangle_count(scene)) {
             Some(g) => {
                 cache::record(Kind::Frame, path, Outcome::Hit);
                 return g;
@@ -71,9 +73,27 @@ pub(super) fn frame_geometry(
         Ok(None) => None,
         Err(why) => Some(why),
     };
-    let g = build(scene, frame_from_world);
+    let g = build(scene, frame_from_world, meshes);
     store(&config, &key, &g, rebuilt);
     g
+}
+
+/// Where the frame's build reads the objects' meshes.
+pub(super) enum Meshes {
+    /// The scene's own, which it keeps.
+    Scene,
+    /// Taken from the scene ([`Scene::take_meshes`]), one per object: dropped as soon as the
+    /// frame has its copy, before the BVH build, where the memory peaks.
+    Taken(Vec<Mesh>),
+}
+
+impl Meshes {
+    fn triangle_count(&self, scene: &Scene) -> usize {
+        match self {
+            Meshes::Scene => scene.triangle_count(),
+            Meshes::Taken(m) => m.iter().map(|m| m.triangle_count()).sum(),
+        }
+    }
 }
 
 /// The key of `scene`'s frame: every object's [`geometry_key`](crate::scene::Object), its
@@ -94,7 +114,11 @@ fn key(scene: &Scene, space: Space, frame_from_world: &DMat4) -> Option<[u8; 32]
     Some(k.finish())
 }
 
-fn from_entry(m: &cache::entry::Mapped, scene: &Scene) -> Option<FrameGeometry> {
+fn from_entry(
+    m: &cache::entry::Mapped,
+    scene: &Scene,
+    triangle_count: usize,
+) -> Option<FrameGeometry> {
     let meta: Meta = serde_json::from_slice(&m.json).ok()?;
     let [p, n, t, mat, ref tree @ ..] = m.sections[..] else {
         return None;
@@ -115,7 +139,7 @@ fn from_entry(m: &cache::entry::Mapped, scene: &Scene) -> Option<FrameGeometry> 
     };
     // the scene's own counts must be the entry's, and every index in range
     let materials: usize = scene.objects.iter().map(|o| o.materials.len()).sum();
-    let ok = g.triangle_count == scene.triangle_count()
+    let ok = g.triangle_count == triangle_count
         && g.object_start.len() == scene.objects.len() + 1
         && g.accel.len() == s
         && cache::all_below(bytemuck::cast_slice(&g.triangles), v)
@@ -163,44 +187,52 @@ fn store(config: &Config, key: &[u8; 32], g: &FrameGeometry, rebuilt: Option<Str
 
 /// Builds the frame geometry: the objects moved into the frame and joined, the BVH over
 /// them, then every array laid out in leaf order.
-fn build(scene: &Scene, frame_from_world: &DMat4) -> FrameGeometry {
-    let vertex_count: usize = scene.objects.iter().map(|o| o.mesh.positions.len()).sum();
+fn build(scene: &Scene, frame_from_world: &DMat4, meshes: Meshes) -> FrameGeometry {
+    let taken = match meshes {
+        Meshes::Taken(m) => Some(m),
+        Meshes::Scene => None,
+    };
+    let list: Vec<&Mesh> = match &taken {
+        Some(m) => m.iter().collect(),
+        None => scene.objects.iter().map(|o| &o.mesh).collect(),
+    };
+    let frames: Vec<DMat4> = (scene.objects.iter())
+        .map(|o| *frame_from_world * o.world_from_object)
+        .collect();
+    let vertex_count: usize = list.iter().map(|m| m.positions.len()).sum();
+    let triangle_count: usize = list.iter().map(|m| m.triangles.len()).sum();
     let mut positions = Vec::with_capacity(vertex_count);
-    let mut triangles = Vec::with_capacity(scene.triangle_count());
+    let mut triangles = Vec::with_capacity(triangle_count);
     let mut object_start = Vec::with_capacity(scene.objects.len() + 1);
     let mut material_base = Vec::with_capacity(scene.objects.len());
     let mut materials = 0u32;
     // What the BVH needs first (positions and triangles); the normals and materials are
     // joined after it is built, so that they are not held through obvhs's build, where the
-    // memory peaks.
-    for o in &scene.objects {
+    // memory peaks, unless the meshes were taken: then they are joined first and the meshes
+    // dropped, which frees more than the normals and materials hold.
+    for ((o, mesh), m) in scene.objects.iter().zip(&list).zip(&frames) {
         // moved into the frame straight into the joined arrays (what `Object::mesh_in`
         // computes, without its copy of the mesh)
-        let m = *frame_from_world * o.world_from_object;
         let base = positions.len() as u32;
         material_base.push(materials);
         materials += o.materials.len() as u32;
         object_start.push(triangles.len() as u32);
-        positions.par_extend(o.mesh.positions.par_iter().map(|x| m.transform_point3(*x)));
-        triangles.extend(o.mesh.triangles.iter().map(|t| t.map(|i| i + base)));
+        positions.par_extend(mesh.positions.par_iter().map(|x| m.transform_point3(*x)));
+        triangles.extend(mesh.triangles.iter().map(|t| t.map(|i| i + base)));
     }
     object_start.push(triangles.len() as u32);
+    let early = taken
+        .is_some()
+        .then(|| join_normals(&list, &frames, &material_base));
+    drop(list);
+    drop(taken);
     let (accel, bvh_build) = Accel::build_with(triangles.len(), |t| {
         triangles[t].map(|i| positions[i as usize].as_vec3())
     });
-    let mut normals = Vec::with_capacity(vertex_count);
-    let mut material_of = Vec::with_capacity(triangles.len());
-    for (o, &mat_base) in scene.objects.iter().zip(&material_base) {
-        let m = *frame_from_world * o.world_from_object;
-        let cof = crate::geometry::cofactor(glam::DMat3::from_mat4(m));
-        normals.par_extend(
-            o.mesh
-                .normals
-                .par_iter()
-                .map(|n| crate::geometry::transform_normal(&cof, *n)),
-        );
-        material_of.extend(o.mesh.material_ids.iter().map(|&i| i + mat_base));
-    }
+    let (normals, material_of) = early.unwrap_or_else(|| {
+        let list: Vec<&Mesh> = scene.objects.iter().map(|o| &o.mesh).collect();
+        join_normals(&list, &frames, &material_base)
+    });
     let triangle_count = triangles.len();
     let mut arrays = Arrays {
         positions,
@@ -219,6 +251,28 @@ fn build(scene: &Scene, frame_from_world: &DMat4) -> FrameGeometry {
         accel,
         bvh_build,
     }
+}
+
+/// The meshes' normals moved into the frame (`frames`: each object's
+/// `frame_from_world · world_from_object`; normals by its cofactor matrix) and their
+/// triangles' material indices into the scene's joined list, joined in object order.
+fn join_normals(
+    meshes: &[&Mesh],
+    frames: &[DMat4],
+    material_base: &[u32],
+) -> (Vec<DVec3>, Vec<u32>) {
+    let mut normals = Vec::with_capacity(meshes.iter().map(|m| m.normals.len()).sum());
+    let mut material_of = Vec::with_capacity(meshes.iter().map(|m| m.triangles.len()).sum());
+    for ((mesh, m), &mat_base) in meshes.iter().zip(frames).zip(material_base) {
+        let cof = crate::geometry::cofactor(glam::DMat3::from_mat4(*m));
+        normals.par_extend(
+            mesh.normals
+                .par_iter()
+                .map(|n| crate::geometry::transform_normal(&cof, *n)),
+        );
+        material_of.extend(mesh.material_ids.iter().map(|&i| i + mat_base));
+    }
+    (normals, material_of)
 }
 
 /// Triangles ahead of the numbering whose vertices' entries are asked for (a few hundred

@@ -6,6 +6,7 @@ use glam::{DMat4, DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::accel::{Accel, Hit, PACKET, Ray};
+use super::frame::Meshes;
 use super::triangle::barycentric_f64;
 use crate::cache::Slab;
 use crate::image::{Aovs, FrameSlices, Image, frame_buffers_beside, split_frame};
@@ -156,6 +157,7 @@ fn prepare(
     scene: &Scene,
     space: Space,
     truth: Truth,
+    meshes: Meshes,
 ) -> Result<Prepared, super::analytic::NoAnalyticSurface> {
     let view_from_world = scene.camera.view_from_world();
     let frame_from_world = match space {
@@ -178,7 +180,7 @@ fn prepare(
         }
         Truth::Mesh => None,
     };
-    let g = super::frame::frame_geometry(scene, space, &frame_from_world);
+    let g = super::frame::frame_geometry(scene, space, &frame_from_world, meshes);
     let materials = scene.all_materials();
     let lights: Vec<Light<f64>> = scene
         .lights
@@ -412,8 +414,19 @@ impl Reference {
         precision: Precision,
         truth: Truth,
     ) -> Result<Self, super::analytic::NoAnalyticSurface> {
+        Self::with_meshes(scene, space, precision, truth, Meshes::Scene)
+    }
+
+    /// [`Reference::with_truth`], the objects' meshes read from `meshes`.
+    fn with_meshes(
+        scene: &Scene,
+        space: Space,
+        precision: Precision,
+        truth: Truth,
+        meshes: Meshes,
+    ) -> Result<Self, super::analytic::NoAnalyticSurface> {
         let t0 = Instant::now();
-        let prep = prepare(scene, space, truth)?;
+        let prep = prepare(scene, space, truth, meshes)?;
         let v_infinite = prep.frame_from_view.transform_vector3(DVec3::Z).normalize();
         let grid = scene
             .camera
@@ -612,21 +625,22 @@ pub fn render_truth(
     opt: &RayCastOptions,
     truth: Truth,
 ) -> Result<RenderOutput, super::analytic::NoAnalyticSurface> {
-    let frame = prepare_frame(scene, opt, truth)?;
+    let frame = prepare_frame(scene, opt, truth, Meshes::Scene)?;
     Ok(trace_frame(frame, opt))
 }
 
-/// [`render_truth`], releasing every object's mesh ([`Scene::release_meshes`]) once the
-/// reference has laid its triangles into the BVH's leaf order: while the frame is traced,
-/// that copy is the only one held. The scene keeps everything else (camera, lights,
-/// materials, settings, names).
+/// [`render_truth`], releasing every object's mesh ([`Scene::release_meshes`]): they are
+/// taken from the scene and dropped once the reference has its own copy of them, before the
+/// BVH is built (where the memory peaks), so that from then on that copy is the only one
+/// held. The scene keeps everything else (camera, lights, materials, settings, names).
 pub fn render_truth_releasing_meshes(
     scene: &mut Scene,
     opt: &RayCastOptions,
     truth: Truth,
 ) -> Result<RenderOutput, super::analytic::NoAnalyticSurface> {
-    let frame = prepare_frame(scene, opt, truth)?;
-    scene.release_meshes();
+    // taken before the preparation, so that they are dropped before the BVH build
+    let meshes = Meshes::Taken(scene.take_meshes());
+    let frame = prepare_frame(scene, opt, truth, meshes)?;
     Ok(trace_frame(frame, opt))
 }
 
@@ -643,11 +657,12 @@ fn prepare_frame(
     scene: &Scene,
     opt: &RayCastOptions,
     truth: Truth,
+    meshes: Meshes,
 ) -> Result<PreparedFrame, super::analytic::NoAnalyticSurface> {
     let t0 = Instant::now();
     let (w, h) = (scene.render.width, scene.render.height);
     let (reference, image, aovs) = frame_buffers_beside(w, h, opt.aovs, || {
-        Reference::with_truth(scene, opt.space, opt.precision, truth)
+        Reference::with_meshes(scene, opt.space, opt.precision, truth, meshes)
     });
     Ok(PreparedFrame {
         reference: reference?,

@@ -230,9 +230,16 @@ impl Scene {
     /// keeping everything else. For a one-shot render whose renderer holds its own copy in
     /// the order it needs (the reference's BVH leaf order): the triangles are then held once.
     pub fn release_meshes(&mut self) {
-        for o in &mut self.objects {
-            o.mesh = crate::geometry::Mesh::default();
-        }
+        drop(self.take_meshes());
+    }
+
+    /// Takes every object's mesh out of the scene (each object's becomes empty, as
+    /// [`Scene::release_meshes`] leaves it), in object order.
+    pub fn take_meshes(&mut self) -> Vec<Mesh> {
+        self.objects
+            .iter_mut()
+            .map(|o| std::mem::take(&mut o.mesh))
+            .collect()
     }
 
     /// The scene a path names, by its extension: a glTF file (`.gltf`, `.glb`, seen
