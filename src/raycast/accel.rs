@@ -718,25 +718,39 @@ mod tests {
         let (keep, centres) = kept(tris.len(), &triangle);
         let parts = halves(keep.clone(), &centres, &triangle);
         assert_eq!(parts.len(), 2);
+        assert_cut_tree_is_sound(&parts, &keep, &tris, |t| build_on(t, &tris), &mut rng);
+    }
+
+    /// `parts` partition `keep` (each in id order), the tree `build(threads)` gives does not
+    /// depend on the pool, and 200 rays find the closest hit brute force finds. The tree
+    /// built on one thread is returned.
+    fn assert_cut_tree_is_sound(
+        parts: &[Vec<u32>],
+        keep: &[u32],
+        tris: &[[Vec3; 3]],
+        build: impl Fn(usize) -> Accel,
+        rng: &mut StdRng,
+    ) -> Accel {
         assert!(parts.iter().all(|p| p.windows(2).all(|w| w[0] < w[1])));
         let mut all = parts.concat();
         all.sort_unstable();
         assert_eq!(all, keep);
-        let one = build_on(1, &tris);
+        let one = build(1);
         assert_eq!(one.len(), keep.len());
         for threads in [2, 3] {
-            let other = build_on(threads, &tris);
+            let other = build(threads);
             assert_eq!(*one.leaf_order, *other.leaf_order);
             assert_eq!(one.stack_size, other.stack_size);
             assert_same_nodes(&one.nodes, &other.nodes);
         }
         for _ in 0..200 {
-            let ray = random_ray(&mut rng);
+            let ray = random_ray(rng);
             let got = one
                 .intersect(&ray, f32::INFINITY)
                 .map(|h| Hit { slot: 0, ..h });
-            assert_eq!(got, brute_closest(&tris, &ray), "ray {ray:?}");
+            assert_eq!(got, brute_closest(tris, &ray), "ray {ray:?}");
         }
+        one
     }
 
     #[test]
@@ -751,10 +765,6 @@ mod tests {
         let (keep, centres) = kept(tris.len(), &triangle);
         let parts = parts(keep.clone(), &centres, &triangle, quarters_from);
         assert_eq!(parts.len(), 4);
-        assert!(parts.iter().all(|p| p.windows(2).all(|w| w[0] < w[1])));
-        let mut all = parts.concat();
-        all.sort_unstable();
-        assert_eq!(all, keep);
         let build = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -762,22 +772,9 @@ mod tests {
                 .unwrap()
                 .install(|| Accel::build_cut(tris.len(), triangle, quarters_from).0)
         };
-        let one = build(1);
-        assert_eq!(one.len(), keep.len());
-        for threads in [2, 3] {
-            let other = build(threads);
-            assert_eq!(*one.leaf_order, *other.leaf_order);
-            assert_same_nodes(&one.nodes, &other.nodes);
-        }
+        let one = assert_cut_tree_is_sound(&parts, &keep, &tris, build, &mut rng);
         // not the halves' tree: the cut is there
         assert_ne!(*one.leaf_order, *Accel::build(&tris).0.leaf_order);
-        for _ in 0..200 {
-            let ray = random_ray(&mut rng);
-            let got = one
-                .intersect(&ray, f32::INFINITY)
-                .map(|h| Hit { slot: 0, ..h });
-            assert_eq!(got, brute_closest(&tris, &ray), "ray {ray:?}");
-        }
     }
 
     #[test]

@@ -606,6 +606,28 @@ impl Reference {
     }
 }
 
+/// The sample points of the pixels `xs × ys`, row by row, pixel by pixel, each pixel's
+/// `n × n` cell centres `(x + (i + ½)/n, y + (j + ½)/n)` row by row, into `points`.
+fn tile_points(
+    points: &mut Vec<(f64, f64)>,
+    xs: std::ops::Range<u32>,
+    ys: std::ops::Range<u32>,
+    n: u32,
+) {
+    points.clear();
+    for y in ys {
+        for px in xs.clone() {
+            for j in 0..n {
+                for i in 0..n {
+                    let sx = px as f64 + (i as f64 + 0.5) / n as f64;
+                    let sy = y as f64 + (j as f64 + 0.5) / n as f64;
+                    points.push((sx, sy));
+                }
+            }
+        }
+    }
+}
+
 /// Rows traced together by [`render`]: its packets are tiles `BAND` rows tall.
 const BAND: u32 = 4;
 
@@ -704,18 +726,7 @@ fn trace_frame(frame: PreparedFrame, opt: &RayCastOptions) -> RenderOutput {
         let mut samples = Vec::with_capacity(points.capacity());
         for x0 in (0..w).step_by(group as usize) {
             let x1 = (x0 + group).min(w);
-            points.clear();
-            for y in y0..y0 + band_rows {
-                for px in x0..x1 {
-                    for j in 0..n {
-                        for i in 0..n {
-                            let sx = px as f64 + (i as f64 + 0.5) / n as f64;
-                            let sy = y as f64 + (j as f64 + 0.5) / n as f64;
-                            points.push((sx, sy));
-                        }
-                    }
-                }
-            }
+            tile_points(&mut points, x0..x1, y0..y0 + band_rows, n);
             reference.sample_many(&points, &mut counts, &mut samples);
             for (r, y) in (y0..y0 + band_rows).enumerate() {
                 for x in x0..x1 {
