@@ -99,7 +99,9 @@ fn every_build_and_path_renders_the_same_bits() {
 
 /// A run of the Windows build under Wine in `dir`; a death of the Wine loader by a Linux
 /// signal (Wine's own crash: a crash of refshade's code is a Windows exception code, which
-/// fails here) is retried once, said on stderr.
+/// fails here), or a silent exit 1 (nothing on stderr: refshade's every error prints one;
+/// seen once from the loader on a loaded machine, 2026-12-24), is retried once, said on
+/// stderr.
 fn under_wine(dir: &std::path::Path, runner: &str, exe: &std::ffi::OsStr, args: &[&str]) {
     for attempt in 0..2 {
         let o = std::process::Command::new(runner)
@@ -118,6 +120,10 @@ fn under_wine(dir: &std::path::Path, runner: &str, exe: &std::ffi::OsStr, args: 
                 "{args:?}: the Wine loader died of {:?}; once more",
                 o.status
             );
+            continue;
+        }
+        if attempt == 0 && o.status.code() == Some(1) && o.stderr.is_empty() {
+            eprintln!("{args:?}: exit 1 with nothing on stderr (not refshade's); once more");
             continue;
         }
         panic!(
