@@ -14,7 +14,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use refshade::math::{Real, Rgb, V3};
+use refshade::math::{Lanes, Real, Rgb, V3};
 use refshade::shading::{self, Emitter, Light, Material, Model, Plan, SurfacePoint};
 
 // the allocator of the binary (src/main.rs), so the figures are what the CLI does
@@ -122,8 +122,34 @@ fn run<T: Real>(c: &Case, pts: &[SurfacePoint<T>]) -> T {
     acc
 }
 
+/// The points `N` at a time, as lanes.
+fn lanes<T: Real, const N: usize>(pts: &[SurfacePoint<T>]) -> Vec<SurfacePoint<Lanes<T, N>>> {
+    pts.chunks_exact(N)
+        .map(|c| SurfacePoint {
+            p: V3::from_lanes(&std::array::from_fn(|j| c[j].p)),
+            n: V3::from_lanes(&std::array::from_fn(|j| c[j].n)),
+            v: V3::from_lanes(&std::array::from_fn(|j| c[j].v)),
+        })
+        .collect()
+}
+
+/// [`run`] with the points `N` at a time through `shading::illuminate_lanes`, as the
+/// rasterizer's Phong shading calls it.
+fn run_lanes<T: Real, const N: usize>(c: &Case, pts: &[SurfacePoint<Lanes<T, N>>]) -> T {
+    let m = Material::splat(&c.material.cast::<T>());
+    let lights: Vec<Light<Lanes<T, N>>> = c.lights.iter().map(|l| l.cast::<T>().splat()).collect();
+    let ambient = Rgb::splat_lanes(Rgb::splat(T::from_f64(0.1)));
+    let mut acc = T::ZERO;
+    for p in pts {
+        let t = shading::illuminate_lanes(&c.plan, &m, p, ambient, &lights, &mut |_, l| l);
+        acc += t.total().r.lane(0);
+    }
+    acc
+}
+
 fn bench(cr: &mut Criterion) {
     let (p64, p32) = (points::<f64>(), points::<f32>());
+    let (l64, l32) = (lanes::<f64, 4>(&p64), lanes::<f32, 8>(&p32));
     let cases = cases();
     let mut g = cr.benchmark_group("shading");
     g.sample_size(20)
@@ -165,13 +191,21 @@ fn bench(cr: &mut Criterion) {
         let t32 = median(&|| {
             black_box(run(c, &p32));
         });
+        let t32_lanes = median(&|| {
+            black_box(run_lanes(c, &l32));
+        });
+        let t64_lanes = median(&|| {
+            black_box(run_lanes(c, &l64));
+        });
         eprintln!(
-            "{:32} f64 {:6.2} ns ({:5.2}x)   f32 {:6.2} ns ({:5.2}x)",
+            "{:32} f64 {:6.2} ns ({:5.2}x)   f32 {:6.2} ns ({:5.2}x)   lanes: f64x4 {:5.2}x of f64, f32x8 {:5.2}x of f32",
             c.name,
             t64 * 1e9 / POINTS as f64,
             t64 / base64,
             t32 * 1e9 / POINTS as f64,
-            t32 / base32
+            t32 / base32,
+            t64_lanes / t64,
+            t32_lanes / t32,
         );
     }
 }

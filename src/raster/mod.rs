@@ -26,7 +26,7 @@ use glam::DVec4;
 use rayon::prelude::*;
 
 use crate::image::{Aovs, FrameSlices, Image, frame_buffers_beside, split_frame};
-use crate::math::{Rgb, V3};
+use crate::math::{Lane, Lanes, Rgb, V3};
 use crate::progress::Progress;
 use crate::scene::{FlatAt, Interpolation, Scene, ShadingMode, Viewer};
 use crate::shading::{self, Light, LightSample, Material, Plan, SurfacePoint, Terms};
@@ -39,6 +39,10 @@ pub const BAND: u32 = 32;
 /// Pixels depth-tested, or given their interpolation weights, side by side (8 f32 lanes:
 /// one AVX2 register).
 const LANES: usize = 8;
+
+/// [`LANES`] f32 values side by side: Phong's per-pixel model is evaluated 8 pixels at a
+/// time.
+type F8 = Lanes<f32, LANES>;
 
 /// Options of one rasterized frame.
 #[derive(Clone, Copy, Debug)]
@@ -192,6 +196,8 @@ struct Shader<'a> {
     plan: &'a Plan,
     ambient: Rgb<f32>,
     lights: &'a [Light<f32>],
+    /// The same lights in every lane of [`F8`].
+    lights8: &'a [Light<F8>],
     viewer: Viewer,
     two_sided: bool,
 }
@@ -215,6 +221,21 @@ impl Shader<'_> {
         )
     }
 
+    /// [`Shader::eval`] at the [`LANES`] points of `p` and `n` side by side: lane `j` has the
+    /// bits of `eval(m_j, p_j, n_j)`.
+    #[inline(always)]
+    fn eval_lanes(&self, m: &Material<F8>, p: V3<F8>, n: V3<F8>) -> Terms<F8> {
+        let (zero, one) = (F8::ZERO, F8::ONE);
+        let v = match self.viewer {
+            Viewer::Local => (-p).normalize_or(V3::new(zero, zero, one)),
+            Viewer::Infinite => V3::new(zero, zero, one),
+        };
+        let point = SurfacePoint { p, n, v };
+        let ambient = Rgb::splat_lanes(self.ambient);
+        let mut visible = |_: &LightSample<F8>, live| live;
+        shading::illuminate_lanes(self.plan, m, &point, ambient, self.lights8, &mut visible)
+    }
+
     fn orient(&self, n: V3<f32>, front: bool) -> V3<f32> {
         shading::orient_normal(n, front, self.two_sided)
     }
@@ -230,8 +251,10 @@ pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     let build_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let plan = scene.plan();
+    let lights8: Vec<Light<F8>> = prep.lights.iter().map(Light::splat).collect();
     let shader = Shader {
         plan: &plan,
+        lights8: &lights8,
         ambient: Rgb::new(
             scene.ambient.r as f32,
             scene.ambient.g as f32,
@@ -859,6 +882,49 @@ struct BandBuffers {
     winner: Vec<u32>,
 }
 
+/// Pixels waiting for Phong's model: the band's pixel index, the interpolated view-space
+/// position and oriented normal (stored lane by lane, as the model takes them), and the
+/// material.
+struct PhongQueue {
+    len: usize,
+    pixel: [usize; LANES],
+    p: V3<F8>,
+    n: V3<F8>,
+    material: [u32; LANES],
+}
+
+impl Default for PhongQueue {
+    fn default() -> Self {
+        PhongQueue {
+            len: 0,
+            pixel: [0; LANES],
+            p: V3::zero(),
+            n: V3::zero(),
+            material: [0; LANES],
+        }
+    }
+}
+
+impl PhongQueue {
+    /// Queues one pixel; true when the queue is then full.
+    #[inline(always)]
+    fn push(&mut self, pixel: usize, p: V3<f32>, n: V3<f32>, material: u32) -> bool {
+        let k = self.len;
+        self.pixel[k] = pixel;
+        self.set(k, p, n, material);
+        self.len = k + 1;
+        self.len == LANES
+    }
+
+    /// Lane `k`'s inputs.
+    #[inline(always)]
+    fn set(&mut self, k: usize, p: V3<f32>, n: V3<f32>, material: u32) {
+        (self.p.x.0[k], self.p.y.0[k], self.p.z.0[k]) = (p.x, p.y, p.z);
+        (self.n.x.0[k], self.n.y.0[k], self.n.z.0[k]) = (n.x, n.y, n.z);
+        self.material[k] = material;
+    }
+}
+
 impl BandContext<'_> {
     crate::simd::fast_path! {
         /// Visibility then shading of band `b` (its triangles `bin`, in triangle order);
@@ -926,6 +992,7 @@ impl BandContext<'_> {
         let background = rgb(self.background);
         let flat_only = self.opt.shading == ShadingMode::Flat && !self.opt.aovs;
         let (mut covered, mut evals) = (0u64, 0u64);
+        let mut queue = PhongQueue::default();
         for (r, row) in winner.chunks_exact(w).enumerate() {
             let y = y_base + r as u32;
             let mut x = 0;
@@ -953,12 +1020,14 @@ impl BandContext<'_> {
                 let beta = weights_lanes::<LANES>(s, x as u32, y, self.opt.interpolation);
                 if self.opt.shading == ShadingMode::Phong && !self.opt.aovs {
                     // the run's positions and normals from one read of its triangle's
-                    // vertices, then the model pixel by pixel
+                    // vertices, queued: the model runs on 8 pixels at a time, across runs
                     let t = s.triangle as usize;
                     let (p, nrm) = self.phong_inputs(t, &beta);
-                    let m = &self.prep.materials[self.prep.material_of[t] as usize];
+                    let m = self.prep.material_of[t];
                     for j in 0..n {
-                        out.beauty[i + j] = rgb(self.shader.eval(m, p[j], nrm[j]).total());
+                        if queue.push(i + j, p[j], nrm[j], m) {
+                            self.shade_queue(&mut queue, &mut out);
+                        }
                     }
                     evals += n as u64;
                 } else if self.opt.shading == ShadingMode::Gouraud && !self.opt.aovs {
@@ -976,7 +1045,38 @@ impl BandContext<'_> {
                 x += n;
             }
         }
+        self.shade_queue(&mut queue, &mut out);
         (covered, evals)
+    }
+
+    /// Phong's model at the queued pixels, [`LANES`] side by side (lanes past the queue's
+    /// length repeat its first pixel and are not written); empties the queue.
+    #[inline(always)]
+    fn shade_queue(&self, q: &mut PhongQueue, out: &mut FrameSlices) {
+        let k = q.len;
+        if k == 0 {
+            return;
+        }
+        for j in k..LANES {
+            let (p, n, m) = (q.p.lane(0), q.n.lane(0), q.material[0]);
+            q.set(j, p, n, m);
+        }
+        let materials = &self.prep.materials;
+        let m0 = q.material[0];
+        let mut one_material = true;
+        for j in 1..LANES {
+            one_material &= q.material[j] == m0;
+        }
+        let m = if one_material {
+            Material::splat(&materials[m0 as usize])
+        } else {
+            Material::from_lanes(&q.material.map(|m| &materials[m as usize]))
+        };
+        let total = self.shader.eval_lanes(&m, q.p, q.n).total();
+        for j in 0..k {
+            out.beauty[q.pixel[j]] = rgb(total.lane(j));
+        }
+        q.len = 0;
     }
 
     /// Gouraud's colours at `N` pixels of triangle `t` with interpolation weights `beta`:

@@ -6,7 +6,7 @@
 
 use glam::DMat4;
 
-use crate::math::{Real, Rgb, V3};
+use crate::math::{Lane, Lanes, Real, Rgb, V3};
 
 /// The empirical attenuation coefficients `(c1, c2, c3)`:
 /// `f_att = min(1, 1/(c1 + c2·d + c3·d²))`.
@@ -111,15 +111,17 @@ impl Light<f64> {
         let v = |x: V3<f64>| V3::<T>::from_f64(x.to_dvec3());
         self.map(v, v, T::from_f64)
     }
+}
 
+impl<T: Copy> Light<T> {
     /// Every position through `pos`, every direction through `dir`, every scalar through
     /// `scalar` (the one walk over the variants that [`Light::transformed`] and
     /// [`Light::cast`] share).
-    fn map<U: Real>(
+    fn map<U>(
         &self,
-        pos: impl Fn(V3<f64>) -> V3<U>,
-        dir: impl Fn(V3<f64>) -> V3<U>,
-        scalar: impl Fn(f64) -> U,
+        pos: impl Fn(V3<T>) -> V3<U>,
+        dir: impl Fn(V3<T>) -> V3<U>,
+        scalar: impl Fn(T) -> U,
     ) -> Light<U> {
         let emitter = match &self.emitter {
             Emitter::Point { position } => Emitter::Point {
@@ -145,10 +147,22 @@ impl Light<f64> {
         };
         let i = self.intensity;
         Light {
-            intensity: Rgb::new(scalar(i.r), scalar(i.g), scalar(i.b)),
+            intensity: Rgb {
+                r: scalar(i.r),
+                g: scalar(i.g),
+                b: scalar(i.b),
+            },
             attenuation: self.attenuation.map(|c| c.map(&scalar)),
             emitter,
         }
+    }
+}
+
+impl<T: Real> Light<T> {
+    /// The same light in every lane of `N` (for [`super::illuminate_lanes`]).
+    pub fn splat<const N: usize>(&self) -> Light<Lanes<T, N>> {
+        let v = |x: V3<T>| V3::new(Lanes::splat(x.x), Lanes::splat(x.y), Lanes::splat(x.z));
+        self.map(v, v, Lanes::splat)
     }
 }
 

@@ -24,7 +24,7 @@ pub mod terms;
 pub use light::{Attenuation, Emitter, Light, LightSample};
 pub use plan::{Plan, Specular};
 
-use crate::math::{Real, Rgb, V3};
+use crate::math::{Lane, LaneMask, Lanes, Real, Rgb, V3};
 
 /// Which terms of the equation a scene evaluates (`render.model`): each level adds one.
 #[derive(
@@ -133,7 +133,7 @@ pub struct Terms<T> {
     pub specular: Rgb<T>,
 }
 
-impl<T: Real> Terms<T> {
+impl<T: Lane> Terms<T> {
     /// All four terms zero.
     pub fn zero() -> Self {
         Terms {
@@ -158,6 +158,45 @@ impl<T: Real> Terms<T> {
     }
 }
 
+impl<L: Lane> Material<L> {
+    /// Lane by lane: `a` where `mask`, `b` elsewhere.
+    #[inline(always)]
+    pub fn select(mask: L::Mask, a: &Self, b: &Self) -> Self {
+        Material {
+            ke: Rgb::select(mask, a.ke, b.ke),
+            ka: Rgb::select(mask, a.ka, b.ka),
+            kd: Rgb::select(mask, a.kd, b.kd),
+            ks: Rgb::select(mask, a.ks, b.ks),
+            shininess: L::select(mask, a.shininess, b.shininess),
+        }
+    }
+}
+
+impl<T: Real, const N: usize> Material<Lanes<T, N>> {
+    /// `m` in every lane.
+    #[inline(always)]
+    pub fn splat(m: &Material<T>) -> Self {
+        Material {
+            ke: Rgb::splat_lanes(m.ke),
+            ka: Rgb::splat_lanes(m.ka),
+            kd: Rgb::splat_lanes(m.kd),
+            ks: Rgb::splat_lanes(m.ks),
+            shininess: Lanes::splat(m.shininess),
+        }
+    }
+    /// Lane `j` from `m[j]`.
+    #[inline(always)]
+    pub fn from_lanes(m: &[&Material<T>; N]) -> Self {
+        Material {
+            ke: Rgb::from_lanes(&std::array::from_fn(|j| m[j].ke)),
+            ka: Rgb::from_lanes(&std::array::from_fn(|j| m[j].ka)),
+            kd: Rgb::from_lanes(&std::array::from_fn(|j| m[j].kd)),
+            ks: Rgb::from_lanes(&std::array::from_fn(|j| m[j].ks)),
+            shininess: Lanes(std::array::from_fn(|j| m[j].shininess)),
+        }
+    }
+}
+
 /// The normal to shade with: `N`, or `−N` when `two_sided` and the surface is seen from
 /// behind (`front_facing = false`, decided by the renderer from the triangle's winding, as
 /// OpenGL's two-sided lighting does).
@@ -171,9 +210,7 @@ pub fn orient_normal<T: Real>(n: V3<T>, front_facing: bool, two_sided: bool) -> 
 /// `lights` and `ambient` must be in the same space as `point`. `visible` is asked once per
 /// light sample that would contribute (in front of the surface, inside its spot cone) and
 /// returns whether the sample reaches the point: the ray caster answers with a shadow ray,
-/// the rasterizer with `true`.
-// always: so that the copies `crate::simd::fast_path` compiles with AVX2 (the raster's band)
-// compile it too; left to the heuristics it was called out of line as baseline code
+/// the rasterizer with `true`. The one-lane case of [`illuminate_lanes`].
 #[inline(always)]
 pub fn illuminate<T: Real>(
     plan: &Plan,
@@ -183,6 +220,27 @@ pub fn illuminate<T: Real>(
     lights: &[Light<T>],
     visible: &mut impl FnMut(&LightSample<T>) -> bool,
 ) -> Terms<T> {
+    // (a scalar asks only for a live sample: `live` is always true here)
+    illuminate_lanes(plan, m, point, ambient, lights, &mut |s, _live| visible(s))
+}
+
+/// [`illuminate`] at the surface points of the lanes of `L` side by side (each lane its own
+/// material, point and light sample positions): lane `j` of the result has the bits of
+/// [`illuminate`] at point `j` (see [`crate::math::lanes`]).
+///
+/// `visible(s, live)` is asked for the lanes `live` of a sample that would contribute and
+/// returns which of them it reaches (lanes outside `live` are ignored).
+// always: so that the copies `crate::simd::fast_path` compiles with AVX2 (the raster's band)
+// compile it too; left to the heuristics it was called out of line as baseline code
+#[inline(always)]
+pub fn illuminate_lanes<L: Lane>(
+    plan: &Plan,
+    m: &Material<L>,
+    point: &SurfacePoint<L>,
+    ambient: Rgb<L>,
+    lights: &[Light<L>],
+    visible: &mut impl FnMut(&LightSample<L>, L::Mask) -> L::Mask,
+) -> Terms<L> {
     let mut out = Terms::zero();
     if plan.emissive {
         out.emissive = m.ke;
@@ -190,12 +248,17 @@ pub fn illuminate<T: Real>(
     if plan.ambient {
         out.ambient = ambient.hadamard(m.ka);
     }
-    let diffuse = plan.diffuse && !m.kd.is_zero();
-    let specular = match plan.specular {
-        Some(s) if !m.ks.is_zero() => Some(s),
-        _ => None,
+    // per lane, a material whose coefficients of a sum are all zero skips it
+    let diffuse = if plan.diffuse {
+        m.kd.nonzero()
+    } else {
+        L::Mask::NONE
     };
-    if !diffuse && specular.is_none() {
+    let specular = match plan.specular {
+        Some(s) => Some((s, m.ks.nonzero())).filter(|(_, on)| on.any()),
+        None => None,
+    };
+    if !diffuse.any() && specular.is_none() {
         return out;
     }
     let at = Lit {
@@ -204,6 +267,7 @@ pub fn illuminate<T: Real>(
         diffuse,
         specular,
     };
+    let all = !L::Mask::NONE;
     for (li, light) in lights.iter().enumerate() {
         match &light.emitter {
             Emitter::Directional { direction } => {
@@ -213,11 +277,12 @@ pub fn illuminate<T: Real>(
                     l: -*direction,
                     distance: None,
                 };
-                at.add(&mut out, light, &s, T::ONE, light.intensity, visible)
+                at.add(&mut out, light, &s, all, L::ONE, light.intensity, visible)
             }
             Emitter::Point { position } => {
-                if let Some(s) = towards(point.p, *position, li, 0) {
-                    at.add(&mut out, light, &s, T::ONE, light.intensity, visible)
+                let (s, ok) = towards(point.p, *position, li, 0);
+                if ok.any() {
+                    at.add(&mut out, light, &s, ok, L::ONE, light.intensity, visible)
                 }
             }
             Emitter::Spot {
@@ -226,18 +291,23 @@ pub fn illuminate<T: Real>(
                 cos_cutoff,
                 exponent,
             } => {
-                if let Some(s) = towards(point.p, *position, li, 0) {
-                    let spot = terms::spot_factor(axis.dot(-s.l), *cos_cutoff, *exponent);
-                    if spot > T::ZERO {
-                        at.add(&mut out, light, &s, spot, light.intensity, visible)
+                let (s, ok) = towards(point.p, *position, li, 0);
+                if ok.any() {
+                    let cos = axis.dot(-s.l);
+                    let spot = L::map3_where(ok, cos, *cos_cutoff, *exponent, terms::spot_factor);
+                    let ok = ok & spot.gt(L::ZERO);
+                    if ok.any() {
+                        at.add(&mut out, light, &s, ok, spot, light.intensity, visible)
                     }
                 }
             }
             Emitter::Area { samples } => {
-                let i_p = light.intensity * (T::ONE / T::from_f64(samples.len() as f64));
+                let share = L::Scalar::ONE / L::Scalar::from_f64(samples.len() as f64);
+                let i_p = light.intensity * L::splat(share);
                 for (si, q) in samples.iter().enumerate() {
-                    if let Some(s) = towards(point.p, *q, li, si) {
-                        at.add(&mut out, light, &s, T::ONE, i_p, visible)
+                    let (s, ok) = towards(point.p, *q, li, si);
+                    if ok.any() {
+                        at.add(&mut out, light, &s, ok, L::ONE, i_p, visible)
                     }
                 }
             }
@@ -247,77 +317,247 @@ pub fn illuminate<T: Real>(
 }
 
 /// The sample of a positional light at `q` as seen from `p`: `L = (q − p)/|q − p|` and
-/// `d = |q − p|`; `None` for a sample at the point itself, which has no direction (it
-/// cannot be given a meaningful `N·L`).
+/// `d = |q − p|`, and the lanes where it exists: not for a sample at the point itself, which
+/// has no direction (it cannot be given a meaningful `N·L`).
 #[inline(always)]
-fn towards<T: Real>(p: V3<T>, q: V3<T>, light: usize, sample: usize) -> Option<LightSample<T>> {
+fn towards<L: Lane>(p: V3<L>, q: V3<L>, light: usize, sample: usize) -> (LightSample<L>, L::Mask) {
     let to = q - p;
     let d = to.length();
-    if d > T::ZERO && (T::ONE / d).is_finite() {
-        Some(LightSample {
-            light,
-            sample,
-            l: to * (T::ONE / d),
-            distance: Some(d),
-        })
-    } else {
-        None
-    }
+    let inv = L::ONE / d;
+    let ok = d.gt(L::ZERO) & inv.is_finite();
+    let s = LightSample {
+        light,
+        sample,
+        l: to * inv,
+        distance: Some(d),
+    };
+    (s, ok)
 }
 
 /// What one surface point's light samples are added with: its material, its `N` and `V`,
-/// and which of the two sums the plan keeps.
-struct Lit<'a, T> {
-    m: &'a Material<T>,
-    point: &'a SurfacePoint<T>,
-    diffuse: bool,
-    specular: Option<Specular>,
+/// and the lanes of each of the two sums the plan and the material keep.
+struct Lit<'a, L: Lane> {
+    m: &'a Material<L>,
+    point: &'a SurfacePoint<L>,
+    diffuse: L::Mask,
+    specular: Option<(Specular, L::Mask)>,
 }
 
-impl<T: Real> Lit<'_, T> {
+impl<L: Lane> Lit<'_, L> {
     /// Adds light sample `s` (of `light`, weighted by `weight`, intensity `i_p`) to the
-    /// diffuse and specular sums: `f_att·weight·I_p·[kd·max(0, N·L) + ks·spec]`, nothing
-    /// where `N·L ≤ 0`, the weight vanishes, or `visible` says the sample is shadowed.
+    /// diffuse and specular sums of lanes `live`: `f_att·weight·I_p·[kd·max(0, N·L) +
+    /// ks·spec]`, nothing where `N·L ≤ 0`, the weight vanishes, or `visible` says the sample
+    /// is shadowed.
     // always: a function of its own, not a closure, so that the AVX2 copies compile it too
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn add(
         &self,
-        out: &mut Terms<T>,
-        light: &Light<T>,
-        s: &LightSample<T>,
-        weight: T,
-        i_p: Rgb<T>,
-        visible: &mut impl FnMut(&LightSample<T>) -> bool,
+        out: &mut Terms<L>,
+        light: &Light<L>,
+        s: &LightSample<L>,
+        live: L::Mask,
+        weight: L,
+        i_p: Rgb<L>,
+        visible: &mut impl FnMut(&LightSample<L>, L::Mask) -> L::Mask,
     ) {
         let (m, n, v) = (self.m, self.point.n, self.point.v);
         let n_dot_l = n.dot(s.l);
-        if !(n_dot_l > T::ZERO) {
-            return; // a light behind the surface lights nothing
+        // a light behind the surface lights nothing
+        let live = live & n_dot_l.gt(L::ZERO);
+        if !live.any() {
+            return;
         }
         let f_att = match (light.attenuation, s.distance) {
             (Some(c), Some(d)) => terms::attenuation(c, d),
-            _ => T::ONE,
+            _ => L::ONE,
         };
         let w = weight * f_att;
-        if !(w > T::ZERO) {
+        let live = live & w.gt(L::ZERO);
+        if !live.any() {
             return;
         }
-        if !visible(s) {
+        let live = live & visible(s, live);
+        if !live.any() {
             return;
         }
         let i = i_p * w;
-        if self.diffuse {
-            out.diffuse += m.kd.hadamard(i) * terms::lambert(n_dot_l);
+        let on = live & self.diffuse;
+        if on.any() {
+            let d = out.diffuse + m.kd.hadamard(i) * terms::lambert(n_dot_l);
+            out.diffuse = Rgb::select(on, d, out.diffuse);
         }
-        if let Some(kind) = self.specular {
+        if let Some((kind, lanes)) = self.specular {
+            let on = live & lanes;
+            if !on.any() {
+                return;
+            }
             let (cos, delta) = match kind {
                 Specular::Phong => terms::phong_cos(n, s.l, v, n_dot_l),
                 Specular::Blinn => terms::blinn_cos(n, s.l, v),
             };
             let spec = terms::specular_power(cos, delta, m.shininess);
-            if spec > T::ZERO {
-                out.specular += m.ks.hadamard(i) * spec;
+            let on = on & spec.gt(L::ZERO);
+            if on.any() {
+                let sp = out.specular + m.ks.hadamard(i) * spec;
+                out.specular = Rgb::select(on, sp, out.specular);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::{LaneBits, Mask};
+
+    /// Every light kind (with and without attenuation), both specular formulas, materials
+    /// with zero and non-zero terms, points facing towards and away from the lights, a light
+    /// sample at the point itself, and a shadow that hides some lanes: lane `j` of
+    /// `illuminate_lanes` has the bits of `illuminate` at point `j`.
+    fn lanes_match_one_point_at_a_time<T: Real, const N: usize>() {
+        let f = T::from_f64;
+        let v3 = |x: f64, y: f64, z: f64| V3::new(f(x), f(y), f(z));
+        let lights: Vec<Light<f64>> = vec![
+            Light {
+                intensity: Rgb::new(0.9, 0.8, 0.7),
+                attenuation: Some([1.0, 0.2, 0.05]),
+                emitter: Emitter::Point {
+                    position: V3::new(0.3, 0.5, 0.6),
+                },
+            },
+            Light {
+                intensity: Rgb::splat(0.5),
+                attenuation: None,
+                emitter: Emitter::Directional {
+                    direction: V3::new(0.0, -0.6, -0.8),
+                },
+            },
+            Light {
+                intensity: Rgb::splat(2.0),
+                attenuation: Some([0.5, 0.0, 0.3]),
+                emitter: Emitter::Spot {
+                    position: V3::new(0.0, 0.0, 2.0),
+                    axis: V3::new(0.0, 0.0, -1.0),
+                    cos_cutoff: 0.9,
+                    exponent: 8.0,
+                },
+            },
+            Light::area(
+                glam::DVec3::new(0.0, 1.0, 1.0),
+                glam::DVec3::new(0.5, 0.0, 0.0),
+                glam::DVec3::new(0.0, 0.0, 0.5),
+                [2, 3],
+                Rgb::splat(1.2),
+                None,
+            ),
+        ];
+        let materials = [
+            Material {
+                ke: Rgb::splat(0.05),
+                ka: Rgb::splat(0.2),
+                kd: Rgb::new(0.7, 0.6, 0.5),
+                ks: Rgb::splat(0.5),
+                shininess: 32.0,
+            },
+            Material {
+                kd: Rgb::zero(),
+                ks: Rgb::splat(1.0),
+                shininess: 1000.0,
+                ..Material::default()
+            },
+            Material {
+                ks: Rgb::zero(),
+                ..Material::default()
+            },
+            Material {
+                ks: Rgb::splat(0.3),
+                shininess: 0.0,
+                ..Material::default()
+            },
+        ];
+        let scalar_lights: Vec<Light<T>> = lights.iter().map(|l| l.cast()).collect();
+        let lane_lights: Vec<Light<Lanes<T, N>>> =
+            scalar_lights.iter().map(|l| l.splat()).collect();
+        // a shadow: sample 1 of the area light, and the directional light below y = 0
+        let reaches = |s: &LightSample<T>, p: V3<T>| {
+            !(s.light == 3 && s.sample == 1 || s.light == 1 && p.y < T::ZERO)
+        };
+        for model in [Model::Phong, Model::BlinnPhong, Model::Lambert] {
+            let plan = Plan::new(model, &materials, Rgb::splat(0.3), &lights);
+            for round in 0..16usize {
+                let points: [SurfacePoint<T>; N] = std::array::from_fn(|j| {
+                    let k = (round * N + j) as f64;
+                    let (a, b) = ((k * 0.754_877_666).fract(), (k * 0.569_840_291).fract());
+                    let n = glam::DVec3::new(a - 0.5, b - 0.5, 0.6 - a * b).normalize();
+                    let p = if j == 1 {
+                        v3(0.3, 0.5, 0.6) // at the point light: no direction to it
+                    } else {
+                        v3(a - 0.5, b - 0.5, 0.1 * a)
+                    };
+                    SurfacePoint {
+                        p,
+                        n: v3(n.x, n.y, n.z),
+                        v: v3(0.0, 0.0, 1.0),
+                    }
+                });
+                let mats: [Material<T>; N] =
+                    std::array::from_fn(|j| materials[(round + j) % 4].cast());
+                let ambient = Rgb::splat(f(0.3));
+                let mut wide_visible = |s: &LightSample<Lanes<T, N>>, live: Mask<T::Bits, N>| {
+                    let mut m = live;
+                    for j in 0..N {
+                        let one = LightSample {
+                            light: s.light,
+                            sample: s.sample,
+                            l: s.l.lane(j),
+                            distance: s.distance.map(|d| d.lane(j)),
+                        };
+                        if !reaches(&one, points[j].p) {
+                            m.0[j] = T::Bits::CLEAR;
+                        }
+                    }
+                    m
+                };
+                let wide = illuminate_lanes(
+                    &plan,
+                    &Material::from_lanes(&std::array::from_fn(|j| &mats[j])),
+                    &SurfacePoint {
+                        p: V3::from_lanes(&points.map(|s| s.p)),
+                        n: V3::from_lanes(&points.map(|s| s.n)),
+                        v: V3::from_lanes(&points.map(|s| s.v)),
+                    },
+                    Rgb::splat_lanes(ambient),
+                    &lane_lights,
+                    &mut wide_visible,
+                );
+                for j in 0..N {
+                    let one = illuminate(
+                        &plan,
+                        &mats[j],
+                        &points[j],
+                        ambient,
+                        &scalar_lights,
+                        &mut |s| reaches(s, points[j].p),
+                    );
+                    let bits = |c: Rgb<T>| c.to_f64_array().map(f64::to_bits);
+                    for (a, b) in [
+                        (one.emissive, wide.emissive.lane(j)),
+                        (one.ambient, wide.ambient.lane(j)),
+                        (one.diffuse, wide.diffuse.lane(j)),
+                        (one.specular, wide.specular.lane(j)),
+                    ] {
+                        assert_eq!(bits(a), bits(b), "{model:?} round {round} lane {j}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lanes_have_the_bits_of_one_point_at_a_time() {
+        lanes_match_one_point_at_a_time::<f32, 8>();
+        lanes_match_one_point_at_a_time::<f64, 4>();
+        lanes_match_one_point_at_a_time::<f32, 3>();
     }
 }

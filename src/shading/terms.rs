@@ -3,18 +3,18 @@
 //! All vectors are unit vectors in one common space (view space in the renderers) and point
 //! *away* from the surface: `n` the normal, `l` towards the light, `v` towards the eye.
 
-use crate::math::{Real, V3};
+use crate::math::{Lane, Real, V3};
 
 /// The Lambert factor `max(0, N·L)`, clamped to 1 (rounding can give `1 + ulp`).
 #[inline(always)]
-pub fn lambert<T: Real>(n_dot_l: T) -> T {
+pub fn lambert<T: Lane>(n_dot_l: T) -> T {
     n_dot_l.clamp_to(T::ZERO, T::ONE)
 }
 
 /// The mirror direction `R = 2(L·N)N − L` (the seed's formula; note that glam's `reflect`
 /// takes the *incident* vector and would give `−R`).
 #[inline(always)]
-pub fn mirror<T: Real>(n: V3<T>, l: V3<T>, n_dot_l: T) -> V3<T> {
+pub fn mirror<T: Lane>(n: V3<T>, l: V3<T>, n_dot_l: T) -> V3<T> {
     n * (T::TWO * n_dot_l) - l
 }
 
@@ -25,7 +25,7 @@ pub fn mirror<T: Real>(n: V3<T>, l: V3<T>, n_dot_l: T) -> V3<T> {
 /// well conditioned where `cos α ≈ 1`, which is exactly where a large exponent needs it
 /// (`research/metrics-numerics.md` §4.4).
 #[inline(always)]
-pub fn phong_cos<T: Real>(n: V3<T>, l: V3<T>, v: V3<T>, n_dot_l: T) -> (T, T) {
+pub fn phong_cos<T: Lane>(n: V3<T>, l: V3<T>, v: V3<T>, n_dot_l: T) -> (T, T) {
     let r = mirror(n, l, n_dot_l);
     (r.dot(v), (r - v).length_squared() * T::HALF)
 }
@@ -36,14 +36,16 @@ pub fn phong_cos<T: Real>(n: V3<T>, l: V3<T>, v: V3<T>, n_dot_l: T) -> (T, T) {
 /// When `|L + V|² < 10⁻¹²` (light exactly behind the viewer's direction, `L = −V`) the
 /// halfway vector is undefined: the function returns `(0, 1)`, i.e. no highlight.
 #[inline(always)]
-pub fn blinn_cos<T: Real>(n: V3<T>, l: V3<T>, v: V3<T>) -> (T, T) {
+pub fn blinn_cos<T: Lane>(n: V3<T>, l: V3<T>, v: V3<T>) -> (T, T) {
     let h = l + v;
     let h2 = h.length_squared();
-    if !(h2 >= T::from_f64(1e-12)) {
-        return (T::ZERO, T::ONE);
-    }
+    let defined = h2.ge(T::splat(T::Scalar::from_f64(1e-12)));
     let h = h * (T::ONE / h2.sqrt());
-    (n.dot(h), (n - h).length_squared() * T::HALF)
+    let (cos, delta) = (n.dot(h), (n - h).length_squared() * T::HALF);
+    (
+        T::select(defined, cos, T::ZERO),
+        T::select(defined, delta, T::ONE),
+    )
 }
 
 /// The specular power `max(0, cos)^n`, evaluated as `exp(n · ln(1 − δ))`.
@@ -54,27 +56,21 @@ pub fn blinn_cos<T: Real>(n: V3<T>, l: V3<T>, v: V3<T>) -> (T, T) {
 /// - `δ = 0` gives exactly 1 for every finite `n` (a perfect mirror direction);
 /// - the result is in `[0, 1]` and never increases with `n`; it is 0 once it would
 ///   underflow below the smallest normal number.
+///
+/// The logarithm and the exponential are [`Lane::ln_1p_or_ln`] and [`Lane::exp_where`]:
+/// libm's in `f64`, the vector forms of [`crate::math::fastmath`] in `f32`.
 #[inline(always)]
-pub fn specular_power<T: Real>(cos: T, delta: T, n: T) -> T {
-    if n == T::ZERO {
-        return T::ONE;
-    }
-    if !(cos > T::ZERO) {
-        return T::ZERO;
-    }
+pub fn specular_power<T: Lane>(cos: T, delta: T, n: T) -> T {
+    let n_zero = n.equals(T::ZERO);
+    let live = !n_zero & cos.gt(T::ZERO);
     // ln(1 − δ) via ln_1p where δ is small (the precise branch); plain ln(cos) elsewhere,
-    // where cos is itself well conditioned.
-    let ln_c = if delta < T::HALF {
-        (-delta).ln_1p()
-    } else {
-        cos.min(T::ONE).ln()
-    };
+    // where cos is itself well conditioned
+    let small = T::HALF.gt(delta);
+    let ln_c = T::ln_1p_or_ln(live, small, -delta, cos.min(T::ONE));
     let e = n * ln_c;
-    if e < T::EXP_UNDERFLOW {
-        T::ZERO
-    } else {
-        e.exp().min(T::ONE)
-    }
+    let underflow = T::splat(T::Scalar::EXP_UNDERFLOW).gt(e);
+    let p = T::exp_where(live & !underflow, e).min(T::ONE);
+    T::select(n_zero, T::ONE, p)
 }
 
 /// The empirical attenuation `f_att = min(1, 1/(c1 + c2·d + c3·d²))`.
@@ -82,9 +78,9 @@ pub fn specular_power<T: Real>(cos: T, delta: T, n: T) -> T {
 /// Written without a division by a possibly zero denominator: where
 /// `c1 + c2·d + c3·d² ≤ 1` the result is 1.
 #[inline(always)]
-pub fn attenuation<T: Real>(c: [T; 3], d: T) -> T {
+pub fn attenuation<T: Lane>(c: [T; 3], d: T) -> T {
     let den = c[0] + c[1] * d + c[2] * d * d;
-    if den <= T::ONE { T::ONE } else { T::ONE / den }
+    T::select(den.le(T::ONE), T::ONE, T::ONE / den)
 }
 
 /// The spot factor: 0 outside the cone (`cos angle to axis < cos cutoff`), otherwise
