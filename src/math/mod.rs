@@ -54,8 +54,9 @@ pub trait Real: Lane<Scalar = Self, Mask = bool> + PartialOrd {
     fn abs(self) -> Self;
 }
 
-macro_rules! impl_real {
-    ($t:ty, $bits:ty, $underflow:expr, $ln:path, $exp:path) => {
+/// `impl Lane` for a scalar: the one-lane case, its mask a `bool`.
+macro_rules! impl_lane {
+    ($t:ty) => {
         impl Lane for $t {
             type Scalar = $t;
             type Mask = bool;
@@ -131,6 +132,14 @@ macro_rules! impl_real {
                 if m { f(a, b, c) } else { 0.0 }
             }
         }
+    };
+}
+
+/// `impl Real`: conversions, bits, libm, and the specular power's logarithm and exponential
+/// (`$ln`, `$exp`, from [`fastmath`]).
+macro_rules! impl_real {
+    ($t:ty, $bits:ty, $underflow:expr, $ln:path, $exp:path) => {
+        impl_lane!($t);
         impl Real for $t {
             type Bits = $bits;
             const EXP_UNDERFLOW: Self = $underflow;

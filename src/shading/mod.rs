@@ -411,14 +411,9 @@ mod tests {
     use super::*;
     use crate::math::{LaneBits, Mask};
 
-    /// Every light kind (with and without attenuation), both specular formulas, materials
-    /// with zero and non-zero terms, points facing towards and away from the lights, a light
-    /// sample at the point itself, and a shadow that hides some lanes: lane `j` of
-    /// `illuminate_lanes` has the bits of `illuminate` at point `j`.
-    fn lanes_match_one_point_at_a_time<T: Real, const N: usize>() {
-        let f = T::from_f64;
-        let v3 = |x: f64, y: f64, z: f64| V3::new(f(x), f(y), f(z));
-        let lights: Vec<Light<f64>> = vec![
+    /// Every light kind, with and without attenuation.
+    fn lights() -> Vec<Light<f64>> {
+        vec![
             Light {
                 intensity: Rgb::new(0.9, 0.8, 0.7),
                 attenuation: Some([1.0, 0.2, 0.05]),
@@ -451,8 +446,12 @@ mod tests {
                 Rgb::splat(1.2),
                 None,
             ),
-        ];
-        let materials = [
+        ]
+    }
+
+    /// Materials with every term, no kd, no ks, n = 0.
+    fn materials() -> [Material<f64>; 4] {
+        [
             Material {
                 ke: Rgb::splat(0.05),
                 ka: Rgb::splat(0.2),
@@ -475,7 +474,17 @@ mod tests {
                 shininess: 0.0,
                 ..Material::default()
             },
-        ];
+        ]
+    }
+
+    /// Every light kind (with and without attenuation), both specular formulas, materials
+    /// with zero and non-zero terms, points facing towards and away from the lights, a light
+    /// sample at the point itself, and a shadow that hides some lanes: lane `j` of
+    /// `illuminate_lanes` has the bits of `illuminate` at point `j`.
+    fn lanes_match_one_point_at_a_time<T: Real, const N: usize>() {
+        let f = T::from_f64;
+        let v3 = |x: f64, y: f64, z: f64| V3::new(f(x), f(y), f(z));
+        let (lights, materials) = (lights(), materials());
         let scalar_lights: Vec<Light<T>> = lights.iter().map(|l| l.cast()).collect();
         let lane_lights: Vec<Light<Lanes<T, N>>> =
             scalar_lights.iter().map(|l| l.splat()).collect();
