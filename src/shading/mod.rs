@@ -158,20 +158,6 @@ impl<T: Lane> Terms<T> {
     }
 }
 
-impl<L: Lane> Material<L> {
-    /// Lane by lane: `a` where `mask`, `b` elsewhere.
-    #[inline(always)]
-    pub fn select(mask: L::Mask, a: &Self, b: &Self) -> Self {
-        Material {
-            ke: Rgb::select(mask, a.ke, b.ke),
-            ka: Rgb::select(mask, a.ka, b.ka),
-            kd: Rgb::select(mask, a.kd, b.kd),
-            ks: Rgb::select(mask, a.ks, b.ks),
-            shininess: L::select(mask, a.shininess, b.shininess),
-        }
-    }
-}
-
 impl<T: Real, const N: usize> Material<Lanes<T, N>> {
     /// `m` in every lane.
     #[inline(always)]
