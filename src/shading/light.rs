@@ -68,6 +68,19 @@ pub struct LightSample<T> {
     pub distance: Option<T>,
 }
 
+impl<T: Real, const N: usize> LightSample<Lanes<T, N>> {
+    /// Lane `j`'s sample.
+    #[inline(always)]
+    pub fn lane(&self, j: usize) -> LightSample<T> {
+        LightSample {
+            light: self.light,
+            sample: self.sample,
+            l: self.l.lane(j),
+            distance: self.distance.map(|d| d.lane(j)),
+        }
+    }
+}
+
 impl Light<f64> {
     /// A rectangular area light from its centre, full edge vectors and sample grid.
     ///

@@ -158,6 +158,19 @@ impl<T: Lane> Terms<T> {
     }
 }
 
+impl<T: Real, const N: usize> Terms<Lanes<T, N>> {
+    /// Lane `j`'s terms.
+    #[inline(always)]
+    pub fn lane(&self, j: usize) -> Terms<T> {
+        Terms {
+            emissive: self.emissive.lane(j),
+            ambient: self.ambient.lane(j),
+            diffuse: self.diffuse.lane(j),
+            specular: self.specular.lane(j),
+        }
+    }
+}
+
 impl<T: Real, const N: usize> Material<Lanes<T, N>> {
     /// `m` in every lane.
     #[inline(always)]
@@ -247,9 +260,16 @@ pub fn illuminate_lanes<L: Lane>(
     if !diffuse.any() && specular.is_none() {
         return out;
     }
+    // the lanes that keep some sum: only they are asked for shadow rays, as a scalar point
+    // that keeps neither returns above without asking
+    let shaded = match specular {
+        Some((_, on)) => diffuse | on,
+        None => diffuse,
+    };
     let at = Lit {
         m,
         point,
+        shaded,
         diffuse,
         specular,
     };
@@ -325,6 +345,8 @@ fn towards<L: Lane>(p: V3<L>, q: V3<L>, light: usize, sample: usize) -> (LightSa
 struct Lit<'a, L: Lane> {
     m: &'a Material<L>,
     point: &'a SurfacePoint<L>,
+    /// The lanes of `diffuse` and of `specular`'s together.
+    shaded: L::Mask,
     diffuse: L::Mask,
     specular: Option<(Specular, L::Mask)>,
 }
@@ -350,7 +372,7 @@ impl<L: Lane> Lit<'_, L> {
         let (m, n, v) = (self.m, self.point.n, self.point.v);
         let n_dot_l = n.dot(s.l);
         // a light behind the surface lights nothing
-        let live = live & n_dot_l.gt(L::ZERO);
+        let live = live & self.shaded & n_dot_l.gt(L::ZERO);
         if !live.any() {
             return;
         }
@@ -435,8 +457,8 @@ mod tests {
         ]
     }
 
-    /// Materials with every term, no kd, no ks, n = 0.
-    fn materials() -> [Material<f64>; 4] {
+    /// Materials with every term, no kd, no ks, n = 0, and neither kd nor ks (emissive).
+    fn materials() -> [Material<f64>; 5] {
         [
             Material {
                 ke: Rgb::splat(0.05),
@@ -460,13 +482,20 @@ mod tests {
                 shininess: 0.0,
                 ..Material::default()
             },
+            Material {
+                ke: Rgb::splat(0.4),
+                kd: Rgb::zero(),
+                ks: Rgb::zero(),
+                ..Material::default()
+            },
         ]
     }
 
     /// Every light kind (with and without attenuation), both specular formulas, materials
     /// with zero and non-zero terms, points facing towards and away from the lights, a light
     /// sample at the point itself, and a shadow that hides some lanes: lane `j` of
-    /// `illuminate_lanes` has the bits of `illuminate` at point `j`.
+    /// `illuminate_lanes` has the bits of `illuminate` at point `j`, and is asked `visible`
+    /// for the same samples (a shadow ray each in the ray caster).
     fn lanes_match_one_point_at_a_time<T: Real, const N: usize>() {
         let f = T::from_f64;
         let v3 = |x: f64, y: f64, z: f64| V3::new(f(x), f(y), f(z));
@@ -497,17 +526,14 @@ mod tests {
                     }
                 });
                 let mats: [Material<T>; N] =
-                    std::array::from_fn(|j| materials[(round + j) % 4].cast());
+                    std::array::from_fn(|j| materials[(round + j) % materials.len()].cast());
                 let ambient = Rgb::splat(f(0.3));
+                let mut wide_asked: Vec<Vec<(usize, usize)>> = vec![Vec::new(); N];
                 let mut wide_visible = |s: &LightSample<Lanes<T, N>>, live: Mask<T::Bits, N>| {
                     let mut m = live;
-                    for j in 0..N {
-                        let one = LightSample {
-                            light: s.light,
-                            sample: s.sample,
-                            l: s.l.lane(j),
-                            distance: s.distance.map(|d| d.lane(j)),
-                        };
+                    for j in (0..N).filter(|&j| live.get(j)) {
+                        wide_asked[j].push((s.light, s.sample));
+                        let one = s.lane(j);
                         if !reaches(&one, points[j].p) {
                             m.0[j] = T::Bits::CLEAR;
                         }
@@ -527,20 +553,29 @@ mod tests {
                     &mut wide_visible,
                 );
                 for j in 0..N {
+                    let mut asked = Vec::new();
                     let one = illuminate(
                         &plan,
                         &mats[j],
                         &points[j],
                         ambient,
                         &scalar_lights,
-                        &mut |s| reaches(s, points[j].p),
+                        &mut |s| {
+                            asked.push((s.light, s.sample));
+                            reaches(s, points[j].p)
+                        },
+                    );
+                    assert_eq!(
+                        asked, wide_asked[j],
+                        "{model:?} round {round} lane {j} asked"
                     );
                     let bits = |c: Rgb<T>| c.to_f64_array().map(f64::to_bits);
+                    let lane = wide.lane(j);
                     for (a, b) in [
-                        (one.emissive, wide.emissive.lane(j)),
-                        (one.ambient, wide.ambient.lane(j)),
-                        (one.diffuse, wide.diffuse.lane(j)),
-                        (one.specular, wide.specular.lane(j)),
+                        (one.emissive, lane.emissive),
+                        (one.ambient, lane.ambient),
+                        (one.diffuse, lane.diffuse),
+                        (one.specular, lane.specular),
                     ] {
                         assert_eq!(bits(a), bits(b), "{model:?} round {round} lane {j}");
                     }
