@@ -25,7 +25,7 @@ use lanes::Row;
 use wide::f32x8;
 
 /// A closest hit.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Hit {
     /// The scene-global triangle id.
     pub triangle: u32,

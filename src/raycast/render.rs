@@ -7,13 +7,15 @@ use rayon::prelude::*;
 
 use super::accel::{Accel, Hit, PACKET, Ray};
 use super::frame::Meshes;
-use super::triangle::barycentric_f64;
 use crate::cache::Slab;
 use crate::image::{Aovs, FrameSlices, Image, frame_buffers_beside, split_frame};
-use crate::math::{AsV3, Rgb, V3};
+use crate::math::{AsV3, Lane, LaneBits, Mask, Rgb, V3};
 use crate::progress::Progress;
 use crate::scene::{Scene, Viewer};
 use crate::shading::{self, Emitter, Light, LightSample, Material, Plan, SurfacePoint, Terms};
+
+mod refine;
+use refine::{F4, HitLanes, SurfaceHit};
 
 /// The space the reference evaluates in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -142,6 +144,8 @@ struct Prepared {
     /// The same materials and lights in f32 (for `Precision::F32`).
     materials32: Vec<Material<f32>>,
     lights32: Vec<Light<f32>>,
+    /// The lights in each lane of [`F4`] (for shading hits four at a time).
+    lights4: Vec<Light<F4>>,
     accel: Accel,
     /// [`Accel::build`]'s own time.
     bvh_build: std::time::Duration,
@@ -197,6 +201,7 @@ fn prepare(
         object_start: g.object_start,
         materials32: materials.iter().map(|m| m.cast()).collect(),
         lights32: lights.iter().map(|l| l.cast()).collect(),
+        lights4: lights.iter().map(Light::splat).collect(),
         materials,
         lights,
         accel: g.accel,
@@ -205,22 +210,6 @@ fn prepare(
         eye: frame_from_world.transform_point3(scene.camera.eye),
         frame_from_view: frame_from_world * view_from_world.inverse(),
     })
-}
-
-/// Geometry at a refined hit.
-struct SurfaceHit {
-    /// Scene-global triangle id ([`ANALYTIC_TRIANGLE`] on a true surface).
-    triangle: u32,
-    object: u32,
-    material: u32,
-    t: f64,
-    p: DVec3,
-    /// Unit geometric normal (from the winding).
-    ng: DVec3,
-    /// Unit interpolated shading normal, before orientation.
-    n: DVec3,
-    /// Per-component rounding bound on `p` as held by the f32 BVH (for shadow-ray offsets).
-    p_err: DVec3,
 }
 
 impl Prepared {
@@ -252,65 +241,6 @@ impl Prepared {
         };
         let hit = self.accel.intersect(&ray, f32::INFINITY)?;
         Some(self.refine(dir, hit))
-    }
-
-    /// The f64 surface point of an f32 hit along `eye + t·dir`.
-    #[inline(always)]
-    fn refine(&self, dir: DVec3, hit: Hit) -> SurfaceHit {
-        let [i0, i1, i2] = self.triangles[hit.slot as usize];
-        let (a, b, c) = (
-            self.positions[i0 as usize],
-            self.positions[i1 as usize],
-            self.positions[i2 as usize],
-        );
-        // f64 refinement on the same triangle; the f32 test chose it, the f64 one places the
-        // point. Barycentrics are clamped to the triangle (a hit found in f32 right at an
-        // edge may lie a rounding error outside it in f64) and renormalized.
-        let (bary, t) = match barycentric_f64(self.eye, dir, a, b, c) {
-            Some((w, t)) => {
-                let w = w.map(|x| x.max(0.0));
-                let s = w[0] + w[1] + w[2];
-                (
-                    if s > 0.0 {
-                        let inv = 1.0 / s;
-                        w.map(|x| x * inv)
-                    } else {
-                        [1.0 / 3.0; 3]
-                    },
-                    t,
-                )
-            }
-            None => ([1.0 / 3.0; 3], hit.t as f64),
-        };
-        let p = a * bary[0] + b * bary[1] + c * bary[2];
-        let ng = (b - a).cross(c - a).normalize_or_zero();
-        let (n0, n1, n2) = (
-            self.normals[i0 as usize],
-            self.normals[i1 as usize],
-            self.normals[i2 as usize],
-        );
-        // Equal corner normals (faceted shading, planes) are used as they are: interpolating
-        // and renormalizing them would only add rounding, and a flat face must shade to
-        // exactly one value.
-        let n = if n0 == n1 && n1 == n2 && n0 != DVec3::ZERO {
-            n0
-        } else {
-            // interpolated normals that cancel fall back to the geometric normal (pbrt-v4)
-            (n0 * bary[0] + n1 * bary[1] + n2 * bary[2])
-                .try_normalize()
-                .unwrap_or(ng)
-        };
-        let p_err = a.abs().max(b.abs()).max(c.abs()) * (16.0 * f32::EPSILON as f64);
-        SurfaceHit {
-            triangle: hit.triangle,
-            object: self.object_of(hit.triangle),
-            material: self.material_of[hit.slot as usize],
-            t,
-            p,
-            ng,
-            n,
-            p_err,
-        }
     }
 
     /// The f64 version of an f32 light sample at point `p` (its light and sample index): the
@@ -515,12 +445,102 @@ impl Reference {
         counts: &mut Counts,
         out: &mut Vec<Option<Sample>>,
     ) {
-        for (dir, hit) in dirs.iter().zip(hits) {
-            out.push(match hit {
-                Some(h) => Some(self.shade(*dir, &self.prep.refine(*dir, *h), counts)),
-                None => None,
-            });
+        if self.precision != Precision::F64 {
+            for (dir, hit) in dirs.iter().zip(hits) {
+                out.push(hit.map(|h| self.shade(*dir, &self.prep.refine(*dir, h), counts)));
+            }
+            return;
         }
+        // the hits four at a time, refined and shaded side by side, in the order they came
+        let mut found = [0usize; PACKET];
+        let mut k = 0;
+        for (i, hit) in hits[..dirs.len()].iter().enumerate() {
+            found[k] = i;
+            k += hit.is_some() as usize;
+        }
+        let mut samples = [None; PACKET];
+        for group in found[..k].chunks(4) {
+            // lanes past the group's end repeat its first hit (computed, then dropped)
+            let ray: [usize; 4] =
+                std::array::from_fn(|j| group[if j < group.len() { j } else { 0 }]);
+            let ray_dirs = ray.map(|i| dirs[i]);
+            let h = self
+                .prep
+                .refine_lanes(&ray_dirs, &ray.map(|i| hits[i].unwrap_or_default()));
+            let shaded = self.shade_lanes(&ray_dirs, &h, group.len(), counts);
+            for (&i, s) in group.iter().zip(shaded) {
+                samples[i] = Some(s);
+            }
+        }
+        out.extend_from_slice(&samples[..dirs.len()]);
+    }
+
+    /// Shades the first `live` of four refined hits `h` of the primary rays `dirs` side by
+    /// side in f64 lanes: sample `j` has the bits [`Reference::shade`] gives hit `j` alone
+    /// (lanes from `live` on are neither traced nor returned).
+    #[inline(always)]
+    fn shade_lanes(
+        &self,
+        dirs: &[DVec3; 4],
+        h: &HitLanes,
+        live: usize,
+        counts: &mut Counts,
+    ) -> impl Iterator<Item = Sample> {
+        let rs = &self.render;
+        let dir = V3::from_lanes(&dirs.map(|d| d.v3()));
+        // -n where the surface is seen from behind and lit on both sides
+        let front = h.ng.dot(-dir).ge(F4::ZERO);
+        let n = if rs.two_sided {
+            V3::select(front, h.n, -h.n)
+        } else {
+            h.n
+        };
+        let v = match rs.viewer {
+            Viewer::Local => -dir,
+            Viewer::Infinite => refine::splat(self.v_infinite),
+        };
+        let point = SurfacePoint { p: h.p, n, v };
+        let materials = &self.prep.materials;
+        let mi = h.material;
+        let m = if mi.iter().all(|&x| x == mi[0]) {
+            Material::splat(&materials[mi[0] as usize])
+        } else {
+            Material::from_lanes(&mi.map(|x| &materials[x as usize]))
+        };
+        counts.illumination_evaluations += live as u64;
+        let mut shadow_rays = 0u64;
+        let mut visible = |s: &LightSample<F4>, lanes: Mask<u64, 4>| {
+            if !rs.shadows {
+                return lanes;
+            }
+            let mut reach = lanes;
+            for j in (0..4).filter(|&j| lanes.get(j)) {
+                if j >= live || {
+                    shadow_rays += 1;
+                    !self.prep.visible(&h.lane(j), &s.lane(j))
+                } {
+                    reach.0[j] = u64::CLEAR;
+                }
+            }
+            reach
+        };
+        let terms = shading::illuminate_lanes(
+            &self.plan,
+            &m,
+            &point,
+            Rgb::splat_lanes(self.ambient),
+            &self.prep.lights4,
+            &mut visible,
+        );
+        counts.shadow_rays += shadow_rays;
+        (0..live).map(move |j| Sample {
+            triangle: h.triangle[j],
+            object: h.object[j],
+            t: h.t.lane(j),
+            p: h.p.lane(j).to_dvec3(),
+            n: n.lane(j).to_dvec3(),
+            terms: terms.lane(j),
+        })
     }
 
     /// Shades the refined hit of the primary ray along `dir`.

@@ -8,6 +8,8 @@
 
 use glam::{DVec3, Vec3};
 
+use crate::math::{Lane, Lanes, V3};
+
 /// The dominant axis of a direction (the largest |component|), the paper's `kz`.
 #[inline(always)]
 pub fn dominant_axis(dir: Vec3) -> usize {
@@ -181,6 +183,53 @@ fn barycentric_along<const KZ: usize>(
     Some(([u * inv, v * inv, w * inv], t))
 }
 
+/// [`barycentric_f64`] for the `N` rays and triangles of the lanes side by side: lane `j`
+/// has the bits of `barycentric_f64(org, dir[j], a[j], b[j], c[j])` (the same operations in
+/// the same order; each lane's dominant axis chosen by selects), and the mask says where
+/// that is `Some` (elsewhere the lane's values are meaningless).
+#[inline(always)]
+pub fn barycentric_f64_lanes<const N: usize>(
+    org: V3<Lanes<f64, N>>,
+    dir: V3<Lanes<f64, N>>,
+    a: V3<Lanes<f64, N>>,
+    b: V3<Lanes<f64, N>>,
+    c: V3<Lanes<f64, N>>,
+) -> (
+    [Lanes<f64, N>; 3],
+    Lanes<f64, N>,
+    <Lanes<f64, N> as Lane>::Mask,
+) {
+    type L<const N: usize> = Lanes<f64, N>;
+    let abs = |x: L<N>| Lanes(x.0.map(f64::abs));
+    let (dx, dy, dz) = (abs(dir.x), abs(dir.y), abs(dir.z));
+    // the scalar's branches: kz = 0 (x dominant), 1, else 2; the axes then (kx, ky, kz)
+    let z0 = dx.ge(dy) & dx.ge(dz);
+    let z1 = !z0 & dy.ge(dz);
+    let pick = |m0: L<N>, m1: L<N>, m2: L<N>| L::select(z0, m0, L::select(z1, m1, m2));
+    let rot = |v: V3<L<N>>| {
+        (
+            pick(v.y, v.z, v.x), // kx
+            pick(v.z, v.x, v.y), // ky
+            pick(v.x, v.y, v.z), // kz
+        )
+    };
+    let (dkx, dky, dkz) = rot(dir);
+    let sz = L::ONE / dkz;
+    let (sx, sy) = (dkx * sz, dky * sz);
+    let ((ax, ay, az), (bx, by, bz), (cx, cy, cz)) = (rot(a - org), rot(b - org), rot(c - org));
+    let (ax, ay) = (ax - sx * az, ay - sy * az);
+    let (bx, by) = (bx - sx * bz, by - sy * bz);
+    let (cx, cy) = (cx - sx * cz, cy - sy * cz);
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    let det = u + v + w;
+    let ok = !det.equals(L::ZERO) & det.is_finite();
+    let inv = L::ONE / det;
+    let t = (u * az + v * bz + w * cz) * sz * inv;
+    ([u * inv, v * inv, w * inv], t, ok)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -212,6 +261,74 @@ mod tests {
             let h2 = r.intersect(p0, p2, p3, f32::INFINITY);
             assert!(h1.is_some() || h2.is_some(), "crack at s = {s}");
         }
+    }
+
+    /// Lane `j` of [`barycentric_f64_lanes`] has the bits of [`barycentric_f64`] on ray and
+    /// triangle `j`: directions with every dominant axis (and ties between axes), triangles
+    /// seen edge-on (no hit: `None`) and degenerate ones.
+    #[test]
+    fn f64_barycentric_lanes_have_the_bits_of_one_ray_at_a_time() {
+        let mut k = 0u64;
+        let mut next = || {
+            // a Weyl sequence: deterministic, spread over (-1, 1)
+            k += 1;
+            (k as f64 * 0.618_033_988_749_894_9).fract() * 2.0 - 1.0
+        };
+        let org = DVec3::new(0.1, -0.2, 0.3);
+        let mut cases = Vec::new();
+        for i in 0..400 {
+            let mut dir = DVec3::new(next(), next(), next());
+            match i % 8 {
+                0 => dir.y = dir.x,             // a tie between x and y
+                1 => dir.z = -dir.y,            // between y and z
+                2 => dir = DVec3::splat(dir.x), // all three
+                _ => {}
+            }
+            let a = DVec3::new(next(), next(), next()) * 3.0;
+            let mut b = DVec3::new(next(), next(), next()) * 3.0;
+            let c = match i % 5 {
+                0 => a + (b - a) * 0.5, // degenerate: c on the edge ab
+                1 => {
+                    // the ray parallel to the triangle's plane
+                    b = a + dir;
+                    a + dir.cross(DVec3::Z) + (a - org)
+                }
+                _ => DVec3::new(next(), next(), next()) * 3.0,
+            };
+            cases.push((dir, a, b, c));
+        }
+        let mut nones = 0;
+        for chunk in cases.chunks_exact(4) {
+            let lanes = |f: &dyn Fn(&(DVec3, DVec3, DVec3, DVec3)) -> DVec3| {
+                V3::from_lanes(&std::array::from_fn(|j| {
+                    let v = f(&chunk[j]);
+                    V3::new(v.x, v.y, v.z)
+                }))
+            };
+            let o = V3::from_lanes(&[V3::new(org.x, org.y, org.z); 4]);
+            let (w, t, ok) = barycentric_f64_lanes(
+                o,
+                lanes(&|c| c.0),
+                lanes(&|c| c.1),
+                lanes(&|c| c.2),
+                lanes(&|c| c.3),
+            );
+            for (j, &(dir, a, b, c)) in chunk.iter().enumerate() {
+                match barycentric_f64(org, dir, a, b, c) {
+                    Some((ws, ts)) => {
+                        assert!(ok.get(j), "case {j}: a hit in one, none in lanes");
+                        let bits = w.map(|x| x.lane(j).to_bits());
+                        assert_eq!(bits, ws.map(f64::to_bits), "{dir} {a} {b} {c}");
+                        assert_eq!(t.lane(j).to_bits(), ts.to_bits());
+                    }
+                    None => {
+                        nones += 1;
+                        assert!(!ok.get(j), "case {j}: none in one, a hit in lanes");
+                    }
+                }
+            }
+        }
+        assert!(nones > 0, "no case without a hit was tried");
     }
 
     #[test]
