@@ -77,6 +77,8 @@ pub trait Lane:
     }
     /// Lanes that are neither NaN nor ±∞.
     fn is_finite(self) -> Self::Mask;
+    /// |self| (the sign bit cleared).
+    fn abs_lanes(self) -> Self;
     /// Lanes with `self > o`.
     fn gt(self, o: Self) -> Self::Mask;
     /// Lanes with `self ≥ o`.
@@ -269,6 +271,10 @@ impl<T: Real, const N: usize> Lane for Lanes<T, N> {
             self.0[j] = self.0[j].min(o.0[j]);
         }
         self
+    }
+    #[inline(always)]
+    fn abs_lanes(self) -> Self {
+        Lanes(self.0.map(|x| Real::abs(x)))
     }
     #[inline(always)]
     fn is_finite(self) -> Self::Mask {

@@ -8,6 +8,8 @@
 
 use std::ops::{Add, AddAssign, Mul, Neg, Sub};
 
+#[cfg(target_arch = "x86_64")]
+pub mod avx;
 pub mod fastmath;
 pub mod lanes;
 
@@ -91,6 +93,10 @@ macro_rules! impl_lane {
             #[inline(always)]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
+            }
+            #[inline(always)]
+            fn abs_lanes(self) -> Self {
+                <$t>::abs(self)
             }
             #[inline(always)]
             fn gt(self, o: Self) -> bool {

@@ -9,13 +9,13 @@ use super::accel::{Accel, Hit, PACKET, Ray};
 use super::frame::Meshes;
 use crate::cache::Slab;
 use crate::image::{Aovs, FrameSlices, Image, frame_buffers_beside, split_frame};
-use crate::math::{AsV3, Lane, LaneBits, Mask, Rgb, V3};
+use crate::math::{AsV3, Rgb, V3};
 use crate::progress::Progress;
 use crate::scene::{Scene, Viewer};
 use crate::shading::{self, Emitter, Light, LightSample, Material, Plan, SurfacePoint, Terms};
 
 mod refine;
-use refine::{F4, HitLanes, SurfaceHit};
+use refine::{F4, HitLanes, Quad, SurfaceHit};
 
 /// The space the reference evaluates in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -146,6 +146,10 @@ struct Prepared {
     lights32: Vec<Light<f32>>,
     /// The lights in each lane of [`F4`] (for shading hits four at a time).
     lights4: Vec<Light<F4>>,
+    /// The same in one AVX register a value, made by the first AVX2 shading (an AVX value
+    /// cannot be made before the CPU is known to have AVX).
+    #[cfg(target_arch = "x86_64")]
+    lights_avx: std::sync::OnceLock<Vec<Light<crate::math::avx::D4>>>,
     accel: Accel,
     /// [`Accel::build`]'s own time.
     bvh_build: std::time::Duration,
@@ -202,6 +206,8 @@ fn prepare(
         materials32: materials.iter().map(|m| m.cast()).collect(),
         lights32: lights.iter().map(|l| l.cast()).collect(),
         lights4: lights.iter().map(Light::splat).collect(),
+        #[cfg(target_arch = "x86_64")]
+        lights_avx: std::sync::OnceLock::new(),
         materials,
         lights,
         accel: g.accel,
@@ -293,7 +299,7 @@ impl Prepared {
 }
 
 /// One ray's result: what it hit and the terms of the equation there, in f64.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Sample {
     /// Scene-global triangle id.
     pub triangle: u32,
@@ -434,11 +440,11 @@ impl Reference {
             hits: &[Option<Hit>; PACKET],
             counts: &mut Counts,
             out: &mut Vec<Option<Sample>>,
-        ) -> () = shade_hits_here, shade_hits_avx2
+        ) -> () = shade_hits_here::<F4, crate::math::avx::D4>, shade_hits_avx2
     }
 
     #[inline(always)]
-    fn shade_hits_here(
+    fn shade_hits_here<L: Quad>(
         &self,
         dirs: &[DVec3],
         hits: &[Option<Hit>; PACKET],
@@ -459,6 +465,7 @@ impl Reference {
             k += hit.is_some() as usize;
         }
         let mut samples = [None; PACKET];
+        let lights = L::lights(&self.prep);
         for group in found[..k].chunks(4) {
             // lanes past the group's end repeat its first hit (computed, then dropped)
             let ray: [usize; 4] =
@@ -467,9 +474,9 @@ impl Reference {
             let h = self
                 .prep
                 .refine_lanes(&ray_dirs, &ray.map(|i| hits[i].unwrap_or_default()));
-            let shaded = self.shade_lanes(&ray_dirs, &h, group.len(), counts);
-            for (&i, s) in group.iter().zip(shaded) {
-                samples[i] = Some(s);
+            let shaded = self.shade_lanes(&ray_dirs, &h, group.len(), &lights, counts);
+            for (j, &i) in group.iter().enumerate() {
+                samples[i] = Some(shaded[j]);
             }
         }
         out.extend_from_slice(&samples[..dirs.len()]);
@@ -479,17 +486,18 @@ impl Reference {
     /// side in f64 lanes: sample `j` has the bits [`Reference::shade`] gives hit `j` alone
     /// (lanes from `live` on are neither traced nor returned).
     #[inline(always)]
-    fn shade_lanes(
+    fn shade_lanes<'a, L: Quad>(
         &self,
         dirs: &[DVec3; 4],
-        h: &HitLanes,
+        h: &'a HitLanes<L>,
         live: usize,
+        lights: &[Light<L>],
         counts: &mut Counts,
-    ) -> impl Iterator<Item = Sample> {
+    ) -> [Sample; 4] {
         let rs = &self.render;
-        let dir = V3::from_lanes(&dirs.map(|d| d.v3()));
+        let dir = refine::gather(dirs, &[0, 1, 2, 3]);
         // -n where the surface is seen from behind and lit on both sides
-        let front = h.ng.dot(-dir).ge(F4::ZERO);
+        let front = h.ng.dot(-dir).ge(L::ZERO);
         let n = if rs.two_sided {
             V3::select(front, h.n, -h.n)
         } else {
@@ -502,45 +510,66 @@ impl Reference {
         let point = SurfacePoint { p: h.p, n, v };
         let materials = &self.prep.materials;
         let mi = h.material;
-        let m = if mi.iter().all(|&x| x == mi[0]) {
-            Material::splat(&materials[mi[0] as usize])
-        } else {
-            Material::from_lanes(&mi.map(|x| &materials[x as usize]))
-        };
+        let m: Material<L> = lane_material(&mi.map(|x| &materials[x as usize]));
         counts.illumination_evaluations += live as u64;
         let mut shadow_rays = 0u64;
-        let mut visible = |s: &LightSample<F4>, lanes: Mask<u64, 4>| {
+        let mut visible = |s: &LightSample<L>, lanes: L::Mask| {
             if !rs.shadows {
                 return lanes;
             }
-            let mut reach = lanes;
-            for j in (0..4).filter(|&j| lanes.get(j)) {
-                if j >= live || {
+            let mut reach = [false; 4];
+            for j in (0..4).filter(|&j| L::mask_get(lanes, j)) {
+                reach[j] = j < live && {
                     shadow_rays += 1;
-                    !self.prep.visible(&h.lane(j), &s.lane(j))
-                } {
-                    reach.0[j] = u64::CLEAR;
-                }
+                    let one = LightSample {
+                        light: s.light,
+                        sample: s.sample,
+                        l: V3::new(
+                            s.l.x.to_array()[j],
+                            s.l.y.to_array()[j],
+                            s.l.z.to_array()[j],
+                        ),
+                        distance: s.distance.map(|d| d.to_array()[j]),
+                    };
+                    self.prep.visible(&h.lane(j), &one)
+                };
             }
-            reach
+            L::mask_from(reach)
         };
         let terms = shading::illuminate_lanes(
             &self.plan,
             &m,
             &point,
-            Rgb::splat_lanes(self.ambient),
-            &self.prep.lights4,
+            Rgb::new(
+                L::splat(self.ambient.r),
+                L::splat(self.ambient.g),
+                L::splat(self.ambient.b),
+            ),
+            lights,
             &mut visible,
         );
         counts.shadow_rays += shadow_rays;
-        (0..live).map(move |j| Sample {
-            triangle: h.triangle[j],
-            object: h.object[j],
-            t: h.t.lane(j),
-            p: h.p.lane(j).to_dvec3(),
-            n: n.lane(j).to_dvec3(),
-            terms: terms.lane(j),
-        })
+        let mut out = [Sample::default(); 4];
+        let (t, p, nn) = (h.t.to_array(), refine::arrays(h.p), refine::arrays(n));
+        // (calls, not `.map`: a closure or `array::map` would compile the stores without AVX)
+        let (e, a) = (rgb_arrays(terms.emissive), rgb_arrays(terms.ambient));
+        let (d, sp) = (rgb_arrays(terms.diffuse), rgb_arrays(terms.specular));
+        for j in 0..live {
+            out[j] = Sample {
+                triangle: h.triangle[j],
+                object: h.object[j],
+                t: t[j],
+                p: DVec3::new(p[0][j], p[1][j], p[2][j]),
+                n: DVec3::new(nn[0][j], nn[1][j], nn[2][j]),
+                terms: Terms {
+                    emissive: Rgb::new(e[0][j], e[1][j], e[2][j]),
+                    ambient: Rgb::new(a[0][j], a[1][j], a[2][j]),
+                    diffuse: Rgb::new(d[0][j], d[1][j], d[2][j]),
+                    specular: Rgb::new(sp[0][j], sp[1][j], sp[2][j]),
+                },
+            };
+        }
+        out
     }
 
     /// Shades the refined hit of the primary ray along `dir`.
@@ -623,6 +652,61 @@ impl Reference {
             n: DVec3::new(n.x, n.y, n.z),
             terms,
         }
+    }
+}
+
+/// The channels of `c` as arrays.
+#[inline(always)]
+fn rgb_arrays<L: Quad>(c: Rgb<L>) -> [[f64; 4]; 3] {
+    [c.r.to_array(), c.g.to_array(), c.b.to_array()]
+}
+
+/// Lane `j` with material `ms[j]` (splatted when all are one).
+#[inline(always)]
+fn lane_material<L: Quad>(ms: &[&Material<f64>; 4]) -> Material<L> {
+    let mut f = [[0.0; 4]; 13];
+    for j in 0..4 {
+        let m = ms[j];
+        let v = [
+            m.ke.r,
+            m.ke.g,
+            m.ke.b,
+            m.ka.r,
+            m.ka.g,
+            m.ka.b,
+            m.kd.r,
+            m.kd.g,
+            m.kd.b,
+            m.ks.r,
+            m.ks.g,
+            m.ks.b,
+            m.shininess,
+        ];
+        for k in 0..13 {
+            f[k][j] = v[k];
+        }
+    }
+    let l = [
+        L::from_array(f[0]),
+        L::from_array(f[1]),
+        L::from_array(f[2]),
+        L::from_array(f[3]),
+        L::from_array(f[4]),
+        L::from_array(f[5]),
+        L::from_array(f[6]),
+        L::from_array(f[7]),
+        L::from_array(f[8]),
+        L::from_array(f[9]),
+        L::from_array(f[10]),
+        L::from_array(f[11]),
+        L::from_array(f[12]),
+    ];
+    Material {
+        ke: Rgb::new(l[0], l[1], l[2]),
+        ka: Rgb::new(l[3], l[4], l[5]),
+        kd: Rgb::new(l[6], l[7], l[8]),
+        ks: Rgb::new(l[9], l[10], l[11]),
+        shininess: l[12],
     }
 }
 

@@ -8,7 +8,9 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::math::{Lane, Lanes, V3};
+#[cfg(test)]
+use crate::math::Lanes;
+use crate::math::{Lane, V3};
 
 /// The dominant axis of a direction (the largest |component|), the paper's `kz`.
 #[inline(always)]
@@ -183,40 +185,41 @@ fn barycentric_along<const KZ: usize>(
     Some(([u * inv, v * inv, w * inv], t))
 }
 
-/// [`barycentric_f64`] for the `N` rays and triangles of the lanes side by side: lane `j`
+/// `(v[kx], v[ky], v[kz])` for each lane's `kz` (0 where `z0`, 1 where `z1`, else 2).
+#[inline(always)]
+fn rotate<L: Lane>(z0: L::Mask, z1: L::Mask, v: V3<L>) -> (L, L, L) {
+    (
+        L::select(z0, v.y, L::select(z1, v.z, v.x)),
+        L::select(z0, v.z, L::select(z1, v.x, v.y)),
+        L::select(z0, v.x, L::select(z1, v.y, v.z)),
+    )
+}
+
+/// [`barycentric_f64`] for the rays and triangles of the lanes of `L` side by side: lane `j`
 /// has the bits of `barycentric_f64(org, dir[j], a[j], b[j], c[j])` (the same operations in
 /// the same order; each lane's dominant axis chosen by selects), and the mask says where
 /// that is `Some` (elsewhere the lane's values are meaningless).
 #[inline(always)]
-pub fn barycentric_f64_lanes<const N: usize>(
-    org: V3<Lanes<f64, N>>,
-    dir: V3<Lanes<f64, N>>,
-    a: V3<Lanes<f64, N>>,
-    b: V3<Lanes<f64, N>>,
-    c: V3<Lanes<f64, N>>,
-) -> (
-    [Lanes<f64, N>; 3],
-    Lanes<f64, N>,
-    <Lanes<f64, N> as Lane>::Mask,
-) {
-    type L<const N: usize> = Lanes<f64, N>;
-    let abs = |x: L<N>| Lanes(x.0.map(f64::abs));
-    let (dx, dy, dz) = (abs(dir.x), abs(dir.y), abs(dir.z));
+pub fn barycentric_f64_lanes<L: Lane<Scalar = f64>>(
+    org: V3<L>,
+    dir: V3<L>,
+    a: V3<L>,
+    b: V3<L>,
+    c: V3<L>,
+) -> ([L; 3], L, L::Mask) {
+    let (dx, dy, dz) = (dir.x.abs_lanes(), dir.y.abs_lanes(), dir.z.abs_lanes());
     // the scalar's branches: kz = 0 (x dominant), 1, else 2; the axes then (kx, ky, kz)
     let z0 = dx.ge(dy) & dx.ge(dz);
     let z1 = !z0 & dy.ge(dz);
-    let pick = |m0: L<N>, m1: L<N>, m2: L<N>| L::select(z0, m0, L::select(z1, m1, m2));
-    let rot = |v: V3<L<N>>| {
-        (
-            pick(v.y, v.z, v.x), // kx
-            pick(v.z, v.x, v.y), // ky
-            pick(v.x, v.y, v.z), // kz
-        )
-    };
-    let (dkx, dky, dkz) = rot(dir);
+
+    let (dkx, dky, dkz) = rotate(z0, z1, dir);
     let sz = L::ONE / dkz;
     let (sx, sy) = (dkx * sz, dky * sz);
-    let ((ax, ay, az), (bx, by, bz), (cx, cy, cz)) = (rot(a - org), rot(b - org), rot(c - org));
+    let ((ax, ay, az), (bx, by, bz), (cx, cy, cz)) = (
+        rotate(z0, z1, a - org),
+        rotate(z0, z1, b - org),
+        rotate(z0, z1, c - org),
+    );
     let (ax, ay) = (ax - sx * az, ay - sy * az);
     let (bx, by) = (bx - sx * bz, by - sy * bz);
     let (cx, cy) = (cx - sx * cz, cy - sy * cz);

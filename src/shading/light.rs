@@ -179,6 +179,14 @@ impl<T: Real> Light<T> {
     }
 }
 
+impl Light<f64> {
+    /// The same light in every lane of `L`.
+    pub fn splat_lane<L: Lane<Scalar = f64>>(&self) -> Light<L> {
+        let v = |x: V3<f64>| V3::new(L::splat(x.x), L::splat(x.y), L::splat(x.z));
+        self.map(v, v, L::splat)
+    }
+}
+
 impl<T> Light<T> {
     /// Number of point-like samples (1 except for area lights).
     pub fn sample_count(&self) -> usize {

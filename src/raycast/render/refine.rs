@@ -8,9 +8,85 @@ use super::Prepared;
 use crate::math::{Lane, Lanes, V3};
 use crate::raycast::accel::Hit;
 use crate::raycast::triangle::{barycentric_f64, barycentric_f64_lanes};
+use crate::shading::Light;
 
 /// Four f64 lanes: the reference refines and shades a packet's hits four at a time.
 pub(super) type F4 = Lanes<f64, 4>;
+
+/// Four f64 lanes: [`F4`] (arrays, the baseline build) or, in the AVX2 copy of the
+/// reference's shading, [`crate::math::avx::D4`] (one AVX register), with the same bits.
+pub(super) trait Quad: Lane<Scalar = f64> {
+    /// Lane `j` from `a[j]`.
+    fn from_array(a: [f64; 4]) -> Self;
+    /// The lanes.
+    fn to_array(self) -> [f64; 4];
+    /// Whether lane `j` of `m` is set.
+    fn mask_get(m: Self::Mask, j: usize) -> bool;
+    /// The mask with lane `j` set where `b[j]`.
+    fn mask_from(b: [bool; 4]) -> Self::Mask;
+    /// `f64::max(x, 0)` lane by lane, as the scalar refinement clamps barycentrics.
+    fn max0(self) -> Self;
+    /// The scene's lights in this lane type.
+    fn lights(prep: &Prepared) -> &[Light<Self>];
+}
+
+impl Quad for F4 {
+    #[inline(always)]
+    fn from_array(a: [f64; 4]) -> Self {
+        Lanes(a)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        self.0
+    }
+    #[inline(always)]
+    fn mask_get(m: Self::Mask, j: usize) -> bool {
+        m.get(j)
+    }
+    #[inline(always)]
+    fn mask_from(b: [bool; 4]) -> Self::Mask {
+        crate::math::Mask(b.map(|x| if x { !0 } else { 0 }))
+    }
+    #[inline(always)]
+    fn max0(self) -> Self {
+        Lanes(self.0.map(|v| v.max(0.0)))
+    }
+    #[inline(always)]
+    fn lights(prep: &Prepared) -> &[Light<Self>] {
+        &prep.lights4
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Quad for crate::math::avx::D4 {
+    #[inline(always)]
+    fn from_array(a: [f64; 4]) -> Self {
+        Self::from_array(a)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        Self::to_array(self)
+    }
+    #[inline(always)]
+    fn mask_get(m: Self::Mask, j: usize) -> bool {
+        m.bits() >> j & 1 != 0
+    }
+    #[inline(always)]
+    fn mask_from(b: [bool; 4]) -> Self::Mask {
+        crate::math::avx::D4Mask::from_bools(b)
+    }
+    #[inline(always)]
+    fn max0(self) -> Self {
+        // f64::max(x, 0) as x86-64 computes it (LLVM's maxnum there: `x ≥ 0 ? x : 0`, so
+        // −0 stays −0 and NaN gives 0): `Lane::max`, the same selection
+        self.max(Self::ZERO)
+    }
+    #[inline(always)]
+    fn lights(prep: &Prepared) -> &[Light<Self>] {
+        prep.lights_avx
+            .get_or_init(|| prep.lights.iter().map(Light::splat_lane).collect())
+    }
+}
 
 /// Geometry at a refined hit.
 #[derive(Clone, Copy, Debug, Default)]
@@ -30,31 +106,42 @@ pub(super) struct SurfaceHit {
 }
 
 /// Four [`SurfaceHit`]s side by side, their vectors in lanes.
-pub(super) struct HitLanes {
+pub(super) struct HitLanes<L> {
     pub(super) triangle: [u32; 4],
     pub(super) object: [u32; 4],
     pub(super) material: [u32; 4],
-    pub(super) t: F4,
-    pub(super) p: V3<F4>,
-    pub(super) ng: V3<F4>,
-    pub(super) n: V3<F4>,
-    pub(super) p_err: V3<F4>,
+    pub(super) t: L,
+    pub(super) p: V3<L>,
+    pub(super) ng: V3<L>,
+    pub(super) n: V3<L>,
+    pub(super) p_err: V3<L>,
 }
 
-impl HitLanes {
+/// Lane `j` of `v`.
+#[inline(always)]
+pub(super) fn lane3<L: Quad>(v: V3<L>, j: usize) -> DVec3 {
+    DVec3::new(v.x.to_array()[j], v.y.to_array()[j], v.z.to_array()[j])
+}
+
+impl<L: Quad> HitLanes<L> {
+    /// The four hits.
+    #[cfg(test)]
+    fn to_hits(&self) -> [SurfaceHit; 4] {
+        std::array::from_fn(|j| self.lane(j))
+    }
+
     /// Lane `j`'s hit.
     #[inline(always)]
     pub(super) fn lane(&self, j: usize) -> SurfaceHit {
-        let d = |v: V3<F4>| v.lane(j).to_dvec3();
         SurfaceHit {
             triangle: self.triangle[j],
             object: self.object[j],
             material: self.material[j],
-            t: self.t.lane(j),
-            p: d(self.p),
-            ng: d(self.ng),
-            n: d(self.n),
-            p_err: d(self.p_err),
+            t: self.t.to_array()[j],
+            p: lane3(self.p, j),
+            ng: lane3(self.ng, j),
+            n: lane3(self.n, j),
+            p_err: lane3(self.p_err, j),
         }
     }
 }
@@ -128,7 +215,7 @@ impl Prepared {
     /// square roots of four hits then go through the vector units together instead of one
     /// dependent chain after another.
     #[inline(always)]
-    pub(super) fn refine_lanes(&self, dirs: &[DVec3; 4], hits: &[Hit; 4]) -> HitLanes {
+    pub(super) fn refine_lanes<L: Quad>(&self, dirs: &[DVec3; 4], hits: &[Hit; 4]) -> HitLanes<L> {
         // (component by component from scalar loads: assembling whole structs on the stack
         // and reading them back as vectors stalls on store forwarding)
         let slot: [usize; 4] = std::array::from_fn(|j| hits[j].slot as usize);
@@ -136,46 +223,34 @@ impl Prepared {
             std::array::from_fn(|j| self.triangles[slot[j]][k] as usize)
         };
         let corners = [corner(0), corner(1), corner(2)];
-        let gather = |of: &[DVec3], k: usize| {
-            let c = &corners[k];
-            V3::new(
-                Lanes(std::array::from_fn(|j| of[c[j]].x)),
-                Lanes(std::array::from_fn(|j| of[c[j]].y)),
-                Lanes(std::array::from_fn(|j| of[c[j]].z)),
-            )
-        };
         let (a, b, c) = (
-            gather(&self.positions, 0),
-            gather(&self.positions, 1),
-            gather(&self.positions, 2),
+            gather::<L>(&self.positions, &corners[0]),
+            gather(&self.positions, &corners[1]),
+            gather(&self.positions, &corners[2]),
         );
-        let dir = V3::new(
-            Lanes(dirs.map(|d| d.x)),
-            Lanes(dirs.map(|d| d.y)),
-            Lanes(dirs.map(|d| d.z)),
-        );
+        let dir = gather(dirs, &[0, 1, 2, 3]);
         let (w, t, hit) = barycentric_f64_lanes(splat(self.eye), dir, a, b, c);
-        let w = w.map(|x| Lanes(x.0.map(|v| v.max(0.0))));
+        let w = [w[0].max0(), w[1].max0(), w[2].max0()];
         let s = w[0] + w[1] + w[2];
-        let kept = hit & s.gt(F4::ZERO);
-        let inv = F4::ONE / s;
-        let third = F4::splat(1.0 / 3.0);
-        let bary = w.map(|x| F4::select(kept, x * inv, third));
-        let t = F4::select(hit, t, Lanes(hits.map(|h| h.t as f64)));
+        let kept = hit & s.gt(L::ZERO);
+        let inv = L::ONE / s;
+        let third = L::splat(1.0 / 3.0);
+        let bary = [
+            L::select(kept, w[0] * inv, third),
+            L::select(kept, w[1] * inv, third),
+            L::select(kept, w[2] * inv, third),
+        ];
+        let t = L::select(hit, t, L::from_array(hits.map(|h| h.t as f64)));
         let p = a * bary[0] + b * bary[1] + c * bary[2];
         let ng = unit_or((b - a).cross(c - a), V3::zero());
         let (n0, n1, n2) = (
-            gather(&self.normals, 0),
-            gather(&self.normals, 1),
-            gather(&self.normals, 2),
+            gather(&self.normals, &corners[0]),
+            gather(&self.normals, &corners[1]),
+            gather(&self.normals, &corners[2]),
         );
-        let flat = equal(n0, n1) & equal(n1, n2) & !equal(n0, V3::zero());
+        let flat = equal(n0, n1) & equal(n1, n2) & !equal(n0, V3::<L>::zero());
         let smooth = unit_or(n0 * bary[0] + n1 * bary[1] + n2 * bary[2], ng);
-        let abs = |v: V3<F4>| {
-            let a = |x: F4| Lanes(x.0.map(f64::abs));
-            V3::new(a(v.x), a(v.y), a(v.z))
-        };
-        let p_err = max(max(abs(a), abs(b)), abs(c)) * F4::splat(P_ERR);
+        let p_err = max(max(abs(a), abs(b)), abs(c)) * L::splat(P_ERR);
         HitLanes {
             triangle: hits.map(|h| h.triangle),
             object: hits.map(|h| self.object_of(h.triangle)),
@@ -189,32 +264,58 @@ impl Prepared {
     }
 }
 
+/// `of[c[j]]` in lane `j`.
+#[inline(always)]
+pub(super) fn gather<L: Quad>(of: &[DVec3], c: &[usize; 4]) -> V3<L> {
+    let (mut x, mut y, mut z) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+    for j in 0..4 {
+        let v = of[c[j]];
+        (x[j], y[j], z[j]) = (v.x, v.y, v.z);
+    }
+    V3::new(L::from_array(x), L::from_array(y), L::from_array(z))
+}
+
+/// The components of `v` as arrays.
+#[inline(always)]
+pub(super) fn arrays<L: Quad>(v: V3<L>) -> [[f64; 4]; 3] {
+    [v.x.to_array(), v.y.to_array(), v.z.to_array()]
+}
+
+/// |v| component by component.
+#[inline(always)]
+fn abs<L: Lane>(v: V3<L>) -> V3<L> {
+    V3::new(v.x.abs_lanes(), v.y.abs_lanes(), v.z.abs_lanes())
+}
+
 /// `v` in every lane.
 #[inline(always)]
-pub(super) fn splat(v: DVec3) -> V3<F4> {
-    V3::new(F4::splat(v.x), F4::splat(v.y), F4::splat(v.z))
+pub(super) fn splat<L: Lane<Scalar = f64>>(v: DVec3) -> V3<L> {
+    V3::new(L::splat(v.x), L::splat(v.y), L::splat(v.z))
 }
 
 /// Lane by lane, `v·(1/|v|)`, or `fallback` where `1/|v|` is not finite and positive: glam's
 /// `DVec3::try_normalize` (which [`Prepared::refine`] calls), operation for operation.
 #[inline(always)]
-fn unit_or(v: V3<F4>, fallback: V3<F4>) -> V3<F4> {
-    let rcp = F4::ONE / v.length();
-    let ok = rcp.is_finite() & rcp.gt(F4::ZERO);
+fn unit_or<L: Lane>(v: V3<L>, fallback: V3<L>) -> V3<L> {
+    let rcp = L::ONE / v.length();
+    let ok = rcp.is_finite() & rcp.gt(L::ZERO);
     V3::select(ok, v * rcp, fallback)
 }
 
 /// Lanes where `a == b` component by component (glam's `DVec3 ==`).
 #[inline(always)]
-fn equal(a: V3<F4>, b: V3<F4>) -> <F4 as Lane>::Mask {
+fn equal<L: Lane>(a: V3<L>, b: V3<L>) -> L::Mask {
     a.x.equals(b.x) & a.y.equals(b.y) & a.z.equals(b.z)
 }
 
 /// Component by component `a` where `a > b`, else `b` (glam's `DVec3::max`).
 #[inline(always)]
-fn max(a: V3<F4>, b: V3<F4>) -> V3<F4> {
-    let m = |a: F4, b: F4| F4::select(a.gt(b), a, b);
-    V3::new(m(a.x, b.x), m(a.y, b.y), m(a.z, b.z))
+fn max<L: Lane>(a: V3<L>, b: V3<L>) -> V3<L> {
+    V3::new(
+        L::select(a.x.gt(b.x), a.x, b.x),
+        L::select(a.y.gt(b.y), a.y, b.y),
+        L::select(a.z.gt(b.z), a.z, b.z),
+    )
 }
 
 #[cfg(test)]
@@ -291,13 +392,25 @@ transform = { translate = [0.0, -1.0, -3.0e4], scale = [2.0, 2.0, 2.0] }
             rays.push((dir, hit));
         }
         let bits = |v: DVec3| v.to_array().map(f64::to_bits);
+        // the arrays (the baseline path) and, where the CPU has AVX, one register a vector
+        #[cfg(target_arch = "x86_64")]
+        let avx = std::arch::is_x86_feature_detected!("avx");
         for four in rays.chunks_exact(4) {
-            let lanes = prep.refine_lanes(
-                &std::array::from_fn(|j| four[j].0),
-                &std::array::from_fn(|j| four[j].1),
-            );
-            for (j, &(dir, hit)) in four.iter().enumerate() {
-                let (one, lane) = (prep.refine(dir, hit), lanes.lane(j));
+            let dirs = std::array::from_fn(|j| four[j].0);
+            let hits = std::array::from_fn(|j| four[j].1);
+            let mut refined = vec![prep.refine_lanes::<F4>(&dirs, &hits).to_hits()];
+            #[cfg(target_arch = "x86_64")]
+            if avx {
+                refined.push(
+                    prep.refine_lanes::<crate::math::avx::D4>(&dirs, &hits)
+                        .to_hits(),
+                );
+            }
+            for (r, (j, &(dir, hit))) in refined
+                .iter()
+                .flat_map(|r| four.iter().enumerate().map(move |x| (r, x)))
+            {
+                let (one, lane) = (prep.refine(dir, hit), r[j]);
                 let what = format!("{dir} {hit:?}");
                 assert_eq!(
                     (one.triangle, one.object, one.material),
