@@ -174,15 +174,11 @@ impl<T: Copy> Light<T> {
 impl<T: Real> Light<T> {
     /// The same light in every lane of `N` (for [`super::illuminate_lanes`]).
     pub fn splat<const N: usize>(&self) -> Light<Lanes<T, N>> {
-        let v = |x: V3<T>| V3::new(Lanes::splat(x.x), Lanes::splat(x.y), Lanes::splat(x.z));
-        self.map(v, v, Lanes::splat)
+        self.splat_lane()
     }
-}
-
-impl Light<f64> {
-    /// The same light in every lane of `L`.
-    pub fn splat_lane<L: Lane<Scalar = f64>>(&self) -> Light<L> {
-        let v = |x: V3<f64>| V3::new(L::splat(x.x), L::splat(x.y), L::splat(x.z));
+    /// The same light in every lane of `L` (any lane type of `T`).
+    pub fn splat_lane<L: Lane<Scalar = T>>(&self) -> Light<L> {
+        let v = |x: V3<T>| V3::new(L::splat(x.x), L::splat(x.y), L::splat(x.z));
         self.map(v, v, L::splat)
     }
 }
