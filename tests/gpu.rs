@@ -1325,6 +1325,62 @@ fn no_matching_adapter_is_an_error_that_writes_nothing() {
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
 }
 
+/// A run that loaded the GL driver ends with its own exit code, every time: Mesa's EGL
+/// (22.3, behind libglvnd) corrupted the C heap in its exit handlers in about one exit in
+/// sixty with four such processes at once (10 aborts in 600 on the 2-core CI machine, 0 in
+/// 400 on Vulkan alone), so a finished run could report 134 for 2. 160 processes four at a
+/// time: at that rate all 160 would pass with probability (1 − 1/60)¹⁶⁰ ≈ 7%. The listing, on stdout
+/// of a process that leaves the same way, is whole.
+#[test]
+fn a_run_that_loaded_the_gl_driver_exits_with_its_own_code() {
+    use refshade::gpu::BackendChoice;
+    if gpu::device::list_adapters(Some(BackendChoice::Gl)).is_empty() {
+        eprintln!("no GL adapter here: nothing to check");
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let codes: Vec<Option<i32>> = std::thread::scope(|s| {
+        let workers: Vec<_> = (0..4)
+            .map(|_| {
+                s.spawn(|| {
+                    (0..40)
+                        .map(|_| {
+                            // no Vulkan adapter has this name: the GL tier is probed too
+                            let o = refshade(
+                                d.path(),
+                                &["gpu", "--adapter", "no-such-gpu-xyz", "-o", "x.png"],
+                            );
+                            o.status.code()
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().unwrap())
+            .collect()
+    });
+    let wrong: Vec<_> = codes.iter().filter(|c| **c != Some(2)).collect();
+    assert!(
+        wrong.is_empty(),
+        "{} of {} runs: {wrong:?}",
+        wrong.len(),
+        codes.len()
+    );
+    let o = refshade(d.path(), &["gpu", "--list-adapters"]);
+    assert_eq!(o.status.code(), Some(0));
+    let listed = String::from_utf8_lossy(&o.stdout);
+    for a in gpu::device::list_adapters(None) {
+        assert!(
+            listed.contains(&a.line()),
+            "{} missing from:\n{listed}",
+            a.line()
+        );
+    }
+    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+}
+
 /// A frame larger than the adapter allows is refused naming the limit, not drawn wrong.
 #[test]
 fn an_image_beyond_the_adapters_limit_is_refused_naming_it() {

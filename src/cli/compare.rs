@@ -2,7 +2,6 @@
 //! AOVs allow, thresholds, and the JSON and heatmap outputs. `verify` reuses the pieces.
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
@@ -65,7 +64,7 @@ pub(super) struct CompareArgs {
     fail_above: Vec<String>,
 }
 
-pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
+pub(super) fn compare(a: &CompareArgs) -> Result<u8> {
     // thresholds first: a typo is an error before any work
     let have = have(a.test_aov.is_some(), a.ref_aov.is_some());
     let limits = a
@@ -179,11 +178,7 @@ pub(super) fn compare(a: &CompareArgs) -> Result<ExitCode> {
     for f in &failed {
         eprintln!("fail: {f}");
     }
-    Ok(if failed.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    Ok(if failed.is_empty() { 0 } else { 1 })
 }
 
 /// The viewer's case of a comparison: every named figure (the --fail-above limits beside

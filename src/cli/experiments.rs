@@ -1,7 +1,6 @@
 //! `refshade experiments`: runs the claims, prints each verdict, writes the page and JSON.
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -26,7 +25,7 @@ pub(super) struct ExperimentsArgs {
     threads: Option<usize>,
 }
 
-pub(super) fn experiments(a: &ExperimentsArgs) -> Result<ExitCode> {
+pub(super) fn experiments(a: &ExperimentsArgs) -> Result<u8> {
     let all = experiments::all();
     let mut ctx = Ctx::full();
     if let Some(w) = a.width {
@@ -83,5 +82,5 @@ pub(super) fn experiments(a: &ExperimentsArgs) -> Result<ExitCode> {
         println!("{:<24} {}", o.name, o.verdict.as_str());
     }
     eprintln!("wrote {}", dir.join("index.html").display());
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

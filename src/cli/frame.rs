@@ -2,7 +2,6 @@
 //! one computed frame, its image, EXR, AOV and JSON files written together.
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -184,7 +183,7 @@ fn raycast_frame_of(out: raycast::RenderOutput, opt: &RayCastOptions) -> Frame {
     }
 }
 
-pub(super) fn render(a: RenderArgs) -> Result<ExitCode> {
+pub(super) fn render(a: RenderArgs) -> Result<u8> {
     let spp = a.spp;
     let precision = a.precision;
     let truth = a.truth;
@@ -251,7 +250,7 @@ pub(super) fn interpolated_overrides(
     }
 }
 
-pub(super) fn raster(a: RasterArgs) -> Result<ExitCode> {
+pub(super) fn raster(a: RasterArgs) -> Result<u8> {
     let (shading, interpolation) = (a.shading, a.interpolation);
     run_frame(
         &a.frame,
@@ -293,7 +292,7 @@ pub(super) fn run_frame(
     adjust: impl FnOnce(&mut Scene) -> Result<()>,
     compute: impl FnOnce(&mut Scene, bool) -> Result<Frame> + Send,
     path: impl FnOnce(&Scene) -> summary::Path,
-) -> Result<ExitCode> {
+) -> Result<u8> {
     let t_load = Instant::now();
     let mut scene = load(a.scene.as_deref(), a.camera.as_deref(), &a.set)?;
     let load_s = t_load.elapsed().as_secs_f64();
@@ -396,5 +395,5 @@ pub(super) fn run_frame(
     if let Some(p) = &a.json {
         eprintln!("wrote {}", p.display());
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

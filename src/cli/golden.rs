@@ -2,7 +2,6 @@
 //! [`crate::golden`]) as commands, with their files, progress, interruption and exit codes.
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use anyhow::{Result, bail};
 use clap::Args;
@@ -44,7 +43,7 @@ pub(super) struct ReferencesArgs {
     threads: Option<usize>,
 }
 
-fn merge(dir: &Path) -> Result<ExitCode> {
+fn merge(dir: &Path) -> Result<u8> {
     let (m, parts) = golden::references::merge(dir)?;
     eprintln!(
         "wrote {} ({} scenes from {} shards)",
@@ -52,10 +51,10 @@ fn merge(dir: &Path) -> Result<ExitCode> {
         m.scenes.len(),
         parts
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
 
-pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
+pub(super) fn references(a: &ReferencesArgs) -> Result<u8> {
     let dir = &a.output;
     if a.merge {
         if !a.scenes.is_empty() {
@@ -141,9 +140,9 @@ pub(super) fn references(a: &ReferencesArgs) -> Result<ExitCode> {
             up.asked,
             m.rerun_command(dir)
         );
-        return Ok(ExitCode::from(stop.exit_code()));
+        return Ok(stop.exit_code());
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
 
 #[derive(Args, Debug)]
@@ -206,7 +205,7 @@ pub(super) struct VerifyArgs {
     threads: Option<usize>,
 }
 
-pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
+pub(super) fn verify(a: &VerifyArgs) -> Result<u8> {
     if !(a.margin >= 0.0 && a.margin.is_finite()) {
         bail!(
             "--margin {}: a share >= 0 (0.1: limits 10% above the figures)",
@@ -306,11 +305,7 @@ pub(super) fn verify(a: &VerifyArgs) -> Result<ExitCode> {
         );
     }
     let bad = verdicts.iter().filter(|v| !v.status.passed()).count();
-    Ok(if bad == 0 {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    Ok(if bad == 0 { 0 } else { 1 })
 }
 
 /// Writes the tolerance file `t` with every scene of `names` accepted as `results` measured

@@ -1,6 +1,5 @@
 //! `refshade gpu`: the scene through the GPU's pipeline, with `raster`'s outputs.
 
-use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Result;
@@ -68,7 +67,7 @@ pub(super) struct GpuArgs {
     list_adapters: bool,
 }
 
-pub(super) fn gpu(a: GpuArgs) -> Result<ExitCode> {
+pub(super) fn gpu(a: GpuArgs) -> Result<u8> {
     if a.list_adapters {
         let found = gpu::device::list_adapters(a.backend);
         if found.is_empty() {
@@ -84,7 +83,7 @@ pub(super) fn gpu(a: GpuArgs) -> Result<ExitCode> {
         for s in found {
             println!("{}\n    {}", s.line(), s.details());
         }
-        return Ok(ExitCode::SUCCESS);
+        return Ok(0);
     }
     const MAX_FRAMES: u32 = 100_000;
     if a.frames > MAX_FRAMES {

@@ -1,7 +1,6 @@
 //! `refshade check` and `refshade mesh`: a scene looked at without rendering it.
 
 use std::path::Path;
-use std::process::ExitCode;
 
 use anyhow::{Result, anyhow};
 
@@ -42,7 +41,7 @@ pub(super) fn check(
     path: &Path,
     camera: Option<&str>,
     set: &[crate::scene::overrides::Override],
-) -> Result<ExitCode> {
+) -> Result<u8> {
     let scene = load(Some(path), camera, set)?;
     let r = &scene.render;
     println!(
@@ -122,10 +121,10 @@ pub(super) fn check(
     for reason in &scene.plan().reasons {
         println!("  {reason}");
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
 
-pub(super) fn mesh(path: &Path, index: usize, output: &Path) -> Result<ExitCode> {
+pub(super) fn mesh(path: &Path, index: usize, output: &Path) -> Result<u8> {
     let scene = load(Some(path), None, &[])?;
     let o = scene.objects.get(index).ok_or_else(|| {
         anyhow!(
@@ -154,12 +153,12 @@ pub(super) fn mesh(path: &Path, index: usize, output: &Path) -> Result<ExitCode>
         output.display(),
         world.triangle_count()
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
 
 /// `refshade convert`: a glTF scene as the scene format's TOML plus its meshes as OBJ, all
 /// written together (nothing is written if any part fails).
-pub(super) fn convert(path: &Path, output: &Path, camera: Option<&str>) -> Result<ExitCode> {
+pub(super) fn convert(path: &Path, output: &Path, camera: Option<&str>) -> Result<u8> {
     use crate::scene::gltf::{self, CameraChoice};
     if !gltf::is_gltf(path) {
         anyhow::bail!(
@@ -221,5 +220,5 @@ pub(super) fn convert(path: &Path, output: &Path, camera: Option<&str>) -> Resul
         keys.len(),
         dir.join(&prefix).display()
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

@@ -166,24 +166,41 @@ impl Command {
 /// Runs the binary: exit code 0 on success, 2 on any error (printed with its causes).
 pub fn main() -> ExitCode {
     signals::install();
-    let cli = match Cli::try_parse() {
-        Ok(c) => c,
+    let code = match Cli::try_parse() {
+        Ok(cli) => match run(cli) {
+            Ok(code) => code,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                2
+            }
+        },
         Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
             let _ = e.print();
-            return ExitCode::from(code);
+            if e.use_stderr() { 2 } else { 0 }
         }
     };
-    match run(cli) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    exit(code)
 }
 
-fn run(cli: Cli) -> Result<ExitCode> {
+/// The process's exit with `code`. Once the GL driver has been loaded (a `gpu` run that
+/// probed or used wgpu's GL backend), the C library's exit handlers are skipped: Mesa's EGL
+/// behind libglvnd (Mesa 22.3, Debian 12) corrupts the C heap in its library destructors in
+/// about one exit in sixty on a loaded machine, turning a finished run's 0 or 2 into an
+/// abort (134). Every file is complete by now (written whole and renamed into place), so
+/// only the standard streams need flushing.
+fn exit(code: u8) -> ExitCode {
+    #[cfg(unix)]
+    if crate::gpu::device::gl_loaded() {
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+        let _ = std::io::stderr().flush();
+        // SAFETY: `_exit` ends the process; nothing runs after it
+        unsafe { libc::_exit(i32::from(code)) }
+    }
+    ExitCode::from(code)
+}
+
+fn run(cli: Cli) -> Result<u8> {
     crate::cache::configure(if cli.command.cache().no_cache {
         None
     } else {

@@ -1,7 +1,6 @@
 //! `refshade report`: every shading model of one scene against its reference, as a page.
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -42,7 +41,7 @@ pub(super) struct ReportArgs {
     pub(super) gpu: super::gpu::GpuSelect,
 }
 
-pub(super) fn report(a: &ReportArgs) -> Result<ExitCode> {
+pub(super) fn report(a: &ReportArgs) -> Result<u8> {
     positive("--ppd", a.ppd)?;
     let mut scene = load(a.scene.as_deref(), a.camera.as_deref(), &a.set)?;
     override_size(&mut scene, a.width, a.height)?;
@@ -89,5 +88,5 @@ pub(super) fn report(a: &ReportArgs) -> Result<ExitCode> {
     }
     println!("{}", crate::report::markdown(&report));
     eprintln!("wrote {}", dir.join("index.html").display());
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

@@ -2,7 +2,6 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
@@ -158,7 +157,7 @@ fn analytic_possible(scene: &Scene) -> Result<(), crate::raycast::analytic::NoAn
     .map(|_| ())
 }
 
-pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
+pub(super) fn sweep(a: &SweepArgs) -> Result<u8> {
     super::positive("--ppd", a.ppd)?;
     if a.repeat == 0 {
         bail!("--repeat 0: need at least one timed run");
@@ -259,9 +258,9 @@ pub(super) fn sweep(a: &SweepArgs) -> Result<ExitCode> {
     );
     Ok(if sweep.interrupted {
         eprintln!("interrupted: {} of {configs} rows", sweep.rows.len());
-        ExitCode::from(stop.exit_code())
+        stop.exit_code()
     } else {
-        ExitCode::SUCCESS
+        0
     })
 }
 

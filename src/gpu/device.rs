@@ -243,7 +243,18 @@ fn instance(backends: wgpu::Backends) -> wgpu::Instance {
     desc.backends = backends;
     // validation layers are for development; they need the Vulkan SDK and slow every call
     desc.flags = wgpu::InstanceFlags::empty();
+    if backends.contains(wgpu::Backends::GL) {
+        GL_LOADED.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
     wgpu::Instance::new(desc)
+}
+
+static GL_LOADED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether this process has made a wgpu instance with the GL backend (which loads the GL
+/// driver, whose library destructors the `refshade` binary then skips at exit).
+pub fn gl_loaded() -> bool {
+    GL_LOADED.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 /// Every adapter wgpu finds, on every API compiled in (or the one named).
