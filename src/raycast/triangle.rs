@@ -8,8 +8,6 @@
 
 use glam::{DVec3, Vec3};
 
-#[cfg(test)]
-use crate::math::Lanes;
 use crate::math::{Lane, V3};
 
 /// The dominant axis of a direction (the largest |component|), the paper's `kz`.
