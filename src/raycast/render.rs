@@ -433,6 +433,108 @@ impl Reference {
     }
 
     crate::simd::fast_path! {
+        /// Traces the pixels `xs × ys` of the band `out` (`ys` from the band's first row)
+        /// and writes each one as `pixels` says.
+        fn tile(
+            &self,
+            xs: std::ops::Range<u32>,
+            ys: std::ops::Range<u32>,
+            pixels: &PixelRule,
+            buf: &mut TileBuffers,
+            out: &mut FrameSlices<'_>,
+            counts: &mut Counts,
+        ) -> () = tile_here, tile_avx2
+    }
+
+    /// [`Self::tile`], inlined into its two copies: the per-pixel loop runs in the AVX2
+    /// copy too (no closures in it: a closure is compiled without the copy's features).
+    #[inline(always)]
+    fn tile_here(
+        &self,
+        xs: std::ops::Range<u32>,
+        ys: std::ops::Range<u32>,
+        pixels: &PixelRule,
+        buf: &mut TileBuffers,
+        out: &mut FrameSlices<'_>,
+        counts: &mut Counts,
+    ) {
+        let n = pixels.spp;
+        let (w, y0) = (self.render.width as usize, ys.start);
+        tile_points(&mut buf.points, xs.clone(), ys.clone(), n);
+        self.sample_many(&buf.points, counts, &mut buf.samples);
+        let mut next = 0;
+        for y in ys {
+            for x in xs.clone() {
+                let xi = (y - y0) as usize * w + x as usize;
+                let cell = &buf.samples[next..next + (n * n) as usize];
+                next += cell.len();
+                self.resolve_pixel(x, y, cell, pixels, out, xi, counts);
+            }
+        }
+    }
+
+    /// Pixel `xi` of `out` (image pixel `(x, y)`) from its `spp × spp` samples `cell`, row by
+    /// row: the terms' mean, misses counting as background; with AOVs, the centre sample's
+    /// ids, depth and normal (an extra centre ray for an even `spp`).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn resolve_pixel(
+        &self,
+        x: u32,
+        y: u32,
+        cell: &[Option<Sample>],
+        pixels: &PixelRule,
+        out: &mut FrameSlices<'_>,
+        xi: usize,
+        counts: &mut Counts,
+    ) {
+        let n = pixels.spp;
+        let mut terms = Terms::zero();
+        let mut bg = Rgb::zero();
+        let mut any_hit = false;
+        for s in cell {
+            match s {
+                Some(s) => {
+                    any_hit = true;
+                    terms.add_scaled(&s.terms, pixels.weight);
+                }
+                None => bg += pixels.background * pixels.weight,
+            }
+        }
+        if any_hit {
+            counts.hit_pixels += 1;
+        }
+        out.beauty[xi] = to_f32(terms.total() + bg);
+        if !pixels.aovs {
+            return;
+        }
+        let centre = match pixels.centre_sample {
+            Some((i, j)) => cell[(j * n + i) as usize],
+            None => {
+                // even spp: the ids, depth and normal come from one extra pixel-centre ray
+                counts.primary_rays += 1;
+                self.sample(x as f64 + 0.5, y as f64 + 0.5, &mut Counts::default())
+            }
+        };
+        let parts = [
+            terms.emissive,
+            terms.ambient,
+            terms.diffuse,
+            terms.specular,
+            bg,
+        ];
+        for (k, t) in parts.into_iter().enumerate() {
+            out.terms[k][xi] = to_f32(t);
+        }
+        if let Some(s) = centre {
+            out.id[xi] = s.triangle;
+            out.obj[xi] = s.object;
+            out.depth[xi] = s.t as f32;
+            out.normal[xi] = [s.n.x as f32, s.n.y as f32, s.n.z as f32];
+        }
+    }
+
+    crate::simd::fast_path! {
         /// Refines and shades each primary ray's hit of one packet, in order, into `out`.
         fn shade_hits(
             &self,
@@ -464,7 +566,10 @@ impl Reference {
             found[k] = i;
             k += hit.is_some() as usize;
         }
-        let mut samples = [None; PACKET];
+        // written in place: a packet's samples (16 × 184 bytes) are not copied again
+        let base = out.len();
+        out.resize(base + dirs.len(), None);
+        let samples = &mut out[base..];
         let lights = L::lights(&self.prep);
         for group in found[..k].chunks(4) {
             // lanes past the group's end repeat its first hit (computed, then dropped)
@@ -479,7 +584,6 @@ impl Reference {
                 samples[i] = Some(shaded[j]);
             }
         }
-        out.extend_from_slice(&samples[..dirs.len()]);
     }
 
     /// Shades the first `live` of four refined hits `h` of the primary rays `dirs` side by
@@ -710,6 +814,33 @@ fn lane_material<L: Quad>(ms: &[&Material<f64>; 4]) -> Material<L> {
     }
 }
 
+/// How [`Reference::tile`] makes a pixel of its samples.
+struct PixelRule {
+    /// Samples per pixel side.
+    spp: u32,
+    /// Each sample's weight, `1/spp²`.
+    weight: f64,
+    /// What a miss contributes (times `weight`).
+    background: Rgb<f64>,
+    /// The sample at the pixel's centre `(i, j)`, for an odd `spp`.
+    centre_sample: Option<(u32, u32)>,
+    /// The terms, ids, depth and normal are written too.
+    aovs: bool,
+}
+
+/// A band's scratch space for [`Reference::tile`], reused from tile to tile.
+#[derive(Default)]
+struct TileBuffers {
+    points: Vec<(f64, f64)>,
+    samples: Vec<Option<Sample>>,
+}
+
+/// An f64 colour as the image's f32 (each channel rounded to nearest).
+#[inline(always)]
+fn to_f32(c: Rgb<f64>) -> [f32; 3] {
+    [c.r as f32, c.g as f32, c.b as f32]
+}
+
 /// The sample points of the pixels `xs × ys`, row by row, pixel by pixel, each pixel's
 /// `n × n` cell centres `(x + (i + ½)/n, y + (j + ½)/n)` row by row, into `points`.
 fn tile_points(
@@ -815,77 +946,28 @@ fn trace_frame(frame: PreparedFrame, opt: &RayCastOptions) -> RenderOutput {
     let centre_sample = (n % 2 == 1).then_some(((n - 1) / 2, (n - 1) / 2));
     let progress = Progress::new(h as u64, "ray casting", opt.progress);
 
-    let f = |c: Rgb<f64>| c.to_f64_array().map(|v| v as f32);
     // bands of BAND rows, so that a packet is a tile of neighbouring rays (BAND tall, `group`
     // pixels wide) rather than a strip along one row: a tile's rays part ways in the tree
     // later. Which rays share a packet changes no hit (ties go to the smaller id).
     let rows = split_frame(&mut image, aovs.as_mut(), (w * BAND) as usize);
     // pixel columns per packet tile: all their samples traced together (at least one)
     let group = (PACKET / (n * n * BAND) as usize).max(1) as u32;
-    let band = |out: FrameSlices| -> Counts {
+    let pixels = PixelRule {
+        spp: n,
+        weight: inv_count,
+        background,
+        centre_sample,
+        aovs: opt.aovs,
+    };
+    let band = |mut out: FrameSlices| -> Counts {
         let y0 = out.index as u32 * BAND;
         let band_rows = (out.beauty.len() / w as usize) as u32;
         let mut counts = Counts::default();
-        let mut points = Vec::with_capacity((group * band_rows * n * n) as usize);
-        let mut samples = Vec::with_capacity(points.capacity());
+        let mut tile = TileBuffers::default();
         for x0 in (0..w).step_by(group as usize) {
-            let x1 = (x0 + group).min(w);
-            tile_points(&mut points, x0..x1, y0..y0 + band_rows, n);
-            reference.sample_many(&points, &mut counts, &mut samples);
-            for (r, y) in (y0..y0 + band_rows).enumerate() {
-                for x in x0..x1 {
-                    let first = ((r as u32 * (x1 - x0) + (x - x0)) * n * n) as usize;
-                    let mut pixel_samples = samples[first..first + (n * n) as usize].iter();
-                    let xi = r * w as usize + x as usize;
-                    let mut terms = Terms::zero();
-                    let mut bg = Rgb::zero();
-                    let mut centre = None;
-                    let mut any_hit = false;
-                    for j in 0..n {
-                        for i in 0..n {
-                            match pixel_samples.next().unwrap() {
-                                Some(s) => {
-                                    any_hit = true;
-                                    terms.add_scaled(&s.terms, inv_count);
-                                    if centre_sample == Some((i, j)) {
-                                        centre = Some(*s);
-                                    }
-                                }
-                                None => bg += background * inv_count,
-                            }
-                        }
-                    }
-                    if opt.aovs && centre_sample.is_none() {
-                        // even spp: the ids, depth and normal come from one extra pixel-centre
-                        // ray
-                        let mut extra = Counts::default();
-                        centre = reference.sample(x as f64 + 0.5, y as f64 + 0.5, &mut extra);
-                        counts.primary_rays += 1;
-                    }
-                    if any_hit {
-                        counts.hit_pixels += 1;
-                    }
-                    out.beauty[xi] = f(terms.total() + bg);
-                    if opt.aovs {
-                        let parts = [
-                            terms.emissive,
-                            terms.ambient,
-                            terms.diffuse,
-                            terms.specular,
-                            bg,
-                        ];
-                        for (k, t) in parts.into_iter().enumerate() {
-                            out.terms[k][xi] = f(t);
-                        }
-                        if let Some(s) = centre {
-                            out.id[xi] = s.triangle;
-                            out.obj[xi] = s.object;
-                            out.depth[xi] = s.t as f32;
-                            out.normal[xi] = s.n.to_array().map(|v| v as f32);
-                        }
-                    }
-                }
-            }
+            let xs = x0..(x0 + group).min(w);
+            let ys = y0..y0 + band_rows;
+            reference.tile(xs, ys, &pixels, &mut tile, &mut out, &mut counts);
         }
         progress.inc(band_rows as u64);
         counts

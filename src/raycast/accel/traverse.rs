@@ -192,9 +192,16 @@ struct Beam<V> {
 impl<V: Lanes8> Beam<V> {
     #[inline(always)]
     fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
-        let inv = |k: usize| dirs.iter().map(move |d| 1.0 / d[k]);
-        let lo = [0, 1, 2].map(|k| inv(k).fold(f32::INFINITY, f32::min));
-        let hi = [0, 1, 2].map(|k| inv(k).fold(f32::NEG_INFINITY, f32::max));
+        // one reciprocal per ray and axis, folded in ray order (a loop, not closures: these
+        // were called, not inlined, and divided twice)
+        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        for d in dirs {
+            for k in 0..3 {
+                let inv = 1.0 / d[k];
+                lo[k] = lo[k].min(inv);
+                hi[k] = hi[k].max(inv);
+            }
+        }
         let near_row = [0, 1, 2].map(|k| if dirs[0][k] < 0.0 { k + 3 } else { k });
         Beam {
             org: splat3(origin.to_array()),
