@@ -5,6 +5,7 @@
 
 use glam::Vec3;
 use obvhs::aabb::Aabb;
+use std::mem::MaybeUninit;
 
 use super::lanes::{Lanes8, Row};
 use super::{Accel, Hit, LEAF, LeafRef, Node8, PACKET, Ray, WIDTH};
@@ -170,6 +171,66 @@ impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
                 *t_max = t;
             }
         }
+    }
+}
+
+/// Entries a traversal stack holds in place; deeper trees use a vector.
+const SMALL_STACK: usize = 128;
+
+/// A traversal stack: the entries `slots[..len]`, the slots above left uninitialized (a
+/// zeroed 128-entry array cost 6% of the packet traversal's samples, and 1 KB of stores per
+/// single ray, for entries always written before they are read).
+struct Stack<'a, E> {
+    slots: &'a mut [MaybeUninit<E>],
+    len: usize,
+}
+
+impl<'a, E: Copy> Stack<'a, E> {
+    /// A stack holding `root`, with room for `size` entries: in `small` when they fit,
+    /// else in `big`.
+    #[inline(always)]
+    fn new(
+        small: &'a mut [MaybeUninit<E>; SMALL_STACK],
+        big: &'a mut Vec<MaybeUninit<E>>,
+        size: usize,
+        root: E,
+    ) -> Self {
+        let slots: &mut [MaybeUninit<E>] = if size <= SMALL_STACK {
+            small
+        } else {
+            big.resize(size, MaybeUninit::uninit());
+            big
+        };
+        slots[0].write(root);
+        Stack { slots, len: 1 }
+    }
+
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.len
+    }
+
+    /// The top entry, removed.
+    #[inline(always)]
+    fn pop(&mut self) -> Option<E> {
+        self.len = self.len.checked_sub(1)?;
+        // SAFETY: every slot below the old `len` was written (by `new` or a push)
+        Some(unsafe { self.slots[self.len].assume_init() })
+    }
+
+    /// Pushes `e` into the entries from `base` up, kept in decreasing `key` (the smallest on
+    /// top); among equal keys the one pushed last is on top.
+    #[inline(always)]
+    fn insert_nearest_last(&mut self, base: usize, e: E, key: impl Fn(&E) -> f32) {
+        let k = key(&e);
+        let mut j = self.len;
+        // SAFETY: `base ≤ j - 1 < len`: a written slot
+        while j > base && key(unsafe { self.slots[j - 1].assume_init_ref() }) < k {
+            self.slots[j] = self.slots[j - 1];
+            j -= 1;
+        }
+        self.slots[j].write(e);
+        self.len += 1;
     }
 }
 
@@ -392,18 +453,9 @@ impl Accel {
         // the packet's bound: a box entered beyond every ray's current closest hit is skipped
         let mut t_bound = t_max;
         // (child entry, the beam's entry distance, parent node · WIDTH + slot)
-        let mut small = [(0u32, 0f32, 0u32); 128];
-        let mut big = Vec::new();
-        let stack: &mut [(u32, f32, u32)] = if self.stack_size <= small.len() {
-            &mut small
-        } else {
-            big.resize(self.stack_size, (0, 0.0, 0));
-            &mut big
-        };
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (entry, t_enter, parent) = stack[sp];
+        let (mut small, mut big) = ([MaybeUninit::uninit(); SMALL_STACK], Vec::new());
+        let mut stack = Stack::new(&mut small, &mut big, self.stack_size, (0, 0.0, 0));
+        while let Some((entry, t_enter, parent)) = stack.pop() {
             if t_enter > t_bound {
                 continue;
             }
@@ -426,17 +478,12 @@ impl Accel {
             }
             let node = &self.nodes[entry as usize];
             let (mut mask, t) = beam.enter8(node, t_bound);
-            let base = sp;
+            let base = stack.len();
             while mask != 0 {
                 let i = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                let mut j = sp;
-                while j > base && stack[j - 1].1 < t[i] {
-                    stack[j] = stack[j - 1];
-                    j -= 1;
-                }
-                stack[j] = (node.child[i], t[i], entry * WIDTH as u32 + i as u32);
-                sp += 1;
+                let e = (node.child[i], t[i], entry * WIDTH as u32 + i as u32);
+                stack.insert_nearest_last(base, e, |e| e.1);
             }
         }
         best
@@ -470,19 +517,9 @@ impl Accel {
 
         let slab = Slab::<V>::new(ray);
         // (child entry, its entry distance); the nearest box is on top
-        let mut small = [(0u32, 0f32); 128];
-        let mut big: Vec<(u32, f32)> = Vec::new();
-        let stack: &mut [(u32, f32)] = if self.stack_size <= small.len() {
-            &mut small
-        } else {
-            big.resize(self.stack_size, (0, 0.0));
-            &mut big
-        };
-        stack[0] = (0, 0.0);
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (entry, t_enter) = stack[sp];
+        let (mut small, mut big) = ([MaybeUninit::uninit(); SMALL_STACK], Vec::new());
+        let mut stack = Stack::new(&mut small, &mut big, self.stack_size, (0, 0.0));
+        while let Some((entry, t_enter)) = stack.pop() {
             // the box was entered beyond a hit found since it was pushed
             if t_enter > *t_max {
                 continue;
@@ -496,19 +533,13 @@ impl Accel {
             }
             let node = &self.nodes[entry as usize];
             let (mut mask, t) = slab.enter8(node, *t_max);
-            let base = sp;
+            let base = stack.len();
             while mask != 0 {
                 let i = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                // insertion: this node's children sorted by entry distance, nearest on top
-                // (ties keep slot order, so the visit order is a function of the ray alone)
-                let mut j = sp;
-                while j > base && stack[j - 1].1 < t[i] {
-                    stack[j] = stack[j - 1];
-                    j -= 1;
-                }
-                stack[j] = (node.child[i], t[i]);
-                sp += 1;
+                // this node's children sorted by entry distance, nearest on top (ties keep
+                // slot order, so the visit order is a function of the ray alone)
+                stack.insert_nearest_last(base, (node.child[i], t[i]), |e| e.1);
             }
         }
     }
