@@ -89,8 +89,14 @@ impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
     #[inline(always)]
     fn new(org: Vec3, dir: Vec3) -> Self {
         let scalar = Shear::<KZ>::new(org, dir);
+        Self::of(scalar, splat3(org.to_array()))
+    }
+
+    /// `scalar`'s test in lanes, `org` its origin in every lane.
+    #[inline(always)]
+    fn of(scalar: Shear<KZ>, org: [V; 3]) -> Self {
         Shear8 {
-            org: splat3(org.to_array()),
+            org,
             s: splat3(scalar.coefficients()),
             scalar,
         }
@@ -442,10 +448,13 @@ impl Accel {
         let n = dirs.len();
         // lanes past the packet's rays repeat the first (never tested); no `from_fn`: its
         // closure would be baseline code in the AVX2 copy (see `Leaf`)
-        let mut sheared = [Shear8::<V, K>::new(origin, dirs[0]); PACKET];
+        let mut sheared = [Shear::<K>::new(origin, dirs[0]); PACKET];
         for r in 1..n {
-            sheared[r] = Shear8::new(origin, dirs[r]);
+            sheared[r] = Shear::new(origin, dirs[r]);
         }
+        // the rays' shared origin in lanes; each ray's lanes are made where its test runs
+        // (in registers: an array of 16 made in advance was 3.5 KB of stores per packet)
+        let org = splat3::<V>(origin.to_array());
         let mut best: [Option<Hit>; PACKET] = [None; PACKET];
         let mut limit = [t_max; PACKET];
         let beam = Beam::<V>::new(origin, dirs);
@@ -471,7 +480,7 @@ impl Accel {
                 while admitted != 0 {
                     let r = admitted.trailing_zeros() as usize;
                     admitted &= admitted - 1;
-                    sheared[r].closest_in(&b, &mut limit[r], &mut best[r]);
+                    Shear8::<V, K>::of(sheared[r], org).closest_in(&b, &mut limit[r], &mut best[r]);
                 }
                 t_bound = limit[..n].iter().fold(0.0f32, |a, &b| a.max(b));
                 continue;
