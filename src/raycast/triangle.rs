@@ -52,6 +52,13 @@ impl<const KZ: usize> Shear<KZ> {
         }
     }
 
+    /// The ray from `org` whose shear coefficients [`Shear::new`] computed as `s` (for
+    /// callers that divide many rays' components at once).
+    #[inline(always)]
+    pub fn from_coefficients(org: Vec3, s: [f32; 3]) -> Self {
+        Shear { org, s }
+    }
+
     /// The shear coefficients `(d_kx/d_kz, d_ky/d_kz, 1/d_kz)`.
     pub fn coefficients(&self) -> [f32; 3] {
         self.s

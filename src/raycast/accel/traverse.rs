@@ -108,9 +108,21 @@ impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
     /// test, which has the exact f64 fallback.
     #[inline(always)]
     fn intersect(&self, b: &LeafRef, t_max: f32, mask: u32) -> (u32, [f32; WIDTH]) {
+        self.intersect_relative(&Relative::new(b, &self.org), b, t_max, mask)
+    }
+
+    /// [`Self::intersect`] with `b`'s corners already relative to this ray's origin.
+    #[inline(always)]
+    fn intersect_relative(
+        &self,
+        rel: &Relative<V>,
+        b: &LeafRef,
+        t_max: f32,
+        mask: u32,
+    ) -> (u32, [f32; WIDTH]) {
         let (kx, ky, kz) = (Self::KX, Self::KY, KZ);
         let [sx, sy, sz] = self.s;
-        let p = |k: usize, axis: usize| V::load_unaligned(b.row(k, axis)) - self.org[axis];
+        let p = |k: usize, axis: usize| rel.0[3 * k + axis];
         let (az, bz, cz) = (p(0, kz), p(1, kz), p(2, kz));
         let ax = p(0, kx) - sx * az;
         let ay = p(0, ky) - sy * az;
@@ -153,13 +165,47 @@ impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
     }
 }
 
+/// A leaf's corners relative to a ray origin, `p − o` (row `3k + axis`, as
+/// [`LeafRef::row`]): computed once for the rays of a packet, which share their origin.
+struct Relative<V>([V; 9]);
+
+impl<V: Lanes8> Relative<V> {
+    #[inline(always)]
+    fn new(b: &LeafRef, org: &[V; 3]) -> Self {
+        let p = |k: usize, axis: usize| V::load_unaligned(b.row(k, axis)) - org[axis];
+        Relative([
+            p(0, 0),
+            p(0, 1),
+            p(0, 2),
+            p(1, 0),
+            p(1, 1),
+            p(1, 2),
+            p(2, 0),
+            p(2, 1),
+            p(2, 2),
+        ])
+    }
+}
+
 impl<V: Lanes8, const KZ: usize> Shear8<V, KZ> {
     /// Tests block `b` and keeps the closest hit in `best` (ties at equal `t`: the smaller
     /// id, so that the answer does not depend on the order blocks are visited in),
     /// shrinking `t_max` to it.
     #[inline(always)]
     fn closest_in(&self, b: &LeafRef, t_max: &mut f32, best: &mut Option<Hit>) {
-        let (mut hits, t) = self.intersect(b, *t_max, b.valid());
+        self.closest_in_relative(&Relative::new(b, &self.org), b, t_max, best)
+    }
+
+    /// [`Self::closest_in`] with `b`'s corners relative to this ray's origin.
+    #[inline(always)]
+    fn closest_in_relative(
+        &self,
+        rel: &Relative<V>,
+        b: &LeafRef,
+        t_max: &mut f32,
+        best: &mut Option<Hit>,
+    ) {
+        let (mut hits, t) = self.intersect_relative(rel, b, *t_max, b.valid());
         while hits != 0 {
             let lane = hits.trailing_zeros() as usize;
             hits &= hits - 1;
@@ -240,6 +286,18 @@ impl<'a, E: Copy> Stack<'a, E> {
     }
 }
 
+/// The largest of 0 and `limit`'s values, as one 8-lane maximum and a fold of eight: what
+/// `limit`'s fold with `f32::max` from 0 gives, since either every ray's limit is NaN (a
+/// NaN `t_max`, which no hit replaces) or none is.
+#[inline(always)]
+fn farthest<V: Lanes8>(limit: &[f32; PACKET]) -> f32 {
+    let [a, b] = halves::<V>(limit);
+    a.fast_max(b)
+        .to_array()
+        .iter()
+        .fold(0.0f32, |m, &x| m.max(x))
+}
+
 /// The slab test of a whole packet of rays from one origin whose direction components
 /// have one sign per axis (and are non-zero). For a bound at signed offset `a = b − o`
 /// (the same for every ray) the rays' entry distances `a·inv_r` lie between `a·inv_lo`
@@ -257,21 +315,22 @@ struct Beam<V> {
 }
 
 impl<V: Lanes8> Beam<V> {
+    /// The beam of the packet `rays`: the extremes of its reciprocals per axis.
     #[inline(always)]
-    fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
-        // one reciprocal per ray and axis, folded in ray order (a loop, not closures: these
-        // were called, not inlined, and divided twice)
-        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-        for d in dirs {
-            for k in 0..3 {
-                let inv = 1.0 / d[k];
-                lo[k] = lo[k].min(inv);
-                hi[k] = hi[k].max(inv);
-            }
+    fn new(rays: &RayLanes<V>) -> Self {
+        let (mut lo, mut hi) = ([0.0; 3], [0.0; 3]);
+        for k in 0..3 {
+            // min and max of non-NaN values (the reciprocals of non-zero finite components)
+            // do not depend on the order they are folded in; the lanes past the packet's
+            // rays repeat its first ray
+            let [a, b] = rays.inv[k];
+            let (l, h) = (a.fast_min(b).to_array(), a.fast_max(b).to_array());
+            lo[k] = l.iter().fold(f32::INFINITY, |m, &x| m.min(x));
+            hi[k] = h.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x));
         }
-        let near_row = [0, 1, 2].map(|k| if dirs[0][k] < 0.0 { k + 3 } else { k });
+        let near_row = [0, 1, 2].map(|k| if rays.negative[k] { k + 3 } else { k });
         Beam {
-            org: splat3(origin.to_array()),
+            org: splat3(rays.org),
             inv_lo: splat3(lo),
             inv_hi: splat3(hi),
             near_row,
@@ -304,7 +363,8 @@ impl<V: Lanes8> Beam<V> {
 /// which rays of the packet a leaf's box admits. Sixteen lanes, as two halves of eight.
 struct RayLanes<V> {
     org: [f32; 3],
-    /// `1/d` per axis, per ray (lanes past the packet's rays hold 1 and are masked off).
+    /// `1/d` per axis, per ray (lanes past the packet's rays repeat the first ray's and are
+    /// masked off).
     inv: [[V; 2]; 3],
     /// Per axis, whether the rays' component is negative (one sign per packet).
     negative: [bool; 3],
@@ -327,17 +387,48 @@ fn halves<V: Lanes8>(x: &[f32; PACKET]) -> [V; 2] {
 }
 
 impl<V: Lanes8> RayLanes<V> {
+    /// The packet `dirs` from `origin` in lanes, and each ray's watertight shear for
+    /// dominant axis `KZ` into `sheared`: every division of the packet (the slab tests'
+    /// `1/d`, the shears' `d_kx/d_kz`, `d_ky/d_kz`, `1/d_kz`) done eight lanes at once —
+    /// the same IEEE divisions, so the same bits as ray by ray.
     #[inline(always)]
-    fn new(origin: Vec3, dirs: &[Vec3]) -> Self {
-        let mut inv = [[1.0f32; PACKET]; 3];
-        for (r, d) in dirs.iter().enumerate() {
+    fn new<const KZ: usize>(
+        origin: Vec3,
+        dirs: &[Vec3],
+        sheared: &mut [Shear<KZ>; PACKET],
+    ) -> Self {
+        // lanes past the packet's rays repeat the first: finite, non-zero, never tested
+        let mut d = [[0.0f32; PACKET]; 3];
+        for k in 0..3 {
+            d[k] = [dirs[0][k]; PACKET];
+        }
+        for (r, dir) in dirs.iter().enumerate() {
             for k in 0..3 {
-                inv[k][r] = 1.0 / d[k];
+                d[k][r] = dir[k];
             }
+        }
+        let d = [halves::<V>(&d[0]), halves::<V>(&d[1]), halves::<V>(&d[2])];
+        let one = V::splat(1.0);
+        // (no `map`: a closure holding intrinsics is compiled without the AVX2 copy's features)
+        let inv = [
+            [one / d[0][0], one / d[0][1]],
+            [one / d[1][0], one / d[1][1]],
+            [one / d[2][0], one / d[2][1]],
+        ];
+        let (kx, ky) = ((KZ + 1) % 3, (KZ + 2) % 3);
+        let (mut sx, mut sy, mut sz) = ([0.0; PACKET], [0.0; PACKET], [0.0; PACKET]);
+        for h in 0..2 {
+            let at = WIDTH * h..WIDTH * (h + 1);
+            sx[at.clone()].copy_from_slice(&(d[kx][h] / d[KZ][h]).to_array());
+            sy[at.clone()].copy_from_slice(&(d[ky][h] / d[KZ][h]).to_array());
+            sz[at].copy_from_slice(&inv[KZ][h].to_array());
+        }
+        for r in 0..dirs.len() {
+            sheared[r] = Shear::from_coefficients(origin, [sx[r], sy[r], sz[r]]);
         }
         RayLanes {
             org: origin.to_array(),
-            inv: [halves(&inv[0]), halves(&inv[1]), halves(&inv[2])],
+            inv,
             negative: [0, 1, 2].map(|k| dirs[0][k] < 0.0),
             all: (1u32 << dirs.len()) - 1,
         }
@@ -446,19 +537,18 @@ impl Accel {
         t_max: f32,
     ) -> [Option<Hit>; PACKET] {
         let n = dirs.len();
-        // lanes past the packet's rays repeat the first (never tested); no `from_fn`: its
-        // closure would be baseline code in the AVX2 copy (see `Leaf`)
-        let mut sheared = [Shear::<K>::new(origin, dirs[0]); PACKET];
-        for r in 1..n {
-            sheared[r] = Shear::new(origin, dirs[r]);
-        }
+        // each ray's shear (the entries past the packet's rays are never read)
+        let mut sheared = [Shear::<K>::from_coefficients(origin, [0.0; 3]); PACKET];
+        let rays = RayLanes::<V>::new(origin, dirs, &mut sheared);
+        let beam = Beam::<V>::new(&rays);
         // the rays' shared origin in lanes; each ray's lanes are made where its test runs
         // (in registers: an array of 16 made in advance was 3.5 KB of stores per packet)
         let org = splat3::<V>(origin.to_array());
         let mut best: [Option<Hit>; PACKET] = [None; PACKET];
-        let mut limit = [t_max; PACKET];
-        let beam = Beam::<V>::new(origin, dirs);
-        let rays = RayLanes::<V>::new(origin, dirs);
+        // the rays' closest hits so far; 0 past the packet's rays (which no leaf admits), so
+        // that the largest is the packet's bound
+        let mut limit = [0.0; PACKET];
+        limit[..n].fill(t_max);
         // the packet's bound: a box entered beyond every ray's current closest hit is skipped
         let mut t_bound = t_max;
         // (child entry, the beam's entry distance, parent node · WIDTH + slot)
@@ -477,12 +567,19 @@ impl Accel {
                     continue;
                 }
                 let b = self.leaf(entry & !LEAF);
+                // the corners less the rays' shared origin, once for all of them
+                let rel = Relative::new(&b, &org);
                 while admitted != 0 {
                     let r = admitted.trailing_zeros() as usize;
                     admitted &= admitted - 1;
-                    Shear8::<V, K>::of(sheared[r], org).closest_in(&b, &mut limit[r], &mut best[r]);
+                    Shear8::<V, K>::of(sheared[r], org).closest_in_relative(
+                        &rel,
+                        &b,
+                        &mut limit[r],
+                        &mut best[r],
+                    );
                 }
-                t_bound = limit[..n].iter().fold(0.0f32, |a, &b| a.max(b));
+                t_bound = farthest::<V>(&limit);
                 continue;
             }
             let node = &self.nodes[entry as usize];
