@@ -329,6 +329,11 @@ impl<T: Real, const N: usize> Lanes<T, N> {
 }
 
 impl<T: Real, const N: usize> V3<Lanes<T, N>> {
+    /// `v` in every lane.
+    #[inline(always)]
+    pub fn splat_lanes(v: V3<T>) -> Self {
+        V3::new(Lanes::splat(v.x), Lanes::splat(v.y), Lanes::splat(v.z))
+    }
     /// The `N` vectors `v[j]` as one vector of lanes.
     #[inline(always)]
     pub fn from_lanes(v: &[V3<T>; N]) -> Self {

@@ -1022,10 +1022,10 @@ impl BandContext<'_> {
                     // the run's positions and normals from one read of its triangle's
                     // vertices, queued: the model runs on 8 pixels at a time, across runs
                     let t = s.triangle as usize;
-                    let (p, nrm) = self.phong_inputs(t, &beta);
+                    let (p, nrm) = self.phong_inputs_lanes(t, &beta);
                     let m = self.prep.material_of[t];
                     for j in 0..n {
-                        if queue.push(i + j, p[j], nrm[j], m) {
+                        if queue.push(i + j, p.lane(j), nrm.lane(j), m) {
                             self.shade_queue(&mut queue, &mut out);
                         }
                     }
@@ -1117,6 +1117,26 @@ impl BandContext<'_> {
             let m = (na * b[0] + nb * b[1] + nc * b[2]).try_normalize();
             n[j] = self.shader.orient(m.unwrap_or(face), front);
         }
+        (p, n)
+    }
+
+    /// [`Self::phong_inputs`] at [`LANES`] pixels side by side: lane `j` has the bits of
+    /// pixel `j`'s (the same operations lane by lane: `P = (P_a·β_0 + P_b·β_1) + P_c·β_2`, the
+    /// normal likewise, `n·(1/|n|)` where `|n|` is finite and positive, else the face normal).
+    #[inline(always)]
+    fn phong_inputs_lanes(&self, t: usize, beta: &[[f32; LANES]; 3]) -> (V3<F8>, V3<F8>) {
+        let prep = self.prep;
+        let [i0, i1, i2] = prep.triangles[t].map(|v| v as usize);
+        let s = V3::<F8>::splat_lanes;
+        let b = [Lanes(beta[0]), Lanes(beta[1]), Lanes(beta[2])];
+        let p = s(prep.pos[i0]) * b[0] + s(prep.pos[i1]) * b[1] + s(prep.pos[i2]) * b[2];
+        let n = s(prep.nrm[i0]) * b[0] + s(prep.nrm[i1]) * b[1] + s(prep.nrm[i2]) * b[2];
+        let n = n.normalize_or(s(prep.face[t]));
+        let n = if self.shader.two_sided && !prep.front[t] {
+            -n
+        } else {
+            n
+        };
         (p, n)
     }
 
