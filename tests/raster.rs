@@ -597,6 +597,36 @@ fn bit_identical_for_any_thread_count() {
     }
 }
 
+/// On every scene in `scenes/` the beauty image without AOVs (Phong: positions and normals
+/// interpolated eight pixels side by side, the model in lanes; Gouraud: colours interpolated
+/// in runs) has the bits of the one with AOVs (one pixel at a time, the terms kept apart), in
+/// both interpolations.
+#[test]
+fn the_lane_paths_give_the_one_pixel_paths_bits_on_the_scenes() {
+    for path in scene_files() {
+        let s = small(&path);
+        for mode in [ShadingMode::Gouraud, ShadingMode::Phong] {
+            for interpolation in [Interpolation::Perspective, Interpolation::Screen] {
+                let one = raster_with(&s, mode, interpolation);
+                let lanes = raster::render(
+                    &s,
+                    &RasterOptions {
+                        shading: mode,
+                        interpolation,
+                        aovs: false,
+                        progress: false,
+                    },
+                );
+                assert!(
+                    lanes.image == one.image,
+                    "{}: {mode:?} {interpolation:?}: the lanes differ",
+                    path.display()
+                );
+            }
+        }
+    }
+}
+
 /// Gouraud's interpolated terms stay in the range of the vertex values they interpolate:
 /// never below zero, on every scene in `scenes/` (before the weights were clamped, a covered
 /// centre just outside the unsnapped triangle extrapolated them: −6.8e-19 of specular on the
