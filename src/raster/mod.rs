@@ -1024,9 +1024,19 @@ impl BandContext<'_> {
                     let t = s.triangle as usize;
                     let (p, nrm) = self.phong_inputs_lanes(t, &beta);
                     let m = self.prep.material_of[t];
-                    for j in 0..n {
-                        if queue.push(i + j, p.lane(j), nrm.lane(j), m) {
-                            self.shade_queue(&mut queue, &mut out);
+                    if n == LANES {
+                        // a full run is shaded as it is (each lane's model is its own: the
+                        // queued pixels wait for the next partial runs)
+                        let material = Material::splat(&self.prep.materials[m as usize]);
+                        let total = self.shader.eval_lanes(&material, p, nrm).total();
+                        for j in 0..LANES {
+                            out.beauty[i + j] = rgb(total.lane(j));
+                        }
+                    } else {
+                        for j in 0..n {
+                            if queue.push(i + j, p.lane(j), nrm.lane(j), m) {
+                                self.shade_queue(&mut queue, &mut out);
+                            }
                         }
                     }
                     evals += n as u64;
