@@ -137,3 +137,20 @@ pub(crate) fn prefetch<T>(x: &T) {
     #[cfg(not(target_arch = "x86_64"))]
     let _ = x;
 }
+
+/// [`prefetch`] of every cache line `x` spans (a value larger than a line, or one that
+/// straddles two).
+#[inline(always)]
+pub(crate) fn prefetch_all<T>(x: &T) {
+    const LINE: usize = 64;
+    let start = x as *const T as usize;
+    let size = std::mem::size_of::<T>().max(1);
+    let mut line = start & !(LINE - 1);
+    while line < start + size {
+        // (the first line's address is `x`'s own, the others lie inside it)
+        let at = start.max(line) - start;
+        // SAFETY: `at < size`: a byte of `x`
+        prefetch(unsafe { &*(x as *const T).cast::<u8>().add(at) });
+        line += LINE;
+    }
+}

@@ -40,6 +40,13 @@ pub const BAND: u32 = 32;
 /// one AVX2 register).
 const LANES: usize = 8;
 
+/// How many triangles ahead a band's setup asks for their data (a memory latency, ~100 ns,
+/// over a setup's ~30 ns).
+const PREFETCH_AHEAD: usize = 8;
+
+/// The resolve's prefetch step in pixels ([`BandContext::prefetch_ahead`]).
+const RESOLVE_AHEAD: usize = 4;
+
 /// [`LANES`] f32 values side by side: Phong's per-pixel model is evaluated 8 pixels at a
 /// time.
 type F8 = Lanes<f32, LANES>;
@@ -341,33 +348,11 @@ fn bin_triangles(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) ->
     let n = prep.triangles.len();
     // per triangle, its first and last band (first > last: no piece)
     let mut span = vec![[1u32, 0u32]; n];
+    let binner = Binner { prep, screen };
     let chunk_counts: Vec<(SetupCounts, u64)> = span
         .par_chunks_mut(SETUP_CHUNK)
         .enumerate()
-        .map(|(ci, spans)| {
-            let mut pieces = Vec::new();
-            let mut c = SetupCounts::default();
-            let mut total = 0u64;
-            for (k, span) in spans.iter_mut().enumerate() {
-                let t = ci * SETUP_CHUNK + k;
-                if !prep.valid[t] {
-                    c.degenerate += 1;
-                    continue;
-                }
-                pieces.clear();
-                let tri = prep.triangles[t];
-                let s = screen.setup(t as u32, tri.map(|i| prep.clip[i as usize]), &mut pieces);
-                c.clipped += s.clipped;
-                c.culled += s.culled;
-                c.degenerate += s.degenerate;
-                total += pieces.len() as u64;
-                if let Some(y0) = pieces.iter().map(|p| p.bbox[1]).min() {
-                    let y1 = pieces.iter().map(|p| p.bbox[3]).max().unwrap_or(y0);
-                    *span = [y0 / BAND, y1 / BAND];
-                }
-            }
-            (c, total)
-        })
+        .map(|(ci, spans)| binner.chunk(ci * SETUP_CHUNK, spans))
         .collect();
     for (c, pieces) in chunk_counts {
         counts.clipped_triangles += c.clipped;
@@ -384,6 +369,52 @@ fn bin_triangles(prep: &Prepared, screen: &Screen, counts: &mut RasterCounts) ->
         }
     }
     Binned { bins, drawn }
+}
+
+/// The binning's per-frame inputs.
+struct Binner<'a> {
+    prep: &'a Prepared,
+    screen: &'a Screen,
+}
+
+impl Binner<'_> {
+    crate::simd::fast_path! {
+        /// The bands of triangles `first..first + spans.len()` into `spans`; returns their
+        /// setup counts and number of pieces.
+        fn chunk(&self, first: usize, spans: &mut [[u32; 2]]) -> (SetupCounts, u64)
+            = chunk_here, chunk_avx2
+    }
+
+    #[inline(always)]
+    fn chunk_here(&self, first: usize, spans: &mut [[u32; 2]]) -> (SetupCounts, u64) {
+        let prep = self.prep;
+        let mut scratch = Vec::new();
+        let mut c = SetupCounts::default();
+        let mut total = 0u64;
+        for (k, span) in spans.iter_mut().enumerate() {
+            let t = first + k;
+            if !prep.valid[t] {
+                c.degenerate += 1;
+                continue;
+            }
+            let tri = prep.triangles[t].map(|i| prep.clip[i as usize]);
+            let (s, rows) = self.screen.rows(t as u32, tri, &mut scratch);
+            c.clipped += s.clipped;
+            c.culled += s.culled;
+            c.degenerate += s.degenerate;
+            if let Some([y0, y1]) = rows {
+                // (a clipped triangle's pieces are counted in `scratch`; an unclipped one
+                // is one piece)
+                total += if s.clipped == 1 {
+                    scratch.len() as u64
+                } else {
+                    1
+                };
+                *span = [y0 / BAND, y1 / BAND];
+            }
+        }
+        (c, total)
+    }
 }
 
 /// The drawn triangle and vertex counts.
@@ -948,7 +979,18 @@ impl BandContext<'_> {
         let n = rows * w;
         let prep = self.prep;
         buf.pieces.clear();
-        for &t in bin {
+        for (k, &t) in bin.iter().enumerate() {
+            // a band's triangles are a sparse subset of the scene's, their indices and
+            // corners cache misses on a big mesh: asked for ahead, in two steps (a
+            // triangle's indices, then its corners once the indices are near)
+            if let Some(&ta) = bin.get(k + 2 * PREFETCH_AHEAD) {
+                crate::simd::prefetch(&prep.triangles[ta as usize]);
+            }
+            if let Some(&tb) = bin.get(k + PREFETCH_AHEAD) {
+                for &v in &prep.triangles[tb as usize] {
+                    crate::simd::prefetch(&prep.clip[v as usize]);
+                }
+            }
             let tri = prep.triangles[t as usize].map(|i| prep.clip[i as usize]);
             self.screen.setup(t, tri, &mut buf.pieces);
         }
@@ -997,6 +1039,7 @@ impl BandContext<'_> {
             let y = y_base + r as u32;
             let mut x = 0;
             while x < w {
+                self.prefetch_ahead(pieces, row, x);
                 let pi = row[x];
                 let i = r * w + x;
                 if pi == u32::MAX {
@@ -1057,6 +1100,54 @@ impl BandContext<'_> {
         }
         self.shade_queue(&mut queue, &mut out);
         (covered, evals)
+    }
+
+    /// Asks for what [`Self::resolve`] reads a few pixels ahead of pixel `x` of `row`, in
+    /// three steps that each read what the one before asked for: the piece that wins the
+    /// pixel [`RESOLVE_AHEAD`]·3 ahead, that piece's triangle entries at ·2, and that
+    /// triangle's vertex data at ·1. On a big mesh each is a cache miss otherwise: a
+    /// band's pieces and the scene's triangles far outgrow the cache, and runs are a pixel
+    /// or two long.
+    #[inline(always)]
+    fn prefetch_ahead(&self, pieces: &[Setup], row: &[u32], x: usize) {
+        use crate::simd::{prefetch, prefetch_all};
+        let prep = self.prep;
+        let piece = |d: usize| {
+            row.get(x + d * RESOLVE_AHEAD)
+                .filter(|&&p| p != u32::MAX)
+                .map(|&p| &pieces[p as usize])
+        };
+        let phong = self.opt.shading == ShadingMode::Phong || self.opt.aovs;
+        if let Some(s) = piece(3) {
+            prefetch_all(s);
+        }
+        if let Some(s) = piece(2) {
+            let t = s.triangle as usize;
+            prefetch(&prep.triangles[t]);
+            prefetch(&prep.front[t]);
+            if phong {
+                prefetch(&prep.material_of[t]);
+                prefetch(&prep.face[t]);
+            }
+        }
+        if let Some(s) = piece(1) {
+            let t = s.triangle as usize;
+            let gouraud = if prep.front[t] || !self.shader.two_sided {
+                &self.lit.front_total
+            } else {
+                &self.lit.back_total
+            };
+            for &v in &prep.triangles[t] {
+                let v = v as usize;
+                if let Some(c) = gouraud.get(v) {
+                    prefetch(c);
+                }
+                if phong {
+                    prefetch(&prep.pos[v]);
+                    prefetch(&prep.nrm[v]);
+                }
+            }
+        }
     }
 
     /// Phong's model at the queued pixels, [`LANES`] side by side (lanes past the queue's

@@ -92,6 +92,7 @@ impl Screen {
 
     /// The clip planes as `plane · clip ≥ 0`: near (`z ≥ −w`), far (`z ≤ w`), and the guard
     /// band `|x| ≤ g_x·w`, `|y| ≤ g_y·w`.
+    #[inline(always)]
     fn planes(&self) -> [DVec4; 6] {
         let [gx, gy] = self.guard;
         [
@@ -104,14 +105,10 @@ impl Screen {
         ]
     }
 
-    /// Fixed-point screen position of a clip-space point with `w > 0`: `x_s = (x/w + 1)/2 ·
-    /// width`, `y_s = (1 − y/w)/2 · height` (row 0 at the top, as the ray caster's pixel
-    /// grid), rounded to the nearest 1/256 pixel.
-    fn snap(&self, c: DVec4) -> [i64; 2] {
-        self.to_screen(c).map(|v| (v * ONE as f64).round() as i64)
-    }
-
-    /// Screen position in pixels (unsnapped).
+    /// Screen position in pixels (unsnapped) of a clip-space point with `w > 0`: `x_s =
+    /// (x/w + 1)/2 · width`, `y_s = (1 − y/w)/2 · height` (row 0 at the top, as the ray
+    /// caster's pixel grid).
+    #[inline(always)]
     fn to_screen(&self, c: DVec4) -> [f64; 2] {
         [
             (c.x / c.w + 1.0) * 0.5 * self.width as f64,
@@ -119,56 +116,104 @@ impl Screen {
         ]
     }
 
-    /// Clips triangle `clip` (clip-space corners) and appends its screen pieces to `out`.
-    pub fn setup(&self, triangle: u32, clip: [DVec4; 3], out: &mut Vec<Setup>) -> SetupCounts {
-        let mut counts = SetupCounts::default();
-        let planes = self.planes();
-        let dist = |p: &DVec4, c: &DVec4| p.dot(*c);
-        let mut any_cut = false;
-        for p in &planes {
-            let d = clip.map(|c| dist(p, &c));
+    /// Which side of the clip planes triangle `clip` lies on.
+    #[inline(always)]
+    fn side(&self, clip: &[DVec4; 3]) -> Side {
+        let mut side = Side::Inside;
+        for p in &self.planes() {
+            let d = clip.map(|c| p.dot(c));
             if d.iter().all(|&x| x < 0.0) {
-                counts.culled = 1;
-                return counts;
+                return Side::Outside;
             }
             if d.iter().any(|&x| x < 0.0) {
-                any_cut = true;
+                side = Side::Cut;
             }
         }
-        let id = [DVec3::X, DVec3::Y, DVec3::Z];
-        let corner = |k: usize| ClipVertex {
-            clip: clip[k],
-            bary: id[k],
-        };
-        let before = out.len();
-        if !any_cut {
+        side
+    }
+
+    /// Clips triangle `clip` (clip-space corners) and appends its screen pieces to `out`.
+    #[inline(always)]
+    pub fn setup(&self, triangle: u32, clip: [DVec4; 3], out: &mut Vec<Setup>) -> SetupCounts {
+        match self.side(&clip) {
+            Side::Outside => SetupCounts::CULLED,
             // the common case: inside every plane, drawn as it is
-            let tri = [corner(0), corner(1), corner(2)];
-            self.piece(triangle, tri, true, out);
-            if out.len() == before {
-                if self.snapped_area(&tri) == 0 {
-                    counts.degenerate = 1;
-                } else {
-                    counts.culled = 1;
+            Side::Inside => {
+                let screen = clip.map(|c| self.to_screen(c));
+                match footprint(screen, self.width, self.height) {
+                    Ok(f) => {
+                        out.push(piece(triangle, corners(clip), screen, f, true));
+                        SetupCounts::default()
+                    }
+                    Err(empty) => empty.counts(),
                 }
             }
-            return counts;
+            Side::Cut => self.setup_cut(triangle, clip, out),
         }
-        counts.clipped = 1;
-        let mut poly: Vec<ClipVertex> = (0..3).map(corner).collect();
-        for p in &planes {
+    }
+
+    /// The rows `[y0, y1]` that [`Self::setup`]'s pieces of triangle `clip` cover (`None`:
+    /// no piece), with its counts; for binning. An unclipped triangle's footprint is all it
+    /// takes; a clipped one is set up into `scratch`.
+    #[inline(always)]
+    pub fn rows(
+        &self,
+        triangle: u32,
+        clip: [DVec4; 3],
+        scratch: &mut Vec<Setup>,
+    ) -> (SetupCounts, Option<[u32; 2]>) {
+        match self.side(&clip) {
+            Side::Outside => (SetupCounts::CULLED, None),
+            Side::Inside => {
+                let screen = clip.map(|c| self.to_screen(c));
+                match footprint(screen, self.width, self.height) {
+                    Ok(f) => (SetupCounts::default(), Some([f.bbox[1], f.bbox[3]])),
+                    Err(empty) => (empty.counts(), None),
+                }
+            }
+            Side::Cut => {
+                scratch.clear();
+                let counts = self.setup_cut(triangle, clip, scratch);
+                let y0 = scratch.iter().map(|p| p.bbox[1]).min();
+                let y1 = scratch.iter().map(|p| p.bbox[3]).max();
+                (counts, y0.zip(y1).map(|(a, b)| [a, b]))
+            }
+        }
+    }
+
+    /// [`Self::setup`] of a triangle cut by a clip plane: Sutherland–Hodgman, then a fan of
+    /// pieces. Rare, so kept out of line.
+    #[inline(never)]
+    fn setup_cut(&self, triangle: u32, clip: [DVec4; 3], out: &mut Vec<Setup>) -> SetupCounts {
+        let mut counts = SetupCounts {
+            clipped: 1,
+            ..Default::default()
+        };
+        let mut poly: Vec<ClipVertex> = corners(clip).to_vec();
+        for p in &self.planes() {
             poly = clip_polygon(&poly, p);
             if poly.len() < 3 {
                 counts.culled = 1;
                 return counts;
             }
         }
+        let before = out.len();
+        let mut area = 0i64;
         for k in 1..poly.len() - 1 {
-            self.piece(triangle, [poly[0], poly[k], poly[k + 1]], false, out);
+            let tri = [poly[0], poly[k], poly[k + 1]];
+            let screen = tri.map(|c| self.to_screen(c.clip));
+            match footprint(screen, self.width, self.height) {
+                Ok(f) => {
+                    area += f.area;
+                    out.push(piece(triangle, tri, screen, f, false));
+                }
+                Err(Empty::NoCentre(a)) => area += a,
+                Err(Empty::Degenerate) => {}
+            }
         }
         if out.len() == before {
             // nothing left: zero area on the grid, or no pixel centre in reach
-            if self.snapped_area(&poly) == 0 {
+            if area == 0 {
                 counts.degenerate = 1;
             } else {
                 counts.culled = 1;
@@ -176,59 +221,129 @@ impl Screen {
         }
         counts
     }
+}
 
-    fn snapped_area(&self, poly: &[ClipVertex]) -> i64 {
-        let s0 = self.snap(poly[0].clip);
-        let mut a = 0i64;
-        for k in 1..poly.len().saturating_sub(1) {
-            a += edge(s0, self.snap(poly[k].clip), self.snap(poly[k + 1].clip)).abs();
-        }
-        a
-    }
+/// Where a triangle lies against the clip planes.
+enum Side {
+    /// Entirely outside one plane.
+    Outside,
+    /// Inside every plane.
+    Inside,
+    /// Cut by at least one plane.
+    Cut,
+}
 
-    fn piece(&self, triangle: u32, tri: [ClipVertex; 3], original: bool, out: &mut Vec<Setup>) {
-        let mut v = tri.map(|c| self.snap(c.clip));
-        let mut tri = tri;
-        let mut area = edge(v[0], v[1], v[2]);
-        if area == 0 {
-            return;
-        }
-        let mut identity = original;
-        if area < 0 {
-            v.swap(1, 2);
-            tri.swap(1, 2);
-            area = -area;
-            identity = false;
-        }
-        // pixels whose centre (x + ½) may lie inside: ceil((min − ½)) ..= floor((max − ½))
-        let lo = |a: i64| ((a - ONE / 2) + ONE - 1).div_euclid(ONE);
-        let hi = |a: i64| (a - ONE / 2).div_euclid(ONE);
-        let (xs, ys) = (v.map(|p| p[0]), v.map(|p| p[1]));
-        let x0 = lo(*xs.iter().min().unwrap()).max(0);
-        let y0 = lo(*ys.iter().min().unwrap()).max(0);
-        let x1 = hi(*xs.iter().max().unwrap()).min(self.width as i64 - 1);
-        let y1 = hi(*ys.iter().max().unwrap()).min(self.height as i64 - 1);
-        if x0 > x1 || y0 > y1 {
-            return;
-        }
-        let exact = tri.map(|c| self.to_screen(c.clip));
-        let exact_area = edge_f64(exact[0], exact[1], exact[2]);
-        out.push(Setup {
-            triangle,
-            v,
-            area,
-            exact,
-            inv_exact_area: if exact_area > 0.0 {
-                1.0 / exact_area
-            } else {
-                0.0
+/// Why a piece has no footprint.
+enum Empty {
+    /// Zero area once snapped.
+    Degenerate,
+    /// No pixel centre in its bounding box (with the snapped area's magnitude).
+    NoCentre(i64),
+}
+
+impl Empty {
+    fn counts(self) -> SetupCounts {
+        match self {
+            Empty::Degenerate => SetupCounts {
+                degenerate: 1,
+                ..Default::default()
             },
-            inv_area: (1.0 / area as f64) as f32,
-            inv_w: tri.map(|c| (1.0 / c.clip.w) as f32),
-            bary: tri.map(|c| c.bary.to_array().map(|x| x as f32)),
-            identity,
-            bbox: [x0 as u32, y0 as u32, x1 as u32, y1 as u32],
-        });
+            Empty::NoCentre(_) => SetupCounts::CULLED,
+        }
+    }
+}
+
+impl SetupCounts {
+    const CULLED: SetupCounts = SetupCounts {
+        clipped: 0,
+        culled: 1,
+        degenerate: 0,
+    };
+}
+
+/// A piece's place on the pixel grid: its vertices snapped to 1/256 pixel and ordered so
+/// that `area > 0` (`swapped`: the second and third exchanged), and the pixels whose
+/// centres its bounding box holds.
+struct Footprint {
+    v: [[i64; 2]; 3],
+    area: i64,
+    swapped: bool,
+    bbox: [u32; 4],
+}
+
+/// The [`Footprint`] of the piece with screen positions `screen` (pixels) on a `width ×
+/// height` grid: each coordinate rounded to the nearest 1/256 pixel.
+#[inline(always)]
+fn footprint(screen: [[f64; 2]; 3], width: u32, height: u32) -> Result<Footprint, Empty> {
+    let mut v = screen.map(|p| p.map(|x| (x * ONE as f64).round() as i64));
+    let mut area = edge(v[0], v[1], v[2]);
+    if area == 0 {
+        return Err(Empty::Degenerate);
+    }
+    let swapped = area < 0;
+    if swapped {
+        v.swap(1, 2);
+        area = -area;
+    }
+    // pixels whose centre (x + ½) may lie inside: ceil((min − ½)) ..= floor((max − ½))
+    let lo = |a: i64| ((a - ONE / 2) + ONE - 1).div_euclid(ONE);
+    let hi = |a: i64| (a - ONE / 2).div_euclid(ONE);
+    let (xs, ys) = (v.map(|p| p[0]), v.map(|p| p[1]));
+    let x0 = lo(xs[0].min(xs[1]).min(xs[2])).max(0);
+    let y0 = lo(ys[0].min(ys[1]).min(ys[2])).max(0);
+    let x1 = hi(xs[0].max(xs[1]).max(xs[2])).min(width as i64 - 1);
+    let y1 = hi(ys[0].max(ys[1]).max(ys[2])).min(height as i64 - 1);
+    if x0 > x1 || y0 > y1 {
+        return Err(Empty::NoCentre(area));
+    }
+    Ok(Footprint {
+        v,
+        area,
+        swapped,
+        bbox: [x0 as u32, y0 as u32, x1 as u32, y1 as u32],
+    })
+}
+
+/// An unclipped triangle's corners as clip vertices (barycentrics the identity).
+#[inline(always)]
+fn corners(clip: [DVec4; 3]) -> [ClipVertex; 3] {
+    let id = [DVec3::X, DVec3::Y, DVec3::Z];
+    [0, 1, 2].map(|k| ClipVertex {
+        clip: clip[k],
+        bary: id[k],
+    })
+}
+
+/// The piece of triangle `triangle` with clip vertices `tri`, screen positions `screen`
+/// and footprint `f` (`original`: `tri` are the triangle's own corners, in order).
+#[inline(always)]
+fn piece(
+    triangle: u32,
+    mut tri: [ClipVertex; 3],
+    mut exact: [[f64; 2]; 3],
+    f: Footprint,
+    original: bool,
+) -> Setup {
+    if f.swapped {
+        tri.swap(1, 2);
+        exact.swap(1, 2);
+    }
+    let exact_area = edge_f64(exact[0], exact[1], exact[2]);
+    Setup {
+        triangle,
+        v: f.v,
+        area: f.area,
+        exact,
+        inv_exact_area: if exact_area > 0.0 {
+            1.0 / exact_area
+        } else {
+            0.0
+        },
+        inv_area: (1.0 / f.area as f64) as f32,
+        inv_w: tri.map(|c| (1.0 / c.clip.w) as f32),
+        bary: tri.map(|c| c.bary.to_array().map(|x| x as f32)),
+        identity: original && !f.swapped,
+        bbox: f.bbox,
     }
 }
 
@@ -312,6 +427,49 @@ mod tests {
         assert!(is_top_left(v0, v1), "top");
         assert!(is_top_left(v2, v0), "left");
         assert!(!is_top_left(v1, v2), "the hypotenuse is bottom-right");
+    }
+
+    /// Binning's [`Screen::rows`] gives the rows and counts of [`Screen::setup`]'s pieces,
+    /// on triangles from sub-pixel slivers (degenerate once snapped, or between centres) to
+    /// ones past the guard band and through the near plane.
+    #[test]
+    fn binning_rows_are_the_pieces_rows() {
+        let screen = Screen::new(97, 61);
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut pieces, mut scratch) = (Vec::new(), Vec::new());
+        let mut seen = [0u32; 5]; // pieces, clipped, culled, degenerate, several pieces
+        for t in 0..20_000u32 {
+            let scale = [2e-5, 0.02, 1.0, 30.0, 3e6][t as usize % 5];
+            let clip: [DVec4; 3] = std::array::from_fn(|_| {
+                let w = if rnd() < 0.1 {
+                    rnd() - 0.5
+                } else {
+                    0.2 + 2.0 * rnd()
+                };
+                let z = (rnd() - 0.3) * 2.0 * w.abs();
+                DVec4::new((rnd() - 0.5) * scale * w, (rnd() - 0.5) * scale * w, z, w)
+            });
+            pieces.clear();
+            let want = screen.setup(t, clip, &mut pieces);
+            let (got, rows) = screen.rows(t, clip, &mut scratch);
+            assert_eq!(got, want, "triangle {t}: counts");
+            let y0 = pieces.iter().map(|p| p.bbox[1]).min();
+            let y1 = pieces.iter().map(|p| p.bbox[3]).max();
+            assert_eq!(rows, y0.zip(y1).map(|(a, b)| [a, b]), "triangle {t}: rows");
+            seen[0] += u32::from(!pieces.is_empty());
+            seen[1] += want.clipped as u32;
+            seen[2] += want.culled as u32;
+            seen[3] += want.degenerate as u32;
+            seen[4] += u32::from(pieces.len() > 1);
+        }
+        // every case was met, often enough to count
+        assert!(seen.iter().all(|&n| n > 100), "{seen:?}");
     }
 
     #[test]
