@@ -47,6 +47,9 @@ const PREFETCH_AHEAD: usize = 8;
 /// The resolve's prefetch step in pixels ([`BandContext::prefetch_ahead`]).
 const RESOLVE_AHEAD: usize = 4;
 
+/// The widest bounding box, in pixels, whose rows [`Spans`] test centre by centre.
+const NARROW: usize = 8;
+
 /// [`LANES`] f32 values side by side: Phong's per-pixel model is evaluated 8 pixels at a
 /// time.
 type F8 = Lanes<f32, LANES>;
@@ -775,7 +778,8 @@ struct Span {
 /// pixel in x, pixel `j` of the row is inside the edge iff `e + j·s ≥ 0`: `j ≥ −⌊e/s⌋` for
 /// `s > 0`, `j ≤ ⌊e/(−s)⌋` for `s < 0`. The floor is stepped from row to row exactly in
 /// integers (`e` grows by the edge's y step, whose quotient and remainder are taken once),
-/// so a piece costs three divisions, not three a row. The pixels are those of testing
+/// so a piece costs three divisions, not three a row; a box at most [`NARROW`] pixels wide
+/// takes none, its rows' centres tested side by side. The pixels are those of testing
 /// every centre of the bounding box (a test holds the two to each other). An iterator, not
 /// a callback, so that its loop body is compiled into the caller's AVX2 copy (a closure is
 /// compiled on its own, without).
@@ -829,7 +833,7 @@ fn spans(s: &Setup, y0: u32, y1: u32) -> Spans {
     for k in 0..3 {
         sp.e[k] = e0[k] - bias[k];
         let d = step_x[k].abs();
-        if d != 0 {
+        if d != 0 && !sp.narrow() {
             (sp.q[k], sp.r[k]) = (sp.e[k].div_euclid(d), sp.e[k].rem_euclid(d));
             (sp.dq[k], sp.dr[k]) = (step_y[k].div_euclid(d), step_y[k].rem_euclid(d));
         }
@@ -837,10 +841,54 @@ fn spans(s: &Setup, y0: u32, y1: u32) -> Spans {
     sp
 }
 
+impl Spans {
+    /// Whether the bounding box is at most [`NARROW`] pixels wide: then each row's centres
+    /// are tested side by side instead (no division; most pieces of a big mesh are a pixel
+    /// or two).
+    #[inline(always)]
+    fn narrow(&self) -> bool {
+        self.last < NARROW as i64
+    }
+
+    /// The covered run of the current row of a narrow box: the centres `j ≤ last` where
+    /// every `e_k + j·s_k ≥ 0`, as a mask (one run: a row of a triangle is convex).
+    #[inline(always)]
+    fn narrow_run(&self) -> Option<(i64, i64)> {
+        let mut mask = 0u32;
+        for j in 0..NARROW as i64 {
+            let mut inside = j <= self.last;
+            for k in 0..3 {
+                inside &= self.e[k] + j * self.step_x[k] >= 0;
+            }
+            mask |= u32::from(inside) << j;
+        }
+        (mask != 0).then(|| {
+            (
+                i64::from(mask.trailing_zeros()),
+                i64::from(31 - mask.leading_zeros()),
+            )
+        })
+    }
+}
+
 impl Iterator for Spans {
     type Item = Span;
     #[inline(always)]
     fn next(&mut self) -> Option<Span> {
+        if self.narrow() {
+            while self.y <= self.y_end {
+                let (y, e) = (self.y, self.e);
+                let run = self.narrow_run();
+                self.y += 1;
+                for k in 0..3 {
+                    self.e[k] += self.step_y[k];
+                }
+                if let Some((lo, hi)) = run {
+                    return Some(self.span(y, e, lo, hi));
+                }
+            }
+            return None;
+        }
         while self.y <= self.y_end {
             let y = self.y;
             let (e, q) = (self.e, self.q);
@@ -865,17 +913,26 @@ impl Iterator for Spans {
                 }
             }
             if lo <= hi {
-                return Some(Span {
-                    y,
-                    x0: self.xa + lo as u32,
-                    x1: self.xa + hi as u32,
-                    // the edge values themselves (bias added back) at the run's first pixel
-                    e: [0, 1, 2].map(|k| e[k] + self.bias[k] + lo * self.step_x[k]),
-                    step: self.step_x,
-                });
+                return Some(self.span(y, e, lo, hi));
             }
         }
         None
+    }
+}
+
+impl Spans {
+    /// Row `y`'s run `lo..=hi` (from the box's first column), where `e` were the row's
+    /// values at that column.
+    #[inline(always)]
+    fn span(&self, y: u32, e: [i64; 3], lo: i64, hi: i64) -> Span {
+        Span {
+            y,
+            x0: self.xa + lo as u32,
+            x1: self.xa + hi as u32,
+            // the edge values themselves (bias added back) at the run's first pixel
+            e: [0, 1, 2].map(|k| e[k] + self.bias[k] + lo * self.step_x[k]),
+            step: self.step_x,
+        }
     }
 }
 
