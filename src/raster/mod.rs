@@ -47,6 +47,10 @@ const PREFETCH_AHEAD: usize = 8;
 /// The resolve's prefetch step in pixels ([`BandContext::prefetch_ahead`]).
 const RESOLVE_AHEAD: usize = 4;
 
+/// The size past which the resolve's data are taken to miss the cache (a core's L2 is
+/// 0.5–1 MiB on current x86 CPUs).
+const FAR_BYTES: usize = 1 << 20;
+
 /// The widest bounding box, in pixels, whose rows [`Spans`] test centre by centre.
 const NARROW: usize = 8;
 
@@ -1092,11 +1096,17 @@ impl BandContext<'_> {
         let flat_only = self.opt.shading == ShadingMode::Flat && !self.opt.aovs;
         let (mut covered, mut evals) = (0u64, 0u64);
         let mut queue = PhongQueue::default();
+        // whether the band's pieces and the scene's vertices outgrow the cache, so that
+        // asking for them ahead pays (below, it is instructions for nothing)
+        let far = pieces.len() * std::mem::size_of::<Setup>() > FAR_BYTES
+            || self.prep.pos.len() * std::mem::size_of::<V3<f32>>() > FAR_BYTES;
         for (r, row) in winner.chunks_exact(w).enumerate() {
             let y = y_base + r as u32;
             let mut x = 0;
             while x < w {
-                self.prefetch_ahead(pieces, row, x);
+                if far {
+                    self.prefetch_ahead(pieces, row, x);
+                }
                 let pi = row[x];
                 let i = r * w + x;
                 if pi == u32::MAX {
