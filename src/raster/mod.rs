@@ -18,6 +18,7 @@
 //! Every pixel depends only on the set of triangles covering it, never on the order they
 //! arrive in or on the thread count: the image is bit-identical for any number of threads.
 
+mod boxes;
 pub mod setup;
 
 use std::time::Instant;
@@ -1022,12 +1023,12 @@ impl BandContext<'_> {
         /// Visibility then shading of band `b` (its triangles `bin`, in triangle order);
         /// returns (fragments, covered pixels, evaluations).
         fn band(&self, b: u32, bin: &[u32], out: FrameSlices, buf: &mut BandBuffers) -> (u64, u64, u64)
-            = band_here, band_avx2
+            = band_here::<boxes::Spans, boxes::Avx2Box>, band_avx2
     }
 
     /// [`Self::band`], inlined into its two copies with [`Self::resolve`].
     #[inline(always)]
-    fn band_here(
+    fn band_here<B: boxes::BoxTest>(
         &self,
         b: u32,
         bin: &[u32],
@@ -1055,13 +1056,20 @@ impl BandContext<'_> {
             let tri = prep.triangles[t as usize].map(|i| prep.clip[i as usize]);
             self.screen.setup(t, tri, &mut buf.pieces);
         }
+        // (a box's last lanes may reach past the band's last pixel)
         buf.depth.clear();
-        buf.depth.resize(n, u32::MAX);
+        buf.depth.resize(n + LANES, u32::MAX);
         buf.winner.clear();
-        buf.winner.resize(n, u32::MAX);
+        buf.winner.resize(n + LANES, u32::MAX);
         let mut fragments = 0u64;
         let y_end = y_base + rows as u32 - 1;
         for (pi, s) in buf.pieces.iter().enumerate() {
+            let (depth, winner) = (&mut buf.depth, &mut buf.winner);
+            if let Some(f) = B::depth_box(s, pi as u32, depth, winner, w, y_base, y_end) {
+                // a small piece's whole box at once (AVX2)
+                fragments += f;
+                continue;
+            }
             for sp in spans(s, y_base, y_end) {
                 fragments += u64::from(sp.x1 - sp.x0 + 1);
                 let run = (sp.y - y_base) as usize * w + sp.x0 as usize
@@ -1076,7 +1084,7 @@ impl BandContext<'_> {
                 );
             }
         }
-        let (covered, evals) = self.resolve(y_base, &buf.pieces, &buf.winner, out);
+        let (covered, evals) = self.resolve(y_base, &buf.pieces, &buf.winner[..n], out);
         (fragments, covered, evals)
     }
 
@@ -1538,6 +1546,77 @@ mod tests {
             }
         }
         assert!(long > 100 && past > 0, "{long} long runs, {past} past 2^52");
+    }
+
+    /// The AVX2 box test gives, at every pixel, the depth and winner and, per piece, the
+    /// fragment count of walking the piece's runs, on random pieces (slivers, which it
+    /// declines, to triangles past the guard band, whose edge values leave i32), drawn
+    /// into one buffer in order so that ties and overdraw are exercised.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn box_test_lanes_are_the_runs_bits() {
+        use super::boxes::{Avx2Box, BoxTest};
+        if !crate::simd::wide() {
+            eprintln!("no AVX2 here: the box test is not taken, nothing to compare");
+            return;
+        }
+        #[target_feature(enable = "avx,avx2,fma")]
+        fn boxed(
+            s: &setup::Setup,
+            pi: u32,
+            depth: &mut [u32],
+            winner: &mut [u32],
+            w: usize,
+            y1: u32,
+        ) -> Option<u64> {
+            Avx2Box::depth_box(s, pi, depth, winner, w, 0, y1)
+        }
+        let screen = setup::Screen::new(97, 61);
+        let pieces = random_pieces(&screen, 3000);
+        let (w, h) = (97usize, 61usize);
+        let mut runs = (vec![u32::MAX; w * h + LANES], vec![u32::MAX; w * h + LANES]);
+        let mut boxes = runs.clone();
+        let (mut taken, mut declined) = (0, 0);
+        for (pi, s) in pieces.iter().enumerate() {
+            let mut want = 0u64;
+            for sp in spans(s, 0, h as u32 - 1) {
+                let start = sp.y as usize * w + sp.x0 as usize;
+                let run = start..=start + (sp.x1 - sp.x0) as usize;
+                want += run.clone().count() as u64;
+                let (depth, winner) = (&mut runs.0[run.clone()], &mut runs.1[run]);
+                depth_run(
+                    s,
+                    pi as u32,
+                    depth,
+                    winner,
+                    [sp.e[1], sp.e[2]],
+                    [sp.step[1], sp.step[2]],
+                );
+            }
+            // SAFETY: `wide()` found AVX2 and FMA
+            let got = unsafe { boxed(s, pi as u32, &mut boxes.0, &mut boxes.1, w, h as u32 - 1) };
+            match got {
+                Some(f) => {
+                    taken += 1;
+                    assert_eq!(f, want, "piece {pi}: fragments");
+                }
+                None => {
+                    declined += 1;
+                    for sp in spans(s, 0, h as u32 - 1) {
+                        let start = sp.y as usize * w + sp.x0 as usize;
+                        let run = start..=start + (sp.x1 - sp.x0) as usize;
+                        let (depth, winner) = (&mut boxes.0[run.clone()], &mut boxes.1[run]);
+                        let (e, st) = ([sp.e[1], sp.e[2]], [sp.step[1], sp.step[2]]);
+                        depth_run(s, pi as u32, depth, winner, e, st);
+                    }
+                }
+            }
+            assert!(runs == boxes, "piece {pi}: depth or winner");
+        }
+        assert!(
+            taken > 500 && declined > 100,
+            "{taken} taken, {declined} declined"
+        );
     }
 
     #[test]
