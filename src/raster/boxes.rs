@@ -50,6 +50,7 @@ impl BoxTest for Spans {
 /// the box's first centre, its steps per pixel in x and y, and its top-left bias — or
 /// `None` when the piece is better walked by runs (a box it fills less than about a
 /// quarter of, as a sliver's) or its edge values leave i32 over the padded box.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) struct BoxPlan {
     pub ya: u32,
     pub yb: u32,
@@ -62,6 +63,7 @@ pub(super) struct BoxPlan {
 }
 
 /// The [`BoxPlan`] of piece `s` on rows `y_base..=y1` (`Some(None)`: no row of it there).
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 #[inline(always)]
 pub(super) fn plan(s: &Setup, y_base: u32, y1: u32) -> Option<Option<BoxPlan>> {
     const LANES: usize = super::LANES;
@@ -144,7 +146,10 @@ mod avx2 {
     /// Lane `j` of the group at the box's first column, for edge `k`: `e0 + j·step_x`.
     #[inline(always)]
     unsafe fn first_lanes(e0: i64, step_x: i64) -> __m256i {
-        let l: [i32; 8] = std::array::from_fn(|j| (e0 + j as i64 * step_x) as i32);
+        let mut l = [0i32; 8];
+        for (j, v) in l.iter_mut().enumerate() {
+            *v = (e0 + j as i64 * step_x) as i32;
+        }
         unsafe { _mm256_loadu_si256(l.as_ptr().cast()) }
     }
 
@@ -160,15 +165,33 @@ mod avx2 {
     ) -> u64 {
         const LANES: usize = super::super::LANES;
         unsafe {
-            let mut row = [0, 1, 2].map(|k| first_lanes(p.e0[k], p.step_x[k]));
+            // (no closures here: a closure is compiled without AVX, and its intrinsics
+            // would be calls)
+            let (e0, sx, sy, bias) = (p.e0, p.step_x, p.step_y, p.bias);
+            let mut row = [
+                first_lanes(e0[0], sx[0]),
+                first_lanes(e0[1], sx[1]),
+                first_lanes(e0[2], sx[2]),
+            ];
             // (wrapping steps: one is taken past the last group and row, whose values are
             // not used; every value used is the exact one, inside i32)
-            let group_step = p
-                .step_x
-                .map(|st| _mm256_set1_epi32((st * LANES as i64) as i32));
-            let row_step = p.step_y.map(|st| _mm256_set1_epi32(st as i32));
+            let lanes = LANES as i64;
+            let group_step = [
+                _mm256_set1_epi32((sx[0] * lanes) as i32),
+                _mm256_set1_epi32((sx[1] * lanes) as i32),
+                _mm256_set1_epi32((sx[2] * lanes) as i32),
+            ];
+            let row_step = [
+                _mm256_set1_epi32(sy[0] as i32),
+                _mm256_set1_epi32(sy[1] as i32),
+                _mm256_set1_epi32(sy[2] as i32),
+            ];
             // e ≥ bias ⇔ e > bias − 1
-            let floor = p.bias.map(|b| _mm256_set1_epi32(b - 1));
+            let floor = [
+                _mm256_set1_epi32(bias[0] - 1),
+                _mm256_set1_epi32(bias[1] - 1),
+                _mm256_set1_epi32(bias[2] - 1),
+            ];
             let index = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
             let width = _mm256_set1_epi32(p.width as i32);
             let inv_area = _mm256_set1_ps(s.inv_area);
