@@ -543,8 +543,20 @@ impl Lit {
                             })
                             .unzip()
                     } else {
-                        let totals = (0..nv).into_par_iter().map(|v| eval(v).total());
-                        (Vec::new(), totals.collect())
+                        // the totals alone: eight vertices side by side (the model's lanes)
+                        let vertices = VertexLighting {
+                            prep,
+                            shader,
+                            need: &need,
+                            material: &mat,
+                            bit,
+                        };
+                        let mut totals = vec![Rgb::new(0.0, 0.0, 0.0); nv];
+                        totals
+                            .par_chunks_mut(SETUP_CHUNK)
+                            .enumerate()
+                            .for_each(|(ci, out)| vertices.totals(ci * SETUP_CHUNK, out));
+                        (Vec::new(), totals)
                     }
                 };
                 let (front, front_total) = side(1);
@@ -557,6 +569,66 @@ impl Lit {
                     back,
                     evaluations,
                 }
+            }
+        }
+    }
+}
+
+/// Gouraud's vertices of one side, lit without AOVs: only their totals are kept.
+struct VertexLighting<'a> {
+    prep: &'a Prepared,
+    shader: &'a Shader<'a>,
+    /// Per vertex: bit 0, its front side is seen; bit 1, its back.
+    need: &'a [u8],
+    material: &'a [u32],
+    /// The side lit (1: front, with the vertex normal; 2: back, with its negation).
+    bit: u8,
+}
+
+impl VertexLighting<'_> {
+    crate::simd::fast_path! {
+        /// The totals of vertices `first..first + out.len()` into `out`: the model's terms
+        /// summed, lane `j` of eight the bits of [`Shader::eval`] at vertex `j` (zero where
+        /// the side is not needed).
+        fn totals(&self, first: usize, out: &mut [Rgb<f32>]) -> ()
+            = totals_here, totals_avx2
+    }
+
+    #[inline(always)]
+    fn totals_here(&self, first: usize, out: &mut [Rgb<f32>]) {
+        let prep = self.prep;
+        let unused = Terms::<f32>::zero().total();
+        for (g, chunk) in out.chunks_mut(LANES).enumerate() {
+            let v0 = first + g * LANES;
+            // lanes past the chunk repeat its first vertex and are not written
+            let at = |j: usize| if j < chunk.len() { v0 + j } else { v0 };
+            let (mut p, mut n) = (V3::<F8>::zero(), V3::<F8>::zero());
+            for j in 0..LANES {
+                let v = at(j);
+                let nv = if self.bit == 1 {
+                    prep.nrm[v]
+                } else {
+                    -prep.nrm[v]
+                };
+                (p.x.0[j], p.y.0[j], p.z.0[j]) = (prep.pos[v].x, prep.pos[v].y, prep.pos[v].z);
+                (n.x.0[j], n.y.0[j], n.z.0[j]) = (nv.x, nv.y, nv.z);
+            }
+            let materials = &prep.materials;
+            let m0 = self.material[at(0)];
+            let m = if (0..LANES).all(|j| self.material[at(j)] == m0) {
+                Material::splat(&materials[m0 as usize])
+            } else {
+                Material::from_lanes(&std::array::from_fn(|j| {
+                    &materials[self.material[at(j)] as usize]
+                }))
+            };
+            let total = self.shader.eval_lanes(&m, p, n).total();
+            for (j, c) in chunk.iter_mut().enumerate() {
+                *c = if self.need[v0 + j] & self.bit != 0 {
+                    total.lane(j)
+                } else {
+                    unused
+                };
             }
         }
     }
