@@ -9,7 +9,7 @@
 //! the covered centres are those the edge functions with the top-left rule's bias take,
 //! and each lane's depth is [`super::depth_run`]'s, operation for operation.
 
-use super::setup::{self, Setup, is_top_left};
+use super::setup::{self, Setup};
 
 /// A piece's box test, or none.
 pub(super) trait BoxTest {
@@ -81,11 +81,8 @@ pub(super) fn plan(s: &Setup, y_base: u32, y1: u32) -> Option<Option<BoxPlan>> {
     if ya > yb {
         return Some(None);
     }
-    let [v0, v1, v2] = s.v;
-    let ends = [(v1, v2), (v2, v0), (v0, v1)];
-    let step_x = ends.map(|(a, b)| -(b[1] - a[1]) * setup::ONE);
-    let step_y = ends.map(|(a, b)| (b[0] - a[0]) * setup::ONE);
-    let bias = ends.map(|(a, b)| i32::from(!is_top_left(a, b)));
+    let (step_x, step_y, bias) = super::edge_steps(s);
+    let bias = bias.map(|b| b as i32);
     let e0 = super::edges_at(s, bx0, ya);
     // an affine function's extremes over the padded box are at its corners
     let (last_x, last_y) = ((groups * LANES - 1) as i64, i64::from(yb - ya));

@@ -878,17 +878,25 @@ struct Spans {
     dr: [i64; 3],
 }
 
+/// Piece `s`'s edge functions (edge `k` opposite vertex `k`): their increments per pixel
+/// step in x and in y, and the top-left rule's bias (1 for an edge that is not top-left: a
+/// centre exactly on it is not covered).
+#[inline(always)]
+fn edge_steps(s: &Setup) -> ([i64; 3], [i64; 3], [i64; 3]) {
+    let [v0, v1, v2] = s.v;
+    let ends = [(v1, v2), (v2, v0), (v0, v1)];
+    let step_x = ends.map(|(a, b)| -(b[1] - a[1]) * setup::ONE);
+    let step_y = ends.map(|(a, b)| (b[0] - a[0]) * setup::ONE);
+    let bias = ends.map(|(a, b)| i64::from(!is_top_left(a, b)));
+    (step_x, step_y, bias)
+}
+
 #[inline(always)]
 fn spans(s: &Setup, y0: u32, y1: u32) -> Spans {
     let ya = s.bbox[1].max(y0);
     let yb = s.bbox[3].min(y1);
     let (xa, xb) = (s.bbox[0], s.bbox[2]);
-    let [v0, v1, v2] = s.v;
-    // edge k is opposite vertex k; its increments per pixel step in x and y
-    let ends = [(v1, v2), (v2, v0), (v0, v1)];
-    let step_x = ends.map(|(a, b)| -(b[1] - a[1]) * setup::ONE);
-    let step_y = ends.map(|(a, b)| (b[0] - a[0]) * setup::ONE);
-    let bias = ends.map(|(a, b)| i64::from(!is_top_left(a, b)));
+    let (step_x, step_y, bias) = edge_steps(s);
     let mut sp = Spans {
         y: ya,
         y_end: yb,
