@@ -3,12 +3,13 @@
 //! to a few dozen wide, where walking each row's run (two floor steps, a scalar tail) costs
 //! more per pixel than testing every centre of the box side by side.
 //!
-//! Two implementations of one trait, as the traversal's lanes: [`Spans`] (the baseline:
-//! no box test, every piece walks its rows' runs) and [`Avx2Box`], taken in the band's AVX2
-//! copy. Both give the same depth and winner at every pixel, and the same fragment count:
+//! Two implementations of one trait, as the traversal's lanes: [`Portable`]'s (the
+//! baseline: no box test, every piece walks its rows' runs) and [`Avx2`]'s, taken in the
+//! band's AVX2 copy. Both give the same depth and winner at every pixel, and the same fragment count:
 //! the covered centres are those the edge functions with the top-left rule's bias take,
 //! and each lane's depth is [`super::depth_run`]'s, operation for operation.
 
+use super::isa::Portable;
 use super::setup::{self, Setup};
 
 /// A piece's box test, or none.
@@ -28,9 +29,7 @@ pub(super) trait BoxTest {
 }
 
 /// No box test: every piece walks its rows' runs.
-pub(super) struct Spans;
-
-impl BoxTest for Spans {
+impl BoxTest for Portable {
     #[inline(always)]
     fn depth_box(
         _: &Setup,
@@ -106,19 +105,13 @@ pub(super) fn plan(s: &Setup, y_base: u32, y1: u32) -> Option<Option<BoxPlan>> {
 }
 
 #[cfg(target_arch = "x86_64")]
-pub(super) use avx2::Avx2Box;
-
-#[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::*;
+    use crate::raster::isa::Avx2;
     use core::arch::x86_64::*;
 
-    /// The box test in AVX2 lanes. Used only as the type parameter of the band's AVX2
-    /// copy ([`crate::simd::fast_path`]), taken when the CPU has AVX2: its intrinsics are
-    /// then inlined as single instructions.
-    pub(in crate::raster) struct Avx2Box;
-
-    impl BoxTest for Avx2Box {
+    /// The box test in AVX2 lanes.
+    impl BoxTest for Avx2 {
         #[inline(always)]
         fn depth_box(
             s: &Setup,

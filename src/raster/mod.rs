@@ -19,6 +19,8 @@
 //! arrive in or on the thread count: the image is bit-identical for any number of threads.
 
 mod boxes;
+mod isa;
+mod runs;
 pub mod setup;
 
 use std::time::Instant;
@@ -1103,12 +1105,12 @@ impl BandContext<'_> {
         /// Visibility then shading of band `b` (its triangles `bin`, in triangle order);
         /// returns (fragments, covered pixels, evaluations).
         fn band(&self, b: u32, bin: &[u32], out: FrameSlices, buf: &mut BandBuffers) -> (u64, u64, u64)
-            = band_here::<boxes::Spans, boxes::Avx2Box>, band_avx2
+            = band_here::<isa::Portable, isa::Avx2>, band_avx2
     }
 
     /// [`Self::band`], inlined into its two copies with [`Self::resolve`].
     #[inline(always)]
-    fn band_here<B: boxes::BoxTest>(
+    fn band_here<B: boxes::BoxTest + runs::RunLanes>(
         &self,
         b: u32,
         bin: &[u32],
@@ -1164,15 +1166,16 @@ impl BandContext<'_> {
                 );
             }
         }
-        let (covered, evals) = self.resolve(y_base, &buf.pieces, &buf.winner[..n], out);
+        let (covered, evals) = self.resolve::<B>(y_base, &buf.pieces, &buf.winner, out);
         (fragments, covered, evals)
     }
 
     /// Shades every pixel of the band once, from its visible piece, in row order: each run
     /// of up to [`LANES`] pixels of a row won by one piece has its interpolation weights
-    /// computed side by side from that piece's constants ([`weights_lanes`]).
+    /// computed side by side from that piece's constants ([`weights_lanes`]). `winner` is
+    /// the band's winners and [`LANES`] more.
     #[inline(always)]
-    fn resolve(
+    fn resolve<R: runs::RunLanes>(
         &self,
         y_base: u32,
         pieces: &[Setup],
@@ -1180,6 +1183,7 @@ impl BandContext<'_> {
         mut out: FrameSlices,
     ) -> (u64, u64) {
         let w = self.width as usize;
+        let rows = out.beauty.len() / w;
         let background = rgb(self.background);
         let flat_only = self.opt.shading == ShadingMode::Flat && !self.opt.aovs;
         let (mut covered, mut evals) = (0u64, 0u64);
@@ -1188,7 +1192,8 @@ impl BandContext<'_> {
         // asking for them ahead pays (below, it is instructions for nothing)
         let far = pieces.len() * std::mem::size_of::<Setup>() > FAR_BYTES
             || self.prep.pos.len() * std::mem::size_of::<V3<f32>>() > FAR_BYTES;
-        for (r, row) in winner.chunks_exact(w).enumerate() {
+        for r in 0..rows {
+            let row = &winner[r * w..(r + 1) * w];
             let y = y_base + r as u32;
             let mut x = 0;
             while x < w {
@@ -1213,8 +1218,7 @@ impl BandContext<'_> {
                     x += 1;
                     continue;
                 }
-                let end = (x + LANES).min(w);
-                let n = row[x..end].iter().take_while(|&&p| p == pi).count();
+                let n = R::run_length(winner, i, (w - x).min(LANES));
                 let beta = weights_lanes::<LANES>(s, x as u32, y, self.opt.interpolation);
                 if self.opt.shading == ShadingMode::Phong && !self.opt.aovs {
                     // the run's positions and normals from one read of its triangle's
@@ -1239,10 +1243,10 @@ impl BandContext<'_> {
                     }
                     evals += n as u64;
                 } else if self.opt.shading == ShadingMode::Gouraud && !self.opt.aovs {
-                    let c = self.gouraud_colours(s.triangle as usize, &beta);
-                    for j in 0..n {
-                        out.beauty[i + j] = rgb(c[j]);
-                    }
+                    // (the lanes past the run are stored too, and overwritten by the
+                    // pixels after it)
+                    let c = self.gouraud_lanes(s.triangle as usize, &beta);
+                    R::store_rgb_ahead(out.beauty, i, n, &c);
                 } else {
                     for j in 0..n {
                         let b = [beta[0][j], beta[1][j], beta[2][j]];
@@ -1335,10 +1339,9 @@ impl BandContext<'_> {
         q.len = 0;
     }
 
-    /// Gouraud's colours at `N` pixels of triangle `t` with interpolation weights `beta`:
-    /// the lit vertices' totals (of the side seen) interpolated.
+    /// The lit totals of triangle `t`'s vertices, of the side seen.
     #[inline(always)]
-    fn gouraud_colours<const N: usize>(&self, t: usize, beta: &[[f32; N]; 3]) -> [Rgb<f32>; N] {
+    fn gouraud_vertices(&self, t: usize) -> [Rgb<f32>; 3] {
         let prep = self.prep;
         let back = !prep.front[t] && self.shader.two_sided;
         let total = if back {
@@ -1346,8 +1349,23 @@ impl BandContext<'_> {
         } else {
             &self.lit.front_total
         };
-        let [a, b, c] = prep.triangles[t].map(|v| total[v as usize]);
-        std::array::from_fn(|j| a * beta[0][j] + b * beta[1][j] + c * beta[2][j])
+        prep.triangles[t].map(|v| total[v as usize])
+    }
+
+    /// Gouraud's colour at a pixel of triangle `t` with interpolation weights `beta`: the
+    /// lit vertices' totals interpolated, `(C_a·β_0 + C_b·β_1) + C_c·β_2`.
+    #[inline(always)]
+    fn gouraud_colour(&self, t: usize, beta: [f32; 3]) -> Rgb<f32> {
+        let [a, b, c] = self.gouraud_vertices(t);
+        a * beta[0] + b * beta[1] + c * beta[2]
+    }
+
+    /// [`Self::gouraud_colour`] at [`LANES`] pixels side by side (the same operations lane
+    /// by lane).
+    #[inline(always)]
+    fn gouraud_lanes(&self, t: usize, beta: &[[f32; LANES]; 3]) -> Rgb<F8> {
+        let [a, b, c] = self.gouraud_vertices(t).map(Rgb::splat_lanes);
+        a * Lanes(beta[0]) + b * Lanes(beta[1]) + c * Lanes(beta[2])
     }
 
     /// Phong's inputs at `N` pixels of triangle `t` with interpolation weights `beta` (three
@@ -1419,8 +1437,7 @@ impl BandContext<'_> {
                 )
             }
             ShadingMode::Gouraud => {
-                let [c] = self.gouraud_colours(t, &one);
-                out.beauty[i] = rgb(c);
+                out.beauty[i] = rgb(self.gouraud_colour(t, beta));
                 if !aovs {
                     return 0;
                 }
@@ -1635,7 +1652,8 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn box_test_lanes_are_the_runs_bits() {
-        use super::boxes::{Avx2Box, BoxTest};
+        use super::boxes::BoxTest;
+        use super::isa::Avx2;
         if !crate::simd::wide() {
             eprintln!("no AVX2 here: the box test is not taken, nothing to compare");
             return;
@@ -1649,7 +1667,7 @@ mod tests {
             w: usize,
             y1: u32,
         ) -> Option<u64> {
-            Avx2Box::depth_box(s, pi, depth, winner, w, 0, y1)
+            Avx2::depth_box(s, pi, depth, winner, w, 0, y1)
         }
         let screen = setup::Screen::new(97, 61);
         let pieces = random_pieces(&screen, 3000);
