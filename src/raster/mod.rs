@@ -1245,8 +1245,8 @@ impl BandContext<'_> {
                 } else if self.opt.shading == ShadingMode::Gouraud && !self.opt.aovs {
                     // (the lanes past the run are stored too, and overwritten by the
                     // pixels after it)
-                    let c = self.gouraud_lanes(s.triangle as usize, &beta);
-                    R::store_rgb_ahead(out.beauty, i, n, &c);
+                    let c = self.gouraud_vertices(s.triangle as usize);
+                    R::gouraud_ahead(out.beauty, i, n, &c, &beta);
                 } else {
                     for j in 0..n {
                         let b = [beta[0][j], beta[1][j], beta[2][j]];
@@ -1358,14 +1358,6 @@ impl BandContext<'_> {
     fn gouraud_colour(&self, t: usize, beta: [f32; 3]) -> Rgb<f32> {
         let [a, b, c] = self.gouraud_vertices(t);
         a * beta[0] + b * beta[1] + c * beta[2]
-    }
-
-    /// [`Self::gouraud_colour`] at [`LANES`] pixels side by side (the same operations lane
-    /// by lane).
-    #[inline(always)]
-    fn gouraud_lanes(&self, t: usize, beta: &[[f32; LANES]; 3]) -> Rgb<F8> {
-        let [a, b, c] = self.gouraud_vertices(t).map(Rgb::splat_lanes);
-        a * Lanes(beta[0]) + b * Lanes(beta[1]) + c * Lanes(beta[2])
     }
 
     /// Phong's inputs at `N` pixels of triangle `t` with interpolation weights `beta` (three

@@ -4,8 +4,8 @@
 //! eight colours as three interleaved registers. Both give the same lengths and the same
 //! pixels.
 
+use super::LANES;
 use super::isa::Portable;
-use super::{F8, LANES};
 use crate::math::Rgb;
 
 /// A run's length and its colours' store.
@@ -14,10 +14,18 @@ pub(super) trait RunLanes {
     /// winner. `winner` reaches at least [`LANES`] pixels past `at`.
     fn run_length(winner: &[u32], at: usize, left: usize) -> usize;
 
-    /// Stores lane `j` of `c` as pixel `at + j` of `out`, for `j < n` (`n ≤ LANES`). The
-    /// lanes past `n` may be stored too, as pixels up to `at + LANES` that exist: a caller
-    /// that writes every pixel in order, each after the ones before it, overwrites them.
-    fn store_rgb_ahead(out: &mut [[f32; 3]], at: usize, n: usize, c: &Rgb<F8>);
+    /// Gouraud's colours of a run: pixel `at + j` of `out`, for `j < n` (`n ≤ LANES`), is
+    /// the vertex colours `c` interpolated with lane `j` of the weights `beta`,
+    /// `(c_0·β_0 + c_1·β_1) + c_2·β_2` (in every channel, in f32). The lanes past `n` may
+    /// be stored too, as pixels up to `at + LANES` that exist: a caller that writes every
+    /// pixel in order, each after the ones before it, overwrites them.
+    fn gouraud_ahead(
+        out: &mut [[f32; 3]],
+        at: usize,
+        n: usize,
+        c: &[Rgb<f32>; 3],
+        beta: &[[f32; LANES]; 3],
+    );
 }
 
 impl RunLanes for Portable {
@@ -31,9 +39,16 @@ impl RunLanes for Portable {
     }
 
     #[inline(always)]
-    fn store_rgb_ahead(out: &mut [[f32; 3]], at: usize, n: usize, c: &Rgb<F8>) {
+    fn gouraud_ahead(
+        out: &mut [[f32; 3]],
+        at: usize,
+        n: usize,
+        c: &[Rgb<f32>; 3],
+        beta: &[[f32; LANES]; 3],
+    ) {
         for (j, o) in out[at..at + n].iter_mut().enumerate() {
-            *o = [c.r.0[j], c.g.0[j], c.b.0[j]];
+            let v = c[0] * beta[0][j] + c[1] * beta[1][j] + c[2] * beta[2][j];
+            *o = [v.r, v.g, v.b];
         }
     }
 }
@@ -60,16 +75,42 @@ mod avx2 {
         }
 
         #[inline(always)]
-        fn store_rgb_ahead(out: &mut [[f32; 3]], at: usize, n: usize, c: &Rgb<F8>) {
+        fn gouraud_ahead(
+            out: &mut [[f32; 3]],
+            at: usize,
+            n: usize,
+            c: &[Rgb<f32>; 3],
+            beta: &[[f32; LANES]; 3],
+        ) {
             if at + LANES > out.len() {
-                return Portable::store_rgb_ahead(out, at, n, c);
+                return Portable::gouraud_ahead(out, at, n, c, beta);
             }
             let dst = &mut out[at..at + LANES];
-            // SAFETY: as above; the stores are of the 24 f32 of `dst`
+            // SAFETY: as above; the loads are of `beta`'s rows, the stores of the 24 f32 of
+            // `dst`
             unsafe {
-                let r = _mm256_loadu_ps(c.r.0.as_ptr());
-                let g = _mm256_loadu_ps(c.g.0.as_ptr());
-                let b = _mm256_loadu_ps(c.b.0.as_ptr());
+                let b = [
+                    _mm256_loadu_ps(beta[0].as_ptr()),
+                    _mm256_loadu_ps(beta[1].as_ptr()),
+                    _mm256_loadu_ps(beta[2].as_ptr()),
+                ];
+                // one channel: (c_0·β_0 + c_1·β_1) + c_2·β_2, the scalar order
+                let ch = [
+                    [c[0].r, c[1].r, c[2].r],
+                    [c[0].g, c[1].g, c[2].g],
+                    [c[0].b, c[1].b, c[2].b],
+                ];
+                let mut v = [_mm256_setzero_ps(); 3];
+                for (vk, k) in v.iter_mut().zip(ch) {
+                    *vk = _mm256_add_ps(
+                        _mm256_add_ps(
+                            _mm256_mul_ps(_mm256_set1_ps(k[0]), b[0]),
+                            _mm256_mul_ps(_mm256_set1_ps(k[1]), b[1]),
+                        ),
+                        _mm256_mul_ps(_mm256_set1_ps(k[2]), b[2]),
+                    );
+                }
+                let [r, g, b] = v;
                 // the 24 values r0 g0 b0 r1 … b7 as three registers: register k's lane l is
                 // pixel (8k + l) / 3's channel (8k + l) % 3. Each channel is spread by one
                 // index per register (the pixel of each lane), and the three are blended by
@@ -111,7 +152,6 @@ mod avx2 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::Lanes;
 
     /// Avx2's run lengths and stores are Portable's: every start and limit over winners
     /// with runs of every length, and every run length stored into a row at every offset
@@ -129,8 +169,14 @@ mod tests {
             Avx2::run_length(winner, at, left)
         }
         #[target_feature(enable = "avx,avx2,fma")]
-        fn store(out: &mut [[f32; 3]], at: usize, n: usize, c: &Rgb<F8>) {
-            Avx2::store_rgb_ahead(out, at, n, c)
+        fn gouraud(
+            out: &mut [[f32; 3]],
+            at: usize,
+            n: usize,
+            c: &[Rgb<f32>; 3],
+            beta: &[[f32; LANES]; 3],
+        ) {
+            Avx2::gouraud_ahead(out, at, n, c, beta)
         }
         // runs of 1 to 11 of ids that repeat (a run may be followed by the same id later)
         let mut winner = Vec::new();
@@ -157,27 +203,35 @@ mod tests {
             }
         }
         assert_eq!(longest, LANES);
-        let c = Rgb::new(
-            Lanes(std::array::from_fn(|j| j as f32 + 0.25)),
-            Lanes(std::array::from_fn(|j| -(j as f32) - 0.5)),
-            Lanes(std::array::from_fn(|j| 100.0 + j as f32)),
-        );
+        // colours and weights whose products and sums round (the order is what is tested)
+        let c = [
+            Rgb::new(0.3f32, 1.7, 1e-3),
+            Rgb::new(2.9, 0.1, 7.3),
+            Rgb::new(1e4, 0.37, 0.011),
+        ];
+        let beta: [[f32; LANES]; 3] = std::array::from_fn(|k| {
+            std::array::from_fn(|j| ((k * LANES + j) as f32).sin().abs() / 3.0)
+        });
+        let want_lane = |j: usize| {
+            let v = c[0] * beta[0][j] + c[1] * beta[1][j] + c[2] * beta[2][j];
+            [v.r, v.g, v.b]
+        };
         let row = 3 * LANES;
         for at in 0..row {
             for k in 1..=LANES.min(row - at) {
                 let mut want = vec![[f32::NAN; 3]; row];
                 let mut got = want.clone();
-                Portable::store_rgb_ahead(&mut want, at, k, &c);
+                Portable::gouraud_ahead(&mut want, at, k, &c, &beta);
                 // SAFETY: as above
-                unsafe { store(&mut got, at, k, &c) };
+                unsafe { gouraud(&mut got, at, k, &c, &beta) };
                 for (p, (g, w)) in got.iter().zip(&want).enumerate() {
                     let j = p.wrapping_sub(at);
                     if j < k {
                         assert_eq!(g, w, "pixel {p} of a run of {k} at {at}");
+                        assert_eq!(*g, want_lane(j));
                     } else if j < LANES {
                         // stored ahead, or left
-                        let l = c.lane(j);
-                        assert!(g[0].is_nan() || *g == [l.r, l.g, l.b], "pixel {p}: {g:?}");
+                        assert!(g[0].is_nan() || *g == want_lane(j), "pixel {p}: {g:?}");
                     } else {
                         assert!(g.iter().all(|v| v.is_nan()), "pixel {p} outside the lanes");
                     }
