@@ -258,6 +258,22 @@ impl Shader<'_> {
     }
 }
 
+/// The materials `ids` of [`LANES`] lanes: one splat where they share one (most runs and
+/// vertex groups, and the cheaper to build), else each lane's own.
+#[inline(always)]
+fn lane_materials(materials: &[Material<f32>], ids: &[u32; LANES]) -> Material<F8> {
+    let m0 = ids[0];
+    let mut one = true;
+    for &m in &ids[1..] {
+        one &= m == m0;
+    }
+    if one {
+        Material::splat(&materials[m0 as usize])
+    } else {
+        Material::from_lanes(&ids.map(|m| &materials[m as usize]))
+    }
+}
+
 /// Renders `scene` with the rasterizer.
 pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     let rs = &scene.render;
@@ -615,15 +631,8 @@ impl VertexLighting<'_> {
                 (p.x.0[j], p.y.0[j], p.z.0[j]) = (prep.pos[v].x, prep.pos[v].y, prep.pos[v].z);
                 (n.x.0[j], n.y.0[j], n.z.0[j]) = (nv.x, nv.y, nv.z);
             }
-            let materials = &prep.materials;
-            let m0 = self.material[at(0)];
-            let m = if (0..LANES).all(|j| self.material[at(j)] == m0) {
-                Material::splat(&materials[m0 as usize])
-            } else {
-                Material::from_lanes(&std::array::from_fn(|j| {
-                    &materials[self.material[at(j)] as usize]
-                }))
-            };
+            let ids = std::array::from_fn(|j| self.material[at(j)]);
+            let m = lane_materials(&prep.materials, &ids);
             let total = self.shader.eval_lanes(&m, p, n).total();
             for (j, c) in chunk.iter_mut().enumerate() {
                 *c = if self.need[v0 + j] & self.bit != 0 {
@@ -1321,17 +1330,7 @@ impl BandContext<'_> {
             let (p, n, m) = (q.p.lane(0), q.n.lane(0), q.material[0]);
             q.set(j, p, n, m);
         }
-        let materials = &self.prep.materials;
-        let m0 = q.material[0];
-        let mut one_material = true;
-        for j in 1..LANES {
-            one_material &= q.material[j] == m0;
-        }
-        let m = if one_material {
-            Material::splat(&materials[m0 as usize])
-        } else {
-            Material::from_lanes(&q.material.map(|m| &materials[m as usize]))
-        };
+        let m = lane_materials(&self.prep.materials, &q.material);
         let total = self.shader.eval_lanes(&m, q.p, q.n).total();
         for j in 0..k {
             out.beauty[q.pixel[j]] = rgb(total.lane(j));
