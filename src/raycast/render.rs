@@ -616,29 +616,12 @@ impl Reference {
         let mi = h.material;
         let m: Material<L> = lane_material(&mi.map(|x| &materials[x as usize]));
         counts.illumination_evaluations += live as u64;
-        let mut shadow_rays = 0u64;
-        let mut visible = |s: &LightSample<L>, lanes: L::Mask| {
-            if !rs.shadows {
-                return lanes;
-            }
-            let mut reach = [false; 4];
-            for j in (0..4).filter(|&j| L::mask_get(lanes, j)) {
-                reach[j] = j < live && {
-                    shadow_rays += 1;
-                    let one = LightSample {
-                        light: s.light,
-                        sample: s.sample,
-                        l: V3::new(
-                            s.l.x.to_array()[j],
-                            s.l.y.to_array()[j],
-                            s.l.z.to_array()[j],
-                        ),
-                        distance: s.distance.map(|d| d.to_array()[j]),
-                    };
-                    self.prep.visible(&h.lane(j), &one)
-                };
-            }
-            L::mask_from(reach)
+        let mut visible = ShadowLanes {
+            prep: &self.prep,
+            hits: h,
+            live,
+            shadows: rs.shadows,
+            rays: 0,
         };
         let terms = shading::illuminate_lanes(
             &self.plan,
@@ -652,7 +635,7 @@ impl Reference {
             lights,
             &mut visible,
         );
-        counts.shadow_rays += shadow_rays;
+        counts.shadow_rays += visible.rays;
         let mut out = [Sample::default(); 4];
         let (t, p, nn) = (h.t.to_array(), refine::arrays(h.p), refine::arrays(n));
         // (calls, not `.map`: a closure or `array::map` would compile the stores without AVX)
@@ -992,5 +975,50 @@ fn trace_frame(frame: PreparedFrame, opt: &RayCastOptions) -> RenderOutput {
         build_s,
         bvh_build_s: prep.bvh_build.as_secs_f64(),
         render_s: t1.elapsed().as_secs_f64(),
+    }
+}
+
+/// The shadow rays of four hits side by side ([`Reference::shade_lanes`]): a lane asked for
+/// traces its own ray from its hit to the sample, as [`Reference::shade`] does for one hit
+/// (lanes from `live` on are never traced). A type, not a closure, so that its lane reads
+/// are compiled inside the AVX2 copy that calls it ([`shading::Visibility`]).
+struct ShadowLanes<'a, L: Quad> {
+    prep: &'a Prepared,
+    hits: &'a HitLanes<L>,
+    live: usize,
+    shadows: bool,
+    /// The shadow rays traced.
+    rays: u64,
+}
+
+impl<L: Quad> shading::Visibility<L> for ShadowLanes<'_, L> {
+    #[inline(always)]
+    fn reaching(&mut self, s: &LightSample<L>, lanes: L::Mask) -> L::Mask {
+        if !self.shadows {
+            return lanes;
+        }
+        let (x, y, z) = (s.l.x.to_array(), s.l.y.to_array(), s.l.z.to_array());
+        let distance = match s.distance {
+            Some(d) => Some(d.to_array()),
+            None => None,
+        };
+        let mut reach = [false; 4];
+        for (j, r) in reach.iter_mut().enumerate().take(self.live) {
+            if !L::mask_get(lanes, j) {
+                continue;
+            }
+            self.rays += 1;
+            let one = LightSample {
+                light: s.light,
+                sample: s.sample,
+                l: V3::new(x[j], y[j], z[j]),
+                distance: match distance {
+                    Some(d) => Some(d[j]),
+                    None => None,
+                },
+            };
+            *r = self.prep.visible(&self.hits.lane(j), &one);
+        }
+        L::mask_from(reach)
     }
 }

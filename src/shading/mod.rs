@@ -220,7 +220,33 @@ pub fn illuminate<T: Real>(
     visible: &mut impl FnMut(&LightSample<T>) -> bool,
 ) -> Terms<T> {
     // (a scalar asks only for a live sample: `live` is always true here)
-    illuminate_lanes(plan, m, point, ambient, lights, &mut |s, _live| visible(s))
+    illuminate_lanes(
+        plan,
+        m,
+        point,
+        ambient,
+        lights,
+        &mut |s: &LightSample<T>, _live: bool| visible(s),
+    )
+}
+
+/// Which lanes of a light sample reach their light unoccluded: `reaching(s, live)` is asked
+/// for the lanes `live` of sample `s` and returns which of them reach it (lanes outside
+/// `live` are ignored). Any closure of that signature is one; a caller whose test holds
+/// vector operations implements it on a type of its own instead, with an
+/// `#[inline(always)]` method: a closure's body is a function of its own, compiled without
+/// the AVX2 of the copy it is called from ([`crate::simd::fast_path`]), so its intrinsics
+/// would be calls.
+pub trait Visibility<L: Lane> {
+    /// The lanes of `live` whose sample `s` reaches its light.
+    fn reaching(&mut self, s: &LightSample<L>, live: L::Mask) -> L::Mask;
+}
+
+impl<L: Lane, F: FnMut(&LightSample<L>, L::Mask) -> L::Mask> Visibility<L> for F {
+    #[inline(always)]
+    fn reaching(&mut self, s: &LightSample<L>, live: L::Mask) -> L::Mask {
+        self(s, live)
+    }
 }
 
 /// [`illuminate`] at the surface points of the lanes of `L` side by side (each lane its own
@@ -238,7 +264,7 @@ pub fn illuminate_lanes<L: Lane>(
     point: &SurfacePoint<L>,
     ambient: Rgb<L>,
     lights: &[Light<L>],
-    visible: &mut impl FnMut(&LightSample<L>, L::Mask) -> L::Mask,
+    visible: &mut impl Visibility<L>,
 ) -> Terms<L> {
     let mut out = Terms::zero();
     if plan.emissive {
@@ -367,7 +393,7 @@ impl<L: Lane> Lit<'_, L> {
         live: L::Mask,
         weight: L,
         i_p: Rgb<L>,
-        visible: &mut impl FnMut(&LightSample<L>, L::Mask) -> L::Mask,
+        visible: &mut impl Visibility<L>,
     ) {
         let (m, n, v) = (self.m, self.point.n, self.point.v);
         let n_dot_l = n.dot(s.l);
@@ -385,7 +411,7 @@ impl<L: Lane> Lit<'_, L> {
         if !live.any() {
             return;
         }
-        let live = live & visible(s, live);
+        let live = live & visible.reaching(s, live);
         if !live.any() {
             return;
         }
