@@ -274,6 +274,13 @@ fn lane_materials(materials: &[Material<f32>], ids: &[u32; LANES]) -> Material<F
     }
 }
 
+/// Vertex colours `c` interpolated with weights `beta`: `(c_0·β_0 + c_1·β_1) + c_2·β_2`, in
+/// f32, channel by channel (the order every path keeps, for the same bits).
+#[inline(always)]
+fn gouraud_mix(c: &[Rgb<f32>; 3], beta: [f32; 3]) -> Rgb<f32> {
+    c[0] * beta[0] + c[1] * beta[1] + c[2] * beta[2]
+}
+
 /// Renders `scene` with the rasterizer.
 pub fn render(scene: &Scene, opt: &RasterOptions) -> RasterOutput {
     let rs = &scene.render;
@@ -1352,11 +1359,10 @@ impl BandContext<'_> {
     }
 
     /// Gouraud's colour at a pixel of triangle `t` with interpolation weights `beta`: the
-    /// lit vertices' totals interpolated, `(C_a·β_0 + C_b·β_1) + C_c·β_2`.
+    /// lit vertices' totals interpolated ([`gouraud_mix`]).
     #[inline(always)]
     fn gouraud_colour(&self, t: usize, beta: [f32; 3]) -> Rgb<f32> {
-        let [a, b, c] = self.gouraud_vertices(t);
-        a * beta[0] + b * beta[1] + c * beta[2]
+        gouraud_mix(&self.gouraud_vertices(t), beta)
     }
 
     /// Phong's inputs at `N` pixels of triangle `t` with interpolation weights `beta` (three

@@ -4,8 +4,8 @@
 //! eight colours as three interleaved registers. Both give the same lengths and the same
 //! pixels.
 
-use super::LANES;
 use super::isa::Portable;
+use super::{LANES, gouraud_mix};
 use crate::math::Rgb;
 
 /// A run's length and its colours' store.
@@ -15,8 +15,8 @@ pub(super) trait RunLanes {
     fn run_length(winner: &[u32], at: usize, left: usize) -> usize;
 
     /// Gouraud's colours of a run: pixel `at + j` of `out`, for `j < n` (`n ≤ LANES`), is
-    /// the vertex colours `c` interpolated with lane `j` of the weights `beta`,
-    /// `(c_0·β_0 + c_1·β_1) + c_2·β_2` (in every channel, in f32). The lanes past `n` may
+    /// the vertex colours `c` interpolated with lane `j` of the weights `beta`
+    /// ([`gouraud_mix`]: `(c_0·β_0 + c_1·β_1) + c_2·β_2` in every channel, in f32). The lanes past `n` may
     /// be stored too, as pixels up to `at + LANES` that exist: a caller that writes every
     /// pixel in order, each after the ones before it, overwrites them.
     fn gouraud_ahead(
@@ -47,7 +47,7 @@ impl RunLanes for Portable {
         beta: &[[f32; LANES]; 3],
     ) {
         for (j, o) in out[at..at + n].iter_mut().enumerate() {
-            let v = c[0] * beta[0][j] + c[1] * beta[1][j] + c[2] * beta[2][j];
+            let v = gouraud_mix(c, [beta[0][j], beta[1][j], beta[2][j]]);
             *o = [v.r, v.g, v.b];
         }
     }
