@@ -623,7 +623,7 @@ impl Reference {
             shadows: rs.shadows,
             rays: 0,
         };
-        let terms = shading::illuminate_lanes(
+        let terms = shading::illuminate_lanes_with(
             &self.plan,
             &m,
             &point,
@@ -981,7 +981,8 @@ fn trace_frame(frame: PreparedFrame, opt: &RayCastOptions) -> RenderOutput {
 /// The shadow rays of four hits side by side ([`Reference::shade_lanes`]): a lane asked for
 /// traces its own ray from its hit to the sample, as [`Reference::shade`] does for one hit
 /// (lanes from `live` on are never traced). A type, not a closure, so that its lane reads
-/// are compiled inside the AVX2 copy that calls it ([`shading::Visibility`]).
+/// are compiled inside the AVX2 copy that calls it ([`shading::Visibility`],
+/// [`shading::illuminate_lanes_with`]).
 struct ShadowLanes<'a, L: Quad> {
     prep: &'a Prepared,
     hits: &'a HitLanes<L>,

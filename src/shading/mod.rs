@@ -220,21 +220,14 @@ pub fn illuminate<T: Real>(
     visible: &mut impl FnMut(&LightSample<T>) -> bool,
 ) -> Terms<T> {
     // (a scalar asks only for a live sample: `live` is always true here)
-    illuminate_lanes(
-        plan,
-        m,
-        point,
-        ambient,
-        lights,
-        &mut |s: &LightSample<T>, _live: bool| visible(s),
-    )
+    illuminate_lanes(plan, m, point, ambient, lights, &mut |s, _live| visible(s))
 }
 
 /// Which lanes of a light sample reach their light unoccluded: `reaching(s, live)` is asked
 /// for the lanes `live` of sample `s` and returns which of them reach it (lanes outside
-/// `live` are ignored). Any closure of that signature is one; a caller whose test holds
-/// vector operations implements it on a type of its own instead, with an
-/// `#[inline(always)]` method: a closure's body is a function of its own, compiled without
+/// `live` are ignored). Any closure of that signature is one ([`illuminate_lanes`] takes
+/// those); a caller whose test holds vector operations implements it on a type of its own
+/// instead, with an `#[inline(always)]` method, and calls [`illuminate_lanes_with`]: a closure's body is a function of its own, compiled without
 /// the AVX2 of the copy it is called from ([`crate::simd::fast_path`]), so its intrinsics
 /// would be calls.
 pub trait Visibility<L: Lane> {
@@ -259,6 +252,19 @@ impl<L: Lane, F: FnMut(&LightSample<L>, L::Mask) -> L::Mask> Visibility<L> for F
 // compile it too; left to the heuristics it was called out of line as baseline code
 #[inline(always)]
 pub fn illuminate_lanes<L: Lane>(
+    plan: &Plan,
+    m: &Material<L>,
+    point: &SurfacePoint<L>,
+    ambient: Rgb<L>,
+    lights: &[Light<L>],
+    visible: &mut impl FnMut(&LightSample<L>, L::Mask) -> L::Mask,
+) -> Terms<L> {
+    illuminate_lanes_with(plan, m, point, ambient, lights, visible)
+}
+
+/// [`illuminate_lanes`] with the visibility test a [`Visibility`] of the caller's own type.
+#[inline(always)]
+pub fn illuminate_lanes_with<L: Lane>(
     plan: &Plan,
     m: &Material<L>,
     point: &SurfacePoint<L>,
