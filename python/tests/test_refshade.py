@@ -278,8 +278,11 @@ def test_bad_dicts_and_arrays_name_the_field():
 
 def test_ctrl_c_interrupts_a_long_render_within_a_second(tmp_path):
     # a child process renders a frame of several seconds and sends itself SIGINT after 0.5 s
+    # (its handler set, not inherited: a parent that ignores SIGINT, as a shell's background
+    # job without job control does, leaves Python's SIGINT ignored, and nothing would come)
     script = f"""
 import os, signal, threading, time, refshade
+signal.signal(signal.SIGINT, signal.default_int_handler)
 s = refshade.Scene.load({str(DEFAULT)!r})
 sent = []
 def interrupt():
